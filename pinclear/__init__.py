@@ -1,0 +1,74 @@
+"""pinclear: kinematic reliability of manipulators with joint clearances, on Pinocchio.
+
+The question it answers: how likely is this manipulator, with its joint clearances, to
+miss its target by more than ``e_max``, at one pose and over its workspace?
+
+Quick start::
+
+    import pinclear
+    robot = pinclear.load_robot("paper_3r")            # or "ur5", "panda", a URDF path
+    res = pinclear.failure_probability(robot.model, robot.data(), [0.3, -1.0, -1.2], "ee")
+    print(res.p_f, res.ci95)
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .api import failure_probability
+from .clearance import (
+    DEFAULT_COV,
+    ClearanceSpec,
+    JointClearance,
+    ResolvedClearances,
+    load_clearance_toml,
+    parse_clearance_toml,
+)
+from .errors import PinclearError
+from .limit_state import (
+    ClearanceLimitState,
+    LinearErrorModel,
+    clearance_limit_state,
+    serial_error_model,
+)
+from .models import DHRow, dh_urdf, paper_3r_urdf
+from .propagation import clearance_joints, error_map, exact_error, exact_errors
+from .reliability import DesignPoint, Diagnostics, ReliabilityResult, estimate
+from .reliability.mc import monte_carlo, monte_carlo_batch
+from .robots import Robot, load_robot
+
+try:
+    __version__ = version("pinclear")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0.0.0+source"
+
+__all__ = [
+    "ClearanceLimitState",
+    "ClearanceSpec",
+    "DEFAULT_COV",
+    "DHRow",
+    "DesignPoint",
+    "Diagnostics",
+    "JointClearance",
+    "LinearErrorModel",
+    "PinclearError",
+    "ReliabilityResult",
+    "ResolvedClearances",
+    "Robot",
+    "__version__",
+    "clearance_joints",
+    "clearance_limit_state",
+    "dh_urdf",
+    "error_map",
+    "estimate",
+    "exact_error",
+    "exact_errors",
+    "failure_probability",
+    "load_clearance_toml",
+    "load_robot",
+    "monte_carlo",
+    "monte_carlo_batch",
+    "paper_3r_urdf",
+    "parse_clearance_toml",
+    "serial_error_model",
+]

@@ -1,0 +1,399 @@
+"""The axisymmetric joint-clearance model with random parameters (paper Eq. 1-4).
+
+Per joint, five random parameters ``(Bz, Bxy, g, bxy, bz)`` (CONVENTIONS section 3),
+each ``mean * (1 + cov * xi)`` with independent ``xi ~ N(0, 1)``, give the error screw
+(CONVENTIONS section 2, angular part first as in the paper)::
+
+    de = [Bxy cos g, Bxy sin g, Bz, bxy cos g, bxy sin g, bz]
+
+expressed in the joint's clearance frame (see :mod:`pinclear.propagation`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+
+from .errors import ClearanceSpecError, UnknownJointError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "DEFAULT_COV",
+    "ClearanceSpec",
+    "JointClearance",
+    "ResolvedClearances",
+    "load_clearance_toml",
+    "parse_clearance_toml",
+    "screws_from_normals",
+]
+
+#: Default coefficient of variation of every clearance parameter (CONVENTIONS 3).
+DEFAULT_COV = 1.0 / 3.0
+
+#: Order of the five random parameters of a joint in standard-normal space.
+PARAMETER_ORDER = ("beta_z", "beta_xy", "gamma", "b_xy", "b_z")
+
+_ANGLE_KEYS = ("beta_xy", "beta_z", "gamma")
+_LENGTH_KEYS = ("b_xy", "b_z")
+_DEFAULT_BETA_Z = math.radians(0.05)
+
+
+@dataclass(frozen=True)
+class JointClearance:
+    """Mean clearance parameters of one joint (paper section 4 defaults).
+
+    Attributes:
+        beta_xy: Mean radial tilt ``Bxy`` in [rad] (0.1 deg).
+        beta_z: Mean axial rotation ``Bz`` in [rad]; None means the default, which is
+            0.05 deg for active joints and 0 for passive ones (passive joints are free
+            about their axis, so an explicit non-zero value on a passive joint is an
+            error).
+        gamma: Mean clearance direction angle ``g`` in [rad] (180 deg).
+        b_xy: Mean radial shift ``bxy`` in [m] (5e-5).
+        b_z: Mean axial shift ``bz`` in [m] (5e-5).
+        cov: Coefficient of variation of all five parameters (1/3).
+        active: Whether the joint is actuated.
+    """
+
+    beta_xy: float = math.radians(0.1)
+    beta_z: float | None = None
+    gamma: float = math.pi
+    b_xy: float = 5e-5
+    b_z: float = 5e-5
+    cov: float = DEFAULT_COV
+    active: bool = True
+
+    def __post_init__(self) -> None:
+        if self.beta_z is None:
+            object.__setattr__(self, "beta_z", _DEFAULT_BETA_Z if self.active else 0.0)
+        for key in ("beta_xy", "beta_z", "gamma", "b_xy", "b_z", "cov"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+                raise ClearanceSpecError(f"clearance {key}={value!r} must be a real number")
+            if not math.isfinite(value):
+                raise ClearanceSpecError(f"clearance {key}={value!r} must be finite")
+            object.__setattr__(self, key, float(value))
+        for key in ("beta_xy", "beta_z", "b_xy", "b_z"):
+            if getattr(self, key) < 0.0:
+                raise ClearanceSpecError(
+                    f"clearance mean {key}={getattr(self, key)!r} must be >= 0 (a clearance "
+                    "magnitude); use gamma to orient it"
+                )
+        if self.cov < 0.0:
+            raise ClearanceSpecError(f"clearance cov={self.cov!r} must be >= 0")
+        if not self.active and self.beta_z != 0.0:
+            raise ClearanceSpecError(
+                f"a passive joint has no axial rotation clearance: beta_z={self.beta_z!r} must "
+                "be 0 (or left unset) when active=False"
+            )
+
+    def means(self) -> np.ndarray:
+        """The five means in standard-normal order ``(Bz, Bxy, g, bxy, bz)``."""
+        return np.array([self.beta_z, self.beta_xy, self.gamma, self.b_xy, self.b_z])
+
+    def with_active(self, active: bool) -> JointClearance:
+        """The same clearance with the joint made active or passive.
+
+        A passive joint gets ``beta_z = 0``; making it active restores the default
+        axial clearance only if it was 0.
+        """
+        if active == self.active:
+            return self
+        if active:
+            return replace(self, active=True, beta_z=self.beta_z or _DEFAULT_BETA_Z)
+        return replace(self, active=False, beta_z=0.0)
+
+
+@dataclass(frozen=True)
+class ClearanceSpec:
+    """Clearances of a whole mechanism: a default plus per-joint overrides.
+
+    Attributes:
+        default: Applied to every joint with clearance that has no override.
+        joints: Per-joint overrides by joint name.
+        sigma_q: Standard deviation of actuator errors ``Delta q`` (parallel
+            mechanisms, paper Eq. 12) in [rad] or [m]; default 0.
+    """
+
+    default: JointClearance = field(default_factory=JointClearance)
+    joints: Mapping[str, JointClearance] = field(default_factory=dict)
+    sigma_q: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.default, JointClearance):
+            raise ClearanceSpecError(f"default={self.default!r} must be a JointClearance")
+        for name, jc in self.joints.items():
+            if not isinstance(jc, JointClearance):
+                raise ClearanceSpecError(f"override for joint {name!r} must be a JointClearance")
+        object.__setattr__(self, "joints", MappingProxyType(dict(self.joints)))
+        if not (math.isfinite(self.sigma_q) and self.sigma_q >= 0.0):
+            raise ClearanceSpecError(f"sigma_q={self.sigma_q!r} must be finite and >= 0")
+
+    def __hash__(self) -> int:
+        return hash((self.default, tuple(sorted(self.joints.items())), self.sigma_q))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ClearanceSpec):
+            return NotImplemented
+        return (self.default, dict(self.joints), self.sigma_q) == (
+            other.default, dict(other.joints), other.sigma_q)
+
+    def with_cov(self, cov: float) -> ClearanceSpec:
+        """The same spec with every joint's coefficient of variation set to ``cov``."""
+        return ClearanceSpec(
+            default=replace(self.default, cov=cov),
+            joints={k: replace(v, cov=cov) for k, v in self.joints.items()},
+            sigma_q=self.sigma_q,
+        )
+
+    def resolve(
+        self,
+        joint_names: Sequence[str],
+        active: Sequence[bool] | None = None,
+        *,
+        actuated_names: Sequence[str] = (),
+    ) -> ResolvedClearances:
+        """Arrays of means and covs for the given joints, in the given order.
+
+        Args:
+            joint_names: Joints that carry a clearance screw, base to tip.
+            active: Per joint, whether it is actuated (default: all active). A passive
+                joint without an explicit override gets the default with ``beta_z = 0``.
+            actuated_names: Joints with an actuator error ``Delta q`` (parallel
+                mechanisms), each ``N(0, sigma_q^2)``.
+
+        Raises:
+            UnknownJointError: an override names a joint not in ``joint_names``.
+        """
+        names = tuple(joint_names)
+        for key in self.joints:
+            if key not in names:
+                raise UnknownJointError(key, names, what="mechanism's clearance joints")
+        if active is None:
+            active = (True,) * len(names)
+        if len(active) != len(names):
+            raise ClearanceSpecError(
+                f"active flags ({len(active)}) must match the joints ({len(names)})"
+            )
+        per_joint = []
+        for name, act in zip(names, active, strict=True):
+            jc = self.joints.get(name)
+            if jc is None:
+                jc = self.default.with_active(bool(act))
+            per_joint.append(jc)
+        return ResolvedClearances(
+            joint_names=names,
+            means=np.array([jc.means() for jc in per_joint]).reshape(len(names), 5),
+            cov=np.array([jc.cov for jc in per_joint]),
+            active=tuple(jc.active for jc in per_joint),
+            actuated_names=tuple(actuated_names),
+            sigma_q=np.full(len(actuated_names), self.sigma_q),
+        )
+
+    def to_dict(self) -> dict:
+        """A JSON-friendly summary (degrees for angles, as in TOML files)."""
+
+        def one(jc: JointClearance) -> dict:
+            out = {}
+            for f in fields(jc):
+                v = getattr(jc, f.name)
+                if f.name in _ANGLE_KEYS:
+                    out[f.name + "_deg"] = math.degrees(v)
+                else:
+                    out[f.name] = v
+            return out
+
+        return {
+            "default": one(self.default),
+            "joints": {k: one(v) for k, v in self.joints.items()},
+            "sigma_q": self.sigma_q,
+        }
+
+
+@dataclass(frozen=True)
+class ResolvedClearances:
+    """Clearance means of a mechanism's joints as arrays, ready for sampling.
+
+    Attributes:
+        joint_names: Joints with clearance screws, in standard-normal order.
+        means: ``(n, 5)`` means of ``(Bz, Bxy, g, bxy, bz)`` per joint, [rad] and [m].
+        cov: ``(n,)`` coefficient of variation per joint.
+        active: Per joint, actuated or not.
+        actuated_names: Joints carrying actuator errors (after the clearance inputs).
+        sigma_q: ``(n_a,)`` standard deviations of the actuator errors.
+    """
+
+    joint_names: tuple[str, ...]
+    means: np.ndarray = field(repr=False)
+    cov: np.ndarray = field(repr=False)
+    active: tuple[bool, ...] = ()
+    actuated_names: tuple[str, ...] = ()
+    sigma_q: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints with a clearance screw."""
+        return len(self.joint_names)
+
+    @property
+    def dim(self) -> int:
+        """Dimension of standard-normal space: 5 per joint plus the actuators."""
+        return 5 * self.n_joints + len(self.actuated_names)
+
+    def parameters(self, u: np.ndarray) -> np.ndarray:
+        """Clearance parameters ``(..., n, 5)`` from standard normals ``(..., dim)``."""
+        n = self.n_joints
+        xi = np.asarray(u)[..., : 5 * n].reshape(*np.shape(u)[:-1], n, 5)
+        return self.means * (1.0 + self.cov[:, None] * xi)
+
+    def screws(self, u: np.ndarray) -> np.ndarray:
+        """Error screws ``(..., n, 6)`` (angular first) from standard normals."""
+        return screws_from_normals(u, self.means, self.cov)
+
+    def actuator_errors(self, u: np.ndarray) -> np.ndarray:
+        """Actuator errors ``(..., n_a)`` from the trailing standard normals."""
+        return np.asarray(u)[..., 5 * self.n_joints :] * self.sigma_q
+
+    def sample_normals(self, n_samples: int, rng: np.random.Generator) -> np.ndarray:
+        """Standard normals ``(n_samples, dim)``: row-major, so chunking is invisible."""
+        return rng.standard_normal((n_samples, self.dim))
+
+    def sample_screws(self, n_samples: int, rng: np.random.Generator | int | None) -> np.ndarray:
+        """Random error screws ``(n_samples, n, 6)`` drawn from ``rng`` (or a seed)."""
+        rng = np.random.default_rng(rng)
+        return self.screws(self.sample_normals(n_samples, rng))
+
+
+def screws_from_normals(u: np.ndarray, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """Error screws from standard normals (paper Eq. 2-3, CONVENTIONS 2-3).
+
+    Args:
+        u: ``(..., >= 5n)`` standard normals, 5 per joint in order ``(Bz, Bxy, g, bxy, bz)``.
+        means: ``(n, 5)`` means.
+        cov: ``(n,)`` coefficients of variation.
+
+    Returns:
+        ``(..., n, 6)`` screws ``[Bxy cos g, Bxy sin g, Bz, bxy cos g, bxy sin g, bz]``.
+    """
+    u = np.asarray(u, dtype=float)
+    n = means.shape[0]
+    xi = u[..., : 5 * n].reshape(*u.shape[:-1], n, 5)
+    p = means * (1.0 + cov[:, None] * xi)
+    c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
+    out = np.empty((*p.shape[:-1], 6))
+    out[..., 0] = p[..., 1] * c
+    out[..., 1] = p[..., 1] * s
+    out[..., 2] = p[..., 0]
+    out[..., 3] = p[..., 3] * c
+    out[..., 4] = p[..., 3] * s
+    out[..., 5] = p[..., 4]
+    return out
+
+
+_ALLOWED_KEYS = {
+    "beta_xy_deg", "beta_z_deg", "gamma_deg", "b_xy", "b_z", "cov", "active", "passive",
+}
+
+
+def _joint_from_table(table: Mapping, where: str, base: JointClearance | None) -> JointClearance:
+    unknown = set(table) - _ALLOWED_KEYS
+    if unknown:
+        hint = ""
+        bad = sorted(unknown)[0]
+        if bad in _ANGLE_KEYS:
+            hint = f" (angles are given in degrees as {bad}_deg)"
+        raise ClearanceSpecError(
+            f"unknown key {bad!r} in [{where}]{hint}; valid keys: {sorted(_ALLOWED_KEYS)}"
+        )
+    kw: dict = {}
+    for key, value in table.items():
+        if key in ("active", "passive"):
+            if not isinstance(value, bool):
+                raise ClearanceSpecError(f"[{where}] {key}={value!r} must be true or false")
+            kw["active"] = value if key == "active" else not value
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ClearanceSpecError(f"[{where}] {key}={value!r} must be a number")
+        if key.endswith("_deg"):
+            kw[key[:-4]] = math.radians(value)
+        else:
+            kw[key] = float(value)
+    if base is not None:
+        merged = {f.name: getattr(base, f.name) for f in fields(base)}
+        if "active" in kw and "beta_z" not in kw:
+            # the default axial clearance follows the joint's role
+            merged["beta_z"] = None
+        merged.update(kw)
+        kw = merged
+    try:
+        return JointClearance(**kw)
+    except ClearanceSpecError as exc:
+        raise ClearanceSpecError(f"[{where}]: {exc}") from None
+
+
+def parse_clearance_toml(text: str, *, source: str = "<string>") -> ClearanceSpec:
+    """Parse a clearance TOML document into a :class:`ClearanceSpec`.
+
+    Format (all keys optional; angles in degrees with a ``_deg`` suffix)::
+
+        sigma_q = 0.0            # actuator error std [rad or m]
+        [default]
+        beta_xy_deg = 0.1
+        beta_z_deg = 0.05
+        gamma_deg = 180
+        b_xy = 5e-5
+        b_z = 5e-5
+        cov = 0.3333
+        [joints.joint2]          # overrides, merged onto [default]
+        b_xy = 1e-4
+        passive = true
+
+    Raises:
+        ClearanceSpecError: malformed TOML, unknown keys, bad values.
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ClearanceSpecError(f"clearance file {source} is not valid TOML: {exc}") from None
+    top_allowed = {"default", "joints", "sigma_q"}
+    unknown = set(doc) - top_allowed
+    if unknown:
+        raise ClearanceSpecError(
+            f"unknown top-level key {sorted(unknown)[0]!r} in {source}; valid: {sorted(top_allowed)}"
+        )
+    default_tab = doc.get("default", {})
+    if not isinstance(default_tab, Mapping):
+        raise ClearanceSpecError(f"[default] in {source} must be a table")
+    default = _joint_from_table(default_tab, "default", None)
+    joints_tab = doc.get("joints", {})
+    if not isinstance(joints_tab, Mapping):
+        raise ClearanceSpecError(f"[joints] in {source} must be a table of joint tables")
+    joints = {}
+    for name, tab in joints_tab.items():
+        if not isinstance(tab, Mapping):
+            raise ClearanceSpecError(f"[joints.{name}] in {source} must be a table")
+        joints[name] = _joint_from_table(tab, f"joints.{name}", default)
+    sigma_q = doc.get("sigma_q", 0.0)
+    if isinstance(sigma_q, bool) or not isinstance(sigma_q, (int, float)):
+        raise ClearanceSpecError(f"sigma_q={sigma_q!r} in {source} must be a number")
+    return ClearanceSpec(default=default, joints=joints, sigma_q=float(sigma_q))
+
+
+def load_clearance_toml(path: str | Path) -> ClearanceSpec:
+    """Read a clearance TOML file (see :func:`parse_clearance_toml`)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ClearanceSpecError(f'clearance file "{path}" cannot be read: {exc.strerror}') from None
+    return parse_clearance_toml(text, source=str(path))

@@ -1,0 +1,68 @@
+"""The ``pinclear`` command line: ``pf``, ``gri``, ``sweep``, ``view``, ``paper``.
+
+Each subcommand lives in its own module with ``add_parser(subparsers)`` and
+``run(args) -> int``; ``main(argv=None)`` can be called from tests. Every
+:class:`~pinclear.errors.PinclearError` becomes a one-line message on stderr and exit
+status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from ..errors import PinclearError
+
+__all__ = ["SUBCOMMANDS", "build_parser", "main"]
+
+#: Subcommand name -> module (in this package), in the order ``--help`` lists them.
+SUBCOMMANDS: dict[str, str] = {
+    "pf": "pf",
+    "gri": "gri",
+    "sweep": "sweep",
+    "view": "view",
+    "paper": "paper",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every available subcommand."""
+    from .. import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="pinclear",
+        description="Kinematic reliability of manipulators with joint clearances (Pinocchio).",
+    )
+    parser.add_argument("--version", action="version", version=f"pinclear {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, module in SUBCOMMANDS.items():
+        try:
+            mod = importlib.import_module(f"{__name__}.{module}")
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.startswith("pinclear"):
+                continue  # subcommand not part of this build
+            raise
+        mod.add_parser(sub)
+    return parser
+
+
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit status (0 ok, 1 failure found by a check, 2 error)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except PinclearError as exc:
+        print(f"pinclear {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # output piped into e.g. `head`
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print(f"pinclear {args.command}: interrupted", file=sys.stderr)
+        return 130

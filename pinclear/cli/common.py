@@ -1,0 +1,85 @@
+"""Argument helpers shared by the subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from ..clearance import DEFAULT_COV, ClearanceSpec, load_clearance_toml
+from ..errors import BadConfigurationError, InvalidParameterError
+
+__all__ = [
+    "add_clearance_args",
+    "add_output_args",
+    "clearance_from_args",
+    "parse_floats",
+    "print_json",
+    "progress_enabled",
+]
+
+
+def parse_floats(text: str, what: str = "q") -> list[float]:
+    """Parse ``"0.3,-1.0,-1.2"`` (commas and/or spaces) into floats."""
+    parts = [p for p in text.replace(",", " ").split() if p]
+    if not parts:
+        raise BadConfigurationError(f"{what}={text!r} is empty; give comma-separated numbers")
+    out = []
+    for p in parts:
+        try:
+            v = float(p)
+        except ValueError:
+            raise BadConfigurationError(
+                f"{what} entry {p!r} is not a number; give comma-separated numbers like 0.3,-1.0"
+            ) from None
+        if not math.isfinite(v):
+            raise BadConfigurationError(f"{what} entry {p!r} must be finite")
+        out.append(v)
+    return out
+
+
+def add_clearance_args(p: argparse.ArgumentParser) -> None:
+    """``--clearances FILE.toml``, ``--cov C``, ``--e-max E``, ``--component``."""
+    p.add_argument("--clearances", metavar="FILE.toml", help="clearance spec (TOML); default: the paper's values")
+    p.add_argument("--cov", type=float, default=None,
+                   help=f"coefficient of variation of every clearance parameter (default {DEFAULT_COV:.4g})")
+    p.add_argument("--e-max", type=float, default=1e-3, help="admissible error [m] (rotation: [rad]); default 1e-3")
+    p.add_argument("--component", choices=["translation", "rotation"], default="translation",
+                   help="e_T = ||dp_t|| (default) or ||dp_r||")
+
+
+def clearance_from_args(args: argparse.Namespace) -> ClearanceSpec:
+    """The clearance spec the arguments describe."""
+    spec = load_clearance_toml(args.clearances) if args.clearances else ClearanceSpec()
+    if args.cov is not None:
+        if not (math.isfinite(args.cov) and args.cov >= 0):
+            raise InvalidParameterError(f"--cov {args.cov!r} must be a finite number >= 0")
+        spec = spec.with_cov(args.cov)
+    return spec
+
+
+def add_output_args(p: argparse.ArgumentParser) -> None:
+    """``--json`` and ``--quiet``."""
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def progress_enabled(args: argparse.Namespace) -> bool:
+    """Progress bars only when asked for and stderr is a terminal."""
+    return not getattr(args, "quiet", False) and sys.stderr.isatty()
+
+
+def print_json(obj) -> None:
+    """Print ``obj`` as one JSON document (NaN/inf written as null)."""
+
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+
+    print(json.dumps(clean(obj), indent=2, sort_keys=False, allow_nan=False))

@@ -1,0 +1,157 @@
+"""``pinclear pf``: the failure probability at one pose."""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import math
+
+from ..errors import InvalidParameterError, PinclearError, UnknownFrameError
+from ..reliability import METHODS, ReliabilityResult, get_method
+from .common import (
+    add_clearance_args,
+    add_output_args,
+    clearance_from_args,
+    parse_floats,
+    print_json,
+)
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "pf",
+        help="failure probability p_f = P(e_T > e_max) at one pose",
+        description="Kinematic failure probability of a manipulator with joint clearances at "
+        "configuration q. TARGET is a URDF file or a robot name (paper_3r, ur5, panda, any "
+        "example-robot-data URDF stem; closed chains: paper_5r, paper_cpm or a URDF with a "
+        "<stem>.mechanism.toml sidecar).",
+    )
+    p.add_argument("target", metavar="URDF_OR_NAME")
+    p.add_argument("--frame", help="end-effector frame name (default: the robot's usual one)")
+    p.add_argument("--q", required=True, help="configuration, comma-separated [rad, m]; for "
+                   "closed chains the active joint values")
+    add_clearance_args(p)
+    p.add_argument("--method", default="mc", choices=list(METHODS),
+                   help="mc (default), form, sorm, is (importance sampling), exact (conditional)")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--samples", type=int, default=None, help="fixed sample count")
+    group.add_argument("--target-cov", type=float, default=None,
+                       help="sample until the estimate's coefficient of variation is at most this")
+    p.add_argument("--max-samples", type=int, default=None, help="cap for --target-cov runs")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--rule", choices=["closure", "paper"], default="closure",
+                   help="closed chains only: error propagation rule (CONVENTIONS 6)")
+    add_output_args(p)
+    p.set_defaults(run=run)
+
+
+def _limit_state(args: argparse.Namespace, spec):
+    """Build the limit state for a serial arm or (if pinclear.closed says so) a closed chain."""
+    q = parse_floats(args.q, "--q")
+    try:
+        from .. import closed
+    except ImportError:
+        closed = None
+    if closed is not None and closed.is_closed_chain(args.target):
+        ls, info = closed.cli_limit_state(
+            args.target, frame=args.frame, q_or_point=q, clearance=spec, e_max=args.e_max,
+            component=args.component, rule=args.rule,
+        )
+        return ls, dict(info), q
+    from ..limit_state import clearance_limit_state
+    from ..robots import load_robot
+
+    robot = load_robot(args.target)
+    frame = args.frame or robot.default_frame
+    if frame is None:
+        raise UnknownFrameError("(none given)", [f.name for f in robot.model.frames])
+    ls = clearance_limit_state(robot.model, robot.model.createData(), q, frame, spec,
+                               e_max=args.e_max, component=args.component)
+    return ls, {"robot": robot.name, "frame": frame}, q
+
+
+def _method_options(args: argparse.Namespace, func) -> dict:
+    accepted = inspect.signature(func).parameters
+    given = {"n_samples": args.samples, "target_cov": args.target_cov,
+             "max_samples": args.max_samples}
+    flags = {"n_samples": "--samples", "target_cov": "--target-cov", "max_samples": "--max-samples"}
+    options = {}
+    for key, value in given.items():
+        if value is None:
+            continue
+        if key not in accepted:
+            raise InvalidParameterError(
+                f"{flags[key]} does not apply to method {args.method!r}; it applies to methods "
+                "that sample (mc, is, exact)"
+            )
+        options[key] = value
+    if "seed" in accepted:
+        options["seed"] = args.seed
+    if "clearance" in accepted:
+        options["clearance"] = args._spec
+    return options
+
+
+def _fmt(x: float | None) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    return f"{x:.4g}"
+
+
+def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
+    where = info.get("robot", "")
+    if info.get("frame"):
+        where += f", frame {info['frame']!r}"
+    lines = [f"pinclear pf: {where}, q = {q}"]
+    how = f"{res.method}"
+    if res.n_samples:
+        how += f" ({res.n_samples} samples"
+        how += f", seed {res.seed})" if res.seed is not None else ")"
+    elif res.n_evaluations:
+        how += f" ({res.n_evaluations} limit-state evaluations)"
+    lines.append(f"  method      {how}, {res.seconds:.3g} s")
+    if res.std_error is not None:
+        pf = f"{_fmt(res.p_f)} +/- {_fmt(res.std_error)}"
+        if res.ci95 is not None:
+            pf += f"  (95% CI {_fmt(res.ci95[0])} .. {_fmt(res.ci95[1])})"
+    else:
+        pf = f"{_fmt(res.p_f)}  (approximation, no error bar)"
+    lines.append(f"  p_f         {pf}")
+    if res.beta is not None:
+        lines.append(f"  beta        {_fmt(res.beta)}")
+    if res.design_points:
+        lines.append(f"  design pts  {len(res.design_points)} (betas "
+                     + ", ".join(_fmt(d.beta) for d in res.design_points[:6]) + ")")
+    unit = "m" if res.component == "translation" else "rad"
+    covs = sorted({spec.default.cov, *(j.cov for j in spec.joints.values())})
+    lines.append(f"  e_max       {res.e_max:g} {unit} ({res.component} error), cov "
+                 + ", ".join(f"{c:.4g}" for c in covs))
+    if info.get("near_singular"):
+        lines.append("  WARNING     the pose is near a singularity: errors grow without bound there")
+    for w in res.diagnostics.warnings:
+        lines.append(f"  warning     {w}")
+    if not res.diagnostics.trusted:
+        lines.append("  TRUST       this estimate should not be trusted (see warnings)")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = clearance_from_args(args)
+    args._spec = spec
+    ls, info, q = _limit_state(args, spec)
+    func = get_method(args.method)
+    options = _method_options(args, func)
+    try:
+        res = func(ls, **options)
+    except PinclearError:
+        raise
+    if args.json:
+        out = res.to_dict()
+        out.update({k: v for k, v in info.items() if isinstance(v, (str, int, float, bool))})
+        out["q"] = q
+        print_json(out)
+    else:
+        print(_summary(res, info, q, spec))
+    return 0

@@ -1,0 +1,361 @@
+"""The kinematic limit state in standard-normal space, ``g(u) = e_max - e_T(u)``.
+
+Reliability methods see only this module's objects: they know nothing about robots.
+``u`` is the vector of all standard normals (CONVENTIONS section 3): five per
+clearance joint in the order ``(Bz, Bxy, g, bxy, bz)``, base to tip and chain by chain,
+then one per actuator error. The end-effector error is linear in the screws::
+
+    dp(u) = M de(u) + A dq(u),    e_T(u) = || rows of dp ||
+
+with ``M`` from :func:`pinclear.propagation.error_map` (or a loop-closure map for
+parallel mechanisms). Values, exact gradients and exact Hessians follow from the chain
+rule through the screw model (no finite-difference steps), and given the clearance
+angles the error is Gaussian (:meth:`ClearanceLimitState.conditional_gaussian`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import pinocchio as pin
+
+from .clearance import ClearanceSpec, ResolvedClearances
+from .errors import InvalidParameterError
+from .propagation import clearance_joints, error_map, frame_id
+
+__all__ = [
+    "COMPONENTS",
+    "ClearanceLimitState",
+    "LinearErrorModel",
+    "clearance_limit_state",
+    "serial_error_model",
+]
+
+#: Which rows of ``dp = [dp_r; dp_t]`` the performance function measures.
+COMPONENTS: dict[str, slice] = {"translation": slice(3, 6), "rotation": slice(0, 3)}
+
+
+def check_e_max(e_max: float) -> float:
+    """Validate the error threshold ``e_max`` (> 0, finite)."""
+    try:
+        value = float(e_max)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"e_max={e_max!r} must be a positive number [m or rad]") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise InvalidParameterError(f"e_max={e_max!r} must be a positive finite number [m or rad]")
+    return value
+
+
+@dataclass(frozen=True)
+class LinearErrorModel:
+    """End-effector error as a linear function of the clearance screws.
+
+    Attributes:
+        matrix: ``(6, 6n)`` map from stacked screws ``[dr; dt]`` to ``[dp_r; dp_t]``.
+        clearances: Means and covs of the clearance parameters, and actuators.
+        actuator_matrix: ``(6, n_a)`` map from actuator errors to ``dp``.
+        note: Free text on how the map was built (pose, rule), for reports.
+    """
+
+    matrix: np.ndarray = field(repr=False)
+    clearances: ResolvedClearances
+    actuator_matrix: np.ndarray = field(default=None, repr=False)
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        m = np.asarray(self.matrix, dtype=float)
+        n = self.clearances.n_joints
+        if m.shape != (6, 6 * n):
+            raise InvalidParameterError(
+                f"error map has shape {m.shape}; expected (6, {6 * n}) for {n} clearance joints"
+            )
+        na = len(self.clearances.actuated_names)
+        a = np.zeros((6, na)) if self.actuator_matrix is None else np.asarray(self.actuator_matrix, float)
+        if a.shape != (6, na):
+            raise InvalidParameterError(
+                f"actuator map has shape {a.shape}; expected (6, {na}) for {na} actuators"
+            )
+        object.__setattr__(self, "matrix", m)
+        object.__setattr__(self, "actuator_matrix", a)
+
+    @property
+    def dim(self) -> int:
+        """Dimension of standard-normal space."""
+        return self.clearances.dim
+
+    def errors(self, u: np.ndarray) -> np.ndarray:
+        """End-effector errors ``(N, 6)`` for standard normals ``(N, dim)``."""
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        screws = self.clearances.screws(u).reshape(u.shape[0], -1)
+        out = screws @ self.matrix.T
+        if self.actuator_matrix.shape[1]:
+            out += self.clearances.actuator_errors(u) @ self.actuator_matrix.T
+        return out
+
+
+@dataclass(frozen=True)
+class ClearanceLimitState:
+    """``g(u) = e_max - e_T(u)`` with exact derivatives.
+
+    Attributes:
+        model: The linear error model at one pose.
+        e_max: Admissible error in [m] (translation) or [rad] (rotation).
+        component: ``"translation"`` (``e_T = ||dp_t||``) or ``"rotation"``.
+    """
+
+    model: LinearErrorModel
+    e_max: float = 1e-3
+    component: str = "translation"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "e_max", check_e_max(self.e_max))
+        if self.component not in COMPONENTS:
+            raise InvalidParameterError(
+                f"component={self.component!r} is not valid; valid: {sorted(COMPONENTS)}"
+            )
+
+    # -- structure -------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        """Dimension of ``u``."""
+        return self.model.dim
+
+    @property
+    def clearances(self) -> ResolvedClearances:
+        """The resolved clearance parameters."""
+        return self.model.clearances
+
+    @property
+    def rows(self) -> np.ndarray:
+        """``(3, 6n)`` rows of the error map that ``e_T`` measures."""
+        return self.model.matrix[COMPONENTS[self.component]]
+
+    @property
+    def actuator_rows(self) -> np.ndarray:
+        """``(3, n_a)`` rows of the actuator map that ``e_T`` measures."""
+        return self.model.actuator_matrix[COMPONENTS[self.component]]
+
+    @property
+    def angle_indices(self) -> np.ndarray:
+        """Positions in ``u`` of the clearance angles ``g_j`` (one per joint)."""
+        return 5 * np.arange(self.clearances.n_joints) + 2
+
+    @property
+    def gaussian_indices(self) -> np.ndarray:
+        """Positions in ``u`` of the inputs the error is linear in, given the angles."""
+        mask = np.ones(self.dim, dtype=bool)
+        mask[self.angle_indices] = False
+        return np.flatnonzero(mask)
+
+    # -- values ----------------------------------------------------------------
+    @cached_property
+    def _folded(self) -> tuple[np.ndarray, ...]:
+        """The error map with the clearance means and covs folded in (fast path).
+
+        ``err = [w1 c, w1 s, w3 c, w3 s] @ K + u @ G + const`` with ``w = 1 + cov xi``,
+        ``c, s = cos g, sin g``: only the angles need the non-linear part.
+        """
+        res = self.clearances
+        n = res.n_joints
+        b = self.rows.reshape(3, n, 6)
+        m, k = res.means, res.means * res.cov[:, None]
+        kmat = np.concatenate([(b[:, :, 0] * m[:, 1]).T, (b[:, :, 1] * m[:, 1]).T,
+                               (b[:, :, 3] * m[:, 3]).T, (b[:, :, 4] * m[:, 3]).T])
+        gmat = np.zeros((self.dim, 3))
+        gmat[5 * np.arange(n)] = (b[:, :, 2] * k[:, 0]).T
+        gmat[5 * np.arange(n) + 4] = (b[:, :, 5] * k[:, 4]).T
+        gmat[5 * n :] = (self.actuator_rows * res.sigma_q).T
+        const = (b[:, :, 2] * m[:, 0] + b[:, :, 5] * m[:, 4]).sum(axis=1)
+        return kmat, gmat, const, m[:, 2].copy(), k[:, 2].copy(), res.cov.copy()
+
+    def errors(self, u: np.ndarray) -> np.ndarray:
+        """The measured error vector ``(N, 3)`` for ``u`` of shape ``(N, dim)``."""
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        kmat, gmat, const, g_mean, g_scale, cov = self._folded
+        n = self.clearances.n_joints
+        x = u[:, : 5 * n].reshape(u.shape[0], n, 5)
+        g = x[:, :, 2] * g_scale
+        g += g_mean
+        c, s = np.cos(g), np.sin(g)
+        w1 = x[:, :, 1] * cov
+        w1 += 1.0
+        w3 = x[:, :, 3] * cov
+        w3 += 1.0
+        feats = np.concatenate([w1 * c, w1 * s, w3 * c, w3 * s], axis=1)
+        out = feats @ kmat
+        out += u @ gmat
+        out += const
+        return out
+
+    def e_t(self, u: np.ndarray) -> np.ndarray:
+        """Performance ``e_T(u)`` ``(N,)``."""
+        return np.linalg.norm(self.errors(u), axis=1)
+
+    def value(self, u: np.ndarray) -> np.ndarray:
+        """``g(u) = e_max - e_T(u)``; failure where ``g < 0``. Shape ``(N,)``."""
+        return self.e_max - self.e_t(u)
+
+    # -- derivatives -----------------------------------------------------------
+    def _screw_jacobian(self, u: np.ndarray) -> np.ndarray:
+        """``d de / d u`` per joint: ``(n, 6, 5)`` at one point ``u`` (dim,)."""
+        res = self.clearances
+        n = res.n_joints
+        xi = u[: 5 * n].reshape(n, 5)
+        scale = res.means * res.cov[:, None]  # dp_k / dxi_k
+        p = res.means * (1.0 + res.cov[:, None] * xi)
+        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+        d = np.zeros((n, 6, 5))
+        d[:, 2, 0] = scale[:, 0]
+        d[:, 0, 1] = scale[:, 1] * c
+        d[:, 1, 1] = scale[:, 1] * s
+        d[:, 0, 2] = -scale[:, 2] * p[:, 1] * s
+        d[:, 1, 2] = scale[:, 2] * p[:, 1] * c
+        d[:, 3, 2] = -scale[:, 2] * p[:, 3] * s
+        d[:, 4, 2] = scale[:, 2] * p[:, 3] * c
+        d[:, 3, 3] = scale[:, 3] * c
+        d[:, 4, 3] = scale[:, 3] * s
+        d[:, 5, 4] = scale[:, 4]
+        return d
+
+    def error_jacobian(self, u: np.ndarray) -> np.ndarray:
+        """``d errors / d u``: ``(3, dim)`` at one point ``u``."""
+        u = np.asarray(u, dtype=float).ravel()
+        res = self.clearances
+        n = res.n_joints
+        d = self._screw_jacobian(u)
+        b = self.rows.reshape(3, n, 6)
+        jac = np.zeros((3, self.dim))
+        jac[:, : 5 * n] = np.einsum("rjk,jkl->rjl", b, d).reshape(3, 5 * n)
+        if self.actuator_rows.shape[1]:
+            jac[:, 5 * n :] = self.actuator_rows * res.sigma_q
+        return jac
+
+    def gradient(self, u: np.ndarray) -> np.ndarray:
+        """``grad g(u)`` ``(dim,)`` (exact, from the chain rule)."""
+        u = np.asarray(u, dtype=float).ravel()
+        e = self.errors(u[None])[0]
+        norm = np.linalg.norm(e)
+        jac = self.error_jacobian(u)
+        if norm == 0.0:
+            return np.zeros(self.dim)
+        return -(e @ jac) / norm
+
+    def hessian(self, u: np.ndarray) -> np.ndarray:
+        """``Hess g(u)`` ``(dim, dim)`` (exact)."""
+        u = np.asarray(u, dtype=float).ravel()
+        res = self.clearances
+        n = res.n_joints
+        e = self.errors(u[None])[0]
+        norm = np.linalg.norm(e)
+        jac = self.error_jacobian(u)
+        if norm == 0.0:
+            raise InvalidParameterError("the Hessian of e_T is undefined where the error is zero")
+        # second derivatives of the screws: only within a joint, only via the angle
+        xi = u[: 5 * n].reshape(n, 5)
+        scale = res.means * res.cov[:, None]
+        p = res.means * (1.0 + res.cov[:, None] * xi)
+        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+        b = self.rows.reshape(3, n, 6)
+        w = np.einsum("r,rjk->jk", e, b)  # e^T B_j, (n, 6)
+        second = np.zeros((self.dim, self.dim))
+        for j in range(n):
+            h = np.zeros((5, 5))
+            s1, s2, s3 = scale[j, 1], scale[j, 2], scale[j, 3]
+            # d2/dxi1 dxi2 of [p1 c, p1 s] = s1 s2 [-s, c]
+            h[1, 2] = h[2, 1] = s1 * s2 * (w[j, 0] * -s[j] + w[j, 1] * c[j])
+            # d2/dxi3 dxi2 of [p3 c, p3 s]
+            h[3, 2] = h[2, 3] = s3 * s2 * (w[j, 3] * -s[j] + w[j, 4] * c[j])
+            # d2/dxi2^2
+            h[2, 2] = s2**2 * (
+                -p[j, 1] * (w[j, 0] * c[j] + w[j, 1] * s[j])
+                - p[j, 3] * (w[j, 3] * c[j] + w[j, 4] * s[j])
+            )
+            second[5 * j : 5 * j + 5, 5 * j : 5 * j + 5] = h
+        je = jac.T @ e
+        hess_et = (jac.T @ jac + second) / norm - np.outer(je, je) / norm**3
+        return -hess_et
+
+    # -- conditional structure (exact method) ------------------------------------
+    def conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean ``(N, 3)`` and covariance ``(N, 3, 3)`` of the error given the angles.
+
+        Given the clearance angles ``g_j`` (through their standard normals
+        ``angle_u``, ``(N, n)``), every screw is affine in the other four Gaussian
+        parameters of its joint, and the actuator errors are Gaussian: the error is
+        Gaussian.
+        """
+        res = self.clearances
+        n = res.n_joints
+        angle_u = np.atleast_2d(np.asarray(angle_u, dtype=float))
+        g = res.means[:, 2] * (1.0 + res.cov * angle_u)  # (N, n)
+        c, s = np.cos(g), np.sin(g)
+        b = self.rows.reshape(3, n, 6)
+        m = res.means
+        sd = res.means * res.cov[:, None]
+        # mean screw given the angle
+        mean_screw = np.stack(
+            [m[:, 1] * c, m[:, 1] * s, np.broadcast_to(m[:, 0], c.shape),
+             m[:, 3] * c, m[:, 3] * s, np.broadcast_to(m[:, 4], c.shape)], axis=-1)
+        mean = np.einsum("rjk,njk->nr", b, mean_screw)
+        # columns of the linear part for (Bz, Bxy, bxy, bz), each (N, n, 3)
+        col_bz = np.broadcast_to((b[:, :, 2] * sd[:, 0]).T, c.shape + (3,))
+        col_bxy = (b[:, :, 0].T * c[..., None] + b[:, :, 1].T * s[..., None]) * sd[:, 1, None]
+        col_sxy = (b[:, :, 3].T * c[..., None] + b[:, :, 4].T * s[..., None]) * sd[:, 3, None]
+        col_sz = np.broadcast_to((b[:, :, 5] * sd[:, 4]).T, c.shape + (3,))
+        cov = np.zeros((angle_u.shape[0], 3, 3))
+        for col in (col_bz, col_bxy, col_sxy, col_sz):
+            cov += np.einsum("nja,njb->nab", col, col)
+        if self.actuator_rows.shape[1]:
+            a = self.actuator_rows * res.sigma_q
+            cov += a @ a.T
+        return mean, cov
+
+
+def serial_error_model(
+    model: pin.Model,
+    data: pin.Data,
+    q: Sequence[float] | np.ndarray,
+    frame: str | int,
+    clearance: ClearanceSpec | None = None,
+    *,
+    include_prismatic: Sequence[str] | None = None,
+) -> LinearErrorModel:
+    """The :class:`LinearErrorModel` of a serial arm at configuration ``q``.
+
+    Args:
+        model: Pinocchio model (any tree; the chain supporting ``frame`` is used).
+        data: Its data (overwritten).
+        q: Configuration.
+        frame: End-effector frame name or index.
+        clearance: Clearance spec (default: the paper's values, CONVENTIONS 4).
+            Prismatic joints get a clearance only when the spec names them.
+        include_prismatic: Override which prismatic joints carry a clearance.
+    """
+    spec = clearance or ClearanceSpec()
+    include = tuple(spec.joints) if include_prismatic is None else tuple(include_prismatic)
+    fid = frame_id(model, frame)
+    joints = clearance_joints(model, fid, include=[n for n in include if model.existJointName(n)])
+    matrix = error_map(model, data, q, fid, joints=joints)
+    res = spec.resolve([j.name for j in joints])
+    return LinearErrorModel(matrix=matrix, clearances=res,
+                            note=f"serial chain to frame {model.frames[fid].name!r}")
+
+
+def clearance_limit_state(
+    model: pin.Model,
+    data: pin.Data,
+    q: Sequence[float] | np.ndarray,
+    frame: str | int,
+    clearance: ClearanceSpec | None = None,
+    *,
+    e_max: float = 1e-3,
+    component: str = "translation",
+) -> ClearanceLimitState:
+    """The limit state of a serial arm at ``q`` (see :func:`serial_error_model`)."""
+    return ClearanceLimitState(
+        serial_error_model(model, data, q, frame, clearance), e_max=e_max, component=component
+    )
