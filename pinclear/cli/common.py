@@ -41,10 +41,12 @@ def parse_floats(text: str, what: str = "q") -> list[float]:
 
 def add_clearance_args(p: argparse.ArgumentParser) -> None:
     """``--clearances FILE.toml``, ``--cov C``, ``--e-max E``, ``--component``."""
-    p.add_argument("--clearances", metavar="FILE.toml", help="clearance spec (TOML); default: the paper's values")
+    p.add_argument("--clearances", metavar="FILE.toml",
+                   help="clearance spec (TOML); default: the paper's values")
     p.add_argument("--cov", type=float, default=None,
                    help=f"coefficient of variation of every clearance parameter (default {DEFAULT_COV:.4g})")
-    p.add_argument("--e-max", type=float, default=1e-3, help="admissible error [m] (rotation: [rad]); default 1e-3")
+    p.add_argument("--e-max", type=float, default=1e-3,
+                   help="admissible error [m] (rotation: [rad]); default 1e-3")
     p.add_argument("--component", choices=["translation", "rotation"], default="translation",
                    help="e_T = ||dp_t|| (default) or ||dp_r||")
 

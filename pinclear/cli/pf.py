@@ -54,7 +54,8 @@ def _limit_state(args: argparse.Namespace, spec):
         from .. import closed
     except ImportError:
         closed = None
-    if closed is not None and closed.is_closed_chain(args.target):
+    is_closed = getattr(closed, "is_closed_chain", None)
+    if is_closed is not None and is_closed(args.target):
         ls, info = closed.cli_limit_state(
             args.target, frame=args.frame, q_or_point=q, clearance=spec, e_max=args.e_max,
             component=args.component, rule=args.rule,

@@ -43,7 +43,9 @@ def resolve_seed(seed: int | None, rng: np.random.Generator | None) -> tuple[np.
     return np.random.default_rng(int(seed)), int(seed)
 
 
-def _check_counts(n_samples, target_cov, max_samples, chunk_size) -> tuple[int | None, float | None, int, int]:
+def _check_counts(
+    n_samples, target_cov, max_samples, chunk_size
+) -> tuple[int | None, float | None, int, int]:
     if n_samples is not None and target_cov is not None:
         raise InvalidParameterError("give either n_samples or target_cov, not both")
     if n_samples is None and target_cov is None:
