@@ -6,7 +6,7 @@ import argparse
 import inspect
 import math
 
-from ..errors import InvalidParameterError, PinclearError, UnknownFrameError
+from ..errors import InvalidParameterError, UnknownFrameError
 from ..reliability import METHODS, ReliabilityResult, get_method
 from .common import (
     add_clearance_args,
@@ -14,6 +14,7 @@ from .common import (
     clearance_from_args,
     parse_floats,
     print_json,
+    progress_enabled,
 )
 
 __all__ = ["add_parser", "run"]
@@ -92,7 +93,30 @@ def _method_options(args: argparse.Namespace, func) -> dict:
         options["seed"] = args.seed
     if "clearance" in accepted:
         options["clearance"] = args._spec
+    if "progress" in accepted and progress_enabled(args):
+        options["progress"] = _ProgressBar()
     return options
+
+
+class _ProgressBar:
+    """``progress(done, total)`` callback drawing a tqdm bar on stderr."""
+
+    def __init__(self) -> None:
+        self._bar = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, unit="sample", unit_scale=True, leave=False)
+        self._bar.update(done - self._bar.n)
+        if done >= total:
+            self.close()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 def _fmt(x: float | None) -> str:
@@ -146,8 +170,9 @@ def run(args: argparse.Namespace) -> int:
     options = _method_options(args, func)
     try:
         res = func(ls, **options)
-    except PinclearError:
-        raise
+    finally:
+        if isinstance(options.get("progress"), _ProgressBar):
+            options["progress"].close()
     if args.json:
         out = res.to_dict()
         out.update({k: v for k, v in info.items() if isinstance(v, (str, int, float, bool))})

@@ -18,7 +18,7 @@ from ..errors import InvalidParameterError, ReliabilityError
 from ..limit_state import ClearanceLimitState
 from .result import Diagnostics, ReliabilityResult, wilson_interval
 
-__all__ = ["monte_carlo", "monte_carlo_batch", "resolve_seed"]
+__all__ = ["monte_carlo", "monte_carlo_batch", "pf_batch", "resolve_seed"]
 
 DEFAULT_SAMPLES = 100_000
 DEFAULT_CHUNK = 1 << 13  # fits in cache: faster than larger chunks
@@ -99,6 +99,7 @@ def monte_carlo(
     rng: np.random.Generator | None = None,
     chunk_size: int = DEFAULT_CHUNK,
     clearance=None,
+    progress=None,
 ) -> ReliabilityResult:
     """Monte Carlo ``p_f`` at one pose.
 
@@ -113,6 +114,7 @@ def monte_carlo(
         chunk_size: Samples per vectorised chunk (memory bound); does not change
             the answer.
         clearance: The spec, recorded in the result.
+        progress: Optional callable ``progress(n_done, n_limit)`` after each chunk.
     """
     n_samples, target_cov, max_samples, chunk_size = _check_counts(
         n_samples, target_cov, max_samples, chunk_size)
@@ -126,6 +128,8 @@ def monte_carlo(
         err = limit_state.errors(gen.standard_normal((k, limit_state.dim)))
         failures += int(np.count_nonzero(np.einsum("ij,ij->i", err, err) > e2))
         done += k
+        if progress is not None:
+            progress(done, limit)
         if target_cov is not None and failures > 0:
             p = failures / done
             if math.sqrt((1.0 - p) / (done * p)) <= target_cov:
@@ -193,3 +197,48 @@ def monte_carlo_batch(
     seconds = (time.perf_counter() - start) / npose
     return [_result(ls, int(f), done, seconds, seed_used, None, clearance)
             for ls, f in zip(limit_states, failures, strict=True)]
+
+
+def pf_batch(
+    model,
+    data,
+    qs,
+    frame,
+    *,
+    clearance=None,
+    e_max: float = 1e-3,
+    cov: float | None = None,
+    n_samples: int = 20_000,
+    seed: int | None = 0,
+    component: str = "translation",
+) -> np.ndarray:
+    """Monte Carlo ``p_f`` of a serial arm at many configurations, as an array.
+
+    A thin convenience over :func:`monte_carlo_batch` for code that only wants the
+    numbers (viewers, maps). All poses share the same samples.
+
+    Args:
+        model: Pinocchio model.
+        data: Its data (overwritten).
+        qs: Configurations ``(P, nq)``.
+        frame: End-effector frame name or index.
+        clearance: Clearance spec (default: the paper's).
+        e_max: Admissible error in [m] or [rad].
+        cov: If given, overrides every joint's coefficient of variation.
+        n_samples: Samples (shared by all poses).
+        seed: Seed of the generator.
+        component: ``"translation"`` or ``"rotation"``.
+
+    Returns:
+        ``(P,)`` failure probabilities.
+    """
+    from ..clearance import ClearanceSpec
+    from ..limit_state import clearance_limit_state
+
+    spec = clearance or ClearanceSpec()
+    if cov is not None:
+        spec = spec.with_cov(cov)
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    states = [clearance_limit_state(model, data, q, frame, spec, e_max=e_max, component=component)
+              for q in qs]
+    return np.array([r.p_f for r in monte_carlo_batch(states, n_samples=n_samples, seed=seed)])

@@ -1,0 +1,218 @@
+"""Perceptual colour maps for workspace values (viridis, linear or logarithmic).
+
+``p_f`` spans decades and is often exactly 0 at safe poses (no Monte Carlo sample
+failed), so the logarithmic scale clips every value below a *floor* to the floor and
+says so in its legend text; nothing is silently dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import VisualizationError
+
+__all__ = [
+    "BadValuesError",
+    "ColorScale",
+    "color_scale",
+    "format_value",
+]
+
+#: Default number of decades a log scale spans at most below its maximum.
+DEFAULT_MAX_DECADES = 6.0
+
+
+class BadValuesError(VisualizationError, ValueError):
+    """Values to colour are NaN, infinite, negative on a log scale, or mis-shaped."""
+
+
+def format_value(x: float) -> str:
+    """Short human-readable number for legends (``1.2e-04``, ``0.35``, ``0``)."""
+    if x == 0.0:
+        return "0"
+    if 1e-2 <= abs(x) < 1e4:
+        return f"{x:.3g}"
+    return f"{x:.2e}"
+
+
+@dataclass(frozen=True)
+class ColorScale:
+    """A mapping from values to viridis colours.
+
+    Attributes:
+        vmin: Value drawn with the darkest colour (the floor on a log scale).
+        vmax: Value drawn with the brightest colour.
+        log: True for a base-10 logarithmic scale.
+        floor: On a log scale, values below it (including 0) are drawn as ``floor``;
+            None on a linear scale.
+        label: What the values are (``"p_f"``, ``"dexterity"``).
+        cmap: Matplotlib colour-map name.
+        n_clipped: How many of the values the scale was built from lie below the floor.
+    """
+
+    vmin: float
+    vmax: float
+    log: bool = False
+    floor: float | None = None
+    label: str = "value"
+    cmap: str = "viridis"
+    n_clipped: int = 0
+
+    def __post_init__(self):
+        for key in ("vmin", "vmax"):
+            v = getattr(self, key)
+            if not math.isfinite(v):
+                raise BadValuesError(f"ColorScale {key}={v!r} must be finite")
+        if self.vmax < self.vmin:
+            raise BadValuesError(f"ColorScale vmax={self.vmax!r} must be >= vmin={self.vmin!r}")
+        if self.log:
+            if self.floor is None or not (self.floor > 0.0):
+                raise BadValuesError(f"a log ColorScale needs a floor > 0; got floor={self.floor!r}")
+            if self.vmin <= 0.0:
+                raise BadValuesError(f"a log ColorScale needs vmin > 0; got vmin={self.vmin!r}")
+        import matplotlib
+
+        if self.cmap not in matplotlib.colormaps:
+            raise VisualizationError(
+                f'colour map "{self.cmap}" is not a matplotlib colour map; '
+                f"try one of ['viridis', 'magma', 'plasma', 'cividis', 'inferno']"
+            )
+
+    def normalize(self, values) -> np.ndarray:
+        """Positions in [0, 1] along the colour map (0.5 everywhere for a constant scale).
+
+        Raises:
+            BadValuesError: NaN or infinite values, or negative values on a log scale.
+        """
+        v = _check_values(values, log=self.log)
+        if self.log:
+            v = np.log10(np.maximum(v, self.floor))
+            lo, hi = math.log10(self.vmin), math.log10(self.vmax)
+        else:
+            lo, hi = self.vmin, self.vmax
+        if hi <= lo:
+            return np.full(v.shape, 0.5)
+        return np.clip((v - lo) / (hi - lo), 0.0, 1.0)
+
+    def rgb(self, values) -> np.ndarray:
+        """Colours ``(P, 3)`` in [0, 1] (sRGB) for ``values`` ``(P,)``."""
+        import matplotlib
+
+        return np.asarray(matplotlib.colormaps[self.cmap](self.normalize(values))[:, :3])
+
+    def ramp(self, n: int = 64) -> np.ndarray:
+        """``n`` colours ``(n, 3)`` from the bottom to the top of the scale (legends)."""
+        import matplotlib
+
+        return np.asarray(matplotlib.colormaps[self.cmap](np.linspace(0.0, 1.0, n))[:, :3])
+
+    def ticks(self, n: int = 5) -> list[tuple[float, float]]:
+        """``(position in [0, 1], value)`` pairs for legend tick marks."""
+        if self.vmax <= self.vmin:
+            return [(0.5, self.vmin)]
+        if self.log:
+            lo, hi = math.log10(self.vmin), math.log10(self.vmax)
+            return [(t, 10.0 ** (lo + t * (hi - lo))) for t in np.linspace(0.0, 1.0, n)]
+        return [(t, self.vmin + t * (self.vmax - self.vmin)) for t in np.linspace(0.0, 1.0, n)]
+
+    def describe(self) -> str:
+        """One line for legends: range, scale and what happened to small values."""
+        scale = "log10 scale" if self.log else "linear scale"
+        text = f"{self.label}: {format_value(self.vmin)} .. {format_value(self.vmax)} ({scale}"
+        if self.vmax <= self.vmin:
+            text += ", constant"
+        text += ")"
+        if self.log:
+            text += f"; values < {format_value(self.floor)} (incl. 0) drawn at the floor"
+            text += f" [{self.n_clipped} clipped]"
+        return text
+
+
+def _check_values(values, *, log: bool) -> np.ndarray:
+    try:
+        v = np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise BadValuesError(f"values must be numbers; got {type(values).__name__}") from exc
+    if v.ndim != 1:
+        raise BadValuesError(f"values must be a 1-D array (P,); got shape {v.shape}")
+    bad = ~np.isfinite(v)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise BadValuesError(
+            f"values must be finite; value[{i}]={float(v[i])!r} ({int(bad.sum())} non-finite of {v.size})"
+        )
+    if log and (v < 0).any():
+        i = int(np.flatnonzero(v < 0)[0])
+        raise BadValuesError(
+            f"a log colour scale needs values >= 0; value[{i}]={float(v[i])!r} "
+            "(use log_scale=False for signed values)"
+        )
+    return v
+
+
+def color_scale(
+    values,
+    *,
+    log: bool = True,
+    floor: float | None = None,
+    label: str = "value",
+    vmin: float | None = None,
+    vmax: float | None = None,
+    max_decades: float = DEFAULT_MAX_DECADES,
+    cmap: str = "viridis",
+) -> ColorScale:
+    """Build the :class:`ColorScale` that spans ``values``.
+
+    Args:
+        values: The values to colour, shape (P,); finite, and >= 0 on a log scale.
+        log: Logarithmic (base 10) scale, the right one for ``p_f``.
+        floor: Log scale only: smallest value drawn distinctly; values below it (and 0)
+            are drawn at the floor. Default: the smallest positive value, but at most
+            ``max_decades`` decades below the largest; ``10**-max_decades`` when no
+            value is positive.
+        label: Name of the quantity for the legend.
+        vmin: Bottom of a linear scale (default ``min(values)``); ignored on a log scale.
+        vmax: Top of the scale (default ``max(values)``).
+        max_decades: Largest span of a default log scale, in decades.
+        cmap: Matplotlib colour-map name.
+
+    Returns:
+        The scale; ``scale.rgb(values)`` gives the colours.
+
+    Raises:
+        BadValuesError: empty, non-finite or (log) negative values, or a bad floor.
+    """
+    v = _check_values(values, log=log)
+    if v.size == 0:
+        raise BadValuesError("values is empty; give at least one value to colour")
+    if not (max_decades > 0 and math.isfinite(max_decades)):
+        raise BadValuesError(f"max_decades={max_decades!r} must be a finite number > 0")
+    if not log:
+        lo = float(v.min()) if vmin is None else float(vmin)
+        hi = float(v.max()) if vmax is None else float(vmax)
+        return ColorScale(lo, hi, log=False, label=label, cmap=cmap)
+    pos = v[v > 0]
+    top = float(pos.max()) if pos.size else 0.0
+    if vmax is not None:
+        top = float(vmax)
+    if floor is None:
+        if top > 0:
+            floor = max(float(pos.min()) if pos.size else top, top * 10.0 ** (-max_decades))
+            floor = min(floor, top)
+        else:
+            floor = 10.0 ** (-max_decades)
+    elif not (math.isfinite(floor) and floor > 0):
+        raise BadValuesError(f"floor={floor!r} must be a finite number > 0 [same unit as values]")
+    top = max(top, floor)
+    return ColorScale(
+        float(floor),
+        top,
+        log=True,
+        floor=float(floor),
+        label=label,
+        cmap=cmap,
+        n_clipped=int((v < floor).sum()),
+    )

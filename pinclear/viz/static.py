@@ -1,0 +1,164 @@
+"""Standalone meshcat pages: viewer javascript, recorded commands, legend overlay.
+
+meshcat 0.3.2 builds its static page on the *server* (``get_scene``). This module
+builds the same page offline: the bundled ``viewer/dist/main.min.js`` inlined, then
+every recorded command as base64 msgpack handed to ``viewer.handle_command_bytearray``
+in order, then an HTML overlay with the title and colour legend. The page needs no
+server and no network.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import os
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+from ..errors import VisualizationError
+from .colors import ColorScale, format_value
+
+__all__ = [
+    "legend_html",
+    "static_page",
+    "viewer_js",
+    "write_text_atomic",
+]
+
+
+@lru_cache(maxsize=1)
+def viewer_js() -> str:
+    """The meshcat viewer bundle (``main.min.js``) shipped with the meshcat package."""
+    import meshcat
+
+    path = Path(meshcat.viewer_assets_path()) / "dist" / "main.min.js"
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise VisualizationError(
+            f"meshcat's viewer bundle {path} cannot be read ({exc}); reinstall it with "
+            "`pip install --force-reinstall meshcat`"
+        ) from exc
+
+
+def legend_html(scale: ColorScale | None, lines: list[str]) -> str:
+    """An overlay ``<div>`` with text lines and, if given, a colour bar with ticks.
+
+    Args:
+        scale: The colour scale of the cloud, or None for text only.
+        lines: Lines of text shown above the bar (robot, e_max, cov, method, ...).
+    """
+    parts = ['<div id="pinclear-legend">']
+    for line in lines:
+        parts.append(f'<div class="pl-line">{html.escape(line)}</div>')
+    if scale is not None:
+        stops = ", ".join(
+            f"rgb({int(round(255 * r))},{int(round(255 * g))},{int(round(255 * b))}) {100 * i / 63:.1f}%"
+            for i, (r, g, b) in enumerate(scale.ramp(64))
+        )
+        parts.append(f'<div class="pl-bar" style="background: linear-gradient(to right, {stops});"></div>')
+        parts.append('<div class="pl-ticks">')
+        for t, v in scale.ticks(5 if scale.vmax > scale.vmin else 1):
+            parts.append(f'<span style="left: {100 * t:.1f}%">{html.escape(format_value(v))}</span>')
+        parts.append("</div>")
+        parts.append(f'<div class="pl-line pl-scale">{html.escape(scale.describe())}</div>')
+    parts.append("</div>")
+    return "\n".join(parts)
+
+
+_STYLE = """
+body { margin: 0; }
+#meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
+#pinclear-legend { position: absolute; left: 8px; top: 8px; max-width: 46vw;
+  background: rgba(255,255,255,0.88); color: #111; font: 12px/1.35 sans-serif;
+  padding: 6px 26px 6px 26px; border-radius: 4px; z-index: 10; pointer-events: none; }
+#pinclear-legend .pl-bar { height: 12px; margin-top: 6px; width: 220px; }
+#pinclear-legend .pl-ticks { position: relative; height: 14px; width: 220px; font-size: 10px; }
+#pinclear-legend .pl-ticks span { position: absolute; transform: translateX(-50%);
+  white-space: nowrap; }
+#pinclear-legend .pl-scale { font-size: 10px; margin-top: 2px; }
+"""
+
+
+def static_page(commands: list[bytes], *, title: str, overlay: str = "") -> str:
+    """A complete standalone HTML page replaying ``commands`` in a meshcat viewer.
+
+    Args:
+        commands: msgpack-packed meshcat commands, in drawing order.
+        title: Page title (escaped here).
+        overlay: Raw HTML placed over the viewer (e.g. :func:`legend_html`).
+    """
+    blobs = ",\n".join('"' + base64.b64encode(c).decode("ascii") + '"' for c in commands)
+    return f"""<!DOCTYPE html>
+<html>
+<head>
+<meta charset="utf-8">
+<title>{html.escape(title)}</title>
+<style>{_STYLE}</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+{overlay}
+<script>
+{viewer_js()}
+</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+var pinclearCommands = [
+{blobs}
+];
+for (var i = 0; i < pinclearCommands.length; i++) {{
+  var s = atob(pinclearCommands[i]);
+  var bytes = new Uint8Array(s.length);
+  for (var k = 0; k < s.length; k++) {{ bytes[k] = s.charCodeAt(k); }}
+  viewer.handle_command_bytearray(bytes);
+}}
+document.title = {_js_string(title)};
+</script>
+</body>
+</html>
+"""
+
+
+def _js_string(text: str) -> str:
+    import json
+
+    return json.dumps(text).replace("</", "<\\/")
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file renamed into place.
+
+    A reader never sees a half-written file; on any error the temporary file is
+    removed and the old file (if any) is left untouched.
+
+    Raises:
+        VisualizationError: the directory does not exist or is not writable.
+    """
+    path = Path(path).expanduser()
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise VisualizationError(
+            f'cannot write "{path}": directory "{directory}" does not exist (create it first)'
+        )
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise VisualizationError(f'cannot write "{path}": {exc}') from exc
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        if isinstance(exc, OSError):
+            raise VisualizationError(f'cannot write "{path}": {exc}') from exc
+        raise
+    return path
