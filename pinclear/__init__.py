@@ -24,7 +24,9 @@ from .clearance import (
     load_clearance_toml,
     parse_clearance_toml,
 )
+from .design import SweepResult, sweep
 from .errors import PinclearError
+from .indices import GriResult, gci, gri, local_dexterity, workspace_gri
 from .limit_state import (
     ClearanceLimitState,
     LinearErrorModel,
@@ -34,8 +36,18 @@ from .limit_state import (
 from .models import DHRow, dh_urdf, paper_3r_urdf
 from .propagation import clearance_joints, error_map, exact_error, exact_errors
 from .reliability import DesignPoint, Diagnostics, ReliabilityResult, estimate
-from .reliability.mc import monte_carlo, monte_carlo_batch
+from .reliability.mc import monte_carlo, monte_carlo_batch, pf_batch
 from .robots import Robot, load_robot
+from .workspace import (
+    Box,
+    JointBox,
+    PointSet,
+    SerialMechanism,
+    Sphere,
+    TorusPart,
+    Trajectory,
+    paper_3r_torus,
+)
 
 try:
     __version__ = version("pinclear")
@@ -43,18 +55,27 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+source"
 
 __all__ = [
+    "Box",
     "ClearanceLimitState",
     "ClearanceSpec",
     "DEFAULT_COV",
     "DHRow",
     "DesignPoint",
     "Diagnostics",
+    "GriResult",
+    "JointBox",
     "JointClearance",
     "LinearErrorModel",
     "PinclearError",
+    "PointSet",
     "ReliabilityResult",
     "ResolvedClearances",
     "Robot",
+    "SerialMechanism",
+    "Sphere",
+    "SweepResult",
+    "TorusPart",
+    "Trajectory",
     "__version__",
     "clearance_joints",
     "clearance_limit_state",
@@ -64,11 +85,18 @@ __all__ = [
     "exact_error",
     "exact_errors",
     "failure_probability",
+    "gci",
+    "gri",
     "load_clearance_toml",
     "load_robot",
+    "local_dexterity",
     "monte_carlo",
     "monte_carlo_batch",
+    "paper_3r_torus",
     "paper_3r_urdf",
     "parse_clearance_toml",
+    "pf_batch",
     "serial_error_model",
+    "sweep",
+    "workspace_gri",
 ]

@@ -31,6 +31,7 @@ __all__ = [
     "COMPONENTS",
     "ClearanceLimitState",
     "LinearErrorModel",
+    "check_e_max",
     "clearance_limit_state",
     "serial_error_model",
 ]

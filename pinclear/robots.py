@@ -85,7 +85,7 @@ class Robot:
         try:
             full = pin.buildModelFromUrdf(str(self.urdf_path))
             geom = pin.buildGeomFromUrdf(
-                full, str(self.urdf_path), pin.GeometryType.VISUAL, list(self.package_dirs)
+                full, str(self.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(self.package_dirs)
             )
         except (RuntimeError, ValueError):
             return None

@@ -1,0 +1,185 @@
+"""The paper's Table 2 study for the 3R arm: p_f at 11 poses by every method.
+
+The paper's figure with its poses (Fig. 4) is missing from the text, so the 11 poses
+below span the arm's workspace in the x-z plane (``theta_1 = 0``, ``y = d_3``) from
+retracted (``theta_3 = 60 deg``, the end effector 8 cm from the base) to fully
+extended (``theta_3 = -90 deg``, 25 cm); ``e_T`` does not depend on ``theta_1``.
+
+Columns: Monte Carlo (1e6 samples, the paper's reference), FORM and SORM as in the
+paper (one search from the origin, nearest design point, Breitung), FORM and SORM
+over every design point (series system), importance sampling (mixture over the design
+points, 1% CoV) and the exact conditional method (if installed), each with wall time
+[s], limit-state evaluations and whether its diagnostics trust it.
+
+Usage::
+
+    python examples/paper_table2.py [out/paper_table2.csv] [--samples N] [--quiet]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from pinclear.errors import ReliabilityError
+from pinclear.limit_state import clearance_limit_state
+from pinclear.reliability import estimate
+from pinclear.robots import load_robot
+
+#: (label, theta_1, theta_2, theta_3) in [deg], retracted to extended.
+POSES = [
+    ("a", 0.0, -90.0, 60.0),
+    ("b", 0.0, 45.0, 30.0),
+    ("c", 0.0, -90.0, 30.0),
+    ("d", 0.0, 0.0, 0.0),
+    ("e", 0.0, -45.0, 0.0),
+    ("f", 0.0, -90.0, 0.0),
+    ("g", 0.0, 45.0, 0.0),
+    ("h", 0.0, 0.0, -30.0),
+    ("i", 0.0, -90.0, -30.0),
+    ("j", 0.0, 0.0, -60.0),
+    ("k", 0.0, -45.0, -90.0),
+]
+
+
+def methods(samples: int) -> list[tuple[str, str, dict]]:
+    """(column, registry name, options) of every column."""
+    return [
+        ("mc", "mc", {"n_samples": samples}),
+        ("form_paper", "form", {"variant": "single", "multi": False}),
+        ("form_multi", "form", {}),
+        ("sorm_paper", "sorm", {"formula": "breitung", "variant": "single", "multi": False}),
+        ("sorm_multi", "sorm", {"formula": "breitung"}),
+        ("is", "is", {"target_cov": 0.01}),
+        ("exact", "exact", {"target_cov": 0.01}),
+    ]
+
+
+def run(samples: int, quiet: bool) -> list[dict]:
+    """All rows of the study."""
+    robot = load_robot("paper_3r")
+    model, data = robot.model, robot.model.createData()
+    fid = model.getFrameId("ee")
+    rows = []
+    cols = methods(samples)
+    try:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(POSES) * len(cols), disable=quiet or not sys.stderr.isatty())
+    except ImportError:  # pragma: no cover
+        bar = None
+    for label, *deg in POSES:
+        q = np.radians(deg)
+        pin.framesForwardKinematics(model, data, q)
+        pos = data.oMf[fid].translation.copy()
+        ls = clearance_limit_state(model, data, q, "ee")
+        row = {"pose": label, "theta1_deg": deg[0], "theta2_deg": deg[1], "theta3_deg": deg[2],
+               "x": pos[0], "y": pos[1], "z": pos[2]}
+        for col, name, opts in cols:
+            try:
+                res = estimate(ls, name, seed=0, **opts)
+            except ReliabilityError as exc:
+                row.update({f"{col}_p_f": None, f"{col}_std_error": None,
+                            f"{col}_seconds": None, f"{col}_evaluations": None,
+                            f"{col}_trusted": None, f"{col}_note": str(exc)[:80]})
+            else:
+                row.update({f"{col}_p_f": res.p_f, f"{col}_std_error": res.std_error,
+                            f"{col}_seconds": res.seconds, f"{col}_evaluations": res.n_evaluations,
+                            f"{col}_trusted": res.diagnostics.trusted,
+                            f"{col}_note": "; ".join(w[:60] for w in res.diagnostics.warnings[:2])})
+            if bar is not None:
+                bar.update()
+        rows.append(row)
+    if bar is not None:
+        bar.close()
+    return rows
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "NO"
+    if isinstance(v, float):
+        return "0" if v == 0 else f"{v:.3g}"
+    return str(v)
+
+
+def reference(row: dict) -> tuple[float | None, str]:
+    """The most accurate trusted estimate of the row: exact, then IS, then MC."""
+    for col in ("exact", "is", "mc"):
+        p = row.get(f"{col}_p_f")
+        if p is not None and row.get(f"{col}_trusted"):
+            return p, col
+    return None, "none"
+
+
+def table(rows: list[dict], samples: int) -> str:
+    """The printed table: p_f, then time and evaluations, then trust."""
+    cols = [c for c, _, _ in methods(samples)]
+    lines = []
+    head = ["pose", "q2,q3 [deg]"] + cols + ["ref"]
+    lines.append("p_f (ratio to the reference in brackets for FORM/SORM; * = untrusted)")
+    lines.append(" | ".join(head))
+    for r in rows:
+        ref, ref_name = reference(r)
+        cells = [r["pose"], f"{r['theta2_deg']:.0f},{r['theta3_deg']:.0f}"]
+        for c in cols:
+            p = r[f"{c}_p_f"]
+            s = _fmt(p)
+            if p is not None and c.startswith(("form", "sorm")) and ref:
+                s += f" ({p / ref:.2g})"
+            if r[f"{c}_trusted"] is False:
+                s += "*"
+            cells.append(s)
+        cells.append(ref_name)
+        lines.append(" | ".join(cells))
+    lines.append("")
+    lines.append("wall time [s] / limit-state evaluations")
+    lines.append(" | ".join(["pose"] + cols))
+    for r in rows:
+        cells = [r["pose"]]
+        for c in cols:
+            t, n = r[f"{c}_seconds"], r[f"{c}_evaluations"]
+            cells.append("n/a" if t is None else f"{t:.3f} / {n}")
+        lines.append(" | ".join(cells))
+    return "\n".join(lines)
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    """Write atomically (temporary file, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out", nargs="?", default="out/paper_table2.csv", type=Path)
+    parser.add_argument("--samples", type=int, default=1_000_000, help="MC samples")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    rows = run(args.samples, args.quiet)
+    write_csv(rows, args.out)
+    print(table(rows, args.samples))
+    print(f"\nwritten {args.out}")
+    missing = [r["pose"] for r in rows if r["exact_p_f"] is None]
+    if missing:
+        print("method 'exact' not available: reference is IS (or MC) where trusted")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,309 @@
+"""Fast Monte Carlo ``p_f`` at many poses on common random numbers.
+
+The clearance samples do not depend on the pose: only the error map does. For a
+linear error model the squared error is a quadratic form in the stacked features
+``z = [screws, actuator errors]`` (``D`` of them)::
+
+    e_T^2 = z^T (R^T R) z = phi(z) . c,   phi(z) = [z_a z_b, a <= b],  c = [Q_aa, 2 Q_ab]
+
+with ``R`` the ``(3, D)`` measured rows of the pose's error map. So ``phi`` is
+computed once per block of samples and one matrix product ``phi @ C`` (``C`` stacks
+the coefficient vectors of a block of poses) gives ``e_T^2`` for every sample and pose
+of the block: no per-pose work and no ``(N, 3P)`` error array. Blocks over samples and
+poses bound the memory (a few MB whatever ``N`` and ``P``).
+
+Precision: the product runs in float32 by default (2x the speed and half the memory
+of float64). Only samples whose ``e_T^2`` lies within a relative ~1e-6 of ``e_max^2``
+can change side; ``benchmarks/bench_gri.py`` measures the difference in counts
+against float64 on the same samples. ``dtype=np.float64`` reproduces
+:func:`pinclear.reliability.mc.monte_carlo` exactly (same seed, same samples).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InvalidParameterError, ReliabilityError
+from .reliability.mc import resolve_seed
+from .reliability.result import Diagnostics, ReliabilityResult, wilson_interval
+
+__all__ = ["BatchCounts", "batch_failure_counts", "check_common_model", "feature_rows"]
+
+#: Default samples per block (the batch-means standard error uses the blocks).
+MAX_BLOCK_SAMPLES = 8192
+MIN_BLOCK_SAMPLES = 256
+#: Poses per matrix product.
+BLOCK_POSES = 512
+#: Above this many features the quadratic form costs more than the 3 linear rows.
+MAX_QUADRATIC_FEATURES = 64
+
+
+def check_common_model(limit_states: Sequence) -> None:
+    """Raise unless all limit states share one clearance model, ``e_max`` and component."""
+    if len(limit_states) == 0:
+        raise ReliabilityError("no limit states given: a batch needs at least one pose")
+    first = limit_states[0]
+    res = first.clearances
+    for k, ls in enumerate(limit_states[1:], start=1):
+        if (ls.dim != first.dim or ls.e_max != first.e_max or ls.component != first.component
+                or not np.array_equal(ls.clearances.means, res.means)
+                or not np.array_equal(ls.clearances.cov, res.cov)
+                or not np.array_equal(ls.clearances.sigma_q, res.sigma_q)):
+            raise ReliabilityError(
+                f"limit state {k} differs from limit state 0 in its clearance model, e_max or "
+                "component; a common-random-number batch needs one model (evaluate different "
+                "models in separate calls)"
+            )
+
+
+def _features(res, u: np.ndarray) -> np.ndarray:
+    """Stacked features ``z = [screws (6n), actuator errors (n_a)]`` ``(N, D)``."""
+    z = res.screws(u).reshape(u.shape[0], -1)
+    if len(res.actuated_names):
+        z = np.hstack([z, res.actuator_errors(u)])
+    return z
+
+
+def feature_rows(limit_states: Sequence) -> tuple[np.ndarray, np.ndarray]:
+    """Measured rows ``(P, 3, D)`` of every pose, and the mask ``(D,)`` of live features.
+
+    A feature is dead when its clearance mean (or ``sigma_q``) is zero, so it is zero
+    on every sample, or when no pose's error map sees it.
+    """
+    rows = np.stack([np.hstack([ls.rows, ls.actuator_rows]) for ls in limit_states])
+    res = limit_states[0].clearances
+    probe = _features(res, np.full((1, res.dim), 0.3))[0]
+    live = (probe != 0.0) & np.any(rows != 0.0, axis=(0, 1))
+    return rows, live
+
+
+@dataclass(frozen=True)
+class BatchCounts:
+    """Failure counts at many poses on common random numbers.
+
+    Attributes:
+        failures: ``(P,)`` failures per pose.
+        n_samples: Samples per pose.
+        batch_failures: ``(B, P)`` failures per block of samples.
+        batch_sizes: ``(B,)`` samples per block.
+        seed: Seed of the generator (None if an explicit generator was given).
+        dtype: ``"float32"`` or ``"float64"``.
+        kernel: ``"quadratic"`` or ``"linear"``.
+        seconds: Wall time in [s].
+        e_max: Threshold.
+        component: Measured error component.
+    """
+
+    failures: np.ndarray = field(repr=False)
+    n_samples: int
+    batch_failures: np.ndarray = field(repr=False)
+    batch_sizes: np.ndarray = field(repr=False)
+    seed: int | None
+    dtype: str
+    kernel: str
+    seconds: float
+    e_max: float
+    component: str
+
+    @property
+    def p_f(self) -> np.ndarray:
+        """``(P,)`` Monte Carlo estimates."""
+        return self.failures / self.n_samples
+
+    @property
+    def std_error(self) -> np.ndarray:
+        """``(P,)`` binomial standard errors."""
+        p = self.p_f
+        return np.sqrt(p * (1.0 - p) / self.n_samples)
+
+    def weighted_mean(self, weights: np.ndarray) -> tuple[float, float | None]:
+        """Weighted average of ``p_f`` and its batch-means standard error.
+
+        The samples are shared by all poses, so the estimates are correlated; the
+        average over poses is a mean over samples of ``Y_k = sum_i w_i 1[fail_ik]``
+        and the blocks of samples are independent batches of it. Returns None for
+        the error with fewer than 2 blocks.
+        """
+        w = np.asarray(weights, dtype=float)
+        w = w / w.sum()
+        mean = float(self.failures @ w) / self.n_samples
+        nb = self.batch_sizes.size
+        if nb < 2:
+            return mean, None
+        per_batch = (self.batch_failures @ w) / self.batch_sizes
+        frac = self.batch_sizes / self.n_samples
+        var = nb / (nb - 1) * float(np.sum(frac**2 * (per_batch - mean) ** 2))
+        return mean, math.sqrt(var)
+
+    def results(self, clearance=None) -> list[ReliabilityResult]:
+        """One :class:`ReliabilityResult` (method ``"mc"``) per pose."""
+        from scipy.stats import norm
+
+        out = []
+        n = self.n_samples
+        per_pose = self.seconds / max(1, self.failures.size)
+        for f in self.failures.tolist():
+            p = f / n
+            warnings = []
+            if f == 0:
+                warnings.append(f"no failure in {n} samples: p_f is below about {3.0 / n:.1e}")
+            elif f < 10:
+                warnings.append(f"only {f} failures: the normal error bar is unreliable, use ci95")
+            out.append(ReliabilityResult(
+                method="mc", p_f=p, std_error=math.sqrt(p * (1.0 - p) / n),
+                ci95=wilson_interval(f, n), n_samples=n, n_evaluations=n, seconds=per_pose,
+                seed=self.seed, e_max=self.e_max, component=self.component,
+                beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
+                diagnostics=Diagnostics(trusted=f >= 10, warnings=tuple(warnings),
+                                        details={"failures": f, "batched": True,
+                                                 "dtype": self.dtype}),
+                clearance=clearance, extras={"failures": f, "kernel": self.kernel}))
+        return out
+
+
+#: Largest feature cache kept between calls [bytes] (one entry).
+FEATURE_CACHE_BYTES = 256 * 2**20
+_FEATURE_CACHE: dict = {}
+
+
+def _feature_block(res, live, dt, z: np.ndarray, offsets) -> np.ndarray:
+    d = z.shape[1]
+    zz = z.astype(dt)
+    feats = np.empty((z.shape[0], offsets[-1]), dtype=dt)
+    for a in range(d):
+        np.multiply(zz[:, a : a + 1], zz[:, a:], out=feats[:, offsets[a] : offsets[a + 1]])
+    return feats
+
+
+def _block_samples(n_samples: int, block_samples: int | None) -> int:
+    if block_samples is not None:
+        if isinstance(block_samples, bool) or not isinstance(block_samples, (int, np.integer)) \
+                or block_samples < 1:
+            raise InvalidParameterError(
+                f"block_samples={block_samples!r} must be a positive integer")
+        return int(block_samples)
+    # about 32 blocks, for the batch-means standard error
+    return int(min(MAX_BLOCK_SAMPLES, max(MIN_BLOCK_SAMPLES, math.ceil(n_samples / 32))))
+
+
+def batch_failure_counts(
+    limit_states: Sequence,
+    *,
+    n_samples: int = 100_000,
+    seed: int | None = 0,
+    rng: np.random.Generator | None = None,
+    dtype=np.float32,
+    kernel: str = "auto",
+    block_samples: int | None = None,
+    block_poses: int = BLOCK_POSES,
+    progress: Callable[[int], None] | None = None,
+) -> BatchCounts:
+    """Monte Carlo failure counts of many poses on the same standard normals.
+
+    The normals are drawn exactly as :func:`pinclear.reliability.mc.monte_carlo`
+    draws them (row-major, chunk size invisible), so with ``dtype=np.float64`` pose
+    ``i`` gets the failures ``monte_carlo`` finds on it alone with the same seed.
+
+    Args:
+        limit_states: Poses sharing one clearance model (see :func:`check_common_model`).
+        n_samples: Samples per pose.
+        seed: Seed (ignored when ``rng`` is given).
+        rng: Explicit generator.
+        dtype: ``np.float32`` (fast) or ``np.float64`` (reference).
+        kernel: ``"quadratic"`` (``phi(z) @ C``), ``"linear"`` (``z @ R^T`` then the
+            norm), or ``"auto"`` (quadratic unless there are more than
+            ``MAX_QUADRATIC_FEATURES`` live features).
+        block_samples: Samples per block (default: about ``n_samples / 32``, within
+            [256, 8192]).
+        block_poses: Poses per matrix product.
+        progress: Called with the number of samples done after each block.
+    """
+    check_common_model(limit_states)
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
+        raise InvalidParameterError(f"n_samples={n_samples!r} must be a positive integer")
+    dt = np.dtype(dtype)
+    if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise InvalidParameterError(f"dtype={dtype!r} must be float32 or float64")
+    if kernel not in ("auto", "quadratic", "linear"):
+        raise InvalidParameterError(
+            f"kernel={kernel!r} is not valid; valid: ['auto', 'quadratic', 'linear']")
+    if isinstance(block_poses, bool) or not isinstance(block_poses, (int, np.integer)) \
+            or block_poses < 1:
+        raise InvalidParameterError(f"block_poses={block_poses!r} must be a positive integer")
+    gen, seed_used = resolve_seed(seed, rng)
+    start = time.perf_counter()
+    first = limit_states[0]
+    res = first.clearances
+    rows, live = feature_rows(limit_states)
+    rows = rows[:, :, live]  # (P, 3, D)
+    npose, _, d = rows.shape
+    if kernel == "auto":
+        kernel = "quadratic" if d <= MAX_QUADRATIC_FEATURES else "linear"
+    if kernel == "quadratic":
+        ia, ib = np.triu_indices(d)
+        q = np.einsum("pia,pib->pab", rows, rows)
+        coef = q[:, ia, ib] * np.where(ia == ib, 1.0, 2.0)  # (P, K)
+        coef = np.ascontiguousarray(coef.T, dtype=dt)  # (K, P)
+        offsets = np.r_[0, np.cumsum(np.arange(d, 0, -1))]
+    else:
+        coef = np.ascontiguousarray(rows.transpose(2, 0, 1).reshape(d, 3 * npose), dtype=dt)
+    e2 = first.e_max**2
+    nb = _block_samples(int(n_samples), block_samples)
+    blocks = []
+    sizes = []
+    done = 0
+    # The features depend on the samples only: keep them for the next call with the
+    # same seed and clearance model (designs of a sweep, repeated regions).
+    key = None
+    if kernel == "quadratic" and seed_used is not None and rng is None:
+        nbytes = n_samples * coef.shape[0] * dt.itemsize
+        if nbytes <= FEATURE_CACHE_BYTES:
+            key = (seed_used, int(n_samples), nb, dt.name, first.dim, live.tobytes(),
+                   res.means.tobytes(), res.cov.tobytes(), res.sigma_q.tobytes())
+    cached = _FEATURE_CACHE.get(key) if key is not None else None
+    fresh = []
+    block_index = 0
+    while done < n_samples:
+        k = min(nb, n_samples - done)
+        counts = np.empty(npose, dtype=np.int64)
+        if kernel == "quadratic":
+            if cached is not None:
+                feats = cached[block_index]
+            else:
+                z = _features(res, gen.standard_normal((k, first.dim)))[:, live]
+                feats = _feature_block(res, live, dt, z, offsets)
+                if key is not None:
+                    fresh.append(feats)
+            block_index += 1
+            for p0 in range(0, npose, block_poses):
+                p1 = min(npose, p0 + block_poses)
+                sq = feats @ coef[:, p0:p1]
+                counts[p0:p1] = np.count_nonzero(sq > e2, axis=0)
+        else:
+            z = _features(res, gen.standard_normal((k, first.dim)))[:, live]
+            zz = z.astype(dt)
+            for p0 in range(0, npose, block_poses):
+                p1 = min(npose, p0 + block_poses)
+                err = zz @ coef[:, 3 * p0 : 3 * p1]
+                err *= err
+                sq = err.reshape(k, p1 - p0, 3).sum(axis=2)
+                counts[p0:p1] = np.count_nonzero(sq > e2, axis=0)
+        blocks.append(counts)
+        sizes.append(k)
+        done += k
+        if progress is not None:
+            progress(done)
+    if key is not None and cached is None:
+        _FEATURE_CACHE.clear()
+        _FEATURE_CACHE[key] = fresh
+    batch = np.stack(blocks)
+    return BatchCounts(
+        failures=batch.sum(axis=0), n_samples=int(n_samples), batch_failures=batch,
+        batch_sizes=np.array(sizes, dtype=float), seed=seed_used, dtype=dt.name, kernel=kernel,
+        seconds=time.perf_counter() - start, e_max=first.e_max, component=first.component,
+    )

@@ -1,0 +1,321 @@
+"""``pinclear gri``: GRI and GCI of an arm over a workspace region.
+
+The region comes from the command line (``--box``, ``--sphere``, ``--torus``,
+``--paper-torus``, ``--joint-grid``, ``--points``) or from a TOML study file
+(``--study``)::
+
+    robot = "paper_3r"          # short name or URDF path
+    frame = "ee"
+    method = "mc"               # any reliability method
+    samples = 100000
+    seed = 0
+    e_max = 1e-3
+    [region]
+    type = "torus"              # box | sphere | torus | paper_3r_torus | points | joint_box
+    c_w = 0.15
+    r_w = 0.025
+    theta_w_deg = 180
+    phi_start_deg = -90
+    n = [3, 8, 12]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BadRegionError, InvalidParameterError
+from .common import (
+    add_clearance_args,
+    add_output_args,
+    clearance_from_args,
+    parse_floats,
+    print_json,
+    progress_enabled,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["add_parser", "load_study", "region_from_table", "run"]
+
+REGION_TYPES = ("box", "sphere", "torus", "paper_3r_torus", "points", "joint_box")
+
+
+def _floats(value, what: str, count: int | None = None) -> list[float]:
+    if isinstance(value, str):
+        vals = parse_floats(value, what)
+    elif isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        vals = [float(v) for v in value]
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        vals = [float(value)]
+    else:
+        raise BadRegionError(f"{what}={value!r} must be numbers")
+    if count is not None and len(vals) != count:
+        raise BadRegionError(f"{what} needs {count} numbers; got {len(vals)}: {value!r}")
+    return vals
+
+
+def _counts(value, what: str):
+    if value is None:
+        return None
+    vals = _floats(value, what)
+    if any(v != int(v) or v < 1 for v in vals):
+        raise BadRegionError(f"{what}={value!r} must be positive integers")
+    return tuple(int(v) for v in vals) if len(vals) > 1 else int(vals[0])
+
+
+def region_from_table(table: dict, *, source: str = "[region]"):
+    """Build a region from a TOML table (or the equivalent CLI options)."""
+    from ..workspace import Box, JointBox, PointSet, Sphere, TorusPart, paper_3r_torus
+
+    kind = table.get("type")
+    if kind not in REGION_TYPES:
+        raise BadRegionError(f"{source}: type={kind!r} is not valid; valid types: {list(REGION_TYPES)}")
+    allowed = {
+        "box": {"lower", "upper", "n", "rule"},
+        "sphere": {"center", "radius", "n"},
+        "torus": {"c_w", "r_w", "theta_w_deg", "phi_start_deg", "center", "n"},
+        "paper_3r_torus": {"a2", "d4", "theta_w_deg", "phi_start_deg", "n"},
+        "points": {"points", "file", "weights"},
+        "joint_box": {"n", "lower_deg", "upper_deg", "rule"},
+    }[kind] | {"type"}
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise BadRegionError(f"{source}: unknown key {unknown[0]!r} for type {kind!r}; valid keys: "
+                             f"{sorted(allowed)}")
+    n = _counts(table.get("n"), f"{source} n")
+
+    def need(key):
+        if key not in table:
+            raise BadRegionError(f"{source}: type {kind!r} needs {key!r}")
+        return table[key]
+
+    def number(key, default=None):
+        v = table.get(key, default)
+        if v is None:
+            v = need(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise BadRegionError(f"{source}: {key}={v!r} must be a number")
+        return float(v)
+
+    extra = {} if n is None else {"n": n}
+    if kind == "box":
+        return Box(_floats(need("lower"), "lower", 3), _floats(need("upper"), "upper", 3),
+                   rule=table.get("rule", "gauss"), **extra)
+    if kind == "sphere":
+        return Sphere(_floats(need("center"), "center", 3), number("radius"), **extra)
+    if kind == "torus":
+        return TorusPart(c_w=number("c_w"), r_w=number("r_w"),
+                         theta_w=math.radians(number("theta_w_deg")),
+                         phi_start=(math.radians(number("phi_start_deg"))
+                                    if "phi_start_deg" in table else None),
+                         center=_floats(table.get("center", [0, 0, 0]), "center", 3), **extra)
+    if kind == "paper_3r_torus":
+        kw = {}
+        if "theta_w_deg" in table:
+            kw["theta_w"] = math.radians(number("theta_w_deg"))
+        if "phi_start_deg" in table:
+            kw["phi_start"] = math.radians(number("phi_start_deg"))
+        return paper_3r_torus(number("a2"), number("d4"), **kw, **extra)
+    if kind == "points":
+        if "file" in table:
+            path = Path(table["file"])
+            try:
+                pts = np.loadtxt(path, delimiter=",", ndmin=2)
+            except (OSError, ValueError) as exc:
+                raise BadRegionError(f'points file "{path}" cannot be read as CSV x,y,z rows: '
+                                     f"{exc}") from None
+        else:
+            pts = np.asarray(need("points"), dtype=float)
+        weights = table.get("weights")
+        if pts.ndim == 2 and pts.shape[1] == 4 and weights is None:
+            pts, weights = pts[:, :3], pts[:, 3]
+        return PointSet(pts, None if weights is None else np.asarray(weights, float))
+    lo = table.get("lower_deg")
+    hi = table.get("upper_deg")
+    return JointBox(n=n if n is not None else 8,
+                    lower=None if lo is None else np.radians(_floats(lo, "lower_deg")),
+                    upper=None if hi is None else np.radians(_floats(hi, "upper_deg")),
+                    rule=table.get("rule", "midpoint"))
+
+
+STUDY_KEYS = {"robot", "frame", "method", "samples", "seed", "e_max", "component", "cov",
+              "clearances", "region", "sweep", "on_unreachable"}
+
+
+def load_study(path: str | Path) -> dict:
+    """Read and check the top level of a TOML study file."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise InvalidParameterError(f'study file "{path}" cannot be read: {exc.strerror}') from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidParameterError(f'study file "{path}" is not valid TOML: {exc}') from None
+    unknown = sorted(set(doc) - STUDY_KEYS)
+    if unknown:
+        raise InvalidParameterError(
+            f'study file "{path}": unknown key {unknown[0]!r}; valid keys: {sorted(STUDY_KEYS)}')
+    doc["_dir"] = path.parent
+    return doc
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("gri", help="global reliability index (and GCI) over a workspace region",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("robot", nargs="?", default=None,
+                   help="robot short name or URDF path (or set robot in --study)")
+    p.add_argument("--frame", default=None, help="end-effector frame (default: the robot's)")
+    p.add_argument("--study", type=Path, default=None, help="TOML study file with [region]")
+    g = p.add_argument_group("region (one of)")
+    g.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="task-space box corners [m]")
+    g.add_argument("--sphere", metavar="CX,CY,CZ,R", help="ball centre and radius [m]")
+    g.add_argument("--torus", metavar="C_W,R_W,THETA_W_DEG[,PHI_START_DEG]",
+                   help="torus part about base z (paper Eq. 18)")
+    g.add_argument("--paper-torus", metavar="A2,D4", help="the 3R torus part of Eq. 18")
+    g.add_argument("--joint-grid", type=int, metavar="N",
+                   help="joint-space grid of N points per joint within the URDF limits")
+    g.add_argument("--points", type=Path, metavar="FILE.csv",
+                   help="CSV rows x,y,z[,weight] [m]")
+    p.add_argument("--n", default=None, help="points per axis of the region, e.g. 3,8,12")
+    p.add_argument("--method", default=None, help="reliability method (default mc)")
+    p.add_argument("--samples", type=int, default=None, help="samples per pose (default 100000)")
+    p.add_argument("--seed", type=int, default=None, help="seed shared by all poses (default 0)")
+    p.add_argument("--skip-unreachable", action="store_true",
+                   help="average over reachable points instead of failing on IK failures")
+    p.add_argument("--float64", action="store_true", help="batched Monte Carlo in float64")
+    p.add_argument("--arrays", action="store_true", help="with --json: per-point p_f, weights")
+    add_clearance_args(p)
+    add_output_args(p)
+    p.set_defaults(run=run)
+
+
+def _cli_region(args):
+    given = [k for k in ("box", "sphere", "torus", "paper_torus", "joint_grid", "points")
+             if getattr(args, k) is not None]
+    if len(given) > 1:
+        flags = ["--" + g.replace("_", "-") for g in given]
+        raise BadRegionError(f"give one region, not {len(given)}: {flags}")
+    if not given:
+        return None
+    kind = given[0]
+    n = {} if args.n is None else {"n": args.n}
+    if kind == "box":
+        v = _floats(args.box, "--box", 6)
+        return region_from_table({"type": "box", "lower": v[:3], "upper": v[3:], **n}, source="--box")
+    if kind == "sphere":
+        v = _floats(args.sphere, "--sphere", 4)
+        return region_from_table({"type": "sphere", "center": v[:3], "radius": v[3], **n},
+                                 source="--sphere")
+    if kind == "torus":
+        v = _floats(args.torus, "--torus")
+        if len(v) not in (3, 4):
+            raise BadRegionError(f"--torus needs C_W,R_W,THETA_W_DEG[,PHI_START_DEG]; got {args.torus!r}")
+        t = {"type": "torus", "c_w": v[0], "r_w": v[1], "theta_w_deg": v[2], **n}
+        if len(v) == 4:
+            t["phi_start_deg"] = v[3]
+        return region_from_table(t, source="--torus")
+    if kind == "paper_torus":
+        v = _floats(args.paper_torus, "--paper-torus", 2)
+        return region_from_table({"type": "paper_3r_torus", "a2": v[0], "d4": v[1], **n},
+                                 source="--paper-torus")
+    if kind == "joint_grid":
+        return region_from_table({"type": "joint_box", "n": args.joint_grid}, source="--joint-grid")
+    return region_from_table({"type": "points", "file": str(args.points)}, source="--points")
+
+
+def settings(args, study: dict | None) -> dict:
+    """Merge CLI options over study-file values over defaults."""
+    study = study or {}
+
+    def pick(name, default):
+        v = getattr(args, name, None)
+        return v if v is not None else study.get(name, default)
+
+    return {"robot": args.robot or study.get("robot"), "frame": args.frame or study.get("frame"),
+            "method": pick("method", "mc"), "samples": pick("samples", None),
+            "seed": pick("seed", 0),
+            "on_unreachable": "skip" if args.skip_unreachable else study.get("on_unreachable", "error")}
+
+
+def mechanism_from(settings_: dict, args, study: dict | None):
+    """The serial mechanism the options describe."""
+    from ..clearance import load_clearance_toml
+    from ..robots import load_robot
+    from ..workspace import SerialMechanism
+
+    if not settings_["robot"]:
+        raise InvalidParameterError("no robot given: pass ROBOT or set robot in the study file")
+    robot = load_robot(settings_["robot"])
+    frame = settings_["frame"] or robot.default_frame
+    if frame is None:
+        raise InvalidParameterError(f'robot "{robot.name}" has no default frame; pass --frame')
+    study = study or {}
+    if args.clearances is None and study.get("clearances"):
+        spec = load_clearance_toml(Path(study["_dir"]) / study["clearances"])
+        if args.cov is not None or "cov" in study:
+            spec = spec.with_cov(args.cov if args.cov is not None else float(study["cov"]))
+    else:
+        if args.cov is None and "cov" in study:
+            args.cov = float(study["cov"])
+        spec = clearance_from_args(args)
+    e_max = study.get("e_max", args.e_max) if args.e_max == 1e-3 else args.e_max
+    component = study.get("component", args.component)
+    return robot, SerialMechanism(robot.model, frame, clearance=spec, e_max=e_max,
+                                  component=component, name=robot.name), spec
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..indices import workspace_gri
+
+    study = load_study(args.study) if args.study else None
+    region = _cli_region(args)
+    if region is None:
+        if not study or "region" not in study:
+            raise BadRegionError("no region given: use --box, --sphere, --torus, --paper-torus, "
+                                 "--joint-grid, --points or a study file with [region]")
+        region = region_from_table(study["region"])
+    s = settings(args, study)
+    robot, mech, spec = mechanism_from(s, args, study)
+    bar = None
+    if progress_enabled(args):
+        from tqdm import tqdm
+
+        bar = tqdm(desc="gri", unit="sample" if s["method"] == "mc" else "pose", file=sys.stderr)
+
+    def progress(k):
+        if bar is not None:
+            bar.n = k
+            bar.refresh()
+
+    result = workspace_gri(mech, region, method=s["method"], n_samples=s["samples"], seed=s["seed"],
+                           on_unreachable=s["on_unreachable"],
+                           dtype=np.float64 if args.float64 else np.float32, progress=progress)
+    if bar is not None:
+        bar.close()
+    if args.json:
+        out = {"robot": robot.name, "frame": mech.frame, **result.to_dict(arrays=args.arrays),
+               "clearance": spec.to_dict()}
+        print_json(out)
+        return 0
+    se = "n/a" if result.std_error is None else f"{result.std_error:.3g}"
+    print(f"robot {robot.name}, frame {mech.frame}, region: {result.label}")
+    print(f"GRI = {result.gri:.6g} +- {se} ({result.method}, {result.n_points} points, "
+          f"{result.n_samples} samples/pose, e_max = {result.e_max:g})")
+    print(f"  sampling error {result.sampling_std_error} ({result.sampling_error_kind}), "
+          f"quadrature error {result.quadrature_error}")
+    if result.gci is not None:
+        print(f"GCI = {result.gci:.6g}")
+    if result.volume is not None:
+        print(f"region volume {result.volume:.6g}, quadrature weight sum {result.weight_sum:.6g}")
+    for w in result.warnings:
+        print(f"warning: {w}")
+    return 0

@@ -1,0 +1,179 @@
+"""Design sweeps: GRI and GCI along a one-parameter family of designs.
+
+A family maps a parameter value to a mechanism and a region (link lengths are plain
+parameters of the URDF generators in :mod:`pinclear.models`). All designs share the
+same random numbers (same seed): differences between designs are not sampling noise
+of independent runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InvalidParameterError
+from .indices import GriResult, workspace_gri
+
+__all__ = [
+    "PAPER_3R_TOTAL",
+    "SweepResult",
+    "paper_3r_family",
+    "paper_3r_lengths",
+    "sweep",
+]
+
+#: The paper's constraint ``a2 + d4 = 0.25 m`` (Eq. 19).
+PAPER_3R_TOTAL = 0.25
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """GRI and GCI along a family of designs.
+
+    Attributes:
+        parameter: Name of the swept parameter.
+        values: ``(K,)`` parameter values.
+        designs: Per value, the design's named lengths (e.g. ``{"a2": .., "d4": ..}``).
+        results: Per value, the :class:`~pinclear.indices.GriResult`.
+        seconds: Wall time in [s].
+    """
+
+    parameter: str
+    values: np.ndarray = field(repr=False)
+    designs: tuple[dict, ...] = field(repr=False)
+    results: tuple[GriResult, ...] = field(repr=False)
+    seconds: float = 0.0
+
+    @property
+    def gri(self) -> np.ndarray:
+        """``(K,)`` GRI per design."""
+        return np.array([r.gri for r in self.results])
+
+    @property
+    def gri_std_error(self) -> np.ndarray:
+        """``(K,)`` combined GRI uncertainty per design (NaN where unknown)."""
+        return np.array([np.nan if r.std_error is None else r.std_error for r in self.results])
+
+    @property
+    def gci(self) -> np.ndarray:
+        """``(K,)`` GCI per design."""
+        return np.array([np.nan if r.gci is None else r.gci for r in self.results])
+
+    def rows(self) -> list[dict]:
+        """One dictionary per design: parameter, lengths, gri, gri_std_error, gci."""
+        out = []
+        for v, d, r in zip(self.values, self.designs, self.results, strict=True):
+            row = {self.parameter: float(v), **{k: float(x) for k, x in d.items()},
+                   "gri": r.gri, "gri_std_error": r.std_error, "gci": r.gci}
+            out.append(row)
+        return out
+
+    def write_csv(self, path: str | Path, columns: Sequence[str] | None = None) -> Path:
+        """Write :meth:`rows` as CSV (atomically)."""
+        rows = self.rows()
+        columns = list(columns or rows[0].keys())
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        with tmp.open("w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
+            writer.writeheader()
+            for row in rows:
+                writer.writerow({k: ("" if row.get(k) is None else repr(float(row[k])))
+                                 for k in columns})
+        tmp.replace(path)
+        return path
+
+    def to_dict(self) -> dict:
+        """JSON-friendly dictionary."""
+        return {"parameter": self.parameter, "rows": self.rows(), "seconds": self.seconds}
+
+
+def sweep(
+    parameter: str,
+    values: Sequence[float],
+    family: Callable[[float], tuple[object, object, dict]],
+    *,
+    method: str = "mc",
+    n_samples: int | None = None,
+    seed: int | None = 0,
+    on_unreachable: str = "error",
+    progress: Callable[[int], None] | None = None,
+    **options,
+) -> SweepResult:
+    """GRI and GCI for each design of a family.
+
+    Args:
+        parameter: Name of the parameter (for tables).
+        values: Parameter values.
+        family: ``value -> (mechanism, region, lengths)``; raises
+            :class:`~pinclear.errors.InvalidParameterError` for invalid values.
+        method, n_samples, seed, on_unreachable, **options: As in
+            :func:`~pinclear.indices.workspace_gri`; the seed is shared by all
+            designs.
+        progress: Called with the number of designs done.
+    """
+    vals = np.asarray(values, dtype=float).ravel()
+    if vals.size == 0:
+        raise InvalidParameterError(f"a sweep over {parameter!r} needs at least one value")
+    if not np.all(np.isfinite(vals)):
+        raise InvalidParameterError(f"sweep values of {parameter!r} must be finite: {vals.tolist()}")
+    start = time.perf_counter()
+    built = [family(float(v)) for v in vals]  # validate every design before any work
+    results, designs = [], []
+    for k, (mech, region, lengths) in enumerate(built):
+        results.append(workspace_gri(mech, region, method=method, n_samples=n_samples, seed=seed,
+                                     on_unreachable=on_unreachable, **options))
+        designs.append(dict(lengths))
+        if progress is not None:
+            progress(k + 1)
+    return SweepResult(parameter=parameter, values=vals, designs=tuple(designs),
+                       results=tuple(results), seconds=time.perf_counter() - start)
+
+
+def paper_3r_lengths(t: float, total: float = PAPER_3R_TOTAL) -> tuple[float, float]:
+    """``(a2, d4)`` of the 3R design at auxiliary coordinate ``t`` (section 4.1).
+
+    ``t = 2 / sqrt(2) a2 = sqrt(2) a2`` and ``a2 + d4 = total`` (Eq. 19).
+
+    Raises:
+        InvalidParameterError: ``t`` outside ``(0, sqrt(2) total)`` (a link would have
+            zero or negative length).
+    """
+    t_max = math.sqrt(2.0) * total
+    if not (math.isfinite(t) and 0.0 < t < t_max):
+        raise InvalidParameterError(
+            f"t={t!r} gives a2 = t/sqrt(2) = {t / math.sqrt(2.0) if math.isfinite(t) else t!r} and "
+            f"d4 = {total} - a2; both lengths must be positive, so t must be in (0, {t_max:.6g}) [m]"
+        )
+    a2 = t / math.sqrt(2.0)
+    return a2, total - a2
+
+
+def paper_3r_family(
+    *,
+    d3: float = 0.01,
+    total: float = PAPER_3R_TOTAL,
+    region_n: Sequence[int] = (3, 8, 12),
+    clearance=None,
+    e_max: float = 1e-3,
+    component: str = "translation",
+) -> Callable[[float], tuple[object, object, dict]]:
+    """The family of Fig. 8: ``t -> (3R mechanism, torus part of Eq. 18, lengths)``."""
+    from .models import paper_3r_urdf
+    from .workspace import SerialMechanism, paper_3r_torus
+
+    def build(t: float):
+        a2, d4 = paper_3r_lengths(t, total)
+        model = pin.buildModelFromXML(paper_3r_urdf(a2, d3, d4))
+        mech = SerialMechanism(model, "ee", clearance=clearance, e_max=e_max, component=component,
+                               name=f"paper_3r(a2={a2:.4g}, d4={d4:.4g})")
+        return mech, paper_3r_torus(a2, d4, n=region_n), {"a2": a2, "d4": d4}
+
+    return build

@@ -1,0 +1,423 @@
+"""Local and global indices: dexterity ``1/kappa(J)``, GCI and GRI (paper Eq. 15).
+
+``GRI = int_w p_f dw / int_w dw`` is computed as the weighted average of ``p_f`` over
+a region's quadrature points; ``GCI`` is the same average of the local dexterity
+(CONVENTIONS section 7). :func:`gri` takes any sequence of limit states and weights,
+so serial arms, closed chains or hand-built models all fit;
+:func:`workspace_gri` goes from a :class:`~pinclear.workspace.Mechanism` and a
+region to the indices.
+
+Uncertainty of the GRI:
+
+* sampling: with the batched Monte Carlo path the poses share their samples, and the
+  standard error comes from batch means over blocks of samples (it accounts for the
+  correlation between poses); with other methods the per-pose errors are combined as
+  if fully correlated (``sum w_i se_i``, an upper bound when the poses share seeds);
+* quadrature: ``|GRI - GRI_low|`` with the region's embedded lower-order rule.
+
+``std_error`` combines the two in quadrature.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import BadRegionError, InvalidParameterError
+from .reliability import estimate, get_method
+
+__all__ = [
+    "GriResult",
+    "dexterity",
+    "gci",
+    "gri",
+    "local_dexterity",
+    "weighted_average",
+    "workspace_gri",
+]
+
+
+def local_dexterity(jacobian: np.ndarray) -> float:
+    """``1 / kappa(J)``: smallest over largest singular value (0 at a singularity).
+
+    Args:
+        jacobian: A ``(m, n)`` Jacobian; for a redundant arm (``n > m``) the ``m``
+            singular values of the wide matrix are used.
+    """
+    s = np.linalg.svd(np.asarray(jacobian, dtype=float), compute_uv=False)
+    if s.size == 0 or s[0] <= 0.0:
+        return 0.0
+    return float(s[-1] / s[0])
+
+
+def dexterity(model: pin.Model, data: pin.Data, q, frame) -> float:
+    """Local dexterity of the positioning Jacobian of ``frame`` at ``q``."""
+    from .workspace.weights import positioning_jacobian
+
+    return local_dexterity(positioning_jacobian(model, data, q, frame))
+
+
+def _normalised_weights(weights, n: int) -> np.ndarray:
+    w = np.asarray(weights, dtype=float).ravel()
+    if w.shape != (n,):
+        raise BadRegionError(f"{w.size} weights given for {n} points; give one weight per point")
+    if not np.all(np.isfinite(w)) or np.any(w < 0.0):
+        raise BadRegionError("weights must be finite and >= 0")
+    total = w.sum()
+    if not total > 0.0:
+        raise BadRegionError(
+            f"the weights sum to {total!r}: a volume average needs a positive total weight"
+        )
+    return w / total
+
+
+def weighted_average(values, weights) -> float:
+    """``sum(w v) / sum(w)`` with validated weights."""
+    v = np.asarray(values, dtype=float).ravel()
+    return float(_normalised_weights(weights, v.size) @ v)
+
+
+def gci(dexterities, weights) -> float:
+    """Global conditioning index: the volume average of ``1/kappa(J)``."""
+    return weighted_average(dexterities, weights)
+
+
+@dataclass(frozen=True)
+class GriResult:
+    """The global reliability index over a region, with what produced it.
+
+    Attributes:
+        gri: ``sum(w p_f) / sum(w)``.
+        std_error: Combined uncertainty ``sqrt(sampling^2 + quadrature^2)`` (None when
+            neither is known).
+        sampling_std_error: Part from the ``p_f`` estimates (None for methods without
+            error bars).
+        sampling_error_kind: ``"batch-means"``, ``"correlated-bound"`` or ``"none"``.
+        quadrature_error: ``|GRI - GRI_low|`` from the embedded lower-order rule, or None.
+        method: Reliability method of the ``p_f``.
+        n_points: Points (poses) in the average.
+        n_samples: Samples per pose (sampling methods), else 0.
+        seed: Seed used, or None.
+        e_max: Threshold.
+        component: Measured error component.
+        p_f: ``(P,)`` failure probability per point.
+        p_f_std_error: ``(P,)`` their standard errors (NaN where unknown).
+        weights: ``(P,)`` quadrature weights.
+        volume: Closed-form measure of the region (None if it has none).
+        gci: Global conditioning index over the same points, or None.
+        dexterity: ``(P,)`` local dexterity, or None.
+        points: ``(P, 3)`` task-space points, or None.
+        configurations: ``(P, nq)``, or None.
+        n_unreachable: Region points without an inverse-kinematics solution (left
+            out of the average when the caller allowed it).
+        unreachable_points: ``(k, 3)`` those points.
+        seconds: Wall time in [s].
+        label: Region description.
+        warnings: Plain-language warnings.
+        details: Extra numbers (kernel, dtype, per-stage timings).
+    """
+
+    gri: float
+    std_error: float | None
+    sampling_std_error: float | None
+    sampling_error_kind: str
+    quadrature_error: float | None
+    method: str
+    n_points: int
+    n_samples: int
+    seed: int | None
+    e_max: float
+    component: str
+    p_f: np.ndarray = field(repr=False)
+    p_f_std_error: np.ndarray = field(repr=False)
+    weights: np.ndarray = field(repr=False)
+    volume: float | None = None
+    gci: float | None = None
+    dexterity: np.ndarray | None = field(default=None, repr=False)
+    points: np.ndarray | None = field(default=None, repr=False)
+    configurations: np.ndarray | None = field(default=None, repr=False)
+    n_unreachable: int = 0
+    unreachable_points: np.ndarray | None = field(default=None, repr=False)
+    seconds: float = 0.0
+    label: str = ""
+    warnings: tuple[str, ...] = ()
+    details: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def weight_sum(self) -> float:
+        """Sum of the weights (the quadrature's volume)."""
+        return float(np.sum(self.weights))
+
+    def to_dict(self, *, arrays: bool = False) -> dict:
+        """JSON-friendly dictionary; ``arrays=True`` adds the per-point data."""
+        out = {
+            "gri": self.gri,
+            "std_error": self.std_error,
+            "sampling_std_error": self.sampling_std_error,
+            "sampling_error_kind": self.sampling_error_kind,
+            "quadrature_error": self.quadrature_error,
+            "gci": self.gci,
+            "method": self.method,
+            "n_points": self.n_points,
+            "n_samples": self.n_samples,
+            "seed": self.seed,
+            "e_max": self.e_max,
+            "component": self.component,
+            "volume": self.volume,
+            "weight_sum": self.weight_sum,
+            "n_unreachable": self.n_unreachable,
+            "p_f_min": float(np.min(self.p_f)),
+            "p_f_max": float(np.max(self.p_f)),
+            "seconds": self.seconds,
+            "region": self.label,
+            "warnings": list(self.warnings),
+            "details": {k: (v.item() if isinstance(v, np.generic) else v)
+                        for k, v in self.details.items()},
+        }
+        if arrays:
+            out["p_f"] = self.p_f.tolist()
+            out["p_f_std_error"] = [None if not math.isfinite(v) else v
+                                    for v in self.p_f_std_error.tolist()]
+            out["weights"] = self.weights.tolist()
+            if self.points is not None:
+                out["points"] = self.points.tolist()
+            if self.dexterity is not None:
+                out["dexterity"] = self.dexterity.tolist()
+            if self.unreachable_points is not None and len(self.unreachable_points):
+                out["unreachable_points"] = self.unreachable_points.tolist()
+        return out
+
+
+def _accepts(func: Callable, name: str) -> bool:
+    try:
+        params = inspect.signature(func).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
+def gri(
+    limit_states: Sequence,
+    weights,
+    *,
+    weights_low=None,
+    method: str = "mc",
+    n_samples: int | None = None,
+    seed: int | None = 0,
+    batched: bool | None = None,
+    dtype=np.float32,
+    progress: Callable[[int], None] | None = None,
+    volume: float | None = None,
+    label: str = "",
+    **options,
+) -> GriResult:
+    """GRI of a set of poses given by their limit states and quadrature weights.
+
+    Args:
+        limit_states: One limit state per point (any object the chosen method accepts;
+            the batched path needs :class:`~pinclear.limit_state.ClearanceLimitState`
+            objects sharing a clearance model).
+        weights: ``(P,)`` task-volume weights.
+        weights_low: Weights of an embedded lower-order rule (quadrature error).
+        method: Any registered reliability method (``"mc"``, ``"exact"``, ``"form"``, ...).
+        n_samples: Samples per pose for sampling methods (default 100 000 for
+            ``"mc"``; the method's own default otherwise).
+        seed: Seed, shared by all poses (common random numbers).
+        batched: For ``"mc"``: evaluate all poses at once on common random numbers
+            (:mod:`pinclear.batch`). Default: True for ``"mc"`` without extra options.
+        dtype: Precision of the batched products (float32 or float64).
+        progress: Called with a count of work done (batched: samples; else poses).
+        volume: Region volume, recorded in the result.
+        label: Region description, recorded in the result.
+        **options: Passed to the reliability method.
+
+    Raises:
+        BadRegionError: no poses, or bad weights.
+        ReliabilityError: unknown method, or mixed clearance models in a batch.
+    """
+    start = time.perf_counter()
+    states = list(limit_states)
+    if not states:
+        raise BadRegionError("the region has no points: GRI needs at least one pose")
+    w = _normalised_weights(weights, len(states))
+    get_method(method)  # validates the name early
+    if batched is None:
+        batched = method == "mc" and not options
+    if batched and method != "mc":
+        raise InvalidParameterError(f"batched evaluation exists for method 'mc' only, not {method!r}")
+    warnings: list[str] = []
+    details: dict = {}
+    first = states[0]
+    if batched:
+        from .batch import batch_failure_counts
+
+        counts = batch_failure_counts(states, n_samples=n_samples or 100_000, seed=seed,
+                                      dtype=dtype, progress=progress)
+        p = counts.p_f
+        se = counts.std_error
+        value, sampling = counts.weighted_mean(w)
+        kind = "batch-means" if sampling is not None else "none"
+        n_used, seed_used = counts.n_samples, counts.seed
+        details.update(kernel=counts.kernel, dtype=counts.dtype, batch_seconds=counts.seconds,
+                       n_batches=int(counts.batch_sizes.size))
+        if np.any(counts.failures == 0):
+            zero = int(np.count_nonzero(counts.failures == 0))
+            warnings.append(
+                f"{zero} of {len(states)} points had no failure in {n_used} samples (p_f < "
+                f"~{3.0 / n_used:.1e} there); use method 'exact' for small p_f"
+            )
+    else:
+        func = get_method(method)
+        opts = dict(options)
+        if n_samples is not None:
+            opts["n_samples"] = n_samples
+        if seed is not None and "rng" not in opts and _accepts(func, "seed"):
+            opts["seed"] = seed
+        results = []
+        for k, ls in enumerate(states):
+            results.append(estimate(ls, method, **opts))
+            if progress is not None:
+                progress(k + 1)
+        p = np.array([r.p_f for r in results])
+        se = np.array([np.nan if r.std_error is None else r.std_error for r in results])
+        value = float(w @ p)
+        if np.all(np.isfinite(se)):
+            sampling, kind = float(w @ se), "correlated-bound"
+        else:
+            sampling, kind = None, "none"
+        n_used = int(max(r.n_samples for r in results))
+        seed_used = results[0].seed
+        untrusted = sum(1 for r in results if not r.diagnostics.trusted)
+        if untrusted:
+            warnings.append(f"{untrusted} of {len(states)} p_f estimates are flagged untrusted "
+                            f"by method {method!r}")
+    quad = None
+    if weights_low is not None:
+        wl = np.asarray(weights_low, dtype=float).ravel()
+        if wl.shape == w.shape and wl.sum() > 0.0:
+            quad = abs(value - float(wl @ p) / float(wl.sum()))
+    parts = [x for x in (sampling, quad) if x is not None]
+    total = math.sqrt(sum(x * x for x in parts)) if parts else None
+    return GriResult(
+        gri=value, std_error=total, sampling_std_error=sampling, sampling_error_kind=kind,
+        quadrature_error=quad, method=method, n_points=len(states), n_samples=n_used,
+        seed=seed_used, e_max=float(first.e_max), component=str(first.component),
+        p_f=np.asarray(p, dtype=float), p_f_std_error=np.asarray(se, dtype=float),
+        weights=np.asarray(weights, dtype=float).ravel(), volume=volume,
+        seconds=time.perf_counter() - start, label=label, warnings=tuple(warnings),
+        details=details,
+    )
+
+
+def workspace_gri(
+    mechanism,
+    region,
+    *,
+    method: str = "mc",
+    n_samples: int | None = None,
+    seed: int | None = 0,
+    on_unreachable: str = "error",
+    q_seed=None,
+    with_gci: bool = True,
+    dtype=np.float32,
+    progress: Callable[[int], None] | None = None,
+    **options,
+) -> GriResult:
+    """GRI (and GCI) of a mechanism over a workspace region.
+
+    Args:
+        mechanism: A :class:`~pinclear.workspace.Mechanism` (e.g.
+            :class:`~pinclear.workspace.SerialMechanism`).
+        region: A region (:mod:`pinclear.workspace.regions`) or a ready
+            :class:`~pinclear.workspace.Quadrature`.
+        method: Reliability method for ``p_f``.
+        n_samples: Samples per pose for sampling methods.
+        seed: Seed shared by all poses.
+        on_unreachable: ``"error"`` (default): raise when a point has no IK solution;
+            ``"skip"``: average over the reachable points and report how many were left
+            out.
+        q_seed: Configuration selecting the IK branch.
+        with_gci: Also compute the dexterity at every point and the GCI.
+        dtype: Precision of the batched Monte Carlo.
+        progress: Progress callback (see :func:`gri`).
+        **options: Passed to the reliability method.
+
+    Raises:
+        BadRegionError: empty region, unreachable points (with ``"error"``), or
+            weights that sum to zero.
+    """
+    from .workspace.regions import Quadrature
+
+    if on_unreachable not in ("error", "skip"):
+        raise InvalidParameterError(
+            f"on_unreachable={on_unreachable!r} is not valid; valid: ['error', 'skip']")
+    start = time.perf_counter()
+    if isinstance(region, Quadrature):
+        quad = region
+    elif getattr(region, "space", "task") == "joint":
+        model = getattr(mechanism, "model", None)
+        frame = getattr(mechanism, "frame", None)
+        if model is None or frame is None:
+            raise BadRegionError(
+                "a joint-space region needs a mechanism with .model and .frame (a serial arm)")
+        quad = region.quadrature(model=model, data=model.createData(), frame=frame)
+    else:
+        quad = region.quadrature()
+    n_unreach = 0
+    unreachable = None
+    timings = {}
+    if quad.configurations is None:
+        t0 = time.perf_counter()
+        ik = mechanism.configurations(quad.points, q_seed=q_seed)
+        timings["ik_seconds"] = time.perf_counter() - t0
+        if ik.n_failed:
+            if on_unreachable == "error":
+                raise BadRegionError(
+                    ik.failure_message() + "; shrink the region, or pass on_unreachable='skip' "
+                    "(CLI: --skip-unreachable) to average over the reachable points")
+            n_unreach = ik.n_failed
+            unreachable = quad.points[~ik.success]
+            if not np.any(ik.success):
+                raise BadRegionError(ik.failure_message() + "; no point of the region is reachable")
+            quad = Quadrature(
+                weights=quad.weights[ik.success], points=quad.points[ik.success],
+                configurations=ik.configurations[ik.success],
+                weights_low=None if quad.weights_low is None else quad.weights_low[ik.success],
+                volume=None, label=quad.label)
+        else:
+            quad = Quadrature(weights=quad.weights, points=quad.points,
+                              configurations=ik.configurations, weights_low=quad.weights_low,
+                              volume=quad.volume, label=quad.label)
+    qs = quad.configurations
+    t0 = time.perf_counter()
+    states = [mechanism.limit_state_at(q) for q in qs]
+    timings["limit_state_seconds"] = time.perf_counter() - t0
+    dex = None
+    gci_value = None
+    if with_gci:
+        dex = np.array([local_dexterity(mechanism.positioning_jacobian(q)) for q in qs])
+        gci_value = gci(dex, quad.weights)
+    result = gri(states, quad.weights, weights_low=quad.weights_low, method=method,
+                 n_samples=n_samples, seed=seed, dtype=dtype, progress=progress,
+                 volume=quad.volume, label=quad.label, **options)
+    points = quad.points
+    if points is None:
+        points = np.array([mechanism.position(q) for q in qs])
+    warnings = list(result.warnings)
+    if n_unreach:
+        warnings.insert(0, f"{n_unreach} region points had no IK solution and were left out; "
+                           "the average is over the reachable part only")
+    details = dict(result.details)
+    details.update(timings)
+    from dataclasses import replace
+
+    return replace(result, gci=gci_value, dexterity=dex, points=points, configurations=qs,
+                   n_unreachable=n_unreach, unreachable_points=unreachable,
+                   seconds=time.perf_counter() - start, warnings=tuple(warnings),
+                   details=details)

@@ -1,0 +1,382 @@
+"""Shared machinery of the approximate methods: the limit-state protocol, evaluation
+counting, ray scans in standard-normal space and an independent subset-simulation probe.
+
+The methods in :mod:`~pinclear.reliability.form`, :mod:`~pinclear.reliability.sorm`
+and :mod:`~pinclear.reliability.importance` accept any object with
+
+- ``dim`` (int): dimension of standard-normal space,
+- ``e_max`` (float): the threshold, used to make ``|g| <= tol`` scale-free,
+- ``value(u)``: ``g`` for ``u`` of shape ``(N, dim)`` -> ``(N,)``, failure where ``g < 0``,
+- ``gradient(u)``: ``(dim,)`` -> ``(dim,)``, exact,
+- ``hessian(u)``: ``(dim,)`` -> ``(dim, dim)``, exact (SORM and curvature checks only),
+
+so they know nothing about robots.
+
+The subset probe (:func:`subset_probe`) is the independent check the approximate
+methods use to tell the user when not to trust them. Subset simulation (Au and Beck
+2001) needs no design point and no linearisation: it walks Markov chains through
+nested levels ``g < b_1 < ... < 0`` and ends with samples of ``u`` given failure from
+every failure region its levels kept seeds in. Its ``p_f`` checks FORM and SORM; its
+failure samples, which never looked at an importance-sampling proposal, are what
+detects a proposal that misses part of the failure set (:func:`predicted_is_cov`), and
+they are starting points for the design-point search.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import logsumexp
+from scipy.stats import chi2
+
+from ..errors import InvalidParameterError, ReliabilityError
+
+__all__ = [
+    "CountingLimitState",
+    "SubsetProbe",
+    "check_limit_state",
+    "default_r_max",
+    "predicted_is_cov",
+    "ray_scan",
+    "subset_probe",
+]
+
+#: Tail probability of ``chi^2_n`` at the default scan radius: failure beyond it is ignored.
+TAIL_AT_R_MAX = 1e-20
+#: Default grid step of ray scans in standard-normal space [-].
+RAY_STEP = 0.1
+#: Bisection iterations refining each crossing (bracket ``RAY_STEP`` -> ~1e-10).
+BISECTIONS = 30
+#: Points evaluated per limit-state call in ray scans (memory bound).
+SCAN_CHUNK = 1 << 15
+
+
+def check_limit_state(limit_state, *, hessian: bool = False) -> None:
+    """Raise :class:`ReliabilityError` unless ``limit_state`` follows the protocol.
+
+    Args:
+        limit_state: The object to check.
+        hessian: Also require ``hessian`` (SORM, curvature diagnostics).
+    """
+    needed = ["value", "gradient"] + (["hessian"] if hessian else [])
+    missing = [name for name in needed if not callable(getattr(limit_state, name, None))]
+    for name in ("dim", "e_max"):
+        if not hasattr(limit_state, name):
+            missing.append(name)
+    if missing:
+        raise ReliabilityError(
+            f"limit state {type(limit_state).__name__} lacks {missing}; the approximate "
+            "methods need dim, e_max, value(u), gradient(u)"
+            + (" and hessian(u)" if hessian else "") + " (exact derivatives)"
+        )
+    dim = limit_state.dim
+    if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
+        raise ReliabilityError(f"limit state dim={dim!r} must be a positive integer")
+    e_max = limit_state.e_max
+    if not (isinstance(e_max, (int, float, np.floating)) and math.isfinite(e_max) and e_max > 0):
+        raise ReliabilityError(f"limit state e_max={e_max!r} must be a positive finite number")
+
+
+class CountingLimitState:
+    """Wraps a limit state and counts its evaluations.
+
+    Each row of ``value``, each ``gradient`` and each ``hessian`` call counts as one
+    evaluation (all exact; a finite-difference gradient would cost ``dim + 1``).
+    Non-finite outputs raise :class:`ReliabilityError` instead of propagating NaN.
+    """
+
+    def __init__(self, limit_state):
+        self.inner = limit_state
+        self.dim = int(limit_state.dim)
+        self.e_max = float(limit_state.e_max)
+        self.n_values = 0
+        self.n_gradients = 0
+        self.n_hessians = 0
+
+    @property
+    def has_hessian(self) -> bool:
+        """Whether the wrapped object offers ``hessian``."""
+        return callable(getattr(self.inner, "hessian", None))
+
+    @property
+    def total(self) -> int:
+        """All evaluations so far."""
+        return self.n_values + self.n_gradients + self.n_hessians
+
+    def counts(self) -> dict:
+        """The breakdown, for a result's extras."""
+        return {"values": self.n_values, "gradients": self.n_gradients,
+                "hessians": self.n_hessians}
+
+    def value(self, u: np.ndarray) -> np.ndarray:
+        """``g`` at the rows of ``u`` ``(N, dim)`` -> ``(N,)``."""
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        out = np.asarray(self.inner.value(u), dtype=float).reshape(-1)
+        self.n_values += u.shape[0]
+        if out.shape[0] != u.shape[0]:
+            raise ReliabilityError(
+                f"limit state value() returned {out.shape[0]} values for {u.shape[0]} points")
+        if not np.all(np.isfinite(out)):
+            raise ReliabilityError("limit state value() returned a non-finite number")
+        return out
+
+    def value1(self, u: np.ndarray) -> float:
+        """``g`` at one point ``(dim,)``."""
+        return float(self.value(np.asarray(u, dtype=float)[None])[0])
+
+    def gradient(self, u: np.ndarray) -> np.ndarray:
+        """Exact gradient ``(dim,)`` at one point."""
+        out = np.asarray(self.inner.gradient(np.asarray(u, dtype=float)), dtype=float).reshape(-1)
+        self.n_gradients += 1
+        if out.shape != (self.dim,) or not np.all(np.isfinite(out)):
+            raise ReliabilityError(
+                f"limit state gradient() returned shape {out.shape} or non-finite entries; "
+                f"expected ({self.dim},) finite")
+        return out
+
+    def hessian(self, u: np.ndarray) -> np.ndarray:
+        """Exact Hessian ``(dim, dim)`` at one point."""
+        if not self.has_hessian:
+            raise ReliabilityError(
+                f"limit state {type(self.inner).__name__} has no hessian(u); SORM needs exact "
+                "second derivatives")
+        out = np.asarray(self.inner.hessian(np.asarray(u, dtype=float)), dtype=float)
+        self.n_hessians += 1
+        if out.shape != (self.dim, self.dim) or not np.all(np.isfinite(out)):
+            raise ReliabilityError(
+                f"limit state hessian() returned shape {out.shape} or non-finite entries; "
+                f"expected ({self.dim}, {self.dim}) finite")
+        return 0.5 * (out + out.T)
+
+
+def wrap(limit_state, *, hessian: bool = False) -> CountingLimitState:
+    """Check the protocol and wrap in a counter (idempotent)."""
+    if isinstance(limit_state, CountingLimitState):
+        if hessian and not limit_state.has_hessian:
+            check_limit_state(limit_state.inner, hessian=True)
+        return limit_state
+    check_limit_state(limit_state, hessian=hessian)
+    return CountingLimitState(limit_state)
+
+
+def default_r_max(dim: int) -> float:
+    """Radius beyond which ``chi^2_dim`` has tail ``TAIL_AT_R_MAX``."""
+    return float(math.sqrt(chi2.isf(TAIL_AT_R_MAX, dim)))
+
+
+@dataclass(frozen=True)
+class RayScan:
+    """Where rays from the origin cross the limit-state surface.
+
+    Attributes:
+        directions: ``(k, dim)`` unit directions.
+        failed_at_origin: Whether ``g(0) < 0``.
+        crossings: Per direction, the radii where ``g`` changes sign (increasing).
+        r_max: Scan radius; beyond it the state at ``r_max`` is assumed to persist.
+        n_evaluations: Limit-state values spent.
+    """
+
+    directions: np.ndarray
+    failed_at_origin: bool
+    crossings: tuple[np.ndarray, ...]
+    r_max: float
+    n_evaluations: int
+
+    def first_crossing(self) -> np.ndarray:
+        """``(k,)`` first crossing radius per direction, ``inf`` if none."""
+        return np.array([c[0] if c.size else np.inf for c in self.crossings])
+
+
+def ray_scan(ls: CountingLimitState, directions: np.ndarray, *, r_max: float | None = None,
+             step: float = RAY_STEP) -> RayScan:
+    """Scan rays ``u = r d`` on a radius grid and refine each sign change by bisection.
+
+    Sign changes between grid points closer than ``step`` are missed (documented
+    resolution); the state at ``r_max`` is taken to persist beyond it.
+    """
+    d = np.atleast_2d(np.asarray(directions, dtype=float))
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    k, dim = d.shape
+    r_max = default_r_max(dim) if r_max is None else float(r_max)
+    if not (math.isfinite(r_max) and r_max > 0.0):
+        raise InvalidParameterError(f"r_max={r_max!r} must be a positive radius")
+    start = ls.total
+    radii = np.arange(1, int(math.ceil(r_max / step)) + 1) * step
+    g0 = ls.value(np.zeros((1, dim)))[0]
+    nr = radii.size
+    vals = np.empty((k, nr))
+    per = max(1, SCAN_CHUNK // nr)
+    for i in range(0, k, per):
+        block = d[i:i + per]
+        pts = (block[:, None, :] * radii[None, :, None]).reshape(-1, dim)
+        vals[i:i + per] = ls.value(pts).reshape(block.shape[0], nr)
+    fail = np.concatenate([np.full((k, 1), g0 < 0.0), vals < 0.0], axis=1)
+    rgrid = np.concatenate([[0.0], radii])
+    di, ji = np.nonzero(fail[:, 1:] != fail[:, :-1])
+    lo, hi = rgrid[ji].copy(), rgrid[ji + 1].copy()
+    lo_fail = fail[di, ji]
+    for _ in range(BISECTIONS if di.size else 0):
+        mid = 0.5 * (lo + hi)
+        fm = ls.value(d[di] * mid[:, None]) < 0.0
+        same = fm == lo_fail
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    roots = 0.5 * (lo + hi)
+    crossings = [np.sort(roots[di == i]) for i in range(k)]
+    return RayScan(directions=d, failed_at_origin=bool(g0 < 0.0), crossings=tuple(crossings),
+                   r_max=r_max, n_evaluations=ls.total - start)
+
+
+@dataclass(frozen=True)
+class SubsetProbe:
+    """An independent subset-simulation estimate of ``p_f`` and failure samples.
+
+    Attributes:
+        p_f: Estimate of ``p_f``.
+        cov: Its approximate coefficient of variation (Au and Beck 2001, chain
+            correlation included).
+        levels: Thresholds reached, the last one is 0.
+        n_evaluations: Limit-state values spent.
+        failure_samples: ``(k, dim)`` samples of the last level in the failure set,
+            approximately distributed as ``u`` given failure.
+    """
+
+    p_f: float
+    cov: float
+    levels: tuple[float, ...]
+    n_evaluations: int
+    failure_samples: np.ndarray = field(repr=False)
+
+    @property
+    def std_error(self) -> float:
+        """``cov * p_f``."""
+        return self.cov * self.p_f
+
+    def diverse(self, k: int) -> np.ndarray:
+        """Up to ``k`` failure samples spread over directions (farthest-point selection)."""
+        x = self.failure_samples
+        if x.shape[0] == 0 or k <= 0:
+            return x[:0]
+        d = x / np.linalg.norm(x, axis=1, keepdims=True)
+        chosen = [int(np.argmin(np.linalg.norm(x, axis=1)))]
+        dist = 1.0 - d @ d[chosen[0]]
+        while len(chosen) < min(k, x.shape[0]):
+            j = int(np.argmax(dist))
+            if dist[j] <= 1e-9:
+                break
+            chosen.append(j)
+            dist = np.minimum(dist, 1.0 - d @ d[j])
+        return x[chosen]
+
+
+def _gamma(ind: np.ndarray) -> float:
+    """Au-Beck correlation factor of the indicator chains ``(n_chains, length)``."""
+    nc, ns = ind.shape
+    n = nc * ns
+    p = ind.mean()
+    r0 = p * (1.0 - p)
+    if r0 <= 0.0 or ns < 2:
+        return 0.0
+    gam = 0.0
+    for lag in range(1, ns):
+        r = float((ind[:, :-lag] * ind[:, lag:]).sum()) / (n - lag * nc) - p * p
+        gam += 2.0 * (1.0 - lag * nc / n) * r / r0
+    return max(gam, 0.0)
+
+
+def subset_probe(ls: CountingLimitState, rng: np.random.Generator, *, n_per_level: int = 1000,
+                 p0: float = 0.1, max_levels: int = 20, rho: float = 0.8) -> SubsetProbe:
+    """Subset simulation (Au and Beck 2001) with vectorised pCN chains.
+
+    Each level keeps the ``p0`` fraction of samples with the smallest ``g`` as seeds
+    and grows ``1/p0`` preconditioned Crank-Nicolson steps from each
+    (``u' = rho u + sqrt(1 - rho^2) z``, which leaves the standard normal invariant,
+    accepted when ``g(u')`` stays below the level). The correlation ``rho`` adapts to
+    keep the acceptance rate near 0.4. It needs no design point and reaches every
+    failure region its levels keep seeds in, which makes it the independent check of
+    FORM, SORM and importance sampling.
+
+    Args:
+        ls: Wrapped limit state.
+        rng: Generator.
+        n_per_level: Samples per level.
+        p0: Level probability.
+        max_levels: Give up (p_f below ``p0 ** max_levels``) after this many levels.
+        rho: Initial pCN correlation.
+    """
+    if isinstance(n_per_level, bool) or not isinstance(n_per_level, (int, np.integer)) \
+            or n_per_level < 20:
+        raise InvalidParameterError(f"n_per_level={n_per_level!r} must be an integer >= 20")
+    start = ls.total
+    n = int(n_per_level)
+    n_seed = max(1, int(round(p0 * n)))
+    length = int(math.ceil(n / n_seed))
+    u = rng.standard_normal((n, ls.dim))
+    g = ls.value(u)
+    p = 1.0
+    cov2 = 0.0
+    levels = []
+    gam = 0.0
+    for _level in range(max_levels):
+        order = np.argsort(g)
+        b = float(g[order[n_seed - 1]])
+        fail = g < 0.0
+        if b <= 0.0 or _level == max_levels - 1:
+            pf_level = float(fail.mean())
+            p *= pf_level
+            cov2 += (1.0 - pf_level) / max(pf_level * n, 1e-300) * (1.0 + gam)
+            levels.append(0.0)
+            samples = u[fail]
+            break
+        p *= n_seed / n
+        cov2 += (1.0 - p0) / (p0 * n) * (1.0 + gam)
+        levels.append(b)
+        seeds, gs = u[order[:n_seed]], g[order[:n_seed]]
+        chains = np.empty((n_seed, length, ls.dim))
+        gch = np.empty((n_seed, length))
+        cur, gcur = seeds, gs
+        accepted = 0
+        for step in range(length):
+            prop = rho * cur + math.sqrt(1.0 - rho * rho) * rng.standard_normal(cur.shape)
+            gp = ls.value(prop)
+            ok = gp <= b
+            accepted += int(ok.sum())
+            cur = np.where(ok[:, None], prop, cur)
+            gcur = np.where(ok, gp, gcur)
+            chains[:, step], gch[:, step] = cur, gcur
+        rate = accepted / (n_seed * length)
+        rho = float(np.clip(rho + (0.05 if rate < 0.3 else -0.05 if rate > 0.5 else 0.0),
+                            0.3, 0.98))
+        u = chains.reshape(-1, ls.dim)[:n]
+        g = gch.reshape(-1)[:n]
+        b_next = float(np.sort(g)[n_seed - 1])
+        gam = _gamma(gch < 0.0 if b_next <= 0.0 else gch <= b_next)
+    return SubsetProbe(p_f=float(p), cov=float(math.sqrt(cov2)), levels=tuple(levels),
+                       n_evaluations=ls.total - start, failure_samples=samples)
+
+
+def predicted_is_cov(samples: np.ndarray, log_weight, n: int, p_ref: float) -> float:
+    """The CoV an importance sampler with ``n`` samples has, judged from outside.
+
+    The variance of the IS estimator is ``(E_phi[1_F w] - p^2) / n`` with
+    ``w = phi / q``, and ``E_phi[1_F w] = p E[w | F]``. The probe's failure samples
+    are draws given failure that never looked at the proposal, so
+    ``mean(w(samples)) / p - 1`` estimates the relative variance per sample including
+    the parts of the failure set the proposal misses, which the sampler's own
+    CoV cannot see (its samples never go there).
+
+    Args:
+        samples: ``(M, dim)`` draws of ``u`` given failure that did not use the
+            proposal (the subset probe's last level).
+        log_weight: Callable ``u -> log(phi(u)/q(u))``.
+        n: Sample count of the importance sampler.
+        p_ref: Its estimate of ``p_f``.
+    """
+    if p_ref <= 0.0:
+        return float("inf")
+    lw = log_weight(samples)
+    mean_w = float(np.exp(logsumexp(lw) - math.log(lw.size)))
+    rel_var = max(mean_w / p_ref - 1.0, 0.0)
+    return math.sqrt(rel_var / max(n, 1))

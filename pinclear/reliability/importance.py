@@ -1,0 +1,347 @@
+"""Importance sampling centred on every design point, with a coverage check.
+
+The proposal is the mixture
+
+    q(u) = w_0 phi(u) + (1 - w_0) sum_i w_i N(u; u*_i, S_i)
+
+over all design points ``u*_i`` found by
+:func:`~pinclear.reliability.form.find_design_points` (weights ``w_i`` proportional to
+each point's Breitung SORM probability, or FORM's ``Phi(-beta_i)`` where that is
+undefined), with covariances ``S_i`` shaped by the principal curvatures there (see
+``shape``), plus a small defensive share ``w_0`` of the standard normal itself, which
+bounds every weight by ``1 / w_0``. The estimator ``mean(1_F phi / q)`` is unbiased
+whatever the proposal, but a proposal that misses a part of the failure set that
+carries probability has a heavy-tailed weight there: its own sample CoV looks small
+while the estimate is low (CONVENTIONS 8).
+
+What detects that is an independent look at the failure set: the subset-simulation
+probe (:func:`~pinclear.reliability.diagnostics.subset_probe`) samples ``u`` given
+failure without knowing the design points. Its samples give (i) extra starts for the
+design-point search, (ii) after a first search, the failure samples the mixture does
+not cover (weight far above the mixture's ``p_f``), from which the search is rerun
+once (``refine``), and (iii) after sampling, the CoV the estimator really has,
+``sqrt((E[w | F] / p_f - 1) / n)`` (:func:`~pinclear.reliability.diagnostics.predicted_is_cov`).
+When that is several times the sampler's own CoV, or the probe's ``p_f`` disagrees,
+``diagnostics.proposal_covers_failure_set`` is False and the result is untrusted.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.special import logsumexp
+from scipy.stats import norm
+
+from ..errors import InvalidParameterError, ReliabilityError
+from .diagnostics import CountingLimitState, predicted_is_cov, wrap
+from .form import (
+    DEFAULT_CHECK,
+    PROBE_SIGMAS,
+    TRUST_RATIO,
+    _check_positive_int,
+    find_design_points,
+    search_with_probe,
+)
+from .mc import resolve_seed
+from .result import DesignPoint, Diagnostics, ReliabilityResult
+
+__all__ = ["importance_sampling"]
+
+#: A probe failure sample counts as uncovered when its weight exceeds this multiple
+#: of the mixture's own ``p_f`` (under the ideal proposal every weight equals ``p_f``).
+UNCOVERED_FACTOR = 100.0
+#: The proposal is flagged when the outside view of the CoV exceeds the sampler's
+#: own CoV by this factor.
+COVERAGE_RATIO = 3.0
+#: Fewest failures before a target CoV may stop the sampling.
+MIN_FAILURES = 30
+
+
+#: Bounds of the per-direction variance of a SORM-shaped component.
+VAR_BOUNDS = (0.7, 4.0)
+
+
+class _Mixture:
+    """The proposal: defensive standard normal plus one Gaussian per design point.
+
+    ``shape="sorm"``: each component's covariance follows the failure set's curvature
+    at its design point, variance ``1 / (1 + beta kappa_j)`` along each principal
+    direction (bounded by ``VAR_BOUNDS``), 1 along the normal; ``shape="unit"``: the
+    identity. Both are scaled by ``scale**2``.
+    """
+
+    def __init__(self, ls: CountingLimitState, points: tuple[DesignPoint, ...], defensive: float,
+                 scale: float, shape: str):
+        from .form import principal_curvatures
+        from .sorm import breitung
+
+        dim = ls.dim
+        self.centres = np.array([p.u for p in points])
+        probs, bases, stds = [], [], []
+        for p in points:
+            val = None
+            basis = np.eye(dim)
+            std = np.ones(dim)
+            if shape == "sorm" and ls.has_hessian:
+                kappa, vec = principal_curvatures(ls, p.u)
+                val = breitung(p.beta, kappa)
+                normal = p.u / np.linalg.norm(p.u)
+                basis = np.column_stack([normal, vec])
+                fac = 1.0 + p.beta * kappa
+                var = np.where(fac > 0, 1.0 / np.where(fac > 0, fac, 1.0), VAR_BOUNDS[1])
+                std = np.sqrt(np.concatenate([[1.0], np.clip(var, *VAR_BOUNDS)]))
+            elif p.curvatures is not None:
+                val = breitung(p.beta, p.curvatures)
+            probs.append(val if val is not None and val > 0 else float(norm.sf(p.beta)))
+            bases.append(basis)
+            stds.append(std * scale)
+        probs = np.maximum(np.array(probs), 1e-300)
+        self.point_probabilities = probs
+        self.weights = (1.0 - defensive) * probs / probs.sum()
+        self.defensive = defensive
+        self.bases = np.array(bases)  # (m, dim, dim), columns orthonormal
+        self.stds = np.array(stds)  # (m, dim)
+        self._log_w = np.log(self.weights)
+        self._log_w0 = math.log(defensive) if defensive > 0 else None
+
+    @property
+    def implied_p(self) -> float:
+        """Sum of the per-point approximations (what the mixture expects ``p_f`` to be)."""
+        return float(self.point_probabilities.sum())
+
+    def log_weight(self, u: np.ndarray) -> np.ndarray:
+        """``log(phi(u) / q(u))``."""
+        u = np.atleast_2d(u)
+        sq_u = np.einsum("ij,ij->i", u, u)
+        terms = np.empty((u.shape[0], self.centres.shape[0] + (self._log_w0 is not None)))
+        for i, (c, b, sd) in enumerate(zip(self.centres, self.bases, self.stds, strict=True)):
+            y = ((u - c) @ b) / sd
+            terms[:, i] = (self._log_w[i] - 0.5 * np.einsum("ij,ij->i", y, y)
+                           - np.log(sd).sum() + 0.5 * sq_u)
+        if self._log_w0 is not None:
+            terms[:, -1] = self._log_w0
+        return -logsumexp(terms, axis=1)
+
+    def sample(self, gen: np.random.Generator, k: int) -> np.ndarray:
+        """``(k, dim)`` draws from the mixture."""
+        m, dim = self.centres.shape
+        probs = np.append(self.weights, self.defensive)
+        comp = gen.choice(m + 1, size=k, p=probs / probs.sum())
+        z = gen.standard_normal((k, dim))
+        for i in range(m):
+            rows = comp == i
+            if rows.any():
+                z[rows] = self.centres[i] + (z[rows] * self.stds[i]) @ self.bases[i].T
+        return z
+
+
+def _check_fraction(name: str, value, low: float, high: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not (math.isfinite(v) and low <= v < high):
+        raise InvalidParameterError(f"{name}={value!r} must be in [{low}, {high})")
+    return v
+
+
+def _refine(ls: CountingLimitState, points, mixture: _Mixture, samples: np.ndarray,
+            tol: float, max_iter: int) -> tuple[DesignPoint, ...]:
+    """Search again from the probe's failure samples the mixture does not cover."""
+    if samples.shape[0] == 0:
+        return points
+    lw = mixture.log_weight(samples)
+    bad = samples[lw > math.log(UNCOVERED_FACTOR * mixture.implied_p)]
+    if bad.shape[0] == 0:
+        return points
+    from .diagnostics import SubsetProbe
+
+    picks = SubsetProbe(0.0, 0.0, (), 0, bad).diverse(8)
+    try:
+        more = find_design_points(ls, n_starts=0, starts=picks, tol=tol, max_iter=max_iter)
+    except ReliabilityError:
+        return points
+    merged = list(points)
+    for p in more:
+        if all(np.linalg.norm(p.u - q.u) > 1e-3 * max(1.0, abs(q.beta)) for q in merged):
+            merged.append(p)
+    return tuple(sorted(merged, key=lambda p: p.beta))
+
+
+def _with_curvatures(ls, points):
+    from .sorm import _with_curvatures as add
+
+    return add(ls, points)
+
+
+def importance_sampling(
+    limit_state,
+    *,
+    n_samples: int | None = None,
+    target_cov: float | None = 0.01,
+    max_samples: int = 2_000_000,
+    seed: int | None = 0,
+    rng: np.random.Generator | None = None,
+    design_points: tuple[DesignPoint, ...] | None = None,
+    check: int = DEFAULT_CHECK,
+    refine: bool = True,
+    defensive: float = 0.05,
+    scale: float = 1.0,
+    shape: str = "sorm",
+    chunk_size: int = 20_000,
+    min_samples: int = 2_000,
+    n_starts: int = 8,
+    tol: float = 1e-6,
+    max_iter: int = 200,
+    clearance=None,
+) -> ReliabilityResult:
+    """Importance-sampling ``p_f`` with a mixture over all design points.
+
+    Args:
+        limit_state: Any object with ``dim``, ``e_max``, ``value``, ``gradient``
+            (``hessian`` improves the mixture weights).
+        n_samples: Fixed sample count; overrides ``target_cov``.
+        target_cov: Sample (in chunks) until the CoV of ``p_f`` is at most this and
+            at least ``MIN_FAILURES`` failures were seen, up to ``max_samples``.
+        max_samples: Cap of a ``target_cov`` run.
+        seed: Seed (search, probe, sampling); ignored when ``rng`` is given.
+        rng: Explicit generator.
+        design_points: Centres to use instead of searching. The probe still runs and
+            checks them (and ``refine`` may add more).
+        check: Samples per level of the subset-simulation probe that seeds the search
+            and checks coverage (0 disables both: the result then says the coverage
+            was not checked).
+        refine: Rerun the design-point search from probe failure samples the first
+            mixture leaves uncovered.
+        defensive: Share ``w_0`` of the standard normal in the mixture, in [0, 1).
+        scale: Extra factor on the standard deviations of each component.
+        shape: ``"sorm"`` (default): component covariances follow the curvatures at
+            each design point (needs ``hessian``); ``"unit"``: identity covariances.
+        chunk_size: Samples per vectorised chunk (memory bound).
+        min_samples: Fewest samples before ``target_cov`` may stop the run.
+        n_starts, tol, max_iter: Design-point search options (see
+            :func:`~pinclear.reliability.form.find_design_points`).
+        clearance: The spec, recorded in the result.
+
+    Raises:
+        ReliabilityError: no design point found.
+        InvalidParameterError: a bad option.
+    """
+    if n_samples is not None:
+        n_samples = _check_positive_int("n_samples", n_samples)
+        target_cov = None
+    elif target_cov is None:
+        raise InvalidParameterError("give n_samples or target_cov")
+    else:
+        target_cov = _check_fraction("target_cov", target_cov, 1e-9, 1.0)
+    max_samples = _check_positive_int("max_samples", max_samples)
+    chunk_size = _check_positive_int("chunk_size", chunk_size)
+    min_samples = _check_positive_int("min_samples", min_samples)
+    check = _check_positive_int("check", check, 0)
+    defensive = _check_fraction("defensive", defensive, 0.0, 1.0)
+    scale = _check_fraction("scale", scale, 1e-3, 1e3)
+    if shape not in ("sorm", "unit"):
+        raise InvalidParameterError(f"shape={shape!r} is not valid; valid: 'sorm', 'unit'")
+    start = time.perf_counter()
+    ls = wrap(limit_state)
+    gen, seed_used = resolve_seed(seed, rng)
+    points, probe = search_with_probe(ls, design_points, multi=True, n_starts=n_starts, gen=gen,
+                                      tol=tol, max_iter=max_iter, check=check)
+    if ls.has_hessian:
+        points = _with_curvatures(ls, points)
+    mixture = _Mixture(ls, points, defensive, scale, shape)
+    n_refined = 0
+    if refine and probe is not None:
+        more = _refine(ls, points, mixture, probe.failure_samples, tol, max_iter)
+        if len(more) > len(points):
+            n_refined = len(more) - len(points)
+            if ls.has_hessian:
+                more = _with_curvatures(ls, more)
+            points = more
+            mixture = _Mixture(ls, points, defensive, scale, shape)
+    n_search = ls.total
+
+    limit = n_samples if n_samples is not None else max_samples
+    s1 = s2 = 0.0
+    failures = done = 0
+    while done < limit:
+        k = min(chunk_size, limit - done)
+        u = mixture.sample(gen, k)
+        fail = ls.value(u) < 0.0
+        w = np.zeros(k)
+        if fail.any():
+            w[fail] = np.exp(mixture.log_weight(u[fail]))
+        s1 += float(w.sum())
+        s2 += float(w @ w)
+        failures += int(fail.sum())
+        done += k
+        if target_cov is not None and done >= min_samples and failures >= MIN_FAILURES:
+            p = s1 / done
+            var = max(s2 / done - p * p, 0.0) / done
+            if p > 0 and math.sqrt(var) / p <= target_cov:
+                break
+    p = s1 / done
+    se = math.sqrt(max(s2 / done - p * p, 0.0) / done)
+    cov = se / p if p > 0 else math.inf
+
+    warnings: list[str] = []
+    trusted = True
+    covers: bool | None = None
+    predicted = None
+    details: dict = {"failures": failures, "mixture_weights": mixture.weights.tolist(),
+                     "defensive": defensive, "n_refined_points": n_refined,
+                     "n_evaluations_search": n_search}
+    if failures == 0:
+        trusted = False
+        warnings.append(f"no failure among {done} importance samples: p_f is not estimated")
+    elif failures < MIN_FAILURES:
+        trusted = False
+        warnings.append(f"only {failures} failures among the importance samples")
+    if target_cov is not None and not cov <= target_cov:
+        trusted = False
+        warnings.append(f"target CoV {target_cov} not reached within {done} samples "
+                        f"(CoV {cov:.3g})")
+    if probe is None:
+        warnings.append("coverage of the failure set was not checked (check=0)")
+    else:
+        details.update({"probe_p_f": probe.p_f, "probe_cov": probe.cov,
+                        "probe_evaluations": probe.n_evaluations,
+                        "probe_failure_samples": int(probe.failure_samples.shape[0])})
+        if probe.failure_samples.shape[0] and p > 0:
+            predicted = predicted_is_cov(probe.failure_samples, mixture.log_weight, done, p)
+            details["predicted_cov"] = predicted
+            covers = bool(predicted <= max(COVERAGE_RATIO * cov, COVERAGE_RATIO * 1e-3))
+            if not covers:
+                warnings.append(
+                    f"the proposal misses part of the failure set: failure samples drawn "
+                    f"independently of it imply a CoV of {predicted:.3g}, not the "
+                    f"{cov:.3g} the importance samples show; p_f is probably too low. Use "
+                    "method 'exact' or more design-point starts")
+        if probe.p_f > 0 and p > 0:
+            ratio = p / probe.p_f
+            details["ratio_to_probe"] = ratio
+            sigma = math.hypot(math.log1p(probe.cov), math.log1p(cov))
+            if abs(math.log(ratio)) > max(PROBE_SIGMAS * sigma, math.log(TRUST_RATIO)):
+                covers = False
+                warnings.append(
+                    f"importance sampling p_f = {p:.3g} disagrees with an independent "
+                    f"subset-simulation check, p_f = {probe.p_f:.3g} (CoV {probe.cov:.2f})")
+        trusted = trusted and covers is not False
+    half = 1.959963984540054 * se
+    return ReliabilityResult(
+        method="is", p_f=p, std_error=se, ci95=(max(0.0, p - half), min(1.0, p + half)),
+        n_samples=done, n_evaluations=ls.total, seconds=time.perf_counter() - start,
+        seed=seed_used, e_max=ls.e_max, component=getattr(limit_state, "component", "translation"),
+        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None, design_points=points,
+        diagnostics=Diagnostics(
+            n_design_points=len(points),
+            curvatures=tuple(tuple(map(float, q.curvatures)) if q.curvatures is not None
+                             else () for q in points),
+            proposal_covers_failure_set=covers, trusted=trusted, warnings=tuple(warnings),
+            details=details),
+        clearance=clearance,
+        extras={"target_cov": target_cov, "failures": failures, "predicted_cov": predicted,
+                "evaluations": ls.counts(), "n_evaluations_search": n_search},
+    )

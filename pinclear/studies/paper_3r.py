@@ -1,0 +1,212 @@
+"""The paper's 3R study (section 4.1): p_f and dexterity maps, and the Fig. 8 sweep.
+
+Outputs in ``out_dir``:
+
+* ``fig5_pf_map.png``: ``p_f`` over two slices of the usable workspace of the
+  nominal arm (``a2 = 0.15, d3 = 0.01, d4 = 0.10`` m): (a) the ``xz`` plane
+  ``y = d3`` (joint 1 at 0, a grid over joints 2 and 3), (b) the ``xy`` plane
+  ``z = 0`` (a polar grid, inverse kinematics per point);
+* ``fig6_dexterity_map.png``: ``1/kappa(J_t)`` on the same slices;
+* ``fig8_gri_gci.png`` and ``gri_vs_t.csv`` (``t, a2, d4, gri, gri_std_error, gci``):
+  GRI and GCI over the torus part of Eq. 18 along ``a2 + d4 = 0.25 m``,
+  ``t = sqrt(2) a2``;
+* ``summary.json``: the numbers behind the figures and the reading of the paper's
+  torus definition (see :func:`pinclear.workspace.paper_3r_torus_parameters`);
+* ``view.html``: the torus-part ``p_f`` cloud of the nominal arm (when
+  :mod:`pinclear.viz` is available).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..design import paper_3r_family, sweep
+from ..indices import gri as gri_of_states
+from ..indices import local_dexterity, workspace_gri
+from ..models import paper_3r_urdf
+from ..workspace import SerialMechanism, paper_3r_torus
+
+__all__ = ["NOMINAL", "run"]
+
+#: The paper's nominal lengths [m].
+NOMINAL = {"a2": 0.15, "d3": 0.01, "d4": 0.10}
+
+
+def _settings(args) -> dict:
+    quick = bool(getattr(args, "quick", False))
+    samples = getattr(args, "samples", None) or (20_000 if quick else 100_000)
+    return {
+        "quick": quick,
+        "samples": int(samples),
+        "seed": int(getattr(args, "seed", 0) or 0),
+        "method": getattr(args, "method", None) or "mc",
+        "grid_xz": 21 if quick else 45,
+        "grid_xy": (12, 24) if quick else (28, 56),
+        "designs": 11 if quick else 35,
+        "region_n": (2, 6, 8) if quick else (3, 8, 16),
+        "quiet": bool(getattr(args, "quiet", False)),
+    }
+
+
+def _pf(mech, qs, s) -> np.ndarray:
+    res = gri_of_states(mech.limit_states(qs), np.ones(len(qs)), method=s["method"],
+                        n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
+                        seed=s["seed"])
+    return res.p_f
+
+
+def _grid_triangles(n1: int, n2: int) -> np.ndarray:
+    idx = np.arange(n1 * n2).reshape(n1, n2)
+    a, b = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
+    c, d = idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()
+    return np.vstack([np.column_stack([a, b, d]), np.column_stack([a, d, c])])
+
+
+def _slices(mech, s) -> dict:
+    model = mech.model
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    # (a) xz plane at y = d3: joint 1 at 0, grid over joints 2 and 3
+    n = s["grid_xz"]
+    t2 = np.linspace(lo[1], hi[1], n)
+    t3 = np.linspace(lo[2], hi[2], n)
+    g2, g3 = np.meshgrid(t2, t3, indexing="ij")
+    qa = np.column_stack([np.zeros(g2.size), g2.ravel(), g3.ravel()])
+    pa = np.array([mech.position(q) for q in qa])
+    pf_a = _pf(mech, qa, s)
+    dex_a = np.array([local_dexterity(mech.positioning_jacobian(q)) for q in qa])
+    # (b) xy plane at z = 0: polar grid over the reach, IK per point
+    a2, d3, d4 = NOMINAL["a2"], NOMINAL["d3"], NOMINAL["d4"]
+    r_in = math.sqrt((a2 - d4) ** 2 + d3**2) + 1e-4
+    r_out = math.sqrt((a2 + d4) ** 2 + d3**2) - 1e-4
+    nr, nphi = s["grid_xy"]
+    rr, pp = np.meshgrid(np.linspace(r_in, r_out, nr),
+                         np.radians(np.linspace(-100.0, 95.0, nphi)), indexing="ij")
+    pts = np.column_stack([rr.ravel() * np.cos(pp.ravel()), rr.ravel() * np.sin(pp.ravel()),
+                           np.zeros(rr.size)])
+    ik = mech.configurations(pts)
+    pf_b = np.full(len(pts), np.nan)
+    dex_b = np.full(len(pts), np.nan)
+    if ik.success.any():
+        qs = ik.configurations[ik.success]
+        pf_b[ik.success] = _pf(mech, qs, s)
+        dex_b[ik.success] = [local_dexterity(mech.positioning_jacobian(q)) for q in qs]
+    return {
+        "a": {"x": pa[:, 0], "y": pa[:, 2], "pf": pf_a, "dex": dex_a,
+              "triangles": _grid_triangles(n, n), "q": qa},
+        "b": {"x": pts[:, 0], "y": pts[:, 1], "pf": pf_b, "dex": dex_b,
+              "triangles": _grid_triangles(nr, nphi), "unreachable": int(ik.n_failed)},
+    }
+
+
+def _border_trend(sl: dict) -> dict:
+    """Mean p_f in the outer and inner thirds of the reach (does it rise outward?)."""
+    out = {}
+    for key in ("a", "b"):
+        x, y, pf = sl[key]["x"], sl[key]["y"], sl[key]["pf"]
+        r = np.hypot(x, y)
+        ok = np.isfinite(pf)
+        lo, hi = np.quantile(r[ok], [1 / 3, 2 / 3])
+        out[key] = {"mean_pf_inner_third": float(np.mean(pf[ok & (r <= lo)])),
+                    "mean_pf_outer_third": float(np.mean(pf[ok & (r >= hi)]))}
+    return out
+
+
+def run(out_dir: Path, args) -> int:
+    """Write the 3R study's figures, CSV and summary into ``out_dir``."""
+    from ..cli.common import progress_enabled
+    from ..plots import plot_design_sweep, plot_slice_maps
+
+    s = _settings(args)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    say = (lambda *a: None) if s["quiet"] else (lambda *a: print(*a, file=sys.stderr))
+    model = pin.buildModelFromXML(paper_3r_urdf(NOMINAL["a2"], NOMINAL["d3"], NOMINAL["d4"]))
+    mech = SerialMechanism(model, "ee", name="paper_3r")
+    say(f"3R study: maps of p_f and dexterity ({s['method']}, {s['samples']} samples)")
+    sl = _slices(mech, s)
+    common = {"a": {"xlabel": "x [m]", "ylabel": "z [m]", "title": "(a) plane y = d3"},
+              "b": {"xlabel": "x [m]", "ylabel": "y [m]", "title": "(b) plane z = 0"}}
+    for fname, key, label, log in (("fig5_pf_map.png", "pf", "p_f", True),
+                                   ("fig6_dexterity_map.png", "dex", "1/kappa(J)", False)):
+        panels = [dict(x=sl[k]["x"], y=sl[k]["y"], values=sl[k][key],
+                       triangles=sl[k]["triangles"], **common[k]) for k in ("a", "b")]
+        plot_slice_maps(out_dir / fname, panels, label=label, log=log,
+                        title=f"3R a2={NOMINAL['a2']}, d3={NOMINAL['d3']}, d4={NOMINAL['d4']} m: "
+                              f"{label} over the usable workspace")
+    # Fig. 8 sweep
+    t_max = math.sqrt(2.0) * 0.25
+    ts = np.linspace(0.02 * t_max, 0.98 * t_max, s["designs"])
+    say(f"3R study: GRI/GCI sweep over {ts.size} designs")
+    bar = None
+    if progress_enabled(args):
+        from tqdm import tqdm
+
+        bar = tqdm(total=ts.size, desc="designs", unit="design", file=sys.stderr)
+    swept = sweep("t", ts, paper_3r_family(region_n=s["region_n"]), method=s["method"],
+                  n_samples=s["samples"] if s["method"] in ("mc", "is") else None, seed=s["seed"],
+                  progress=(lambda k: bar.update(1)) if bar else None)
+    if bar:
+        bar.close()
+    swept.write_csv(out_dir / "gri_vs_t.csv", ["t", "a2", "d4", "gri", "gri_std_error", "gci"])
+    plot_design_sweep(out_dir / "fig8_gri_gci.png", swept.values, swept.gri, swept.gci,
+                      gri_std_error=swept.gri_std_error, xlabel="t = sqrt(2) a2 [m]",
+                      title="3R, a2 + d4 = 0.25 m, torus part of Eq. 18",
+                      marks=[(0.25 / math.sqrt(2.0), "a2 = d4")])
+    gri_v, gci_v = swept.gri, swept.gci
+    from scipy.stats import spearmanr
+
+    rho = float(spearmanr(gri_v, gci_v).statistic) if ts.size > 2 else float("nan")
+    # nominal torus cloud
+    nominal = workspace_gri(mech, paper_3r_torus(NOMINAL["a2"], NOMINAL["d4"], n=s["region_n"]),
+                            method=s["method"],
+                            n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
+                            seed=s["seed"])
+    summary = {
+        "settings": {k: v for k, v in s.items() if k != "quiet"},
+        "torus_reading": ("if a2 >= d4: r_w = d4/4, c_w = a2; else r_w = a2/4, c_w = d4 + a2/2; "
+                          "axis base z, tube centred in z = 0, theta_w = 180 deg "
+                          "(azimuth -90..90 deg)"),
+        "maps": {"pf_trend": _border_trend(sl),
+                 "xy_slice_unreachable_points": sl["b"]["unreachable"]},
+        "sweep": {
+            "t_at_max_gri": float(ts[int(np.argmax(gri_v))]), "max_gri": float(gri_v.max()),
+            "t_at_min_gri": float(ts[int(np.argmin(gri_v))]), "min_gri": float(gri_v.min()),
+            "t_at_max_gci": float(ts[int(np.nanargmax(gci_v))]), "max_gci": float(np.nanmax(gci_v)),
+            "spearman_gri_gci": rho, "seconds": swept.seconds,
+            "paper": {"max_gri": 0.02974, "t_at_max_gri": 0.1768},
+        },
+        "nominal_torus": nominal.to_dict(),
+        "seconds": None,
+    }
+    try:
+        from ..viz import write_cloud_html
+    except ImportError:
+        write_cloud_html = None
+    if write_cloud_html is not None:
+        try:
+            write_cloud_html(out_dir / "view.html", model, nominal.points, nominal.p_f,
+                             robot_name="paper_3r", log_scale=True, label="p_f",
+                             title_extra=f"torus part of Eq. 18, GRI = {nominal.gri:.3g}")
+        except ImportError:
+            pass
+    summary["seconds"] = time.perf_counter() - start
+    tmp = out_dir / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2))
+    tmp.replace(out_dir / "summary.json")
+    sw = summary["sweep"]
+    say(f"GRI max {sw['max_gri']:.4g} at t = {sw['t_at_max_gri']:.4g} m, min {sw['min_gri']:.3g} at "
+        f"t = {sw['t_at_min_gri']:.4g} m; GCI max {sw['max_gci']:.3g} at t = "
+        f"{sw['t_at_max_gci']:.4g} m; Spearman(GRI, GCI) = {rho:.3f} "
+        f"(paper: GRI max 0.02974 at t = 0.1768 m)")
+    say(f"wrote {out_dir} in {summary['seconds']:.1f} s")
+    return 0
+
+

@@ -1,0 +1,81 @@
+"""Importance sampling: unbiased against closed forms and a large MC, and a coverage
+check that flags a proposal missing a design point."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _analytic import EllipticCylinder, Linear  # noqa: E402
+
+from pinclear.errors import InvalidParameterError  # noqa: E402
+from pinclear.reliability import estimate  # noqa: E402
+from pinclear.reliability.form import find_design_points  # noqa: E402
+from pinclear.reliability.importance import importance_sampling  # noqa: E402
+
+
+def test_linear_limit_state():
+    ls = Linear(4.0, [1.0, 1.0, -1.0, 0.5, 0.0])
+    res = importance_sampling(ls, target_cov=0.02, seed=1)
+    exact = norm.sf(4.0)
+    assert abs(res.p_f - exact) < 4.5 * res.std_error
+    assert res.cov <= 0.02 and res.diagnostics.trusted
+    assert res.diagnostics.proposal_covers_failure_set is True
+
+
+def test_elliptic_cylinder_against_quadrature():
+    ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
+    res = importance_sampling(ls, target_cov=0.02, seed=2)
+    assert res.diagnostics.n_design_points == 2
+    assert abs(res.p_f - ls.exact()) < 4.5 * res.std_error
+    assert res.diagnostics.trusted
+
+
+def test_missed_design_point_is_flagged():
+    ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
+    points = find_design_points(ls)
+    # no defensive component: the missed half is then (almost) never sampled
+    res = importance_sampling(ls, design_points=points[:1], refine=False, n_samples=40_000,
+                              defensive=0.0, seed=3)
+    # centred on one of the two design points, the sampler sees half the failure set
+    # and its own CoV looks fine...
+    assert res.p_f < 0.7 * ls.exact()
+    assert res.cov < 0.05
+    # ...but failure samples drawn independently of the proposal give it away
+    assert res.diagnostics.proposal_covers_failure_set is False
+    assert not res.diagnostics.trusted
+    assert any("misses part of the failure set" in w for w in res.diagnostics.warnings)
+
+
+def test_refinement_recovers_the_missed_point():
+    ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
+    points = find_design_points(ls)
+    res = importance_sampling(ls, design_points=points[:1], refine=True, target_cov=0.03,
+                              seed=4)
+    assert res.diagnostics.n_design_points == 2
+    assert abs(res.p_f - ls.exact()) < 4.5 * res.std_error
+
+
+def test_bad_options():
+    ls = Linear(2.0, [1.0, 0.0])
+    with pytest.raises(InvalidParameterError, match="defensive"):
+        importance_sampling(ls, defensive=1.0)
+    with pytest.raises(InvalidParameterError, match="shape"):
+        importance_sampling(ls, shape="wide")
+
+
+def test_3r_against_large_monte_carlo(robot_3r):
+    from pinclear.limit_state import clearance_limit_state
+
+    ls = clearance_limit_state(robot_3r.model, robot_3r.model.createData(),
+                               np.array([0.0, 0.3, -1.2]), "ee")
+    mc = estimate(ls, "mc", n_samples=1_000_000, seed=11)
+    res = estimate(ls, "is", target_cov=0.02, seed=12)
+    assert abs(res.p_f - mc.p_f) < 4.5 * np.hypot(res.std_error, mc.std_error)
+    assert res.diagnostics.trusted
+    assert res.n_evaluations < mc.n_evaluations
