@@ -126,9 +126,12 @@ def _fmt(x: float | None) -> str:
 
 
 def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
-    where = info.get("robot", "")
-    if info.get("frame"):
-        where += f", frame {info['frame']!r}"
+    where = info.get("robot") or info.get("mechanism", "")
+    frame = info.get("frame") or info.get("ee_frame")
+    if frame:
+        where += f", frame {frame!r}"
+    if info.get("rule"):
+        where += f", closed chain ({info['rule']} rule)"
     lines = [f"pinclear pf: {where}, q = {q}"]
     how = f"{res.method}"
     if res.n_samples:
@@ -155,7 +158,7 @@ def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
                  + ", ".join(f"{c:.4g}" for c in covs))
     if info.get("near_singular"):
         lines.append("  WARNING     the pose is near a singularity: errors grow without bound there")
-    for w in res.diagnostics.warnings:
+    for w in (*info.get("warnings", ()), *res.diagnostics.warnings):
         lines.append(f"  warning     {w}")
     if not res.diagnostics.trusted:
         lines.append("  TRUST       this estimate should not be trusted (see warnings)")
@@ -175,8 +178,8 @@ def run(args: argparse.Namespace) -> int:
             options["progress"].close()
     if args.json:
         out = res.to_dict()
-        out.update({k: v for k, v in info.items() if isinstance(v, (str, int, float, bool))})
-        out["q"] = q
+        out.update({k: v for k, v in info.items() if k not in out})
+        out["q_given"] = q
         print_json(out)
     else:
         print(_summary(res, info, q, spec))

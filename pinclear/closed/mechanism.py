@@ -1,0 +1,517 @@
+"""Closed-chain mechanisms: a Pinocchio tree plus loop closures between named frames.
+
+A :class:`ClosedChain` holds a kinematic tree (chains hanging from the base), the loop
+closures that tie the chains together (point or full-frame constraints, turned into
+Pinocchio ``RigidConstraintModel`` objects by :meth:`ClosedChain.constraint_models`),
+the actuated joints and the end-effector frame.
+
+On disk a mechanism is a URDF plus a sidecar TOML file ``<stem>.mechanism.toml`` next
+to it::
+
+    name = "paper_5r"
+    ee_frame = "chain2_P"                 # end-effector frame
+    active = ["chain1_active", "chain2_active"]
+    task = ["x", "y"]                     # end-effector coordinates of the task space
+    chain_ends = ["chain1_P", "chain2_P"] # one frame per chain ("paper" rule), optional
+    [[closure]]
+    name = "loop_P"
+    frame1 = "chain1_P"
+    frame2 = "chain2_P"
+    kind = "frame"                        # "frame" (6 rows) or "point" (3 rows)
+    [reference]                           # initial guess: working/assembly mode
+    chain1_active_deg = 60.0              # revolute joints in degrees (_deg suffix)
+    chainx_slider = 0.05                  # prismatic joints in metres
+    [parameters]                          # free record of the generating lengths [m]
+    L1 = 0.12
+
+Both frames of a closure must coincide (position, and orientation for ``"frame"``)
+when the mechanism is assembled.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ClosedChainError, MechanismError, UnknownJointError, UrdfError, _listing
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "CLOSURE_KINDS",
+    "ClosedChain",
+    "Closure",
+    "TASK_AXES",
+    "from_pinocchio",
+    "load_mechanism",
+    "parse_sidecar",
+    "sidecar_path",
+    "sidecar_text",
+]
+
+#: Closure kinds and the Pinocchio contact type each becomes.
+CLOSURE_KINDS: dict[str, str] = {"point": "CONTACT_3D", "frame": "CONTACT_6D"}
+#: Names of the end-effector position coordinates usable in ``task``.
+TASK_AXES = ("x", "y", "z")
+SIDECAR_SUFFIX = ".mechanism.toml"
+
+
+@dataclass(frozen=True)
+class Closure:
+    """One loop closure: two frames of the tree that must coincide.
+
+    Attributes:
+        frame1: Name of the first frame.
+        frame2: Name of the second frame.
+        kind: ``"point"`` (origins coincide, 3 rows) or ``"frame"`` (whole frames
+            coincide, 6 rows).
+        name: Label used in messages.
+    """
+
+    frame1: str
+    frame2: str
+    kind: str = "frame"
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in CLOSURE_KINDS:
+            raise ClosedChainError(
+                f'closure {self.name or (self.frame1, self.frame2)!r}: kind "{self.kind}" is not '
+                f"valid; valid kinds: {sorted(CLOSURE_KINDS)}"
+            )
+        if self.frame1 == self.frame2:
+            raise ClosedChainError(
+                f'closure {self.name!r} ties frame "{self.frame1}" to itself; give two different frames'
+            )
+        if not self.name:
+            object.__setattr__(self, "name", f"{self.frame1}-{self.frame2}")
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Rows of a Pinocchio-ordered ``[linear; angular]`` 6-vector it constrains."""
+        return np.arange(3) if self.kind == "point" else np.arange(6)
+
+
+@dataclass(frozen=True)
+class ClosedChain:
+    """A closed-chain mechanism on a Pinocchio tree.
+
+    Attributes:
+        name: Short name or URDF stem.
+        model: The kinematic tree (every chain from the base, loops cut).
+        closures: Loop closures between frames of ``model``.
+        active: Names of the actuated joints (1-DoF each), in actuator order; ``--q``
+            of the CLI gives their values.
+        ee_frame: End-effector frame name.
+        task: Indices (0, 1, 2 for x, y, z) of the end-effector position coordinates
+            that span the task space (``(0, 1)`` for a planar mechanism).
+        chain_ends: One frame per chain, at the platform (used by the ``"paper"``
+            propagation rule, which treats each chain as a serial arm).
+        q_reference: Configuration ``(nq,)`` near the intended working and assembly
+            mode, the initial guess of every loop closure.
+        parameters: Lengths the mechanism was generated from, in [m] (a record).
+        urdf_path: The URDF file, or None for a generated model.
+        urdf_xml: The URDF text, when generated.
+    """
+
+    name: str
+    model: pin.Model = field(repr=False)
+    closures: tuple[Closure, ...]
+    active: tuple[str, ...]
+    ee_frame: str
+    task: tuple[int, ...] = (0, 1, 2)
+    chain_ends: tuple[str, ...] = ()
+    q_reference: np.ndarray = field(default=None, repr=False)
+    parameters: Mapping[str, float] = field(default_factory=dict)
+    urdf_path: Path | None = None
+    urdf_xml: str | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        model = self.model
+        if not isinstance(model, pin.Model):
+            raise MechanismError(f"model={model!r} must be a pinocchio.Model")
+        frames = [f.name for f in model.frames]
+        joints = list(model.names)[1:]
+        closures = tuple(self.closures)
+        if not closures:
+            raise ClosedChainError(
+                f'mechanism "{self.name}" has no loop closure; a serial arm needs no sidecar '
+                "(use pinclear.load_robot)"
+            )
+        for c in closures:
+            if not isinstance(c, Closure):
+                raise ClosedChainError(f"closure {c!r} must be a pinclear.closed.Closure")
+            for fr in (c.frame1, c.frame2):
+                if not model.existFrame(fr):
+                    raise ClosedChainError(
+                        f'closure "{c.name}" of mechanism "{self.name}" names frame "{fr}", which is '
+                        f"not a frame of the URDF; valid frames: {_listing(frames)}"
+                    )
+        if not self.ee_frame or not model.existFrame(self.ee_frame):
+            raise ClosedChainError(
+                f'end-effector frame "{self.ee_frame}" of mechanism "{self.name}" is not a frame '
+                f"of the URDF; valid frames: {_listing(frames)}"
+            )
+        active = tuple(self.active)
+        if not active:
+            raise MechanismError(f'mechanism "{self.name}" names no active joint; list them in "active"')
+        if len(set(active)) != len(active):
+            raise MechanismError(f"active joints {list(active)} contain duplicates")
+        for name in active:
+            if not model.existJointName(name):
+                raise UnknownJointError(name, joints, what=f'URDF of mechanism "{self.name}"')
+            if model.joints[model.getJointId(name)].nv != 1:
+                raise MechanismError(
+                    f'active joint "{name}" has {model.joints[model.getJointId(name)].nv} degrees '
+                    "of freedom; actuated joints must be 1-DoF revolute or prismatic"
+                )
+        task = tuple(int(t) for t in self.task)
+        if not task or len(set(task)) != len(task) or any(t not in (0, 1, 2) for t in task):
+            raise MechanismError(f"task={list(self.task)} must be distinct indices among 0, 1, 2 (x, y, z)")
+        if len(task) != len(active):
+            raise MechanismError(
+                f'mechanism "{self.name}" has {len(active)} active joints but a {len(task)}-D task '
+                f"space {[TASK_AXES[t] for t in task]}; pinclear handles non-redundant mechanisms "
+                "with as many actuators as task coordinates"
+            )
+        ends = tuple(self.chain_ends) or default_chain_ends(closures, self.ee_frame)
+        for fr in ends:
+            if not model.existFrame(fr):
+                raise ClosedChainError(
+                    f'chain end "{fr}" of mechanism "{self.name}" is not a frame of the URDF; '
+                    f"valid frames: {_listing(frames)}"
+                )
+        if self.q_reference is None:
+            qref = pin.neutral(model)
+        else:
+            qref = np.asarray(self.q_reference, dtype=float).ravel()
+            if qref.shape != (model.nq,) or not np.all(np.isfinite(qref)):
+                raise MechanismError(
+                    f"q_reference must be {model.nq} finite numbers (model.nq); got {qref.tolist()}"
+                )
+        qref = qref.copy()
+        qref.flags.writeable = False
+        object.__setattr__(self, "closures", closures)
+        object.__setattr__(self, "active", active)
+        object.__setattr__(self, "task", task)
+        object.__setattr__(self, "chain_ends", ends)
+        object.__setattr__(self, "q_reference", qref)
+        object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
+
+    # -- indices -----------------------------------------------------------------
+    @property
+    def active_joint_ids(self) -> tuple[int, ...]:
+        """Pinocchio joint indices of the active joints (actuator order)."""
+        return tuple(self.model.getJointId(n) for n in self.active)
+
+    @property
+    def active_v(self) -> np.ndarray:
+        """Velocity indices of the active joints (actuator order)."""
+        return np.array([self.model.joints[j].idx_v for j in self.active_joint_ids], dtype=int)
+
+    @property
+    def active_q(self) -> np.ndarray:
+        """Configuration indices of the active joints (actuator order)."""
+        return np.array([self.model.joints[j].idx_q for j in self.active_joint_ids], dtype=int)
+
+    @property
+    def passive_v(self) -> np.ndarray:
+        """Velocity indices of all other joints (the passive ones)."""
+        mask = np.ones(self.model.nv, dtype=bool)
+        mask[self.active_v] = False
+        return np.flatnonzero(mask)
+
+    @property
+    def passive_names(self) -> tuple[str, ...]:
+        """Names of the passive joints."""
+        act = set(self.active)
+        return tuple(n for n in list(self.model.names)[1:] if n not in act)
+
+    @property
+    def ee_id(self) -> int:
+        """Frame index of the end effector."""
+        return self.model.getFrameId(self.ee_frame)
+
+    @property
+    def n_constraints(self) -> int:
+        """Number of constraint rows (3 per point closure, 6 per frame closure)."""
+        return sum(len(c.rows) for c in self.closures)
+
+    def data(self) -> pin.Data:
+        """A fresh ``pin.Data`` of :attr:`model`."""
+        return self.model.createData()
+
+    def constraint_models(self) -> list[pin.RigidConstraintModel]:
+        """The closures as Pinocchio ``RigidConstraintModel`` objects (LOCAL frame).
+
+        Joint placements are the frames' placements on their parent joints, so the
+        constraint is satisfied exactly when the two frames coincide.
+        """
+        out = []
+        for c in self.closures:
+            f1 = self.model.frames[self.model.getFrameId(c.frame1)]
+            f2 = self.model.frames[self.model.getFrameId(c.frame2)]
+            ctype = getattr(pin.ContactType, CLOSURE_KINDS[c.kind])
+            cm = pin.RigidConstraintModel(ctype, self.model, f1.parentJoint, f1.placement,
+                                          f2.parentJoint, f2.placement, pin.ReferenceFrame.LOCAL)
+            cm.name = c.name
+            out.append(cm)
+        return out
+
+
+def default_chain_ends(closures: Sequence[Closure], ee_frame: str) -> tuple[str, ...]:
+    """Chain ends when the sidecar gives none: each closure's ``frame1`` and the end effector."""
+    out: list[str] = []
+    for fr in [c.frame1 for c in closures] + [ee_frame]:
+        if fr not in out:
+            out.append(fr)
+    return tuple(out)
+
+
+# -- sidecar -----------------------------------------------------------------------
+_TOP_KEYS = {"name", "ee_frame", "active", "task", "chain_ends", "closure", "reference", "parameters"}
+_CLOSURE_KEYS = {"name", "frame1", "frame2", "kind"}
+
+
+def sidecar_path(urdf_path: str | Path) -> Path:
+    """``<stem>.mechanism.toml`` next to the URDF."""
+    p = Path(urdf_path)
+    return p.with_name(p.stem + SIDECAR_SUFFIX)
+
+
+def _need(doc: Mapping, key: str, kind, source: str):
+    if key not in doc:
+        raise ClosedChainError(f'mechanism sidecar {source} has no "{key}" key; it is required')
+    value = doc[key]
+    if not isinstance(value, kind):
+        raise ClosedChainError(f"mechanism sidecar {source}: {key}={value!r} has the wrong type")
+    return value
+
+
+def parse_sidecar(text: str, model: pin.Model, *, source: str = "<string>",
+                  name: str | None = None) -> dict:
+    """Keyword arguments of :class:`ClosedChain` (all but ``model``) from sidecar TOML text.
+
+    Raises:
+        ClosedChainError: malformed TOML, unknown keys, frames not in the model.
+        UnknownJointError: an active or reference joint is not in the URDF.
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ClosedChainError(f"mechanism sidecar {source} is not valid TOML: {exc}") from None
+    unknown = set(doc) - _TOP_KEYS
+    if unknown:
+        raise ClosedChainError(
+            f"unknown key {sorted(unknown)[0]!r} in mechanism sidecar {source}; "
+            f"valid keys: {sorted(_TOP_KEYS)}"
+        )
+    ee = _need(doc, "ee_frame", str, source)
+    active = _need(doc, "active", list, source)
+    closures_doc = _need(doc, "closure", list, source)
+    closures = []
+    for k, tab in enumerate(closures_doc):
+        if not isinstance(tab, Mapping):
+            raise ClosedChainError(f"[[closure]] #{k + 1} in {source} must be a table")
+        bad = set(tab) - _CLOSURE_KEYS
+        if bad:
+            raise ClosedChainError(
+                f"unknown key {sorted(bad)[0]!r} in [[closure]] #{k + 1} of {source}; valid keys: "
+                f"{sorted(_CLOSURE_KEYS)}"
+            )
+        for key in ("frame1", "frame2"):
+            if not isinstance(tab.get(key), str):
+                raise ClosedChainError(f'[[closure]] #{k + 1} of {source} needs a frame name "{key}"')
+        closures.append(Closure(tab["frame1"], tab["frame2"], str(tab.get("kind", "frame")),
+                                str(tab.get("name", ""))))
+    task_names = doc.get("task", list(TASK_AXES[: len(active)]))
+    if not isinstance(task_names, list) or any(t not in TASK_AXES for t in task_names):
+        raise ClosedChainError(f"task={task_names!r} in {source} must be a list among {list(TASK_AXES)}")
+    joints = list(model.names)[1:]
+    for a in active:
+        if not isinstance(a, str) or not model.existJointName(a):
+            raise UnknownJointError(str(a), joints, what=f"URDF (active joint listed in {source})")
+    q = pin.neutral(model)
+    ref = doc.get("reference", {})
+    if not isinstance(ref, Mapping):
+        raise ClosedChainError(f"[reference] in {source} must be a table of joint values")
+    for key, value in ref.items():
+        jname, deg = (key[:-4], True) if key.endswith("_deg") else (key, False)
+        if not model.existJointName(jname):
+            raise UnknownJointError(jname, joints, what=f"URDF ([reference] of {source})")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ClosedChainError(f"[reference] {key}={value!r} in {source} must be a finite number")
+        j = model.joints[model.getJointId(jname)]
+        if j.nq != 1:
+            raise ClosedChainError(f'[reference] joint "{jname}" in {source} must be a 1-DoF joint')
+        q[j.idx_q] = math.radians(value) if deg else float(value)
+    params = doc.get("parameters", {})
+    if not isinstance(params, Mapping):
+        raise ClosedChainError(f"[parameters] in {source} must be a table")
+    return dict(
+        name=str(doc.get("name", name or "mechanism")),
+        closures=tuple(closures),
+        active=tuple(active),
+        ee_frame=ee,
+        task=tuple(TASK_AXES.index(t) for t in task_names),
+        chain_ends=tuple(doc.get("chain_ends", ())),
+        q_reference=q,
+        parameters={k: float(v) for k, v in params.items()},
+    )
+
+
+def sidecar_text(mech_or_kwargs, *, model: pin.Model | None = None) -> str:
+    """Sidecar TOML text describing a mechanism (inverse of :func:`parse_sidecar`).
+
+    Args:
+        mech_or_kwargs: A :class:`ClosedChain`, or the dict :func:`parse_sidecar` returns.
+        model: The model, when a dict is given (to name the reference joints).
+    """
+    if isinstance(mech_or_kwargs, ClosedChain):
+        m = mech_or_kwargs
+        kw = dict(name=m.name, closures=m.closures, active=m.active, ee_frame=m.ee_frame,
+                  task=m.task, chain_ends=m.chain_ends, q_reference=m.q_reference,
+                  parameters=m.parameters)
+        model = m.model
+    else:
+        kw = mech_or_kwargs
+    lines = [
+        "# pinclear closed-chain mechanism sidecar (generated; see pinclear.closed.mechanism)",
+        f'name = "{kw["name"]}"',
+        f'ee_frame = "{kw["ee_frame"]}"',
+        "active = [" + ", ".join(f'"{a}"' for a in kw["active"]) + "]",
+        "task = [" + ", ".join(f'"{TASK_AXES[t]}"' for t in kw["task"]) + "]",
+    ]
+    if kw.get("chain_ends"):
+        lines.append("chain_ends = [" + ", ".join(f'"{c}"' for c in kw["chain_ends"]) + "]")
+    for c in kw["closures"]:
+        lines += ["", "[[closure]]", f'name = "{c.name}"', f'frame1 = "{c.frame1}"',
+                  f'frame2 = "{c.frame2}"', f'kind = "{c.kind}"']
+    if model is not None and kw.get("q_reference") is not None:
+        lines += ["", "[reference]  # initial guess of the loop closure (working and assembly mode)"]
+        q = kw["q_reference"]
+        for jid in range(1, model.njoints):
+            j = model.joints[jid]
+            if j.nq != 1:
+                continue
+            name = model.names[jid]
+            if j.shortname().startswith("JointModelP"):
+                lines.append(f"{name} = {float(q[j.idx_q]):.10g}")
+            else:
+                lines.append(f"{name}_deg = {math.degrees(float(q[j.idx_q])):.10g}")
+    if kw.get("parameters"):
+        lines += ["", "[parameters]  # lengths the mechanism was generated from [m]"]
+        lines += [f"{k} = {float(v):.10g}" for k, v in kw["parameters"].items()]
+    return "\n".join(lines) + "\n"
+
+
+# -- loading -----------------------------------------------------------------------
+def from_pinocchio(
+    model: pin.Model,
+    *,
+    closures: Sequence[Closure | tuple | pin.RigidConstraintModel],
+    active: Sequence[str],
+    ee_frame: str,
+    task: Sequence[int | str] | None = None,
+    chain_ends: Sequence[str] = (),
+    q_reference: np.ndarray | None = None,
+    name: str = "mechanism",
+) -> ClosedChain:
+    """A :class:`ClosedChain` from a user's own Pinocchio objects.
+
+    Args:
+        model: The kinematic tree.
+        closures: Each a :class:`Closure`, a tuple ``(frame1, frame2[, kind])``, or a
+            ``pin.RigidConstraintModel`` (CONTACT_3D -> point, CONTACT_6D -> frame);
+            for a constraint model, a frame is added to a copy of the model at each
+            joint placement.
+        active: Actuated joint names.
+        ee_frame: End-effector frame name.
+        task: Task-space coordinates as indices or ``"x"``, ``"y"``, ``"z"`` (default:
+            the first ``len(active)`` of x, y, z).
+        chain_ends: One frame per chain for the ``"paper"`` rule.
+        q_reference: Initial guess of the closure (default: neutral).
+        name: Label.
+    """
+    out: list[Closure] = []
+    new_model = None
+    for k, c in enumerate(closures):
+        if isinstance(c, Closure):
+            out.append(c)
+        elif isinstance(c, pin.RigidConstraintModel):
+            if new_model is None:
+                new_model = pin.Model(model)
+            kind = {pin.ContactType.CONTACT_3D: "point", pin.ContactType.CONTACT_6D: "frame"}.get(c.type)
+            if kind is None:
+                raise ClosedChainError(
+                    f"constraint model #{k + 1} has type {c.type}; use CONTACT_3D or CONTACT_6D")
+            names = []
+            for side, (jid, plc) in enumerate(((c.joint1_id, c.joint1_placement),
+                                               (c.joint2_id, c.joint2_placement)), start=1):
+                fname = f"closure{k + 1}_frame{side}"
+                parent_frame = new_model.getFrameId(new_model.names[jid]) if jid else 0
+                new_model.addFrame(pin.Frame(fname, jid, parent_frame, plc, pin.FrameType.OP_FRAME))
+                names.append(fname)
+            out.append(Closure(names[0], names[1], kind, c.name or f"closure{k + 1}"))
+        elif isinstance(c, (tuple, list)) and len(c) in (2, 3):
+            out.append(Closure(*c))
+        else:
+            raise ClosedChainError(
+                f"closure #{k + 1}={c!r} must be a Closure, a (frame1, frame2[, kind]) tuple or a "
+                "pin.RigidConstraintModel"
+            )
+    if new_model is not None:
+        model = new_model
+    if task is None:
+        task = tuple(range(len(active)))
+    task_idx = tuple(TASK_AXES.index(t) if isinstance(t, str) else int(t) for t in task)
+    return ClosedChain(name=name, model=model, closures=tuple(out), active=tuple(active),
+                       ee_frame=ee_frame, task=task_idx, chain_ends=tuple(chain_ends),
+                       q_reference=q_reference)
+
+
+def load_mechanism(name_or_path: str | Path) -> ClosedChain:
+    """Load a closed-chain mechanism by short name or URDF path.
+
+    Args:
+        name_or_path: ``"paper_5r"``, ``"paper_cpm"`` (generated with the paper's
+            lengths), or a ``.urdf`` file with a ``<stem>.mechanism.toml`` sidecar.
+
+    Raises:
+        ClosedChainError: no sidecar, or a sidecar that does not fit the URDF.
+        UrdfError: the URDF is missing or does not parse.
+    """
+    from .generators import PAPER_MECHANISMS
+
+    key = str(name_or_path)
+    if key in PAPER_MECHANISMS:
+        return PAPER_MECHANISMS[key]()
+    path = Path(name_or_path).expanduser()
+    if not path.is_file():
+        raise UrdfError(
+            f'"{name_or_path}" is neither a URDF file nor a known closed-chain mechanism; known '
+            f"names: {sorted(PAPER_MECHANISMS)}"
+        )
+    side = sidecar_path(path)
+    if not side.is_file():
+        raise ClosedChainError(
+            f'URDF "{path}" has no mechanism sidecar "{side.name}" next to it; a closed chain needs '
+            "one naming its loop closures, active joints and end-effector frame"
+        )
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UrdfError(f'URDF file "{path}" does not parse into a Pinocchio model: {first}') from exc
+    kw = parse_sidecar(side.read_text(), model, source=str(side), name=path.stem)
+    return ClosedChain(model=model, urdf_path=path.resolve(), **kw)
