@@ -96,25 +96,43 @@ def _minimal_rotation(axis: np.ndarray) -> np.ndarray:
         return np.eye(3)
     if c < -1.0 + 1e-12:
         return np.diag([1.0, -1.0, -1.0])
-    v = np.cross(z, a)
+    v = np.array([-a[1], a[0], 0.0])  # z x a
     s = np.linalg.norm(v)
     k = v / s
     kx = pin.skew(k)
     return np.eye(3) + s * kx + (1.0 - c) * kx @ kx
 
 
-def _joint_axis(model: pin.Model, jid: int) -> tuple[str, np.ndarray]:
+_AXES = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]),
+         "Z": np.array([0.0, 0.0, 1.0])}
+
+
+def _joint_axis(model: pin.Model, jid: int, jacobians: dict) -> tuple[str, np.ndarray]:
+    """Kind and unit axis (joint frame) of 1-DoF joint ``jid``.
+
+    Aligned and unaligned revolute/prismatic joints are read from the joint model;
+    anything else from the joint's motion subspace (its local Jacobian column), which
+    ``jacobians`` computes once per model on first need.
+    """
     joint = model.joints[jid]
     if joint.nv != 1:
         raise UnsupportedJointError(
             f'joint "{model.names[jid]}" ({joint.shortname()}) has {joint.nv} degrees of '
             "freedom; clearance screws are defined for 1-DoF revolute and prismatic joints"
         )
-    data = model.createData()
-    q = pin.neutral(model)
-    pin.computeJointJacobians(model, data, q)
-    jac = np.asarray(pin.getJointJacobian(model, data, jid, pin.LOCAL)).reshape(6, model.nv)
-    col = jac[:, joint.idx_v]
+    short = joint.shortname().removeprefix("JointModel")
+    for prefix, kind in (("RUB", "revolute"), ("R", "revolute"), ("P", "prismatic")):
+        if short in {prefix + a for a in _AXES}:
+            return kind, _AXES[short[-1]]
+    if short in ("RevoluteUnaligned", "PrismaticUnaligned"):
+        axis = np.asarray(joint.extract().axis, dtype=float)
+        return ("revolute" if short.startswith("R") else "prismatic"), axis / np.linalg.norm(axis)
+    if "data" not in jacobians:
+        data = model.createData()
+        pin.computeJointJacobians(model, data, pin.neutral(model))
+        jacobians["data"] = data
+    jac = np.asarray(pin.getJointJacobian(model, jacobians["data"], jid, pin.LOCAL))
+    col = jac.reshape(6, model.nv)[:, joint.idx_v]
     lin, ang = col[:3], col[3:]
     if np.linalg.norm(ang) > 1e-9 and np.linalg.norm(lin) < 1e-9:
         return "revolute", ang / np.linalg.norm(ang)
@@ -131,14 +149,12 @@ def frame_id(model: pin.Model, frame: str | int) -> int:
     Raises:
         UnknownFrameError: the name or index is not a frame of ``model``.
     """
-    names = [f.name for f in model.frames]
     if isinstance(frame, (int, np.integer)) and not isinstance(frame, bool):
         if 0 <= int(frame) < model.nframes:
             return int(frame)
-        raise UnknownFrameError(str(frame), names)
-    if not isinstance(frame, str) or not model.existFrame(frame):
-        raise UnknownFrameError(str(frame), names)
-    return model.getFrameId(frame)
+    elif isinstance(frame, str) and model.existFrame(frame):
+        return model.getFrameId(frame)
+    raise UnknownFrameError(str(frame), [f.name for f in model.frames])
 
 
 def clearance_joints(
@@ -167,8 +183,9 @@ def clearance_joints(
             raise UnknownJointError(name, names[1:])
     support = [j for j in model.supports[model.frames[fid].parentJoint] if j != 0]
     out = []
+    cache: dict = {}
     for jid in support:
-        kind, axis = _joint_axis(model, jid)
+        kind, axis = _joint_axis(model, jid, cache)
         if kind == "prismatic" and names[jid] not in include:
             continue
         out.append(
