@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import BadRegionError, InvalidParameterError
+from .limit_state import ClearanceLimitState
 from .reliability import estimate, get_method
 
 __all__ = [
@@ -248,7 +249,9 @@ def gri(
     w = _normalised_weights(weights, len(states))
     get_method(method)  # validates the name early
     if batched is None:
-        batched = method == "mc" and not options
+        # the batched kernel needs the linear structure; other limit states go pose by pose
+        batched = method == "mc" and not options and all(
+            isinstance(ls, ClearanceLimitState) for ls in limit_states)
     if batched and method != "mc":
         raise InvalidParameterError(f"batched evaluation exists for method 'mc' only, not {method!r}")
     warnings: list[str] = []

@@ -148,7 +148,7 @@ def region_from_table(table: dict, *, source: str = "[region]"):
 
 
 STUDY_KEYS = {"robot", "frame", "method", "samples", "seed", "e_max", "component", "cov",
-              "clearances", "region", "sweep", "on_unreachable"}
+              "clearances", "region", "sweep", "on_unreachable", "rule"}
 
 
 def load_study(path: str | Path) -> dict:
@@ -176,7 +176,7 @@ def add_parser(sub) -> None:
     p.add_argument("--frame", default=None, help="end-effector frame (default: the robot's)")
     p.add_argument("--study", type=Path, default=None, help="TOML study file with [region]")
     g = p.add_argument_group("region (one of)")
-    g.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="task-space box corners [m]")
+    g.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="task-space box corners [m] (write --box=-0.1,... when the first value is negative)")
     g.add_argument("--sphere", metavar="CX,CY,CZ,R", help="ball centre and radius [m]")
     g.add_argument("--torus", metavar="C_W,R_W,THETA_W_DEG[,PHI_START_DEG]",
                    help="torus part about base z (paper Eq. 18)")
@@ -189,6 +189,8 @@ def add_parser(sub) -> None:
     p.add_argument("--method", default=None, help="reliability method (default mc)")
     p.add_argument("--samples", type=int, default=None, help="samples per pose (default 100000)")
     p.add_argument("--seed", type=int, default=None, help="seed shared by all poses (default 0)")
+    p.add_argument("--rule", choices=["closure", "paper"], default="closure",
+                   help="closed chains only: error propagation rule (CONVENTIONS 6)")
     p.add_argument("--skip-unreachable", action="store_true",
                    help="average over reachable points instead of failing on IK failures")
     p.add_argument("--float64", action="store_true", help="batched Monte Carlo in float64")
@@ -247,30 +249,66 @@ def settings(args, study: dict | None) -> dict:
 
 
 def mechanism_from(settings_: dict, args, study: dict | None):
-    """The serial mechanism the options describe."""
-    from ..clearance import load_clearance_toml
+    """The mechanism the options describe: a serial arm, or a closed chain."""
     from ..robots import load_robot
     from ..workspace import SerialMechanism
 
     if not settings_["robot"]:
         raise InvalidParameterError("no robot given: pass ROBOT or set robot in the study file")
+    from .. import closed
+
+    if "rule" in (study or {}) and not closed.is_closed_chain(settings_["robot"]):
+        raise InvalidParameterError("rule applies to closed chains only; remove it from the study")
+    if closed.is_closed_chain(settings_["robot"]):
+        return _closed_mechanism(settings_, args, study)
     robot = load_robot(settings_["robot"])
     frame = settings_["frame"] or robot.default_frame
     if frame is None:
         raise InvalidParameterError(f'robot "{robot.name}" has no default frame; pass --frame')
     study = study or {}
-    if args.clearances is None and study.get("clearances"):
-        spec = load_clearance_toml(Path(study["_dir"]) / study["clearances"])
-        if args.cov is not None or "cov" in study:
-            spec = spec.with_cov(args.cov if args.cov is not None else float(study["cov"]))
-    else:
-        if args.cov is None and "cov" in study:
-            args.cov = float(study["cov"])
-        spec = clearance_from_args(args)
+    spec = _clearance(args, study)
     e_max = study.get("e_max", args.e_max) if args.e_max == 1e-3 else args.e_max
     component = study.get("component", args.component)
     return robot, SerialMechanism(robot.model, frame, clearance=spec, e_max=e_max,
                                   component=component, name=robot.name), spec
+
+
+def _clearance(args, study: dict | None):
+    from ..clearance import load_clearance_toml
+
+    study = study or {}
+    if args.clearances is None and study.get("clearances"):
+        spec = load_clearance_toml(Path(study["_dir"]) / study["clearances"])
+        if args.cov is not None or "cov" in study:
+            spec = spec.with_cov(args.cov if args.cov is not None else float(study["cov"]))
+        return spec
+    if args.cov is None and "cov" in study:
+        args.cov = float(study["cov"])
+    return clearance_from_args(args)
+
+
+def _closed_mechanism(settings_: dict, args, study: dict | None):
+    """A closed chain (paper_5r, paper_cpm, a URDF with a sidecar) as a GRI mechanism."""
+    from dataclasses import replace
+
+    from ..closed import load_mechanism
+    from ..closed.gri import ClosedChainMechanism
+    from ..errors import UnknownFrameError
+
+    mech = load_mechanism(settings_["robot"])
+    frame = settings_["frame"]
+    if frame is not None and frame != mech.ee_frame:
+        if not mech.model.existFrame(frame):
+            raise UnknownFrameError(frame, [f.name for f in mech.model.frames])
+        mech = replace(mech, ee_frame=frame)
+    study = study or {}
+    spec = _clearance(args, study)
+    e_max = study.get("e_max", args.e_max) if args.e_max == 1e-3 else args.e_max
+    component = study.get("component", args.component)
+    rule = study.get("rule", args.rule)
+    adapter = ClosedChainMechanism(mech, clearance=spec, e_max=e_max, component=component,
+                                   rule=rule, name=mech.name)
+    return adapter, adapter, spec
 
 
 def run(args: argparse.Namespace) -> int:
@@ -318,4 +356,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"region volume {result.volume:.6g}, quadrature weight sum {result.weight_sum:.6g}")
     for w in result.warnings:
         print(f"warning: {w}")
+    if getattr(mech, "n_near_singular", 0):
+        print(f"warning: {mech.n_near_singular} points are near a type II singularity "
+              "(errors amplified without bound there)")
     return 0
