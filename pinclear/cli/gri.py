@@ -176,7 +176,8 @@ def add_parser(sub) -> None:
     p.add_argument("--frame", default=None, help="end-effector frame (default: the robot's)")
     p.add_argument("--study", type=Path, default=None, help="TOML study file with [region]")
     g = p.add_argument_group("region (one of)")
-    g.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="task-space box corners [m] (write --box=-0.1,... when the first value is negative)")
+    g.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1",
+                   help="task-space box corners [m] (write --box=-0.1,... if the first is negative)")
     g.add_argument("--sphere", metavar="CX,CY,CZ,R", help="ball centre and radius [m]")
     g.add_argument("--torus", metavar="C_W,R_W,THETA_W_DEG[,PHI_START_DEG]",
                    help="torus part about base z (paper Eq. 18)")
