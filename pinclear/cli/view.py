@@ -204,25 +204,26 @@ def _run(args) -> int:
             scene.write_html(out, lines=lines)
             say(f"wrote {out} ({scene.scale.describe()})")
             return 0
-        import webbrowser
-
-        print(f"meshcat viewer: {scene.web_url}", file=sys.stderr)
-        for line in lines + [scene.scale.describe()]:
-            say("  " + line)
-        try:
-            webbrowser.open(scene.web_url, new=2)
-        except Exception:  # noqa: BLE001 - a missing browser is not an error here
-            pass
         import signal
+        import webbrowser
 
         def _stop(signum, frame):
             raise SystemExit(0)
 
-        try:  # stop cleanly (server ended) on SIGTERM too; only possible in the main thread
+        # stop cleanly (server ended) on SIGTERM too; installed before the URL is announced
+        # so a caller that reacts to the announcement cannot race it (main thread only)
+        try:
             previous = signal.signal(signal.SIGTERM, _stop)
         except ValueError:
             previous = None
         try:
+            print(f"meshcat viewer: {scene.web_url}", file=sys.stderr)
+            for line in lines + [scene.scale.describe()]:
+                say("  " + line)
+            try:
+                webbrowser.open(scene.web_url, new=2)
+            except Exception:  # noqa: BLE001 - a missing browser is not an error here
+                pass
             if sys.stdin is not None and sys.stdin.isatty():
                 input("press Enter to stop the viewer... ")
             else:
