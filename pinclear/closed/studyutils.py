@@ -63,6 +63,13 @@ def save_fig(fig, path: Path) -> None:
     tmp.replace(path)
 
 
+def study_options(args, *, quick_samples: int = 4000, samples: int = 20000):
+    """``(quick, samples, seed, method)`` of a ``pinclear paper`` invocation."""
+    quick = bool(getattr(args, "quick", False))
+    n = getattr(args, "samples", None) or (quick_samples if quick else samples)
+    return quick, n, getattr(args, "seed", 0) or 0, getattr(args, "method", None)
+
+
 def say(args, text: str) -> None:
     if not getattr(args, "quiet", False):
         print(text)

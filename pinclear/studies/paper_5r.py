@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..closed import paper_5r
-from ..closed.studyutils import gri_of, pf_over, save_fig, say, view_html, write_csv
+from ..closed.studyutils import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
 from ..closed.workspace import max_inscribed_circle, solve_task_grid
 
 
@@ -50,10 +50,7 @@ def run(out_dir: Path, args) -> int:
     import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
-    quick = bool(getattr(args, "quick", False))
-    samples = getattr(args, "samples", None) or (4000 if quick else 20000)
-    seed = getattr(args, "seed", 0) or 0
-    method = getattr(args, "method", None)
+    quick, samples, seed, method = study_options(args)
     t0 = time.perf_counter()
     n = 31 if quick else 45
     mech, g, (cx, cy, r), inside, gri0, gse0, gci0 = _design((0.12, 0.10, 0.08), n, samples, seed, method)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..closed import paper_cpm
 from ..closed.generators import cpm_home
-from ..closed.studyutils import gri_of, pf_over, save_fig, say, view_html, write_csv
+from ..closed.studyutils import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
 from ..closed.workspace import solve_task_grid
 
 #: Extra, lower threshold [m] (not the paper's): with the paper's clearances the CPM's
@@ -37,10 +37,7 @@ def run(out_dir: Path, args) -> int:
     import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
-    quick = bool(getattr(args, "quick", False))
-    samples = getattr(args, "samples", None) or (4000 if quick else 20000)
-    seed = getattr(args, "seed", 0) or 0
-    method = getattr(args, "method", None)
+    quick, samples, seed, method = study_options(args)
     t0 = time.perf_counter()
     mech = paper_cpm()
     n = 16 if quick else 21
