@@ -234,6 +234,17 @@ def configuration(model: pin.Model, q: Sequence[float] | np.ndarray) -> np.ndarr
     )
 
 
+def _kinematics(model, data, q, frame, joints) -> tuple[int, Sequence[ClearanceJoint]]:
+    """Validate the inputs, run forward kinematics on ``data``; ``(frame id, joints)``."""
+    fid = frame_id(model, frame)
+    qq = configuration(model, q)
+    if joints is None:
+        joints = clearance_joints(model, fid)
+    pin.forwardKinematics(model, data, qq)
+    pin.updateFramePlacement(model, data, fid)
+    return fid, joints
+
+
 def _ee_aligned(data: pin.Data, fid: int) -> pin.SE3:
     """Frame at the end-effector origin with base-frame axes, inverted."""
     return pin.SE3(np.eye(3), -data.oMf[fid].translation)
@@ -263,12 +274,7 @@ def error_map(
         ``(6, 6n)`` array; rows ``[dp_r; dp_t]``, column block ``j`` acts on
         ``de_j = [dr; dt]``.
     """
-    fid = frame_id(model, frame)
-    qq = configuration(model, q)
-    if joints is None:
-        joints = clearance_joints(model, fid)
-    pin.forwardKinematics(model, data, qq)
-    pin.updateFramePlacement(model, data, fid)
+    fid, joints = _kinematics(model, data, q, frame, joints)
     ee = _ee_aligned(data, fid)
     blocks = [(ee * data.oMi[cj.joint_id] * cj.align).action for cj in joints]
     if not blocks:
@@ -293,13 +299,8 @@ def exact_error(
     Returns:
         ``[dp_r; dp_t]`` with ``dp_t = p' - p`` and ``dp_r = log3(R' R^T)`` [rad, m].
     """
-    fid = frame_id(model, frame)
-    qq = configuration(model, q)
-    if joints is None:
-        joints = clearance_joints(model, fid)
+    fid, joints = _kinematics(model, data, q, frame, joints)
     screws = np.asarray(screws, dtype=float).reshape(len(joints), 6)
-    pin.forwardKinematics(model, data, qq)
-    pin.updateFramePlacement(model, data, fid)
     insert = {}
     for cj, de in zip(joints, screws, strict=True):
         disp = pin.exp6(pin.Motion(de[3:], de[:3]))
@@ -351,15 +352,10 @@ def exact_errors(
     rotational error is returned to first order only when ``|dr|`` is tiny; it is the
     exact ``log3`` otherwise.
     """
-    fid = frame_id(model, frame)
-    qq = configuration(model, q)
-    if joints is None:
-        joints = clearance_joints(model, fid)
+    fid, joints = _kinematics(model, data, q, frame, joints)
     screws = np.asarray(screws, dtype=float)
     nsamp = screws.shape[0]
     screws = screws.reshape(nsamp, len(joints), 6)
-    pin.forwardKinematics(model, data, qq)
-    pin.updateFramePlacement(model, data, fid)
     slot = {cj.joint_id: k for k, cj in enumerate(joints)}
     rots = [np.broadcast_to(np.eye(3), (nsamp, 3, 3))] + [None] * (model.njoints - 1)
     trans = [np.zeros((nsamp, 3))] + [None] * (model.njoints - 1)
