@@ -1,0 +1,379 @@
+"""Gaussian mass outside (and inside) a ball: generalised chi-square tails.
+
+For ``X ~ N(mean, cov)`` in ``R^k``, :func:`ball_exceedance` returns
+``P(||X|| > r)`` and :func:`ball_probability` returns ``P(||X|| <= r)``, both with a
+*relative* accuracy close to machine precision everywhere, including the far tails
+(``1e-300`` and below, reported through :func:`log_ball_exceedance`), vectorised over
+any batch shape. This is the conditional failure probability of the exact method
+(:mod:`pinclear.reliability.exact`): given the clearance angles the end-effector error
+is Gaussian.
+
+Method
+------
+Rotate onto the eigenvectors of ``cov = V diag(lam) V^T`` and write ``m = V^T mean``.
+Then ``Q = ||X||^2 = sum_i lam_i (z_i + m_i / sqrt(lam_i))^2`` with independent
+standard normals ``z_i`` (a generalised non-central chi-square; directions with
+``lam_i = 0`` add the constant ``m_i^2``). Its cumulant generating function is::
+
+    K(s) = sum_i [ -1/2 log(1 - 2 lam_i s) + m_i^2 s / (1 - 2 lam_i s) ],
+    Re s < s_max = 1 / (2 max lam).
+
+With ``x = r^2``, Laplace inversion gives both tails as one Bromwich integral::
+
+    P(Q > x)  = 1/(2 pi i) int_{c - i inf}^{c + i inf} exp(K(s) - s x) ds / s,  0 < c < s_max
+    P(Q <= x) = 1/(2 pi i) int_{c - i inf}^{c + i inf} exp(K(s) - s x) ds / (-s),  c < 0
+
+Each tail is computed directly (never as ``1 - other``) when it is the smaller one:
+the upper tail when ``x > E[Q]``, the lower one otherwise, the other by complement
+(which then is at least about 0.3, so no digits are lost). ``c`` is the saddle point
+of the integrand's modulus on the real axis, the minimum of the convex function
+``phi(s) = K(s) - s x - log|s|`` on ``(0, s_max)`` or ``(-inf, 0)``; all magnitudes
+are taken relative to ``exp(phi(c))`` so nothing over- or underflows.
+
+The integral is taken along the steepest-descent path through ``c``, on which
+``L(s(v)) = phi(c) - v^2 / 2`` is real; the path is traced by Newton continuation
+in ``v`` in the upper half plane (every logarithm stays on its principal branch) and
+the conjugate half follows by symmetry::
+
+    P = exp(phi(c)) / pi * int_0^inf exp(-v^2 / 2) Im s'(v) dv,
+    s'(v) = -v / L'(s(v)).
+
+The integrand is analytic, non-oscillating and Gaussian-weighted, so the trapezoidal
+rule converges exponentially and nothing cancels; the step is halved until the rules
+with steps ``h`` and ``2h`` agree (``rtol`` sets the start and the threshold).
+``L(s) - phi(c)`` is written in differences ``s - c`` so that nothing cancels near
+the branch points either. Cost: 30 to 80 nodes with about three Newton steps each.
+
+Why not the alternatives: along the vertical line the integrand decays only like
+``|t|^{-1-k/2}`` (millions of nodes for 1e-16 at ``k = 3``); Imhof's
+``1/2 + 1/pi int ...`` and Davies' algorithm have absolute, not relative, accuracy
+in the tails; a fixed parabolic or hyperbolic contour (Weideman-Trefethen) passes
+too close to the branch points ``1 / (2 lam_i)`` of small-variance, large-mean
+directions, exactly the end-effector case, where the non-central factor explodes
+and costs every digit (tried: errors up to 1e13 on random cases).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InvalidParameterError
+
+__all__ = ["ball_exceedance", "ball_probability", "log_ball_exceedance", "log_ball_tails"]
+
+_EPS = np.finfo(float).eps
+#: Eigenvalues below this fraction of the largest are treated as exactly zero.
+_ZERO_EIG = 64.0 * _EPS
+#: Default target relative error of the tails.
+DEFAULT_RTOL = 1e-14
+#: Smallest node spacing of the rule before a row is reported as not converged.
+_H_MIN = 1.0 / 256.0
+_NEWTON_ITERS = 30
+
+
+def _check_inputs(mean, cov, radius):
+    mean = np.asarray(mean, dtype=float)
+    cov = np.asarray(cov, dtype=float)
+    if mean.ndim < 1:
+        raise InvalidParameterError(f"mean must have shape (..., k); got a scalar {mean!r}")
+    k = mean.shape[-1]
+    if cov.shape[-2:] != (k, k):
+        raise InvalidParameterError(
+            f"cov has shape {cov.shape}; expected (..., {k}, {k}) to match mean {mean.shape}")
+    try:
+        batch = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2], np.shape(radius))
+    except ValueError:
+        raise InvalidParameterError(
+            f"mean {mean.shape}, cov {cov.shape} and radius {np.shape(radius)} do not broadcast"
+        ) from None
+    r = np.broadcast_to(np.asarray(radius, dtype=float), batch).ravel()
+    if not np.all(np.isfinite(r)) or np.any(r < 0.0):
+        raise InvalidParameterError(f"radius must be finite and >= 0; got {radius!r}")
+    mean = np.broadcast_to(mean, batch + (k,)).reshape(-1, k)
+    cov = np.broadcast_to(cov, batch + (k, k)).reshape(-1, k, k)
+    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
+        raise InvalidParameterError("mean and cov must be finite")
+    return mean, cov, r, batch
+
+
+def _check_rtol(rtol) -> float:
+    try:
+        value = float(rtol)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"rtol={rtol!r} must be a number in [1e-15, 1e-2]") from None
+    if not (1e-15 <= value <= 1e-2):
+        raise InvalidParameterError(f"rtol={rtol!r} must be in [1e-15, 1e-2]")
+    return value
+
+
+def _reduce(mean, cov, r):
+    """Eigen-reduction to ``(lam, omega, x)`` scaled so that ``max lam = 1``.
+
+    Returns ``lam (B, k)``, ``omega (B, k)`` (``m_i^2``, zero where ``lam_i = 0``),
+    ``x (B,)`` (``r^2`` minus the constant part, scaled), and the mask of rows whose
+    covariance is zero.
+    """
+    sym = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    lam, vec = np.linalg.eigh(sym)
+    top = lam[:, -1]
+    spread = np.max(np.abs(sym), axis=(-1, -2))
+    if np.any(lam[:, 0] < -1e-8 * np.maximum(spread, np.finfo(float).tiny)):
+        bad = int(np.argmax(lam[:, 0] < -1e-8 * spread))
+        raise InvalidParameterError(
+            f"cov must be positive semi-definite; batch item {bad} has eigenvalue "
+            f"{lam[bad, 0]:.3e} (largest {top[bad]:.3e})")
+    m = np.einsum("bji,bj->bi", vec, mean)
+    degenerate = top <= 0.0
+    scale = np.where(degenerate, 1.0, top)
+    lam = np.clip(lam / scale[:, None], 0.0, None)
+    m2 = m * m / scale[:, None]
+    zero = lam < _ZERO_EIG
+    offset = np.sum(np.where(zero, m2, 0.0), axis=1)
+    omega = np.where(zero, 0.0, m2)
+    lam = np.where(zero, 0.0, lam)
+    x = r * r / scale - offset
+    return lam, omega, x, degenerate, np.sum(m * m, axis=1)
+
+
+def _phi_derivatives(s, lam, omega, x):
+    """``phi'(s)`` and ``phi''(s)`` for ``phi = K(s) - s x - log|s|`` (real ``s``)."""
+    w = 1.0 - 2.0 * lam * s[:, None]
+    d1 = np.sum(lam / w + omega / w**2, axis=1) - x - 1.0 / s
+    d2 = np.sum(2.0 * lam**2 / w**2 + 4.0 * lam * omega / w**3, axis=1) + 1.0 / s**2
+    return d1, d2
+
+
+def _saddle(lam, omega, x, upper):
+    """Saddle point ``c`` of ``phi`` (safeguarded Newton on a bracket), vectorised."""
+    b = lam.shape[0]
+    lo = np.empty(b)
+    hi = np.empty(b)
+    # upper tail: c in (0, 1/2) since max lam = 1
+    lo[upper] = 0.0
+    hi[upper] = 0.5
+    # lower tail: phi' < 0 at -(A + sqrt(A^2 + 4 x B)) / (2 x)
+    low = ~upper
+    if np.any(low):
+        k_eff = np.count_nonzero(lam[low] > 0.0, axis=1)
+        a_ = 0.5 * k_eff + 1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b_ = np.sum(np.where(lam[low] > 0.0, omega[low] / (4.0 * lam[low] ** 2), 0.0), axis=1)
+        xl = x[low]
+        lo[low] = -1.01 * (a_ + np.sqrt(a_ * a_ + 4.0 * xl * b_)) / (2.0 * xl) - 1e-300
+        hi[low] = 0.0
+    s = 0.5 * (lo + hi)
+    active = np.ones(b, dtype=bool)
+    for _ in range(200):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        si = s[idx]
+        d1, d2 = _phi_derivatives(si, lam[idx], omega[idx], x[idx])
+        neg = d1 < 0.0
+        lo[idx] = np.where(neg, si, lo[idx])
+        hi[idx] = np.where(neg, hi[idx], si)
+        newton = si - d1 / d2
+        converged = np.abs(newton - si) <= 4.0 * _EPS * np.abs(si)
+        inside = (newton > lo[idx]) & (newton < hi[idx])
+        new = np.where(inside, newton, np.where(converged, si, 0.5 * (lo[idx] + hi[idx])))
+        s[idx] = new
+        width = hi[idx] - lo[idx]
+        done = converged | (width <= 4.0 * _EPS * np.abs(new)) | (d1 == 0.0)
+        active[idx[done]] = False
+    return s
+
+
+def log_ball_tails(mean, cov, radius, *, rtol: float = DEFAULT_RTOL
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Natural logs of ``P(||X|| > r)`` and ``P(||X|| <= r)`` for ``X ~ N(mean, cov)``.
+
+    Args:
+        mean: Means ``(..., k)``.
+        cov: Covariances ``(..., k, k)``, symmetric positive semi-definite (singular
+            and exactly zero allowed).
+        radius: Ball radius ``r`` (``>= 0``), broadcast against the batch shape.
+        rtol: Target relative error of both probabilities (``1e-15 .. 1e-2``);
+            larger values are cheaper (fewer quadrature nodes).
+
+    Returns:
+        ``(log_upper, log_lower)``, each of the broadcast batch shape; ``-inf`` where
+        a probability is exactly zero (zero covariance, or a ball that the support
+        cannot reach).
+
+    Raises:
+        InvalidParameterError: shapes that do not match, non-finite values, a
+            negative radius or a covariance with a clearly negative eigenvalue.
+    """
+    mean, cov, r, batch = _check_inputs(mean, cov, radius)
+    rtol = _check_rtol(rtol)
+    n = mean.shape[0]
+    log_up = np.empty(n)
+    log_lo = np.empty(n)
+    if n == 0:
+        return log_up.reshape(batch), log_lo.reshape(batch)
+    lam, omega, x, degenerate, norm2 = _reduce(mean, cov, r)
+    # deterministic rows: indicator of ||mean|| > r
+    det_out = norm2 > r * r
+    log_up[degenerate] = np.where(det_out[degenerate], 0.0, -np.inf)
+    log_lo[degenerate] = np.where(det_out[degenerate], -np.inf, 0.0)
+    # the constant part alone exceeds the radius: certain exceedance
+    sure = ~degenerate & (x <= 0.0)
+    log_up[sure] = 0.0
+    log_lo[sure] = -np.inf
+    todo = np.flatnonzero(~degenerate & ~sure)
+    if todo.size:
+        lu, ll = _tails(lam[todo], omega[todo], x[todo], rtol)
+        log_up[todo] = lu
+        log_lo[todo] = ll
+    return log_up.reshape(batch), log_lo.reshape(batch)
+
+
+def _tails(lam, omega, x, rtol):
+    """Log upper and lower tails of ``Q`` at ``x > 0`` for scaled ``lam`` (max 1)."""
+    upper = x > np.sum(lam + omega, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        c = _saddle(lam, omega, x, upper)
+        log_direct = _contour(lam, omega, x, c, upper, rtol)
+    other = np.log1p(-np.exp(np.minimum(log_direct, 0.0)))
+    log_up = np.where(upper, log_direct, other)
+    log_lo = np.where(upper, other, log_direct)
+    return log_up, log_lo
+
+
+def _log1p_abs(z: np.ndarray) -> np.ndarray:
+    """``log(1 + z)`` with absolute accuracy ~eps (numpy's complex log is slow)."""
+    a = 1.0 + z.real
+    return 0.5 * np.log(a * a + z.imag * z.imag) + 1j * np.arctan2(z.imag, a)
+
+
+def _d_terms(lam, omega, x, c, wc, delta):
+    """``D(delta) = L(c + delta) - phi(c)``, ``D'`` and ``D''``, complex ``(B,)``.
+
+    Only the absolute error of ``D`` matters (it enters through ``exp(D)``), so
+    ``log(1 + z)`` needs no special care for small ``z``.
+    """
+    ratio = -2.0 * lam * delta[:, None] / wc  # (w - wc) / wc
+    w = wc * (1.0 + ratio)
+    inv = 1.0 / w
+    d0 = (np.sum(-0.5 * _log1p_abs(ratio) + omega * delta[:, None] * inv / wc, axis=1)
+          - delta * x - _log1p_abs(delta / c))
+    inv_s = 1.0 / (c + delta)
+    d1 = np.sum(inv * (lam + omega * inv), axis=1) - x - inv_s
+    d2 = np.sum(2.0 * lam * inv**2 * (lam + 2.0 * omega * inv), axis=1) + inv_s * inv_s
+    return d0, d1, d2
+
+
+def _rule(rtol: float) -> tuple[float, float, float]:
+    """First step, half-length and refinement threshold of the rule for ``rtol``.
+
+    The trapezoidal rule converges like ``exp(-2 pi d / h)``, so when the rules with
+    steps ``2h`` and ``h`` agree to ``max(rtol, 1e-8)`` the finer one is good to
+    ``rtol`` (calibrated on random generalised chi-square tails, see the tests).
+    """
+    v_max = math.sqrt(2.0 * math.log(1e3 / rtol))
+    refine = max(rtol, 1e-8)
+    h = 0.125 if rtol < 1e-7 else (0.25 if rtol < 1e-4 else 0.5)
+    return h, v_max, refine
+
+
+def _contour(lam, omega, x, c, upper, rtol):
+    """Log of the tail selected by ``upper``, integrated along the steepest-descent path.
+
+    The path through the saddle ``c`` on which ``L(s) = phi(c) - v^2 / 2`` (real) is
+    traced by Newton continuation in ``v`` (upper half plane, so every logarithm
+    stays on its principal branch); then
+    ``P = exp(phi(c)) / pi * int_0^inf exp(-v^2/2) Im s'(v) dv`` by the trapezoidal
+    rule, whose integrand is analytic and non-oscillating: no cancellation. Each pass
+    also forms the rule with twice the step; rows where the two disagree by more
+    than ``sqrt(rtol) / 10`` are redone with half the step. Rows that fail (never
+    seen in testing) come back as NaN.
+    """
+    wc = 1.0 - 2.0 * lam * c[:, None]
+    k_c = np.sum(-0.5 * np.log(wc) + omega * c[:, None] / wc, axis=1)
+    phi_c = k_c - c * x - np.log(np.abs(c))
+    d2_c = np.sum(2.0 * lam**2 / wc**2 + 4.0 * lam * omega / wc**3, axis=1) + 1.0 / c**2
+    total = np.full(lam.shape[0], np.nan)
+    rows = np.arange(lam.shape[0])
+    h, v_max, refine = _rule(rtol)
+    while rows.size:
+        fine, coarse, ok = _trapezoid_path(lam[rows], omega[rows], x[rows], c[rows], wc[rows],
+                                           d2_c[rows], h, v_max, rtol)
+        agree = np.abs(fine - coarse) <= refine * np.abs(fine)
+        keep = (agree & ok) | (h <= _H_MIN)
+        total[rows[keep]] = np.where(ok[keep], fine[keep], np.nan)
+        rows = rows[~keep]
+        h *= 0.5
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(total > 0.0, np.log(total / math.pi), np.where(np.isnan(total), np.nan,
+                                                                         -np.inf)) + phi_c
+
+
+def _trapezoid_path(lam, omega, x, c, wc, d2_c, h, v_max, rtol):
+    """Trapezoidal sums with steps ``h`` and ``2h`` along the steepest-descent path."""
+    b = lam.shape[0]
+    slope0 = 1j / np.sqrt(d2_c)  # s'(0)
+    f0 = 0.5 * np.imag(slope0)
+    fine = f0.copy()
+    coarse = f0.copy()
+    z = np.zeros(b, dtype=complex)
+    slope = slope0.copy()
+    curv = np.zeros(b, dtype=complex)
+    d0 = np.empty(b, dtype=complex)
+    d1 = np.empty(b, dtype=complex)
+    d2 = np.empty(b, dtype=complex)
+    ok = np.ones(b, dtype=bool)
+    n_nodes = int(math.ceil(v_max / h))
+    for j in range(1, n_nodes + 1):
+        v = j * h
+        target = -0.5 * v * v
+        tol = max(1e-13, 0.1 * rtol) * max(1.0, -target)
+        z = z + h * slope + 0.5 * h * h * curv  # second-order predictor
+        todo = np.arange(b)
+        for it in range(_NEWTON_ITERS + 1):
+            e0, e1, e2 = _d_terms(lam[todo], omega[todo], x[todo], c[todo], wc[todo], z[todo])
+            d0[todo], d1[todo], d2[todo] = e0, e1, e2
+            still = np.abs(e0 - target) > tol
+            if it == _NEWTON_ITERS or not np.any(still):
+                break
+            todo = todo[still]
+            z[todo] -= (e0[still] - target) / e1[still]
+        ok &= (np.abs(d0 - target) <= 100.0 * tol) & (z.imag >= 0.0)
+        slope = -v / d1
+        curv = -(1.0 + d2 * slope * slope) / d1
+        term = math.exp(target) * np.imag(slope)
+        fine += term
+        if j % 2 == 0:
+            coarse += term
+    return h * fine, 2.0 * h * coarse, ok
+
+
+def log_ball_exceedance(mean, cov, radius, *, rtol: float = DEFAULT_RTOL) -> np.ndarray:
+    """``log P(||X|| > r)`` for ``X ~ N(mean, cov)`` (see :func:`log_ball_tails`)."""
+    return log_ball_tails(mean, cov, radius, rtol=rtol)[0]
+
+
+def ball_exceedance(mean, cov, radius, *, rtol: float = DEFAULT_RTOL) -> np.ndarray:
+    """``P(||X|| > r)`` for ``X ~ N(mean, cov)``, vectorised, to relative error ``rtol``.
+
+    Args:
+        mean: Means ``(..., k)`` (any ``k``; 3 for an end-effector error).
+        cov: Covariances ``(..., k, k)``; singular or zero allowed (zero gives the
+            indicator of ``||mean|| > r``).
+        radius: Radius ``r >= 0`` (e.g. ``e_max`` in [m]), broadcast to the batch.
+        rtol: Target relative error (default ``1e-14``).
+
+    Returns:
+        Probabilities of the broadcast batch shape (they underflow to 0 below about
+        1e-308; use :func:`log_ball_exceedance` there).
+
+    Raises:
+        InvalidParameterError: see :func:`log_ball_tails`.
+    """
+    return np.exp(log_ball_tails(mean, cov, radius, rtol=rtol)[0])
+
+
+def ball_probability(mean, cov, radius, *, rtol: float = DEFAULT_RTOL) -> np.ndarray:
+    """``P(||X|| <= r)`` for ``X ~ N(mean, cov)``, same accuracy (lower tail direct)."""
+    return np.exp(log_ball_tails(mean, cov, radius, rtol=rtol)[1])

@@ -1,0 +1,220 @@
+"""The exact conditional method against plain Monte Carlo and independent quadrature."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from pinclear.clearance import ClearanceSpec
+from pinclear.errors import InvalidParameterError, ReliabilityError
+from pinclear.limit_state import ClearanceLimitState, LinearErrorModel, clearance_limit_state
+from pinclear.reliability import estimate
+from pinclear.reliability.exact import conditional_exact, conditional_log_pf
+from pinclear.reliability.gchisq import ball_exceedance
+from pinclear.reliability.mc import monte_carlo
+from pinclear.robots import load_robot
+
+Q_3R = np.array([0.3, -1.0, -1.2])
+
+
+@pytest.fixture(scope="module")
+def robot_3r():
+    return load_robot("paper_3r")
+
+
+@pytest.fixture(scope="module")
+def robot_ur5():
+    return load_robot("ur5")
+
+
+def _ls(robot, q, frame, **kw):
+    return clearance_limit_state(robot.model, robot.model.createData(), np.asarray(q), frame, **kw)
+
+
+def _agree(exact, mc, k=4.5):
+    se = math.hypot(exact.std_error, mc.std_error)
+    assert abs(exact.p_f - mc.p_f) < k * se, (exact.p_f, mc.p_f, se)
+
+
+@pytest.mark.parametrize(
+    "q, e_max, component",
+    [
+        (Q_3R, 1e-3, "translation"),
+        (Q_3R, 1.3e-3, "translation"),
+        ((1.0, -0.4, 0.9), 8e-4, "translation"),
+        (Q_3R, 3e-3, "rotation"),
+    ],
+)
+def test_matches_monte_carlo_on_paper_3r(robot_3r, q, e_max, component):
+    ls = _ls(robot_3r, q, "ee", e_max=e_max, component=component)
+    mc = monte_carlo(ls, n_samples=300_000, seed=1)
+    ex = conditional_exact(ls, target_cov=0.01, seed=2)
+    assert ex.method == "exact" and ex.component == component
+    assert ex.std_error <= 0.0125 * ex.p_f
+    _agree(ex, mc)
+
+
+def test_matches_monte_carlo_on_ur5(robot_ur5):
+    q = (0.2, -1.3, 1.6, -0.8, 1.57, 0.3)
+    ls = _ls(robot_ur5, q, "tool0", e_max=3e-3)
+    mc = monte_carlo(ls, n_samples=300_000, seed=3)
+    ex = conditional_exact(ls, seed=4)
+    assert ex.diagnostics.details["n_angles_dim"] == 6
+    _agree(ex, mc)
+
+
+def test_actuator_errors_enter_the_conditional_covariance(robot_3r):
+    """A hand-built model with actuator errors: exact vs Monte Carlo."""
+    base = _ls(robot_3r, Q_3R, "ee")
+    spec = ClearanceSpec(sigma_q=2e-4)
+    res = spec.resolve(["joint1", "joint2", "joint3"], actuated_names=["joint1", "joint2"])
+    act = np.random.default_rng(0).standard_normal((6, 2)) * 0.5
+    model = LinearErrorModel(matrix=base.model.matrix, clearances=res, actuator_matrix=act)
+    ls = ClearanceLimitState(model, e_max=1.1e-3)
+    # the conditional covariance really contains the actuator part
+    _, cov_with = ls.conditional_gaussian(np.zeros((1, 3)))
+    _, cov_without = base.conditional_gaussian(np.zeros((1, 3)))
+    a = act[3:] * 2e-4
+    np.testing.assert_allclose(cov_with[0] - cov_without[0], a @ a.T, rtol=1e-10, atol=1e-22)
+    mc = monte_carlo(ls, n_samples=300_000, seed=5)
+    ex = conditional_exact(ls, seed=6)
+    _agree(ex, mc)
+
+
+def test_conditional_tail_is_the_monte_carlo_tail_given_the_angles(robot_3r):
+    """Fix the angles, sample the other 12 normals: the indicator mean is p(a)."""
+    ls = _ls(robot_3r, Q_3R, "ee")
+    angle_u = np.array([[0.4, -1.1, 0.7]])
+    p = float(np.exp(conditional_log_pf(ls, angle_u)[0]))
+    rng = np.random.default_rng(8)
+    n = 400_000
+    u = rng.standard_normal((n, ls.dim))
+    u[:, ls.angle_indices] = angle_u
+    hits = np.mean(ls.e_t(u) > ls.e_max)
+    assert abs(hits - p) < 4.5 * math.sqrt(p * (1 - p) / n)
+
+
+def _tensor_trapezoid_pf(ls, h=0.4, half_width=6.4):
+    """Independent reference: tensor trapezoidal rule over the 3 angle normals.
+
+    The conditional tail is smooth and the Gaussian weight makes the integrand decay
+    fast, so the trapezoidal rule on a fine grid converges exponentially (checked
+    during development: h = 0.3 and 0.2 agree to 3e-6 at p_f ~ 7.5e-7).
+    """
+    x = np.arange(-half_width, half_width + 1e-9, h)
+    total = 0.0
+    for x0 in x:
+        grid = np.stack(np.meshgrid([x0], x, x, indexing="ij"), -1).reshape(-1, 3)
+        lp = conditional_log_pf(ls, grid, rtol=1e-8)
+        total += np.sum(np.exp(lp - 0.5 * np.sum(grid * grid, axis=1)))
+    return total * h**3 / (2 * math.pi) ** 1.5
+
+
+@pytest.mark.parametrize("e_max", [1.8e-3, 2.0e-3])
+def test_rare_event_matches_tensor_quadrature(robot_3r, e_max):
+    """p_f ~ 1e-6 and ~ 1e-8 at the 3R pose, with importance sampling on the angles."""
+    ls = _ls(robot_3r, Q_3R, "ee", e_max=e_max)
+    ref = _tensor_trapezoid_pf(ls)
+    ex = conditional_exact(ls, seed=7)
+    assert ex.diagnostics.details["proposal"] == "mixture"
+    assert ex.cov <= 0.0125
+    assert abs(ex.p_f - ref) < 4.5 * ex.std_error, (ex.p_f, ref, ex.std_error)
+    assert 1e-9 < ex.p_f < 1e-5
+    assert ex.ci95[0] <= ex.p_f <= ex.ci95[1]
+    assert ex.beta == pytest.approx(-norm.ppf(ex.p_f))
+
+
+def test_importance_on_and_off_agree(robot_3r):
+    ls = _ls(robot_3r, Q_3R, "ee", e_max=1.5e-3)
+    on = conditional_exact(ls, importance="on", seed=1)
+    off = conditional_exact(ls, importance="off", sampler="random", n_angles=30_000, seed=2)
+    assert on.diagnostics.details["proposal"] == "mixture"
+    assert off.diagnostics.details["proposal"] == "nominal"
+    _agree(on, off)
+
+
+def test_fixed_angles_isotropic_closed_form():
+    """A stub limit state whose conditional law is isotropic and angle-free: ncx2.sf."""
+    from scipy.stats import ncx2
+
+    class Stub:
+        e_max = 1.0
+        component = "translation"
+        angle_indices = np.array([2, 7])
+        sigma = 0.1
+        mean = np.array([0.3, 0.0, 0.0])
+
+        def conditional_gaussian(self, angle_u):
+            n = np.atleast_2d(angle_u).shape[0]
+            return (np.broadcast_to(self.mean, (n, 3)),
+                    np.broadcast_to(self.sigma**2 * np.eye(3), (n, 3, 3)))
+
+    stub = Stub()
+    ref = ncx2.sf((stub.e_max / stub.sigma) ** 2, 3, (0.3 / stub.sigma) ** 2)
+    assert 1e-13 < ref < 1e-10
+    ex = conditional_exact(stub, n_angles=64, importance="off")
+    assert ex.p_f == pytest.approx(ref, rel=1e-6)
+    assert ex.std_error <= 1e-12 * ex.p_f
+    assert float(ball_exceedance(stub.mean, stub.sigma**2 * np.eye(3), 1.0)) == pytest.approx(
+        ref, rel=1e-6)
+
+
+def test_same_seed_same_answer(robot_3r):
+    ls = _ls(robot_3r, Q_3R, "ee", e_max=1.6e-3)
+    a = conditional_exact(ls, seed=12)
+    b = conditional_exact(ls, seed=12)
+    c = conditional_exact(ls, seed=13)
+    assert a.p_f == b.p_f and a.std_error == b.std_error and a.n_evaluations == b.n_evaluations
+    assert a.p_f != c.p_f
+    g = conditional_exact(ls, rng=np.random.default_rng(12))
+    assert g.seed is None and g.p_f == a.p_f
+
+
+def test_registered_and_reports(robot_3r):
+    ls = _ls(robot_3r, Q_3R, "ee")
+    res = estimate(ls, "exact", seed=0)
+    assert res.method == "exact"
+    assert res.n_evaluations >= res.n_samples > 0
+    d = res.to_dict()
+    assert d["diagnostics"]["details"]["proposal"] in ("nominal", "mixture")
+    assert res.diagnostics.details["ess_estimator"] > 50
+
+
+def test_needs_conditional_structure():
+    class Plain:
+        e_max = 1e-3
+
+        def value(self, u):
+            return np.ones(len(u))
+
+    with pytest.raises(ReliabilityError, match="conditional-Gaussian.*'mc'"):
+        conditional_exact(Plain())
+
+
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        ({"target_cov": 0.0}, "target_cov"),
+        ({"n_angles": 1}, "n_angles"),
+        ({"importance": "maybe"}, "importance"),
+        ({"sampler": "halton"}, "sampler"),
+        ({"n_replicates": 1}, "n_replicates"),
+        ({"rtol": 0.5}, "rtol"),
+        ({"seed": -1}, "seed"),
+    ],
+)
+def test_invalid_options(robot_3r, options, match):
+    ls = _ls(robot_3r, Q_3R, "ee")
+    with pytest.raises(InvalidParameterError, match=match):
+        conditional_exact(ls, **options)
+
+
+def test_target_not_reached_warns(robot_3r):
+    ls = replace(_ls(robot_3r, Q_3R, "ee"), e_max=1.2e-3)
+    res = conditional_exact(ls, target_cov=1e-4, max_angles=2048, importance="off")
+    assert not res.diagnostics.trusted
+    assert any("not reached" in w for w in res.diagnostics.warnings)
