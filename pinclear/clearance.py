@@ -62,7 +62,9 @@ class JointClearance:
         b_xy: Mean radial shift ``bxy`` in [m] (5e-5).
         b_z: Mean axial shift ``bz`` in [m] (5e-5).
         cov: Coefficient of variation of all five parameters (1/3).
-        active: Whether the joint is actuated.
+        active: Whether the joint is actuated; None (default) follows the mechanism
+            (serial arms: active; closed chains: the sidecar's active joints). A
+            passive joint never has axial rotation clearance (paper section 2.2.2).
     """
 
     beta_xy: float = math.radians(0.1)
@@ -71,11 +73,13 @@ class JointClearance:
     b_xy: float = 5e-5
     b_z: float = 5e-5
     cov: float = DEFAULT_COV
-    active: bool = True
+    active: bool | None = None
 
     def __post_init__(self) -> None:
+        if self.active is not None and not isinstance(self.active, bool):
+            raise ClearanceSpecError(f"clearance active={self.active!r} must be True, False or None")
         if self.beta_z is None:
-            object.__setattr__(self, "beta_z", _DEFAULT_BETA_Z if self.active else 0.0)
+            object.__setattr__(self, "beta_z", 0.0 if self.active is False else _DEFAULT_BETA_Z)
         for key in ("beta_xy", "beta_z", "gamma", "b_xy", "b_z", "cov"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
@@ -91,7 +95,7 @@ class JointClearance:
                 )
         if self.cov < 0.0:
             raise ClearanceSpecError(f"clearance cov={self.cov!r} must be >= 0")
-        if not self.active and self.beta_z != 0.0:
+        if self.active is False and self.beta_z != 0.0:
             raise ClearanceSpecError(
                 f"a passive joint has no axial rotation clearance: beta_z={self.beta_z!r} must "
                 "be 0 (or left unset) when active=False"
@@ -102,15 +106,16 @@ class JointClearance:
         return np.array([self.beta_z, self.beta_xy, self.gamma, self.b_xy, self.b_z])
 
     def with_active(self, active: bool) -> JointClearance:
-        """The same clearance with the joint made active or passive.
+        """The same clearance with the joint's role fixed to active or passive.
 
-        A passive joint gets ``beta_z = 0``; making it active restores the default
-        axial clearance only if it was 0.
+        A passive joint gets ``beta_z = 0``; a joint that was passive and becomes
+        active gets the default axial clearance back.
         """
         if active == self.active:
             return self
         if active:
-            return replace(self, active=True, beta_z=self.beta_z or _DEFAULT_BETA_Z)
+            beta_z = _DEFAULT_BETA_Z if self.active is False else self.beta_z
+            return replace(self, active=True, beta_z=beta_z)
         return replace(self, active=False, beta_z=0.0)
 
 
@@ -168,7 +173,8 @@ class ClearanceSpec:
         Args:
             joint_names: Joints that carry a clearance screw, base to tip.
             active: Per joint, whether it is actuated (default: all active). A passive
-                joint without an explicit override gets the default with ``beta_z = 0``.
+                joint gets ``beta_z = 0``, also through an override that does not set
+                ``active``/``passive`` itself.
             actuated_names: Joints with an actuator error ``Delta q`` (parallel
                 mechanisms), each ``N(0, sigma_q^2)``.
 
@@ -188,8 +194,11 @@ class ClearanceSpec:
         per_joint = []
         for name, act in zip(names, active, strict=True):
             jc = self.joints.get(name)
+            # the mechanism decides the role unless an override states it explicitly
             if jc is None:
                 jc = self.default.with_active(bool(act))
+            else:
+                jc = jc.with_active(bool(act) if jc.active is None else jc.active)
             per_joint.append(jc)
         return ResolvedClearances(
             joint_names=names,
@@ -393,7 +402,9 @@ def load_clearance_toml(path: str | Path) -> ClearanceSpec:
     """Read a clearance TOML file (see :func:`parse_clearance_toml`)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ClearanceSpecError(f'clearance file "{path}" cannot be read: {exc.strerror}') from None
+    except UnicodeDecodeError:
+        raise ClearanceSpecError(f'clearance file "{path}" is not UTF-8 text (a TOML file)') from None
     return parse_clearance_toml(text, source=str(path))

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ._io import atomic_path
 from .errors import InvalidParameterError
 from .indices import GriResult, workspace_gri
 
@@ -80,14 +81,12 @@ class SweepResult:
         rows = self.rows()
         columns = list(columns or rows[0].keys())
         path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        with tmp.open("w", newline="") as fh:
+        with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
             writer.writeheader()
             for row in rows:
                 writer.writerow({k: ("" if row.get(k) is None else repr(float(row[k])))
                                  for k in columns})
-        tmp.replace(path)
         return path
 
     def to_dict(self) -> dict:

@@ -16,6 +16,7 @@ __all__ = [
     "InvalidParameterError",
     "MechanismError",
     "NotSerialError",
+    "OutputError",
     "PinclearError",
     "ReliabilityError",
     "UnknownFrameError",
@@ -101,6 +102,10 @@ class ReliabilityError(PinclearError):
 
 class BadRegionError(PinclearError, ValueError):
     """A workspace region is empty, degenerate or out of reach."""
+
+
+class OutputError(PinclearError):
+    """A result file cannot be written (missing directory, permissions, format)."""
 
 
 class VisualizationError(PinclearError):

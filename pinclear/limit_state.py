@@ -340,6 +340,13 @@ def serial_error_model(
     include = tuple(spec.joints) if include_prismatic is None else tuple(include_prismatic)
     fid = frame_id(model, frame)
     joints = clearance_joints(model, fid, include=[n for n in include if model.existJointName(n)])
+    if not joints:
+        movable = [f.name for f in model.frames if f.parentJoint > 0][:8]
+        raise InvalidParameterError(
+            f'frame "{model.frames[fid].name}" has no joint with clearance between the base and '
+            f"it, so its error is zero; pick a frame after at least one revolute joint, e.g. "
+            f"{movable}"
+        )
     matrix = error_map(model, data, q, fid, joints=joints)
     res = spec.resolve([j.name for j in joints])
     return LinearErrorModel(matrix=matrix, clearances=res,

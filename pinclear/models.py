@@ -181,11 +181,9 @@ def paper_3r_urdf(a2: float = 0.15, d3: float = 0.01, d4: float = 0.10) -> str:
 
 def write_urdf(text: str, path: str | Path) -> Path:
     """Write URDF text atomically (a temporary file renamed into place)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
+    from ._io import write_text_atomic
+
+    return write_text_atomic(path, text)
 
 
 #: Generated serial models reachable by short name in :func:`pinclear.load_robot`.

@@ -15,14 +15,9 @@ __all__ = ["plot_design_sweep", "plot_slice_maps"]
 
 
 def _save(fig, path: str | Path) -> Path:
-    import matplotlib.pyplot as plt
+    from ._io import save_figure
 
-    path = Path(path)
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=fig.dpi)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path, dpi=fig.dpi)
 
 
 def plot_slice_maps(

@@ -18,6 +18,7 @@ Conventions (CONVENTIONS sections 1, 2 and 5):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -212,6 +213,16 @@ def configuration(model: pin.Model, q: Sequence[float] | np.ndarray) -> np.ndarr
         bad = [i for i, v in enumerate(q) if not np.isfinite(v)]
         raise BadConfigurationError(f"q has non-finite entries at positions {bad}: {q.tolist()}")
     if q.size == model.nq:
+        for jid in range(1, model.njoints):
+            j = model.joints[jid]
+            if j.nq == 2 and j.nv == 1:
+                c, s = q[j.idx_q : j.idx_q + 2]
+                if abs(math.hypot(c, s) - 1.0) > 1e-9:
+                    raise BadConfigurationError(
+                        f'continuous joint "{model.names[jid]}": (cos, sin) = ({c:g}, {s:g}) has '
+                        f"norm {math.hypot(c, s):g}; give a unit pair, or one angle per degree "
+                        f"of freedom ({model.nv} values)"
+                    )
         return q
     if q.size == model.nv:
         out = pin.neutral(model)

@@ -106,3 +106,17 @@ def test_override_of_unknown_joint_lists_valid_joints():
 def test_with_cov_changes_every_joint():
     spec = ClearanceSpec(joints={"a": JointClearance(cov=0.1)}).with_cov(0.2)
     assert spec.default.cov == 0.2 and spec.joints["a"].cov == 0.2
+
+
+def test_override_on_a_passive_joint_keeps_the_joint_passive():
+    """An override that does not state the role follows the mechanism: no axial clearance."""
+    spec = parse_clearance_toml("[joints.p]\nb_xy = 7e-5\n")
+    res = spec.resolve(["a", "p"], active=[True, False])
+    assert res.active == (True, False)
+    assert res.means[1, 0] == 0.0 and res.means[1, 3] == 7e-5
+    # stating the role explicitly wins over the mechanism
+    explicit = parse_clearance_toml("[joints.p]\nactive = true\n").resolve(["p"], active=[False])
+    assert explicit.active == (True,) and explicit.means[0, 0] == pytest.approx(math.radians(0.05))
+    # a [default] axial clearance is the active joints' value; passive joints still get 0
+    custom = parse_clearance_toml("[default]\nbeta_z_deg = 0.2\n").resolve(["a", "p"], [True, False])
+    assert custom.means[0, 0] == pytest.approx(math.radians(0.2)) and custom.means[1, 0] == 0.0

@@ -60,6 +60,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PinclearError as exc:
         print(f"pinclear {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except UnicodeDecodeError as exc:  # a binary file where text was expected
+        print(f"pinclear {args.command}: error: an input file is not UTF-8 text ({exc.reason} at "
+              f"byte {exc.start})", file=sys.stderr)
+        return 2
+    except OSError as exc:  # unreadable input, unwritable output
+        where = f' "{exc.filename}"' if exc.filename else ""
+        print(f"pinclear {args.command}: error: cannot use{where}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
     except BrokenPipeError:  # output piped into e.g. `head`
         sys.stderr.close()
         return 0

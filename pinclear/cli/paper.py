@@ -9,7 +9,8 @@ import argparse
 import importlib
 from pathlib import Path
 
-from ..errors import PinclearError
+from ..errors import InvalidParameterError, PinclearError
+from ..reliability import METHODS
 
 STUDIES = {"3r": "paper_3r", "5r": "paper_5r", "cpm": "paper_cpm"}
 
@@ -27,6 +28,11 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.samples is not None and args.samples < 1:
+        raise InvalidParameterError(f"--samples {args.samples} must be a positive integer")
+    if args.method is not None and args.method not in METHODS:
+        raise InvalidParameterError(
+            f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}')
     name = STUDIES[args.study]
     try:
         mod = importlib.import_module(f"pinclear.studies.{name}")

@@ -37,6 +37,7 @@ import numpy as np
 import pinocchio as pin
 import yourdfpy
 
+from .._io import write_text_atomic
 from ..errors import ClosedChainError, InvalidParameterError
 from ..models import DHRow, dh_chain_joints
 from .mechanism import ClosedChain, Closure, parse_sidecar, sidecar_path, sidecar_text
@@ -291,9 +292,7 @@ def write_paper_files(directory: str | Path) -> list[Path]:
                              ("paper_cpm", paper_cpm_urdf(), paper_cpm_sidecar())):
         for path, text in ((directory / f"{stem}.urdf", urdf),
                            (sidecar_path(directory / f"{stem}.urdf"), side)):
-            tmp = path.with_name(path.name + ".tmp")
-            tmp.write_text(text)
-            tmp.replace(path)
+            write_text_atomic(path, text)
             out.append(path)
     # make sure what was written loads back
     for stem in ("paper_5r", "paper_cpm"):

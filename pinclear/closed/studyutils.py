@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_path, save_figure
 from ..clearance import ClearanceSpec
 from ..reliability.mc import monte_carlo, monte_carlo_batch
 from .propagation import closed_limit_state
@@ -48,19 +49,15 @@ def gri_of(pf, se):
 
 
 def write_csv(path: Path, header, rows) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         for r in rows:
             w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
-    tmp.replace(path)
 
 
 def save_fig(fig, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    tmp.replace(path)
+    save_figure(fig, path, dpi=110, bbox_inches="tight")
 
 
 def study_options(args, *, quick_samples: int = 4000, samples: int = 20000):

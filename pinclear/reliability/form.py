@@ -429,7 +429,6 @@ def probe_check(p: float, probe: SubsetProbe | None, what: str) -> tuple[list[st
 def _form_diagnostics(points, variant: str, p_single: float, p_multi: float, union: dict,
                       n_failed_check: list[str], probe_det: dict, probe_ok: bool
                       ) -> Diagnostics:
-    from . import sorm as _sorm
 
     warnings: list[str] = []
     trusted = True
@@ -462,7 +461,8 @@ def _form_diagnostics(points, variant: str, p_single: float, p_multi: float, uni
                 "the failure surface wraps around the origin there; first- and second-order "
                 "approximations are meaningless")
             continue
-        c = _sorm.breitung(pt.beta, pt.curvatures) / norm.sf(pt.beta)
+        # Breitung's factor prod (1 + beta kappa)^-1/2, in logs (Phi(-beta) may underflow)
+        c = float(np.exp(-0.5 * np.sum(np.log(f))))
         corr.append(c)
         if f.min() < 0.1:
             warnings.append(

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .._io import write_text_atomic
 from ..design import paper_3r_family, sweep
 from ..indices import gri as gri_of_states
 from ..indices import local_dexterity, workspace_gri
@@ -198,9 +199,7 @@ def run(out_dir: Path, args) -> int:
         except ImportError:
             pass
     summary["seconds"] = time.perf_counter() - start
-    tmp = out_dir / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2))
-    tmp.replace(out_dir / "summary.json")
+    write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
     sw = summary["sweep"]
     say(f"GRI max {sw['max_gri']:.4g} at t = {sw['t_at_max_gri']:.4g} m, min {sw['min_gri']:.3g} at "
         f"t = {sw['t_at_min_gri']:.4g} m; GCI max {sw['max_gci']:.3g} at t = "

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import write_text_atomic
 from ..closed import paper_5r
 from ..closed.studyutils import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
 from ..closed.workspace import max_inscribed_circle, solve_task_grid
@@ -143,9 +144,7 @@ def run(out_dir: Path, args) -> int:
         "corr_log_type2_pf": _corr(g.type2[g.usable], pf_c),
         "samples": samples, "seed": seed, "seconds": time.perf_counter() - t0,
     }
-    tmp = out_dir / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=float))
-    tmp.replace(out_dir / "summary.json")
+    write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     pts3 = np.c_[g.points[g.usable], np.zeros(int(g.usable.sum()))]
     view_html(out_dir / "view.html", mech, pts3, np.maximum(pf_c, floor), "5R, closure rule")
     say(args, json.dumps(summary, indent=2, default=float))

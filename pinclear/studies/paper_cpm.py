@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import write_text_atomic
 from ..closed import paper_cpm
 from ..closed.generators import cpm_home
 from ..closed.studyutils import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
@@ -125,9 +126,7 @@ def run(out_dir: Path, args) -> int:
         "gci_by_l1": {f"{r[0]:.4f}": r[6] for r in sweep},
         "samples": samples, "seed": seed, "seconds": time.perf_counter() - t0,
     }
-    tmp = out_dir / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2))
-    tmp.replace(out_dir / "summary.json")
+    write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
     view_html(out_dir / "view.html", mech, g.points[g.usable], np.maximum(pf_c, floor),
               "CPM z = 0.08, closure rule")
     say(args, json.dumps(summary, indent=2))

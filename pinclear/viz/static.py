@@ -12,11 +12,10 @@ from __future__ import annotations
 import base64
 import html
 import os
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 
-from ..errors import VisualizationError
+from ..errors import OutputError, VisualizationError
 from .colors import ColorScale, format_value
 
 __all__ = [
@@ -136,29 +135,9 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     Raises:
         VisualizationError: the directory does not exist or is not writable.
     """
-    path = Path(path).expanduser()
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise VisualizationError(
-            f'cannot write "{path}": directory "{directory}" does not exist (create it first)'
-        )
+    from .._io import write_text_atomic as _write
+
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    except OSError as exc:
-        raise VisualizationError(f'cannot write "{path}": {exc}') from exc
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(exc, OSError):
-            raise VisualizationError(f'cannot write "{path}": {exc}') from exc
-        raise
-    return path
+        return _write(path, text)
+    except OutputError as exc:
+        raise VisualizationError(str(exc)) from None
