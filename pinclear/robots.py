@@ -125,6 +125,27 @@ def _paper_models() -> dict[str, object]:
     return dict(models.PAPER_SERIAL_MODELS)
 
 
+def _closed_names() -> tuple[str, ...]:
+    from .closed import PAPER_MECHANISMS
+
+    return tuple(PAPER_MECHANISMS)
+
+
+def _check_xml(path: Path) -> None:
+    """Parse the file as XML first, so a malformed URDF gives one clear error (and not
+    urdfdom's multi-line report on stderr)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise UrdfError(f'URDF file "{path}" is not well-formed XML: {exc}') from None
+    except OSError as exc:
+        raise UrdfError(f'URDF file "{path}" cannot be read: {exc.strerror}') from None
+    if root.tag != "robot":
+        raise UrdfError(f'URDF file "{path}" has root element <{root.tag}>; a URDF needs <robot>')
+
+
 def known_robot_names() -> list[str]:
     """Every short name :func:`load_robot` accepts besides file paths."""
     return sorted(set(ALIASES) | set(_erd_urdfs()) | set(_paper_models()))
@@ -135,6 +156,7 @@ def resolve_urdf(name_or_path: str | Path) -> tuple[str, Path]:
 
     Raises:
         UnknownRobotError: neither an existing file nor a known name.
+        UrdfError: a ``.urdf`` path that is not a file.
     """
     path = Path(name_or_path).expanduser()
     if path.suffix.lower() == ".urdf" or path.exists():
@@ -169,7 +191,8 @@ def load_robot(
         The loaded :class:`Robot`.
 
     Raises:
-        UnknownRobotError, UrdfError, UnknownJointError.
+        UnknownRobotError, UrdfError, UnknownJointError, NotSerialError (a closed chain:
+        a paper mechanism name or a URDF with a sidecar).
     """
     paper = _paper_models()
     if str(name_or_path) in paper:
@@ -177,6 +200,11 @@ def load_robot(
         model = pin.buildModelFromXML(xml)
         return Robot(name=str(name_or_path), model=model, urdf_path=None, urdf_xml=xml,
                      default_frame="ee")
+    if str(name_or_path) in _closed_names():
+        raise NotSerialError(
+            f'"{name_or_path}" is a closed-chain mechanism; load it with '
+            "pinclear.closed.load_mechanism (the CLI's pf, gri and paper commands take it too)"
+        )
     name, path = resolve_urdf(name_or_path)
     sidecar = path.with_name(path.stem + SIDECAR_SUFFIX)
     if sidecar.exists():
@@ -185,6 +213,7 @@ def load_robot(
             "load it with pinclear.closed.load_mechanism, or use the serial loader on a URDF "
             "without a sidecar"
         )
+    _check_xml(path)
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:

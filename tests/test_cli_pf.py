@@ -82,3 +82,47 @@ def test_console_script_runs_and_fails_cleanly():
     bad = subprocess.run([sys.executable, "-m", "pinclear", "pf", URDF, "--q", "1"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["pf", "paper_3r", "--q", "0,0,0", "--frame", "base"], "no joint with clearance"),
+        (["pf", "paper_3r", "--q", "0,0,0", "--samples", "0"], "--samples 0"),
+        (["pf", "paper_3r", "--q", "0,0,0", "--max-samples", "10"], "give --target-cov"),
+        (["pf", "paper_3r", "--q", "0,0,0", "--method", "form", "--samples", "10"],
+         "does not apply to method 'form'"),
+        (["paper", "3r", "--out", "/tmp/pinclear-test-never", "--samples", "0"], "--samples 0"),
+    ],
+)
+def test_more_bad_input(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_binary_clearance_file_is_a_clear_error(tmp_path, capsys):
+    binary = tmp_path / "c.toml"
+    binary.write_bytes(b"\xff\xfe\x00")
+    assert main(["pf", "paper_3r", "--q", "0,0,0", "--clearances", str(binary)]) == 2
+    assert "not UTF-8" in capsys.readouterr().err
+
+
+def test_samples_mean_angle_samples_for_the_exact_method(capsys):
+    assert main(["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--method", "exact", "--samples",
+                 "512", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["method"] == "exact" and out["n_samples"] >= 512
+
+
+def test_command_line_wins_over_the_study_file(tmp_path, capsys):
+    study = tmp_path / "s.toml"
+    study.write_text('robot = "paper_3r"\ne_max = 5e-5\ncomponent = "rotation"\n'
+                     '[region]\ntype = "points"\npoints = [[0.2, 0.0, 0.0]]\n')
+    assert main(["gri", "--study", str(study), "--samples", "2000", "--json", "--quiet"]) == 0
+    from_study = json.loads(capsys.readouterr().out)
+    assert from_study["e_max"] == 5e-5
+    assert main(["gri", "--study", str(study), "--samples", "2000", "--e-max", "1e-3",
+                 "--component", "translation", "--json", "--quiet"]) == 0
+    from_cli = json.loads(capsys.readouterr().out)
+    assert from_cli["e_max"] == 1e-3 and from_cli["component"] == "translation"

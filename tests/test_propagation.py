@@ -184,3 +184,14 @@ def test_order_conversion_is_an_involution():
     np.testing.assert_array_equal(to_paper_order(to_paper_order(a)), a)
     v = np.arange(6.0)
     np.testing.assert_array_equal(to_paper_order(v), [3, 4, 5, 0, 1, 2])
+
+
+def test_continuous_joint_needs_a_unit_cos_sin_pair():
+    urdf = """<robot name="t"><link name="b"/><link name="l1"/><link name="e"/>
+    <joint name="c" type="continuous"><parent link="b"/><child link="l1"/><axis xyz="0 0 1"/></joint>
+    <joint name="f" type="fixed"><parent link="l1"/><child link="e"/><origin xyz="0.1 0 0"/></joint>
+    </robot>"""
+    model = pin.buildModelFromXML(urdf)
+    with pytest.raises(BadConfigurationError, match="norm 5"):
+        configuration(model, [3.0, 4.0])
+    np.testing.assert_allclose(configuration(model, [0.6, 0.8]), [0.6, 0.8])

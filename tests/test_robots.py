@@ -27,8 +27,23 @@ def test_missing_and_malformed_urdf(tmp_path):
         load_robot(tmp_path / "missing.urdf")
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>")
-    with pytest.raises(UrdfError, match="does not parse"):
+    with pytest.raises(UrdfError, match="not well-formed XML"):
         load_robot(bad)
+    # well-formed XML that is not a valid URDF (a joint without its links)
+    invalid = tmp_path / "invalid.urdf"
+    invalid.write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
+                       "<parent link='a'/><child link='b'/></joint></robot>")
+    with pytest.raises(UrdfError, match="does not parse"):
+        load_robot(invalid)
+    notrobot = tmp_path / "other.urdf"
+    notrobot.write_text("<model/>")
+    with pytest.raises(UrdfError, match="needs <robot>"):
+        load_robot(notrobot)
+
+
+def test_closed_chain_names_are_refused_by_the_serial_loader():
+    with pytest.raises(NotSerialError, match="closed-chain"):
+        load_robot("paper_5r")
 
 
 def test_locking_an_unknown_joint_lists_valid_joints():

@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from ..clearance import DEFAULT_COV, ClearanceSpec, load_clearance_toml
 from ..errors import BadConfigurationError, InvalidParameterError
@@ -13,7 +14,9 @@ from ..errors import BadConfigurationError, InvalidParameterError
 __all__ = [
     "add_clearance_args",
     "add_output_args",
+    "option",
     "clearance_from_args",
+    "clearance_from_study",
     "parse_floats",
     "print_json",
     "progress_enabled",
@@ -45,10 +48,24 @@ def add_clearance_args(p: argparse.ArgumentParser) -> None:
                    help="clearance spec (TOML); default: the paper's values")
     p.add_argument("--cov", type=float, default=None,
                    help=f"coefficient of variation of every clearance parameter (default {DEFAULT_COV:.4g})")
-    p.add_argument("--e-max", type=float, default=1e-3,
+    p.add_argument("--e-max", type=float, default=None,
                    help="admissible error [m] (rotation: [rad]); default 1e-3")
-    p.add_argument("--component", choices=["translation", "rotation"], default="translation",
+    p.add_argument("--component", choices=["translation", "rotation"], default=None,
                    help="e_T = ||dp_t|| (default) or ||dp_r||")
+
+
+#: Defaults of the options that a study file may also set (the command line wins).
+OPTION_DEFAULTS = {"e_max": 1e-3, "component": "translation", "rule": "closure"}
+
+
+def option(args: argparse.Namespace, name: str, study: dict | None = None):
+    """An option's value: the command line if given, else the study file, else the default."""
+    value = getattr(args, name, None)
+    if value is not None:
+        return value
+    if study and name in study:
+        return study[name]
+    return OPTION_DEFAULTS[name]
 
 
 def clearance_from_args(args: argparse.Namespace) -> ClearanceSpec:
@@ -59,6 +76,24 @@ def clearance_from_args(args: argparse.Namespace) -> ClearanceSpec:
             raise InvalidParameterError(f"--cov {args.cov!r} must be a finite number >= 0")
         spec = spec.with_cov(args.cov)
     return spec
+
+
+def clearance_from_study(args: argparse.Namespace, study: dict | None) -> ClearanceSpec:
+    """The clearance spec of a study run: ``--clearances``/``--cov`` win over the study's
+    ``clearances`` (a TOML path relative to the study file) and ``cov``."""
+    study = study or {}
+    cov = args.cov if args.cov is not None else study.get("cov")
+    if cov is not None and (isinstance(cov, bool) or not isinstance(cov, (int, float))
+                            or not (math.isfinite(cov) and cov >= 0)):
+        raise InvalidParameterError(f"cov={cov!r} must be a finite number >= 0")
+    if args.clearances is None and study.get("clearances") is not None:
+        name = study["clearances"]
+        if not isinstance(name, str):
+            raise InvalidParameterError(f"clearances={name!r} in the study must be a file name")
+        spec = load_clearance_toml(Path(study.get("_dir", ".")) / name)
+    else:
+        spec = load_clearance_toml(args.clearances) if args.clearances else ClearanceSpec()
+    return spec.with_cov(float(cov)) if cov is not None else spec
 
 
 def add_output_args(p: argparse.ArgumentParser) -> None:

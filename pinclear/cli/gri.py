@@ -32,7 +32,8 @@ from ..errors import BadRegionError, InvalidParameterError
 from .common import (
     add_clearance_args,
     add_output_args,
-    clearance_from_args,
+    clearance_from_study,
+    option,
     parse_floats,
     print_json,
     progress_enabled,
@@ -67,7 +68,7 @@ def _counts(value, what: str):
     if value is None:
         return None
     vals = _floats(value, what)
-    if any(v != int(v) or v < 1 for v in vals):
+    if any(not math.isfinite(v) or v != int(v) or v < 1 for v in vals):
         raise BadRegionError(f"{what}={value!r} must be positive integers")
     return tuple(int(v) for v in vals) if len(vals) > 1 else int(vals[0])
 
@@ -134,7 +135,14 @@ def region_from_table(table: dict, *, source: str = "[region]"):
                 raise BadRegionError(f'points file "{path}" cannot be read as CSV x,y,z rows: '
                                      f"{exc}") from None
         else:
-            pts = np.asarray(need("points"), dtype=float)
+            raw = need("points")
+            try:
+                pts = np.asarray(raw, dtype=float)
+            except (TypeError, ValueError):
+                pts = None
+            if pts is None or pts.ndim != 2 or pts.shape[1] not in (3, 4):
+                raise BadRegionError(f"{source} points={raw!r} must be a list of [x, y, z] "
+                                     "(or [x, y, z, weight]) rows of numbers [m]")
         weights = table.get("weights")
         if pts.ndim == 2 and pts.shape[1] == 4 and weights is None:
             pts, weights = pts[:, :3], pts[:, 3]
@@ -155,15 +163,24 @@ def load_study(path: str | Path) -> dict:
     """Read and check the top level of a TOML study file."""
     path = Path(path)
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise InvalidParameterError(f'study file "{path}" cannot be read: {exc.strerror}') from None
+    except UnicodeDecodeError:
+        raise InvalidParameterError(f'study file "{path}" is not UTF-8 text (a TOML file)') from None
     except tomllib.TOMLDecodeError as exc:
         raise InvalidParameterError(f'study file "{path}" is not valid TOML: {exc}') from None
     unknown = sorted(set(doc) - STUDY_KEYS)
     if unknown:
         raise InvalidParameterError(
             f'study file "{path}": unknown key {unknown[0]!r}; valid keys: {sorted(STUDY_KEYS)}')
+    types = {"robot": str, "frame": str, "method": str, "component": str, "rule": str,
+             "on_unreachable": str, "clearances": str, "region": dict, "sweep": dict,
+             "samples": int, "seed": int}
+    for key, kind in types.items():
+        if key in doc and (not isinstance(doc[key], kind) or isinstance(doc[key], bool)):
+            what = {str: "a string", dict: "a table ([" + key + "])", int: "an integer"}[kind]
+            raise InvalidParameterError(f'study file "{path}": {key}={doc[key]!r} must be {what}')
     doc["_dir"] = path.parent
     return doc
 
@@ -190,7 +207,7 @@ def add_parser(sub) -> None:
     p.add_argument("--method", default=None, help="reliability method (default mc)")
     p.add_argument("--samples", type=int, default=None, help="samples per pose (default 100000)")
     p.add_argument("--seed", type=int, default=None, help="seed shared by all poses (default 0)")
-    p.add_argument("--rule", choices=["closure", "paper"], default="closure",
+    p.add_argument("--rule", choices=["closure", "paper"], default=None,
                    help="closed chains only: error propagation rule (CONVENTIONS 6)")
     p.add_argument("--skip-unreachable", action="store_true",
                    help="average over reachable points instead of failing on IK failures")
@@ -243,10 +260,17 @@ def settings(args, study: dict | None) -> dict:
         v = getattr(args, name, None)
         return v if v is not None else study.get(name, default)
 
-    return {"robot": args.robot or study.get("robot"), "frame": args.frame or study.get("frame"),
-            "method": pick("method", "mc"), "samples": pick("samples", None),
-            "seed": pick("seed", 0),
-            "on_unreachable": "skip" if args.skip_unreachable else study.get("on_unreachable", "error")}
+    out = {"robot": args.robot or study.get("robot"), "frame": args.frame or study.get("frame"),
+           "method": pick("method", "mc"), "samples": pick("samples", None),
+           "seed": pick("seed", 0),
+           "on_unreachable": "skip" if args.skip_unreachable else study.get("on_unreachable", "error")}
+    if out["samples"] is not None and out["samples"] < 1:
+        raise InvalidParameterError(
+            f"samples={out['samples']} (--samples or the study's samples) must be a positive integer")
+    if out["seed"] < 0:
+        raise InvalidParameterError(
+            f"seed={out['seed']} (--seed or the study's seed) must be a non-negative integer")
+    return out
 
 
 def mechanism_from(settings_: dict, args, study: dict | None):
@@ -267,25 +291,10 @@ def mechanism_from(settings_: dict, args, study: dict | None):
     if frame is None:
         raise InvalidParameterError(f'robot "{robot.name}" has no default frame; pass --frame')
     study = study or {}
-    spec = _clearance(args, study)
-    e_max = study.get("e_max", args.e_max) if args.e_max == 1e-3 else args.e_max
-    component = study.get("component", args.component)
+    spec = clearance_from_study(args, study)
+    e_max, component = option(args, "e_max", study), option(args, "component", study)
     return robot, SerialMechanism(robot.model, frame, clearance=spec, e_max=e_max,
                                   component=component, name=robot.name), spec
-
-
-def _clearance(args, study: dict | None):
-    from ..clearance import load_clearance_toml
-
-    study = study or {}
-    if args.clearances is None and study.get("clearances"):
-        spec = load_clearance_toml(Path(study["_dir"]) / study["clearances"])
-        if args.cov is not None or "cov" in study:
-            spec = spec.with_cov(args.cov if args.cov is not None else float(study["cov"]))
-        return spec
-    if args.cov is None and "cov" in study:
-        args.cov = float(study["cov"])
-    return clearance_from_args(args)
 
 
 def _closed_mechanism(settings_: dict, args, study: dict | None):
@@ -303,10 +312,9 @@ def _closed_mechanism(settings_: dict, args, study: dict | None):
             raise UnknownFrameError(frame, [f.name for f in mech.model.frames])
         mech = replace(mech, ee_frame=frame)
     study = study or {}
-    spec = _clearance(args, study)
-    e_max = study.get("e_max", args.e_max) if args.e_max == 1e-3 else args.e_max
-    component = study.get("component", args.component)
-    rule = study.get("rule", args.rule)
+    spec = clearance_from_study(args, study)
+    e_max, component = option(args, "e_max", study), option(args, "component", study)
+    rule = option(args, "rule", study)
     adapter = ClosedChainMechanism(mech, clearance=spec, e_max=e_max, component=component,
                                    rule=rule, name=mech.name)
     return adapter, adapter, spec

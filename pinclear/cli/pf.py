@@ -12,6 +12,7 @@ from .common import (
     add_clearance_args,
     add_output_args,
     clearance_from_args,
+    option,
     parse_floats,
     print_json,
     progress_enabled,
@@ -58,8 +59,8 @@ def _limit_state(args: argparse.Namespace, spec):
     is_closed = getattr(closed, "is_closed_chain", None)
     if is_closed is not None and is_closed(args.target):
         ls, info = closed.cli_limit_state(
-            args.target, frame=args.frame, q_or_point=q, clearance=spec, e_max=args.e_max,
-            component=args.component, rule=args.rule,
+            args.target, frame=args.frame, q_or_point=q, clearance=spec,
+            e_max=option(args, "e_max"), component=option(args, "component"), rule=args.rule,
         )
         return ls, dict(info), q
     from ..limit_state import clearance_limit_state
@@ -70,23 +71,43 @@ def _limit_state(args: argparse.Namespace, spec):
     if frame is None:
         raise UnknownFrameError("(none given)", [f.name for f in robot.model.frames])
     ls = clearance_limit_state(robot.model, robot.model.createData(), q, frame, spec,
-                               e_max=args.e_max, component=args.component)
+                               e_max=option(args, "e_max"), component=option(args, "component"))
     return ls, {"robot": robot.name, "frame": frame}, q
+
+
+#: CLI flag -> the option name each method takes for it (None: not applicable).
+_FLAG_OPTIONS = {
+    "--samples": {"mc": "n_samples", "is": "n_samples", "exact": "n_angles"},
+    "--target-cov": {"mc": "target_cov", "is": "target_cov", "exact": "target_cov"},
+    "--max-samples": {"mc": "max_samples", "is": "max_samples", "exact": "max_angles"},
+}
 
 
 def _method_options(args: argparse.Namespace, func) -> dict:
     accepted = inspect.signature(func).parameters
-    given = {"n_samples": args.samples, "target_cov": args.target_cov,
-             "max_samples": args.max_samples}
-    flags = {"n_samples": "--samples", "target_cov": "--target-cov", "max_samples": "--max-samples"}
+    given = {"--samples": args.samples, "--target-cov": args.target_cov,
+             "--max-samples": args.max_samples}
+    for flag in ("--samples", "--max-samples"):
+        value = given[flag]
+        if value is not None and value < 1:
+            raise InvalidParameterError(f"{flag} {value} must be a positive integer")
+    if args.target_cov is not None and not 0.0 < args.target_cov < 1.0:
+        raise InvalidParameterError(f"--target-cov {args.target_cov} must be in (0, 1)")
+    if args.seed < 0:
+        raise InvalidParameterError(f"--seed {args.seed} must be a non-negative integer")
+    if args.max_samples is not None and args.target_cov is None:
+        raise InvalidParameterError(
+            "--max-samples caps a --target-cov run; give --target-cov too, or --samples alone")
     options = {}
-    for key, value in given.items():
+    for flag, value in given.items():
         if value is None:
             continue
-        if key not in accepted:
+        key = _FLAG_OPTIONS[flag].get(args.method)
+        if key is None or key not in accepted:
+            takers = sorted(m for m, k in _FLAG_OPTIONS[flag].items() if k)
             raise InvalidParameterError(
-                f"{flags[key]} does not apply to method {args.method!r}; it applies to methods "
-                "that sample (mc, is, exact)"
+                f"{flag} does not apply to method {args.method!r} (an approximation with no "
+                f"samples); methods that take it: {takers}"
             )
         options[key] = value
     if "seed" in accepted:

@@ -26,8 +26,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameterError
-from .common import add_clearance_args, add_output_args, print_json, progress_enabled
-from .gri import load_study
+from .common import (
+    add_clearance_args,
+    add_output_args,
+    clearance_from_study,
+    option,
+    print_json,
+    progress_enabled,
+)
+from .gri import _counts, load_study
 
 __all__ = ["add_parser", "run"]
 
@@ -65,9 +72,7 @@ def _values(table: dict) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..clearance import load_clearance_toml
     from ..design import paper_3r_family, sweep
-    from .common import clearance_from_args
 
     study = load_study(args.study)
     table = study.get("sweep")
@@ -83,21 +88,19 @@ def run(args: argparse.Namespace) -> int:
     if parameter not in ("t", "a2"):
         raise InvalidParameterError(f"[sweep] parameter={parameter!r} is not valid; valid: ['t', 'a2']")
     values = _values(table)
-    total = float(table.get("total", 0.25))
-    if not (math.isfinite(total) and total > 0):
+    total = table.get("total", 0.25)
+    if isinstance(total, bool) or not isinstance(total, (int, float)) or not (
+            math.isfinite(total) and total > 0):
         raise InvalidParameterError(f"[sweep] total={total!r} must be a positive length [m]")
     ts = values if parameter == "t" else values * math.sqrt(2.0)
-    if study.get("clearances") and args.clearances is None:
-        spec = load_clearance_toml(Path(study["_dir"]) / study["clearances"])
-    else:
-        if args.cov is None and "cov" in study:
-            args.cov = float(study["cov"])
-        spec = clearance_from_args(args)
-    region_n = table.get("region_n", [3, 8, 16])
-    family = paper_3r_family(d3=float(table.get("d3", 0.01)), total=total,
-                             region_n=tuple(int(v) for v in region_n), clearance=spec,
-                             e_max=float(study.get("e_max", args.e_max)),
-                             component=study.get("component", args.component))
+    spec = clearance_from_study(args, study)
+    region_n = _counts(table.get("region_n", [3, 8, 16]), "[sweep] region_n")
+    d3 = table.get("d3", 0.01)
+    if isinstance(d3, bool) or not isinstance(d3, (int, float)) or not math.isfinite(d3):
+        raise InvalidParameterError(f"[sweep] d3={d3!r} must be a length [m]")
+    family = paper_3r_family(d3=float(d3), total=total, region_n=region_n, clearance=spec,
+                             e_max=option(args, "e_max", study),
+                             component=option(args, "component", study))
     method = args.method or study.get("method", "mc")
     samples = args.samples if args.samples is not None else study.get("samples")
     seed = args.seed if args.seed is not None else study.get("seed", 0)

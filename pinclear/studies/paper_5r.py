@@ -10,6 +10,7 @@ loci, MIW), ``fig11_pf.png`` (p_f over the usable workspace and the MIW),
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from .._io import write_text_atomic
 from ..closed import paper_5r
 from ..closed.studyutils import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
 from ..closed.workspace import max_inscribed_circle, solve_task_grid
+from ..errors import PinclearError
 
 
 def _grid(mech, n):
@@ -110,15 +112,18 @@ def run(out_dir: Path, args) -> int:
     step = 0.05 if quick else 0.0375
     nd = 15 if quick else 19
     sims = []
+    skipped: list[dict] = []
     vals = np.arange(step, 0.3, step)
-    designs = [(a, b, round(0.3 - a - b, 6)) for a in vals for b in vals
-               if 0.0 < 0.3 - a - b <= 0.15 + 1e-9]
+    designs = [(float(round(a, 6)), float(round(b, 6)), float(round(0.3 - a - b, 6)))
+               for a in vals for b in vals]
+    designs = [d for d in designs if 0.0 < d[2] <= 0.15 + 1e-9]
     say(args, f"5R: GRI/GCI over {len(designs)} designs of the simplex")
     for lengths in designs:
         try:
             _, _, _, ins, gri, gse, gci = _design(lengths, nd, max(1000, samples // 5), seed, method)
-        except Exception as exc:  # unassemblable designs are reported, not fatal
-            say(args, f"  design {lengths}: skipped ({type(exc).__name__}: {exc})")
+        except PinclearError as exc:  # unassemblable designs are reported, not fatal
+            print(f"  5R design {lengths}: skipped ({type(exc).__name__}: {exc})", file=sys.stderr)
+            skipped.append({"lengths": list(lengths), "reason": str(exc)})
             gri = gse = gci = np.nan
             ins = np.zeros(1, bool)
         sims.append([*lengths, gri, gse, gci, int(ins.sum())])
@@ -142,6 +147,7 @@ def run(out_dir: Path, args) -> int:
         "pf_usable_max_closure": float(np.nanmax(pf_c)) if len(pf_c) else None,
         "pf_usable_max_paper": float(np.nanmax(pf_p)) if len(pf_p) else None,
         "corr_log_type2_pf": _corr(g.type2[g.usable], pf_c),
+        "simplex_designs": len(designs), "simplex_skipped": skipped,
         "samples": samples, "seed": seed, "seconds": time.perf_counter() - t0,
     }
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
