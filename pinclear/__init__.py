@@ -25,7 +25,24 @@ from .clearance import (
     parse_clearance_toml,
 )
 from .design import SweepResult, sweep
-from .errors import PinclearError
+from .errors import (
+    BadConfigurationError,
+    BadRegionError,
+    ClearanceSpecError,
+    ClosedChainError,
+    InvalidParameterError,
+    MechanismError,
+    NotSerialError,
+    OutputError,
+    PinclearError,
+    ReliabilityError,
+    UnknownFrameError,
+    UnknownJointError,
+    UnknownRobotError,
+    UnsupportedJointError,
+    UrdfError,
+    VisualizationError,
+)
 from .indices import GriResult, gci, gri, local_dexterity, workspace_gri
 from .limit_state import (
     ClearanceLimitState,
@@ -35,7 +52,13 @@ from .limit_state import (
 )
 from .models import DHRow, dh_urdf, paper_3r_urdf
 from .propagation import clearance_joints, error_map, exact_error, exact_errors
-from .reliability import DesignPoint, Diagnostics, ReliabilityResult, estimate
+from .reliability import (
+    DesignPoint,
+    Diagnostics,
+    ReliabilityResult,
+    available_methods,
+    estimate,
+)
 from .reliability.mc import monte_carlo, monte_carlo_batch, pf_batch
 from .robots import Robot, load_robot
 from .workspace import (
@@ -55,19 +78,28 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+source"
 
 __all__ = [
+    "BadConfigurationError",
+    "BadRegionError",
     "Box",
     "ClearanceLimitState",
     "ClearanceSpec",
+    "ClearanceSpecError",
+    "ClosedChainError",
     "DEFAULT_COV",
     "DHRow",
     "DesignPoint",
     "Diagnostics",
     "GriResult",
+    "InvalidParameterError",
     "JointBox",
     "JointClearance",
     "LinearErrorModel",
+    "MechanismError",
+    "NotSerialError",
+    "OutputError",
     "PinclearError",
     "PointSet",
+    "ReliabilityError",
     "ReliabilityResult",
     "ResolvedClearances",
     "Robot",
@@ -76,7 +108,14 @@ __all__ = [
     "SweepResult",
     "TorusPart",
     "Trajectory",
+    "UnknownFrameError",
+    "UnknownJointError",
+    "UnknownRobotError",
+    "UnsupportedJointError",
+    "UrdfError",
+    "VisualizationError",
     "__version__",
+    "available_methods",
     "clearance_joints",
     "clearance_limit_state",
     "dh_urdf",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 
 import numpy as np
@@ -9,7 +10,7 @@ import pinocchio as pin
 
 from .clearance import ClearanceSpec
 from .limit_state import clearance_limit_state
-from .reliability import ReliabilityResult, estimate
+from .reliability import ReliabilityResult, estimate, get_method
 
 __all__ = ["failure_probability"]
 
@@ -49,6 +50,6 @@ def failure_probability(
     """
     spec = clearance or ClearanceSpec()
     ls = clearance_limit_state(model, data, q, frame, spec, e_max=e_max, component=component)
-    if method == "mc":
+    if "clearance" in inspect.signature(get_method(method)).parameters:
         options.setdefault("clearance", spec)
     return estimate(ls, method, **options)

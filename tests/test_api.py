@@ -26,9 +26,21 @@ def test_failure_probability_takes_plain_pinocchio_objects():
 
 
 def test_all_is_sorted_and_complete():
+    from pinclear import clearance, errors, limit_state, propagation
+
     assert list(pinclear.__all__) == sorted(pinclear.__all__)
     for name in pinclear.__all__:
         assert hasattr(pinclear, name), name
+    # every error class, and the core modules' entry points, are exported at the top
+    for module in (errors, propagation):
+        missing = set(module.__all__) - set(pinclear.__all__) - {"ClearanceJoint",
+                                                                  "configuration", "frame_id",
+                                                                  "to_paper_order"}
+        assert not missing, (module.__name__, missing)
+    for name in ("ClearanceSpec", "JointClearance", "load_clearance_toml"):
+        assert name in clearance.__all__ and name in pinclear.__all__
+    for name in ("ClearanceLimitState", "clearance_limit_state"):
+        assert name in limit_state.__all__ and name in pinclear.__all__
 
 
 def test_result_to_dict_is_json_ready():

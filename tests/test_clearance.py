@@ -52,7 +52,8 @@ def test_sampled_parameters_have_the_stated_mean_and_spread():
     mean, sd = res.means[0], res.means[0] * res.cov[0]
     se = sd / math.sqrt(len(params))
     assert np.all(np.abs(params.mean(0) - mean) < 5 * se + 1e-30)
-    np.testing.assert_allclose(params.std(0), sd, rtol=0.01)
+    # the standard error of a Gaussian sample standard deviation is sd / sqrt(2 n)
+    np.testing.assert_allclose(params.std(0), sd, rtol=4.5 / math.sqrt(2 * len(params)))
 
 
 def test_passive_joints_resolve_without_axial_rotation():

@@ -16,15 +16,34 @@ def test_gri_json_torus(capsys):
                "--samples", "5000", "--e-max", "5e-4", "--json", "--quiet"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["n_points"] == 48 and 0 <= out["gri"] <= 1 and out["gci"] > 0
+    assert out["n_points"] == 48
     assert out["weight_sum"] == pytest.approx(out["volume"], rel=1e-12)
+    # the same GRI by hand: IK of every torus point, per-pose Monte Carlo on the same seed
+    # (float64), weighted mean; and the GCI as the weighted mean of 1/cond(J_t)
+    import numpy as np
+
+    from pinclear import SerialMechanism, load_robot, paper_3r_torus
+    from pinclear.reliability.mc import monte_carlo
+    from pinclear.workspace.weights import positioning_jacobian
+
+    robot = load_robot("paper_3r")
+    quad = paper_3r_torus(0.15, 0.10, n=(2, 4, 6)).quadrature()
+    mech = SerialMechanism(robot.model, "ee", e_max=5e-4)
+    qs = mech.configurations(quad.points).configurations
+    pf = np.array([monte_carlo(mech.limit_state_at(q), n_samples=5000, seed=0).p_f for q in qs])
+    w = quad.weights / quad.weights.sum()
+    se = np.sqrt(np.sum(w**2 * pf * (1 - pf) / 5000))  # float32 vs float64: a few flips at most
+    assert abs(out["gri"] - float(w @ pf)) < 4.5 * se + 1e-12
+    dex = [1 / np.linalg.cond(positioning_jacobian(robot.model, robot.data(), q, "ee")) for q in qs]
+    assert out["gci"] == pytest.approx(float(w @ np.array(dex)), rel=1e-9)
 
 
 def test_gri_study_file(capsys):
     rc = main(["gri", "--study", str(EXAMPLES / "paper_3r_torus.toml"), "--samples", "2000",
                "--n", "2,4,4", "--json"])
     assert rc == 0
-    assert json.loads(capsys.readouterr().out)["method"] == "mc"
+    out = json.loads(capsys.readouterr().out)
+    assert out["method"] == "mc" and out["n_samples"] == 2000 and out["n_points"] == 32
 
 
 def test_gri_unreachable_region_is_a_clear_error(capsys):

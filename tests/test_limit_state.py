@@ -57,7 +57,10 @@ def test_conditional_gaussian_matches_sample_moments(robot_3r):
     err = ls.errors(u)
     sd = np.sqrt(np.diag(cov[0]))
     assert np.all(np.abs(err.mean(0) - mean[0]) < 5 * sd / np.sqrt(n))
-    np.testing.assert_allclose(np.cov(err.T), cov[0], atol=0.02 * np.abs(cov[0]).max())
+    # standard error of a sample covariance entry: sqrt((S_aa S_bb + S_ab^2) / n)
+    c = cov[0]
+    se = np.sqrt((np.outer(np.diag(c), np.diag(c)) + c**2) / n)
+    assert np.all(np.abs(np.cov(err.T) - c) < 4.5 * se)
 
 
 def test_actuator_errors_enter_linearly():

@@ -329,7 +329,10 @@ def run(args: argparse.Namespace) -> int:
         if not study or "region" not in study:
             raise BadRegionError("no region given: use --box, --sphere, --torus, --paper-torus, "
                                  "--joint-grid, --points or a study file with [region]")
-        region = region_from_table(study["region"])
+        table = dict(study["region"])
+        if args.n is not None:  # the command line wins over the study file
+            table["n"] = args.n
+        region = region_from_table(table)
     s = settings(args, study)
     robot, mech, spec = mechanism_from(s, args, study)
     bar = None

@@ -133,6 +133,10 @@ def _check_args(args) -> None:
         raise _err(f"--cov {args.cov} must be a finite number >= 0")
     if args.samples < 1:
         raise _err(f"--samples {args.samples} must be >= 1")
+    if args.seed < 0:
+        raise _err(f"--seed {args.seed} must be a non-negative integer")
+    if not (args.timeout > 0 and math.isfinite(args.timeout)):
+        raise _err(f"--timeout {args.timeout} must be a positive number of seconds")
     if args.poses < 0:
         raise _err(f"--poses {args.poses} must be >= 0")
     if args.zmq_url is not None and not args.open:
