@@ -3,10 +3,13 @@
 At the paper's 3R pose q = (0.3, -1.0, -1.2) (frame "ee"), e_max is tuned so that
 p_f is near 1e-1, 1e-3, 1e-6 and 1e-9. For each level the exact method
 (:func:`pinclear.reliability.exact.conditional_exact`, target_cov=0.01) is timed
-(median of three seeds), and plain Monte Carlo's time to the same relative error is
-measured where it is feasible (p_f >= 1e-3 by default) and otherwise extrapolated
+(median of five seeds), and plain Monte Carlo's time to the same relative error is
+measured where it is feasible (p_f >= 5e-4 by default) and otherwise extrapolated
 from its measured per-sample cost and the binomial sample count
-``(1 - p) / (p * 0.01^2)``. Run::
+``(1 - p) / (p * 0.01^2)``. The exact method's cost is split into exact tails and
+saddle-point tails (the control variate, pilots and mode search); the same run is
+repeated with ``control_variate=False`` as the baseline of the control variate.
+Run::
 
     PYTHONPATH=. python benchmarks/bench_exact.py [--quick] [--mc-limit 1e-3]
 """
@@ -53,7 +56,7 @@ def main(argv=None) -> int:
     parser.add_argument("--mc-limit", type=float, default=5e-4,
                         help="measure MC directly for p_f >= this (else extrapolate)")
     args = parser.parse_args(argv)
-    reps = 1 if args.quick else 3
+    reps = 1 if args.quick else 5
     mc_limit = 1e-1 if args.quick else args.mc_limit
 
     robot = load_robot("paper_3r")
@@ -74,6 +77,9 @@ def main(argv=None) -> int:
         ls = replace(ls0, e_max=e_max)
         runs = [conditional_exact(ls, target_cov=TARGET, seed=s) for s in range(reps)]
         t_exact = statistics.median(r.seconds for r in runs)
+        plain = [conditional_exact(ls, target_cov=TARGET, seed=s, control_variate=False)
+                 for s in range(reps)]
+        t_plain = statistics.median(r.seconds for r in plain)
         best = runs[0]
         p = best.p_f
         if p >= mc_limit:
@@ -82,19 +88,22 @@ def main(argv=None) -> int:
         else:
             n_mc = int(math.ceil((1.0 - p) / (p * TARGET**2)))
             t_mc, how = n_mc * mc_per_sample, "extrapolated"
-        rows.append((level, e_max, p, best.cov, best.n_samples, best.n_evaluations,
-                     best.diagnostics.details["proposal"], t_exact, n_mc, t_mc, how))
+        d = best.diagnostics.details
+        rows.append((level, e_max, p, best.cov, best.n_samples, d["n_exact_tails"],
+                     d["n_spa_tails"], d["proposal"], t_exact, t_plain, n_mc, t_mc, how))
 
     print(f"paper 3R, q = (0.3, -1.0, -1.2), target relative standard error {TARGET:.0%}; "
           f"MC cost {mc_per_sample * 1e6:.2f} us/sample (measured)")
-    head = (f"{'level':>7} {'e_max [m]':>10} {'p_f':>10} {'cov':>6} {'angles':>7} {'evals':>7} "
-            f"{'proposal':>8} {'exact [s]':>9} {'MC samples':>11} {'MC [s]':>10} "
-            f"{'MC/exact':>9}  MC time")
+    head = (f"{'level':>7} {'e_max [m]':>10} {'p_f':>10} {'cov':>6} {'angles':>7} {'exact':>6} "
+            f"{'SPA':>6} {'proposal':>8} {'exact [s]':>9} {'no CV [s]':>9} {'MC samples':>11} "
+            f"{'MC [s]':>10} {'MC/exact':>9}  MC time")
     print(head)
     print("-" * len(head))
-    for level, e_max, p, cov, n_ang, n_ev, prop, t_ex, n_mc, t_mc, how in rows:
-        print(f"{level:7.0e} {e_max:10.4e} {p:10.3e} {cov:6.4f} {n_ang:7d} {n_ev:7d} {prop:>8} "
-              f"{t_ex:9.3f} {n_mc:11.3e} {t_mc:10.3g} {t_mc / t_ex:9.3g}  {how}")
+    for (level, e_max, p, cov, n_ang, n_ex, n_spa, prop, t_ex, t_plain, n_mc, t_mc,
+         how) in rows:
+        print(f"{level:7.0e} {e_max:10.4e} {p:10.3e} {cov:6.4f} {n_ang:7d} {n_ex:6d} "
+              f"{n_spa:6d} {prop:>8} {t_ex:9.3f} {t_plain:9.3f} {n_mc:11.3e} {t_mc:10.3g} "
+              f"{t_mc / t_ex:9.3g}  {how}")
     return 0
 
 

@@ -114,11 +114,21 @@ def _tensor_trapezoid_pf(ls, h=0.4, half_width=6.4):
     return total * h**3 / (2 * math.pi) ** 1.5
 
 
+_GRID_REFS: dict = {}
+
+
+def _grid_ref(robot, e_max):
+    """The tensor-trapezoid reference at the paper 3R pose, computed once per level."""
+    if e_max not in _GRID_REFS:
+        _GRID_REFS[e_max] = _tensor_trapezoid_pf(_ls(robot, Q_3R, "ee", e_max=e_max))
+    return _GRID_REFS[e_max]
+
+
 @pytest.mark.parametrize("e_max", [1.8e-3, 2.0e-3])
 def test_rare_event_matches_tensor_quadrature(robot_3r, e_max):
     """p_f ~ 1e-6 and ~ 1e-8 at the 3R pose, with importance sampling on the angles."""
     ls = _ls(robot_3r, Q_3R, "ee", e_max=e_max)
-    ref = _tensor_trapezoid_pf(ls)
+    ref = _grid_ref(robot_3r, e_max)
     ex = conditional_exact(ls, seed=7)
     assert ex.diagnostics.details["proposal"] == "mixture"
     assert ex.cov <= 0.0125
@@ -126,6 +136,62 @@ def test_rare_event_matches_tensor_quadrature(robot_3r, e_max):
     assert 1e-9 < ex.p_f < 1e-5
     assert ex.ci95[0] <= ex.p_f <= ex.ci95[1]
     assert ex.beta == pytest.approx(-norm.ppf(ex.p_f))
+
+
+@pytest.mark.parametrize("e_max", [1.1e-3, 1.38e-3, 1.8e-3])
+def test_control_variate_is_unbiased_over_seeds(robot_3r, e_max):
+    """p_f ~ 1e-2, 1e-3, 1e-6: the mean of 8 independent estimates hits the quadrature."""
+    ls = _ls(robot_3r, Q_3R, "ee", e_max=e_max)
+    ref = _grid_ref(robot_3r, e_max)
+    runs = [conditional_exact(ls, n_angles=1024, seed=s) for s in range(8)]
+    assert all(r.diagnostics.details["control_variate"] for r in runs)
+    est = np.array([r.p_f for r in runs])
+    se_mean = est.std(ddof=1) / math.sqrt(est.size)
+    assert abs(est.mean() - ref) < 4.5 * se_mean, (est.mean(), ref, se_mean)
+    # and each run's own standard error is of the size of the observed spread
+    reported = np.sqrt(np.mean([r.std_error**2 for r in runs]))
+    assert 0.4 < reported / est.std(ddof=1) < 2.5
+
+
+def test_control_variate_stays_exact_with_a_poor_approximation(robot_3r, monkeypatch):
+    """Distort the saddle-point tail (30% and oscillating): the estimate is still right.
+
+    The approximation only enters through E[w SPA] + E[w (p - SPA)], so a wrong one
+    must cost variance, never accuracy.
+    """
+    import pinclear.reliability.exact as exact_module
+
+    true_spa = exact_module.log_ball_exceedance_spa
+
+    def distorted(mean, cov, radius):
+        return true_spa(mean, cov, radius) + 0.3 + 0.3 * np.sin(7.0 * mean[:, 0] / radius)
+
+    monkeypatch.setattr(exact_module, "log_ball_exceedance_spa", distorted)
+    for e_max in (1.38e-3, 1.8e-3):
+        ls = _ls(robot_3r, Q_3R, "ee", e_max=e_max)
+        ref = _grid_ref(robot_3r, e_max)
+        ex = conditional_exact(ls, seed=3)
+        d = ex.diagnostics.details
+        assert d["control_variate"] and abs(d["cv_correction_term"]) > 0.1 * ex.p_f
+        assert abs(ex.p_f - ref) < 4.5 * ex.std_error, (ex.p_f, ref, ex.std_error)
+
+
+def test_control_variate_on_and_off_agree(robot_3r):
+    ls = _ls(robot_3r, Q_3R, "ee", e_max=1.38e-3)
+    on = conditional_exact(ls, seed=5)
+    off = conditional_exact(ls, seed=6, control_variate=False)
+    d_on, d_off = on.diagnostics.details, off.diagnostics.details
+    assert d_on["control_variate"] and not d_off["control_variate"]
+    _agree(on, off)
+    # the split: many cheap saddle-point tails, few exact ones, almost perfectly correlated
+    assert d_on["n_exact_tails"] == d_on["cv_exact_samples"] >= 16
+    assert d_on["n_spa_tails"] > 10 * d_on["n_exact_tails"]
+    assert d_on["cv_correlation"] > 0.999
+    assert on.n_evaluations == d_on["n_exact_tails"] + d_on["n_spa_tails"]
+    assert d_off["n_exact_tails"] == off.n_samples
+    assert abs(d_on["cv_spa_term"] + d_on["cv_correction_term"] - on.p_f) < 1e-12 * on.p_f
+    with pytest.raises(InvalidParameterError, match="control_variate"):
+        conditional_exact(ls, control_variate="yes")
 
 
 def test_importance_on_and_off_agree(robot_3r):

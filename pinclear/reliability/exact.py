@@ -29,23 +29,55 @@ an integral over only ``n`` dimensions (3 for the paper's 3R, 6 for UR5) of a sm
 strictly positive function, so its estimator has a far smaller variance than the
 indicator average of plain Monte Carlo, and it never returns 0.
 
-Estimator. The ``a`` are drawn by randomised quasi-Monte Carlo (``R`` independent
-Owen-scrambled Sobol' sequences; the standard error comes from the spread of the
-``R`` replicate means, so it is honest whatever the integrand's smoothness) or by
-plain Monte Carlo (``sampler="random"``, standard error from the sample variance).
-For rare events ``p(a)`` concentrates where the angles line up the clearance
-errors, so the angles are importance-sampled from the defensive mixture::
+Proposal. For rare events ``p(a)`` concentrates where the angles line up the
+clearance errors, so the angles are importance-sampled from the defensive mixture::
 
-    q(a) = alpha_0 phi(a) + sum_k alpha_k N(a; m_k, 1.2^2 H_k^-1),
+    q(a) = alpha_0 phi(a) + sum_k alpha_k N(a; m_k, H_k^-1),
 
-where ``m_k`` are the local maxima of ``log phi(a) + log p(a)`` (found by damped
-Newton from the best pilot points; there are typically several, related by the
-symmetries of the arm), ``H_k`` the negative Hessians there, ``alpha_k`` their
-Laplace masses and ``alpha_0 = 0.1``. The weight ``phi / q <= 1 / alpha_0`` is
-bounded, so the estimator ``mean(phi(a) p(a) / q(a))`` is unbiased with finite
-variance whatever the modes found. ``importance="auto"`` uses the mixture when the
-nominal pilot's per-sample coefficient of variation is large and the mixture
-pilot's is smaller.
+where ``m_k`` are the local maxima of ``log phi(a) + log p(a)`` (damped Newton with
+finite-difference derivatives from the 24 best distinct points of a nominal and a
+wider pilot; there are typically several, related by the symmetries of the arm),
+``H_k`` the negative Hessians there, ``alpha_k`` their Laplace masses and
+``alpha_0 = 0.1``. The weight ``phi / q <= 1 / alpha_0`` is bounded, so the estimator
+is unbiased with finite variance whatever the modes found. Everything that only
+shapes the proposal (the pilots, the mode search, ``importance="auto"``) uses the
+saddle-point tail ``p~(a)`` of :mod:`pinclear.reliability.saddlepoint` (about 10x
+cheaper than the exact tail); a poor ``q`` costs variance, never accuracy. If a
+mixture-pilot point shows ``phi p~ / q`` far above the pilot estimate (a missed
+mode), the search is rerun from such points once.
+
+Stratified RQMC. Component ``k`` of ``q`` (``k = 0`` the nominal) gets its own block
+of ``n`` Sobol' dimensions and ``n_k ~ beta_k N`` points per replicate, and::
+
+    I = sum_k alpha_k mean_{i <= n_k} f(a_ki),   a_ki ~ q_k,   f = phi p / q,
+
+which is unbiased for any ``n_k >= 1`` (``E f(a_ki) = E_{q_k} f``, and
+``sum_k alpha_k E_{q_k} f = E_q f = p_f``). Unlike picking the component with one
+uniform coordinate, each block's integrand is smooth, so RQMC keeps its advantage.
+``beta`` blends Neyman's allocation ``alpha_k sigma_k`` (``sigma_k`` from the mixture
+pilot) with the proportional one. ``R`` independent replicates are randomised from
+one unscrambled Sobol' sequence by a random linear matrix scramble, a digital shift
+and a uniform jitter inside the last cell (every point exactly uniform), and the
+standard error is the spread of the ``R`` replicate estimates (honest whatever the
+integrand's smoothness; ``sampler="random"`` uses pseudo-random points).
+
+Control variate (``control_variate=True``, the default). Write::
+
+    p_f = E_q[w p~] + E_q[w (p - p~)],   w = phi / q.
+
+The first term is estimated by ``I`` above with ``f = w p~`` on all the points (cheap
+saddle-point tails); the second, a correction of relative size ~1e-4 (the
+saddle-point error where the mass is), by ``m`` exact tails per replicate at points
+picked from that replicate's own points: component ``k`` with probability
+``alpha_k``, then one of its ``n_k`` points uniformly at random. Each pick is
+distributed as ``q`` (every RQMC point is marginally ``q_k``), so its term is an
+unbiased estimate of the correction; the replicate estimate
+``A_r + B_r`` is unbiased for ``p_f`` whatever the accuracy of ``p~``, and the
+spread of the ``R`` replicates includes both terms' variances and their
+covariance. The exact tail enters every estimate. ``m`` (1 at first) and ``N`` grow,
+one at a time, for whichever term has the larger variance per unit cost (an exact
+tail is taken as 8 saddle-point ones), until the relative standard error reaches
+``target_cov``. With ``control_variate=False`` every point gets the exact tail.
 """
 
 from __future__ import annotations
@@ -62,20 +94,36 @@ from ..errors import InvalidParameterError, ReliabilityError
 from .gchisq import log_ball_exceedance
 from .mc import resolve_seed
 from .result import Diagnostics, ReliabilityResult
+from .saddlepoint import log_ball_exceedance_spa
 
-__all__ = ["conditional_exact", "conditional_log_pf"]
+__all__ = ["conditional_exact", "conditional_log_pf", "conditional_log_pf_spa"]
 
 #: Rows per call of the tail routine (memory bound).
 CHUNK = 8192
 #: Weight of the nominal density in the importance mixture (bounds phi / q by 10).
 DEFENSIVE = 0.1
 #: Inflation of the Laplace covariances of the mixture components.
-INFLATE = 1.2
+INFLATE = 1.0
 #: ``importance="auto"`` builds the mixture when the nominal pilot's per-sample
 #: coefficient of variation exceeds this, and keeps it when it lowers that by more
 #: than ``AUTO_GAIN`` (the nominal Sobol' points gain more from QMC than the mixture).
 AUTO_CV = 2.0
 AUTO_GAIN = 3.0
+#: Control variate: first angle samples per replicate of the saddle-point term and of
+#: the exact correction, and the cost of an exact tail relative to a saddle-point one
+#: (used, with the measured replicate variances, to decide which term to refine).
+CV_FIRST = 64
+CV_FIRST_EXACT = 1
+CV_COST_RATIO = 8.0
+#: Scale of the wide pilot that adds mode-search starts far from the origin.
+WIDE = 2.0
+#: A mixture-pilot point whose term exceeds the pilot estimate this many times starts
+#: a second mode search.
+MISSED_RATIO = 8.0
+#: Share of the proportional allocation in the blend with Neyman's (see _mixture_pilot).
+ALLOC_MIX = 0.25
+#: With ``n_angles`` fixed, the exact correction uses this fraction of the samples.
+CV_EXACT_FRACTION = 1.0 / 16.0
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
@@ -101,6 +149,19 @@ def conditional_log_pf(limit_state, angle_u: np.ndarray, *, rtol: float = 1e-6) 
     for start in range(0, a.shape[0], CHUNK):
         mean, cov = limit_state.conditional_gaussian(a[start : start + CHUNK])
         out[start : start + CHUNK] = log_ball_exceedance(mean, cov, limit_state.e_max, rtol=rtol)
+    return out
+
+
+def conditional_log_pf_spa(limit_state, angle_u: np.ndarray) -> np.ndarray:
+    """Saddle-point approximation of :func:`conditional_log_pf` (about 10x cheaper).
+
+    See :func:`pinclear.reliability.saddlepoint.log_ball_exceedance_spa`.
+    """
+    a = np.atleast_2d(np.asarray(angle_u, dtype=float))
+    out = np.empty(a.shape[0])
+    for start in range(0, a.shape[0], CHUNK):
+        mean, cov = limit_state.conditional_gaussian(a[start : start + CHUNK])
+        out[start : start + CHUNK] = log_ball_exceedance_spa(mean, cov, limit_state.e_max)
     return out
 
 
@@ -139,6 +200,12 @@ class _Mixture:
                 out[sel] = self.means[k - 1] + z[sel] @ self.chols[k - 1].T
         return out
 
+    def component_points(self, k: int, z: np.ndarray) -> np.ndarray:
+        """Points of component ``k`` (0 is the nominal) from standard normals ``z``."""
+        if k == 0:
+            return z
+        return self.means[k - 1] + z @ self.chols[k - 1].T
+
     def log_density(self, a: np.ndarray) -> np.ndarray:
         n = a.shape[1]
         terms = [math.log(self.weights[0]) + _log_phi(a)]
@@ -149,11 +216,12 @@ class _Mixture:
         return np.logaddexp.reduce(np.stack(terms), axis=0)
 
 
-def _fd_newton(ls, starts, rtol, counter, iters=6, step=5e-2):
-    """Local maxima of ``h(a) = log phi(a) + log p(a)`` from ``starts (M, n)``.
+def _fd_newton(log_p, starts, counter, iters=3, step=5e-2):
+    """Local maxima of ``h(a) = log phi(a) + log_p(a)`` from ``starts (M, n)``.
 
-    Damped Newton with central finite-difference gradients and Hessians, all starts
-    evaluated in one batch per iteration. Returns ``(modes, h, neg_hessians)``.
+    ``log_p`` is the (saddle-point) conditional log tail. Damped Newton with central
+    finite-difference gradients and Hessians, all starts evaluated in one batch per
+    iteration. Returns ``(modes, h, neg_hessians)``.
     """
     a = np.array(starts, dtype=float)
     m, n = a.shape
@@ -168,12 +236,12 @@ def _fd_newton(ls, starts, rtol, counter, iters=6, step=5e-2):
             pts += [x + eye[i] + eye[j], x - eye[i] - eye[j], x + eye[i] - eye[j],
                     x - eye[i] + eye[j]]
         pts = np.stack(pts, axis=1).reshape(-1, n)
-        vals = conditional_log_pf(ls, pts, rtol=rtol) + _log_phi(pts)
+        vals = log_p(pts) + _log_phi(pts)
         counter[0] += pts.shape[0]
-        vals = np.maximum(vals.reshape(m, -1), -1e300)  # log p = -inf: keep finite
+        vals = np.maximum(vals.reshape(x.shape[0], -1), -1e300)  # log p = -inf: keep finite
         h0 = vals[:, 0]
-        grad = np.empty((m, n))
-        hess = np.empty((m, n, n))
+        grad = np.empty((x.shape[0], n))
+        hess = np.empty((x.shape[0], n, n))
         for i in range(n):
             fp, fm = vals[:, 1 + 2 * i], vals[:, 2 + 2 * i]
             grad[:, i] = (fp - fm) / (2 * step)
@@ -186,35 +254,64 @@ def _fd_newton(ls, starts, rtol, counter, iters=6, step=5e-2):
         return h0, grad, hess
 
     h0, grad, hess = stencil(a)
+    active = np.ones(m, dtype=bool)
     for _ in range(iters):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
         # Newton on -h with a Levenberg shift that makes the model convex
-        neg = -hess
+        neg = -hess[idx]
         lam_min = np.linalg.eigvalsh(neg)[:, 0]
         shift = np.where(lam_min < 0.1, 0.1 - lam_min, 0.0)
-        delta = np.linalg.solve(neg + shift[:, None, None] * np.eye(n), grad[..., None])[..., 0]
+        delta = np.linalg.solve(neg + shift[:, None, None] * np.eye(n),
+                                grad[idx][..., None])[..., 0]
         norms = np.linalg.norm(delta, axis=1)
         delta *= np.minimum(1.0, 1.5 / np.maximum(norms, 1e-300))[:, None]
-        h_t, g_t, hs_t = stencil(a + delta)
-        better = h_t >= h0 - 1e-12
-        a = np.where(better[:, None], a + delta, a)
-        h0 = np.where(better, h_t, h0)
-        grad = np.where(better[:, None], g_t, grad)
-        hess = np.where(better[:, None, None], hs_t, hess)
-        if np.all(np.linalg.norm(grad, axis=1) < 1e-4) or np.all(norms < 1e-6):
-            break
+        h_t, g_t, hs_t = stencil(a[idx] + delta)
+        better = h_t >= h0[idx] - 1e-12
+        a[idx] = np.where(better[:, None], a[idx] + delta, a[idx])
+        h0[idx] = np.where(better, h_t, h0[idx])
+        grad[idx] = np.where(better[:, None], g_t, grad[idx])
+        hess[idx] = np.where(better[:, None, None], hs_t, hess[idx])
+        # converged starts, and starts that joined a better one, stop iterating
+        done = (np.linalg.norm(grad[idx], axis=1) < 1e-3) | (norms < 1e-4)
+        close = np.sum((a[idx, None, :] - a[None, :, :]) ** 2, axis=-1) < 0.01
+        ahead = (h0[None, :] > h0[idx, None]) | ((h0[None, :] == h0[idx, None])
+                                                 & (np.arange(m)[None, :] < idx[:, None]))
+        active[idx[done | np.any(close & ahead, axis=1)]] = False
     return a, h0, -hess
 
 
-def _build_mixture(ls, pilot_a, pilot_h, rtol, counter, n_starts=6):
-    """Modes of ``h`` from the best distinct pilot points, and the defensive mixture."""
-    order = np.argsort(-pilot_h)
+def _build_mixture(log_p, pilot_a, pilot_h, counter, n_starts=24, found=None):
+    """Modes of ``h`` from the best distinct pilot points, and the defensive mixture.
+
+    ``found``: modes of an earlier round ``(modes, h, neg_hessians)``, merged in.
+    Returns ``(mixture, info, found)`` with every mode found so far.
+    """
+    top = pilot_a[np.argsort(-pilot_h)]
+    alive = np.ones(top.shape[0], dtype=bool)
     starts = []
-    for i in order:
-        if all(np.linalg.norm(pilot_a[i] - s) > 1.0 for s in starts):
-            starts.append(pilot_a[i])
-        if len(starts) >= n_starts:
-            break
-    modes, hvals, neg_h = _fd_newton(ls, np.array(starts), rtol, counter)
+    while np.any(alive) and len(starts) < n_starts:  # greedy: best, then best far from it
+        i = int(np.argmax(alive))
+        starts.append(top[i])
+        alive &= np.sum((top - top[i]) ** 2, axis=1) > 1.0
+    starts = np.array(starts)
+    # the arm's near-symmetries pair the modes by sign flips of single angles: add the
+    # flips of the best starts that land high and far from every start
+    n = starts.shape[1]
+    best = starts[: max(1, n_starts // 3)]
+    flips = (best[:, None, :] * (1.0 - 2.0 * np.eye(n))[None]).reshape(-1, n)
+    flips = flips[np.min(np.sum((flips[:, None, :] - starts[None]) ** 2, axis=-1), axis=1) > 1.0]
+    if flips.shape[0]:
+        h_f = log_p(flips) + _log_phi(flips)
+        counter[0] += flips.shape[0]
+        order = np.argsort(-h_f)[: n_starts // 2]
+        keep = flips[order][h_f[order] > float(np.max(pilot_h)) - math.log(1e3) - 1.0]
+        starts = np.concatenate([starts, keep])
+    modes, hvals, neg_h = _fd_newton(log_p, starts, counter)
+    if found is not None:
+        modes, hvals, neg_h = (np.concatenate([f, x]) for f, x in
+                               zip(found, (modes, hvals, neg_h), strict=True))
     # distinct modes; Laplace masses; covariances (inflated, positive definite)
     n = modes.shape[1]
     keep_modes, keep_covs, keep_logmass, keep_h = [], [], [], []
@@ -237,44 +334,110 @@ def _build_mixture(ls, pilot_a, pilot_h, rtol, counter, n_starts=6):
                        np.concatenate([[DEFENSIVE], comp_w]))
     info = {"modes": np.array(keep_modes)[sel], "log_h_at_modes": np.array(keep_h)[sel],
             "component_weights": mixture.weights}
-    return mixture, info
+    return mixture, info, (modes, hvals, neg_h)
+
+
+def _mixture_pilot(mixture, log_p, n_mix, gen, counter):
+    """Stratified pseudo-random pilot of the mixture: allocation and per-sample CV.
+
+    Also returns the pilot points and ``log(phi p / q / p_hat)`` at them (large where
+    the mixture misses mass).
+
+    Component ``k`` (weight ``alpha_k``) gets about ``alpha_k n_mix`` points; the
+    spread ``sigma_k`` of ``phi p / q`` in each gives the allocation
+    ``beta_k ~ (1 - ALLOC_MIX) alpha_k sigma_k / sum(alpha sigma) + ALLOC_MIX alpha_k``
+    (Neyman's, blended with the proportional one against a noisy ``sigma_k``) and the
+    per-sample coefficient of variation of sampling from ``q`` itself (for the
+    ``importance="auto"`` decision).
+    """
+    alphas = mixture.weights
+    sizes = [max(4, int(round(alpha * n_mix))) for alpha in alphas]
+    dim = mixture.means.shape[1]
+    pts = [mixture.component_points(k, gen.standard_normal((m, dim)))
+           for k, m in enumerate(sizes)]
+    a = np.concatenate(pts)
+    log_t = _log_phi(a) - mixture.log_density(a) + log_p(a)
+    counter[0] += a.shape[0]
+    t = np.exp(log_t - log_t.max())
+    means, sq, sig = [], [], []
+    start = 0
+    for m in sizes:
+        tk = t[start : start + m]
+        start += m
+        means.append(tk.mean())
+        sq.append(np.mean(tk * tk))
+        sig.append(tk.std(ddof=1))
+    p_hat = float(np.dot(alphas, means))
+    second = float(np.dot(alphas, sq))
+    cv = math.sqrt(max(second - p_hat * p_hat, 0.0)) / p_hat if p_hat > 0 else float("inf")
+    log_p_hat = math.log(p_hat) + float(log_t.max()) if p_hat > 0 else -math.inf
+    ney = alphas * np.array(sig)
+    if not np.all(np.isfinite(ney)) or ney.sum() <= 0.0:
+        return alphas, cv, a, log_t - log_p_hat
+    beta = (1.0 - ALLOC_MIX) * ney / ney.sum() + ALLOC_MIX * alphas
+    return beta / beta.sum(), cv, a, log_t - log_p_hat
 
 
 # -- sampling --------------------------------------------------------------------------
-class _Stream:
-    """Uniform points for one replicate: scrambled Sobol' or pseudo-random."""
+_BITS = 30
 
-    def __init__(self, dim, sampler, gen):
+
+class _Uniforms:
+    """Uniforms ``(R, m, d)`` for ``R`` independent replicates, row ranges on demand.
+
+    ``sampler="sobol"``: one unscrambled Sobol' base sequence (scipy), randomised
+    independently for every replicate by a random linear matrix scramble and a
+    digital shift (the randomisation of ``scipy.stats.qmc.Sobol(scramble=True)``,
+    vectorised here so that ``R`` replicates cost one engine) and a uniform jitter
+    inside the last binary cell, so that every point is exactly uniform. Rows
+    ``lo:hi`` of a dimension block always return the same replicate points.
+    ``sampler="random"``: pseudo-random uniforms.
+    """
+
+    def __init__(self, dim, n_rep, sampler, gen, max_rows=2**20):
         self.sampler = sampler
         self.gen = gen
-        self.dim = dim
+        self.n_rep = n_rep
+        self.base_dim = dim
         if sampler == "sobol":
-            self.sobol = qmc.Sobol(dim, scramble=True, seed=gen)
+            self.engine = qmc.Sobol(dim, scramble=False, bits=_BITS)
+            self.base = np.empty((0, dim), dtype=np.int64)
+            # only the leading digits that the sequence can resolve are scrambled
+            self.bits = min(_BITS, max(20, int(max_rows).bit_length() + 1))
+            bit = np.int64(1) << np.arange(self.bits, dtype=np.int64)
+            low = gen.integers(0, 2**self.bits, size=(n_rep, dim, self.bits), dtype=np.int64)
+            self.masks = bit | (low & (bit - 1))  # input bit b -> bit b and random lower bits
+            self.shift = gen.integers(0, 2**self.bits, size=(n_rep, dim), dtype=np.int64)
 
-    def draw(self, k):
-        if self.sampler == "sobol":
+    def rows(self, lo: int, hi: int) -> np.ndarray:
+        """Rows ``lo:hi`` of every replicate's sequence, ``(R, hi - lo, dim)``."""
+        if self.sampler != "sobol":
+            return self.gen.random((self.n_rep, hi - lo, self.base_dim))
+        if hi > self.base.shape[0]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # balance warning
-                return self.sobol.random(k)
-        return self.gen.random((k, self.dim))
+                new = self.engine.random(hi - self.base.shape[0])
+            ints = np.rint(new * 2.0**_BITS).astype(np.int64) >> (_BITS - self.bits)
+            self.base = np.concatenate([self.base, ints])
+        x = self.base[lo:hi]
+        y = np.broadcast_to(self.shift[:, None, :], (self.n_rep,) + x.shape).copy()
+        for b in range(self.bits):
+            y ^= ((x >> b) & 1)[None] * self.masks[:, None, :, b]
+        return (y + self.gen.random(y.shape)) * 2.0**-self.bits
 
 
-def _log_terms(ls, uni, mixture, n, rtol):
-    """``log(phi(a) p(a) / q(a))`` and ``log(phi / q)`` for uniforms ``uni``."""
+def _points(uni, mixture):
+    """Angle normals ``a`` and ``log(phi(a) / q(a))`` for uniforms ``uni (N, n + 1)``."""
     if mixture is None:
         a = ndtri(np.clip(uni[:, 1:], 1e-16, 1.0 - 1e-16))
-        log_w = np.zeros(a.shape[0])
-    else:
-        a = mixture.from_uniform(uni)
-        log_w = _log_phi(a) - mixture.log_density(a)
-    return log_w + conditional_log_pf(ls, a, rtol=rtol), log_w
+        return a, np.zeros(a.shape[0])
+    a = mixture.from_uniform(uni)
+    return a, _log_phi(a) - mixture.log_density(a)
 
 
-def _replicate_estimate(log_terms_per_rep):
-    """Mean of each replicate from its log terms, with a common shift."""
-    shift = max(float(np.max(t)) for t in log_terms_per_rep)
-    means = np.array([np.mean(np.exp(t - shift)) for t in log_terms_per_rep])
-    return means, shift
+def _grow(m: int) -> int:
+    """Next sample size: 64, 96, 128, 192, 256, ... (factor 1.5 or 4/3)."""
+    return m * 3 // 2 if m & (m - 1) == 0 else m * 4 // 3
 
 
 def _check_options(target_cov, n_angles, max_angles, importance, sampler, n_replicates, rtol):
@@ -310,9 +473,10 @@ def conditional_exact(
     importance: str = "auto",
     sampler: str = "sobol",
     n_replicates: int = 16,
-    n_pilot: int = 1024,
+    n_pilot: int = 512,
     rtol: float = 1e-4,
     clearance=None,
+    control_variate: bool = True,
 ) -> ReliabilityResult:
     """``p_f`` at one pose by averaging the exact conditional tail over the angles.
 
@@ -325,7 +489,8 @@ def conditional_exact(
         target_cov: Sample until the relative standard error of ``p_f`` is at most
             this (checked after each doubling), up to ``max_angles``.
         n_angles: Instead, use this many angle samples (rounded up to a multiple
-            of ``n_replicates``); overrides ``target_cov``.
+            of ``n_replicates``); overrides ``target_cov``. With the control variate,
+            1/16 of them (at least 2 per replicate) also get the exact tail.
         max_angles: Cap on angle samples (pilots excluded).
         seed: Seed of the generator (ignored when ``rng`` is given).
         rng: Explicit generator.
@@ -334,15 +499,21 @@ def conditional_exact(
         sampler: ``"sobol"`` (randomised QMC, ``n_replicates`` scrambles) or
             ``"random"`` (plain Monte Carlo over the angles).
         n_replicates: Independent scrambles (standard error from their spread).
-        n_pilot: Angle samples of each pilot (nominal, and mixture if built).
-        rtol: Relative accuracy of each conditional tail (default 1e-4: a bias 100x
-            below a 1% statistical error; the tails reach 1e-14 when asked).
+        n_pilot: Angle samples of the nominal pilot (saddle-point tails); the wide
+            pilot and the mixture pilot use ``n_pilot // 2`` each.
+        rtol: Relative accuracy of each exact conditional tail (default 1e-4: a bias
+            100x below a 1% statistical error; the tails reach 1e-14 when asked).
         clearance: The clearance spec, recorded in the result.
+        control_variate: Use the saddle-point tail as a control variate (the
+            default): its average over all angle samples plus the exact correction
+            ``p - SPA`` averaged over a subset, both unbiased. ``False`` evaluates
+            the exact tail at every angle sample.
 
     Returns:
         A :class:`ReliabilityResult` with ``method="exact"``; ``n_samples`` counts the
         angle samples of the final estimate, ``n_evaluations`` every conditional
-        tail evaluated (pilots and mode search included).
+        tail evaluated, exact or saddle-point (pilots and mode search included;
+        ``diagnostics.details`` has the split ``n_exact_tails``, ``n_spa_tails``).
 
     Raises:
         ReliabilityError: the limit state has no conditional-Gaussian structure.
@@ -353,15 +524,22 @@ def conditional_exact(
                                 n_replicates, rtol)
     if isinstance(n_pilot, bool) or not isinstance(n_pilot, (int, np.integer)) or n_pilot < 16:
         raise InvalidParameterError(f"n_pilot={n_pilot!r} must be an integer >= 16")
+    if control_variate not in (True, False):
+        raise InvalidParameterError(f"control_variate={control_variate!r} must be True or False")
     gen, seed_used = resolve_seed(seed, rng)
     start_time = time.perf_counter()
-    counter = [0]
+    n_spa = [0]
+    n_exact = 0
     warn: list[str] = []
 
-    # nominal pilot (plain pseudo-random points: only used to decide and to start)
+    def log_spa(a):
+        return conditional_log_pf_spa(limit_state, a)
+
+    # nominal pilot (pseudo-random points, saddle-point tails: only used to decide
+    # and to start the mode search)
     pilot_a = gen.standard_normal((n_pilot, n))
-    pilot_log_p = conditional_log_pf(limit_state, pilot_a, rtol=rtol)
-    counter[0] += n_pilot
+    pilot_log_p = log_spa(pilot_a)
+    n_spa[0] += n_pilot
     shift = pilot_log_p.max()
     pp = np.exp(pilot_log_p - shift)
     cv_nominal = float(np.std(pp) / np.mean(pp))
@@ -370,73 +548,210 @@ def conditional_exact(
     mix_info: dict = {}
     cv_mixture = None
     if importance == "on" or (importance == "auto" and cv_nominal > AUTO_CV):
+        # mode-search starts: the nominal pilot and a wider one (WIDE x the standard
+        # deviation), which reaches the small, distant modes that the nominal misses
+        wide_a = WIDE * gen.standard_normal((max(16, n_pilot // 2), n))
+        wide_h = log_spa(wide_a) + _log_phi(wide_a)
+        n_spa[0] += wide_a.shape[0]
         try:
-            mixture, mix_info = _build_mixture(limit_state, pilot_a,
-                                               pilot_log_p + _log_phi(pilot_a),
-                                               min(rtol, 1e-6), counter)
+            mixture, mix_info, found = _build_mixture(
+                log_spa, np.concatenate([pilot_a, wide_a]),
+                np.concatenate([pilot_log_p + _log_phi(pilot_a), wide_h]), n_spa)
         except np.linalg.LinAlgError as exc:  # pragma: no cover - defensive
             warn.append(f"importance mixture could not be built ({exc}); sampled nominally")
             mixture = None
         if mixture is not None:
-            uni = gen.random((n_pilot, n + 1))
-            t, _ = _log_terms(limit_state, uni, mixture, n, rtol)
-            counter[0] += n_pilot
-            tt = np.exp(t - t.max())
-            cv_mixture = float(np.std(tt) / np.mean(tt))
+            # mixture pilot, stratified like the final estimate: per-component
+            # spreads give the auto decision and the allocation of the samples
+            n_mix = max(16, n_pilot // 2)
+            alloc, cv_mixture, mix_a, log_ratio = _mixture_pilot(mixture, log_spa, n_mix, gen,
+                                                                 n_spa)
+            # pilot points far above the estimate sit where the mixture misses mass
+            # (a mode the search did not reach): search again from them, once
+            far = np.min(np.sum((mix_a[:, None, :] - found[0][None]) ** 2, axis=-1), axis=1)
+            missed = (log_ratio > math.log(MISSED_RATIO)) & (far > 0.25)
+            if np.any(missed):
+                try:
+                    mixture, mix_info, found = _build_mixture(
+                        log_spa, mix_a[missed], log_ratio[missed], n_spa, n_starts=6,
+                        found=found)
+                    alloc, cv_mixture, _, _ = _mixture_pilot(mixture, log_spa, n_mix, gen,
+                                                             n_spa)
+                    mix_info["second_search"] = True
+                except np.linalg.LinAlgError:  # pragma: no cover - defensive
+                    pass
             if importance == "auto" and AUTO_GAIN * cv_mixture >= cv_nominal:
                 mixture = None
             else:
                 proposal = "mixture"
 
-    # main estimate: R replicates, doubling their length until the target is met
-    streams = [_Stream(n + 1, sampler, np.random.default_rng(gen.integers(2**63)))
-               for _ in range(n_replicates)]
-    terms: list[list[np.ndarray]] = [[] for _ in range(n_replicates)]
-    weights: list[list[np.ndarray]] = [[] for _ in range(n_replicates)]
-    if n_angles is not None:
-        per_rep = [int(math.ceil(n_angles / n_replicates))]
-    else:
-        first = 64
-        per_rep = [first]
-        while first * 2 * n_replicates <= max_angles:
-            first *= 2
-            per_rep.append(first)
-    done_per_rep = 0
-    reached = n_angles is not None
-    p_f = se = 0.0
-    for total in per_rep:
-        k = total - done_per_rep
-        uni = np.concatenate([stream.draw(k) for stream in streams])
-        t_all, w_all = _log_terms(limit_state, uni, mixture, n, rtol)
-        for r in range(n_replicates):
-            terms[r].append(t_all[r * k : (r + 1) * k])
-            weights[r].append(w_all[r * k : (r + 1) * k])
-        counter[0] += k * n_replicates
-        done_per_rep = total
-        flat = [np.concatenate(x) for x in terms]
-        if sampler == "sobol":
-            means, sh = _replicate_estimate(flat)
-            p_scaled = float(np.mean(means))
-            se_scaled = float(np.std(means, ddof=1) / math.sqrt(n_replicates))
+    # main estimate: R replicates, each stratified over the mixture components
+    # (component k gets n_k ~ beta_k N points of its own Sobol' block, weight
+    # alpha_k / n_k), refined by doubling until the target is met
+    R = n_replicates
+    alphas = np.array([1.0]) if mixture is None else mixture.weights
+    alloc = alphas if mixture is None else alloc
+    n_comp = alphas.size
+    uniforms = _Uniforms(n * n_comp, R, sampler, np.random.default_rng(gen.integers(2**63)),
+                         max_rows=max(n_angles or 0, max_angles) // R + 1)
+    c_a = [np.empty((R, 0, n)) for _ in range(n_comp)]  # angles
+    c_w = [np.empty((R, 0)) for _ in range(n_comp)]  # log(phi / q)
+    c_s = [np.empty((R, 0)) for _ in range(n_comp)]  # log SPA tails
+    c_e = [np.empty((R, 0)) for _ in range(n_comp)]  # log exact tails (first m_k points)
+
+    def counts(total):
+        return [max(1, int(round(beta * total))) for beta in alloc]
+
+    # control variate: the exact correction at n_e points per replicate picked from
+    # that replicate's points, component k with probability alpha_k and then a
+    # uniformly random one of its points (so each pick is distributed as q)
+    pick_k = np.empty((R, 0), dtype=int)
+    pick_i = np.empty((R, 0), dtype=np.int64)
+    pick_ex = np.empty((R, 0))
+    pick_gen = np.random.default_rng(gen.integers(2**63))
+
+    def extend(n_c, n_e):
+        """Grow to ``n_c`` points per replicate and ``n_e`` exact corrections (or all)."""
+        nonlocal n_exact, pick_k, pick_i, pick_ex
+        new = []
+        targets = counts(n_c)
+        haves = [w.shape[1] for w in c_w]
+        grow = [k for k in range(n_comp) if targets[k] > haves[k]]
+        if grow:
+            lo = min(haves[k] for k in grow)
+            block = uniforms.rows(lo, max(targets[k] for k in grow))
+        for k in grow:
+            uni = block[:, haves[k] - lo : targets[k] - lo, k * n : (k + 1) * n]
+            z = ndtri(np.clip(uni, 1e-16, 1.0 - 1e-16)).reshape(-1, n)
+            a = z if mixture is None else mixture.component_points(k, z)
+            c_a[k] = np.concatenate([c_a[k], a.reshape(R, -1, n)], axis=1)
+            new.append((k, haves[k], a))
+        if new:  # log(phi / q) of all new points in one batch
+            a_new = np.concatenate([a for _, _, a in new])
+            log_w = (np.zeros(a_new.shape[0]) if mixture is None
+                     else _log_phi(a_new) - mixture.log_density(a_new))
+            start = 0
+            for k, _, a in new:
+                c_w[k] = np.concatenate(
+                    [c_w[k], log_w[start : start + a.shape[0]].reshape(R, -1)], axis=1)
+                start += a.shape[0]
+        if not new and (not control_variate or n_e <= pick_ex.shape[1]):
+            return
+        if control_variate:
+            if new:
+                spa = log_spa(np.concatenate([a for _, _, a in new]))
+                n_spa[0] += spa.size
+                start = 0
+                for k, _, a in new:
+                    c_s[k] = np.concatenate(
+                        [c_s[k], spa[start : start + a.shape[0]].reshape(R, -1)], axis=1)
+                    start += a.shape[0]
+            more = n_e - pick_ex.shape[1]
+            if more > 0:
+                ks = np.searchsorted(np.cumsum(alphas)[:-1], pick_gen.random((R, more)),
+                                     side="right")
+                sizes = np.array([w.shape[1] for w in c_w])
+                idx = np.floor(pick_gen.random((R, more)) * sizes[ks]).astype(np.int64)
+                rows = np.repeat(np.arange(R), more)
+                pts = np.stack([c_a[k][r, i] for r, k, i in zip(rows, ks.ravel(), idx.ravel(),
+                                                                strict=True)])
+                ex = conditional_log_pf(limit_state, pts, rtol=rtol).reshape(R, more)
+                n_exact += ex.size
+                pick_k = np.concatenate([pick_k, ks], axis=1)
+                pick_i = np.concatenate([pick_i, idx], axis=1)
+                pick_ex = np.concatenate([pick_ex, ex], axis=1)
+            return
+        pts = np.concatenate([a for _, _, a in new])
+        ex = conditional_log_pf(limit_state, pts, rtol=rtol)
+        n_exact += ex.size
+        start = 0
+        for k, _, a in new:
+            c_e[k] = np.concatenate([c_e[k], ex[start : start + a.shape[0]].reshape(R, -1)],
+                                    axis=1)
+            start += a.shape[0]
+
+    def picked(arrays):
+        """Values of per-component ``(R, n_k)`` arrays at the picks, ``(R, n_e)``."""
+        out = np.empty(pick_k.shape)
+        for k in range(n_comp):
+            sel = pick_k == k
+            if np.any(sel):
+                out[sel] = np.take_along_axis(arrays[k], np.where(sel, pick_i, 0), axis=1)[sel]
+        return out
+
+    def combine():
+        """Estimate, standard error and the two terms' means and variances."""
+        src = c_s if control_variate else c_e
+        shift = max(float(np.max(c_w[k] + src[k])) for k in range(n_comp))
+        if control_variate:
+            log_exact = picked(c_w) + pick_ex
+            shift = max(shift, float(np.max(log_exact)))
+        if not math.isfinite(shift):
+            shift = 0.0
+        a_rep = np.zeros(R)
+        var_pooled = 0.0
+        for k in range(n_comp):
+            ta = np.exp(c_w[k] + src[k] - shift)  # (R, n_k)
+            a_rep += alphas[k] * ta.mean(axis=1)
+            var_pooled += alphas[k] ** 2 * float(ta.var(ddof=1)) / ta.size
+        if control_variate:
+            tb = np.exp(log_exact - shift) - np.exp(picked(c_w) + picked(c_s) - shift)
+            b_rep = tb.mean(axis=1)
         else:
-            allt = np.concatenate(flat)
-            sh = float(allt.max())
-            vals = np.exp(allt - sh)
-            p_scaled = float(vals.mean())
-            se_scaled = float(vals.std(ddof=1) / math.sqrt(vals.size))
-        p_f = p_scaled * math.exp(sh)
-        se = se_scaled * math.exp(sh)
-        if n_angles is None and p_f > 0.0 and se <= target_cov * p_f:
-            reached = True
-            break
-    n_used = done_per_rep * n_replicates
+            b_rep = np.zeros(R)
+        est = a_rep + b_rep
+        p_s = float(est.mean())
+        var_a = float(a_rep.var(ddof=1)) / R
+        var_b = float(b_rep.var(ddof=1)) / R
+        if sampler == "random" and not control_variate:  # pooled i.i.d. samples
+            se_s = math.sqrt(var_pooled)
+        else:  # spread of the independent replicates
+            se_s = float(est.std(ddof=1) / math.sqrt(R))
+        scale = math.exp(shift)
+        stats = {"a": float(a_rep.mean()) * scale, "b": float(b_rep.mean()) * scale,
+                 "var_a": var_a * scale**2, "var_b": var_b * scale**2}
+        return p_s * scale, se_s * scale, stats
+
+    if n_angles is not None:
+        n_c = int(math.ceil(n_angles / R))
+        n_e = max(2, int(math.ceil(n_c * CV_EXACT_FRACTION))) if control_variate else n_c
+        extend(n_c, min(n_e, n_c))
+        p_f, se, cv_stats = combine()
+        reached = True
+    else:
+        n_c = CV_FIRST
+        n_e = min(CV_FIRST_EXACT, n_c) if control_variate else n_c
+        reached = False
+        while True:
+            extend(n_c, n_e)
+            p_f, se, cv_stats = combine()
+            if p_f > 0.0 and se <= target_cov * p_f:
+                reached = True
+                break
+            grown = _grow(n_c)
+            can_c = grown * R <= max_angles
+            if not control_variate:
+                if not can_c:
+                    break
+                n_c = n_e = grown
+                continue
+            # refine the term with the larger variance per unit cost
+            gain_a = cv_stats["var_a"] / n_c
+            gain_b = cv_stats["var_b"] / (n_e * CV_COST_RATIO)
+            if n_e < n_c and (gain_b > gain_a or not can_c):
+                n_e *= 2
+            elif can_c:
+                n_c = grown
+            else:
+                break
+    n_used = R * sum(w.shape[1] for w in c_w)
     if not reached:
         warn.append(f"target relative standard error {target_cov} not reached with "
                     f"{n_used} angle samples (got {se / p_f if p_f > 0 else float('inf'):.3g}); "
                     "raise max_angles")
 
-    allt = np.concatenate([np.concatenate(x) for x in terms])
-    allw = np.concatenate([np.concatenate(x) for x in weights])
+    allw = np.concatenate([w.ravel() for w in c_w])
+    allt = allw + np.concatenate([t.ravel() for t in (c_s if control_variate else c_e)])
     ew = np.exp(allw - allw.max())
     ess_weights = float(ew.sum() ** 2 / np.sum(ew * ew))
     et = np.exp(allt - allt.max())
@@ -458,14 +773,33 @@ def conditional_exact(
         "ess_weights": ess_weights,
         "ess_estimator": ess_terms,
         "rtol": rtol,
+        "control_variate": bool(control_variate),
+        "n_exact_tails": int(n_exact),
+        "n_spa_tails": int(n_spa[0]),
     }
+    if control_variate:
+        x = (picked(c_w) + pick_ex).ravel()
+        y = (picked(c_w) + picked(c_s)).ravel()
+        sh = max(x.max(), y.max())
+        px, py = np.exp(x - sh), np.exp(y - sh)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            corr = float(np.corrcoef(px, py)[0, 1]) if px.size > 2 else float("nan")
+            rel = np.abs(np.expm1(y - x))
+        details.update({
+            "cv_spa_term": cv_stats["a"],
+            "cv_correction_term": cv_stats["b"],
+            "cv_spa_samples": int(n_used),
+            "cv_exact_samples": int(x.size),
+            "cv_correlation": corr,
+            "cv_max_rel_spa_error": float(np.max(np.where(np.isfinite(rel), rel, 0.0))),
+        })
     if mix_info:
         details["angle_modes"] = mix_info["modes"]
         details["log_h_at_modes"] = mix_info["log_h_at_modes"]
         details["component_weights"] = mix_info["component_weights"]
     return ReliabilityResult(
         method="exact", p_f=float(p_f), std_error=float(se), ci95=ci, n_samples=int(n_used),
-        n_evaluations=int(counter[0]), seconds=seconds, seed=seed_used,
+        n_evaluations=int(n_exact + n_spa[0]), seconds=seconds, seed=seed_used,
         e_max=float(limit_state.e_max), component=getattr(limit_state, "component", "translation"),
         beta=float(-norm.ppf(p_f)) if 0.0 < p_f < 1.0 else None,
         diagnostics=Diagnostics(trusted=reached and ess_terms >= 50, warnings=tuple(warn),

@@ -1,0 +1,232 @@
+"""Saddle-point approximation of Gaussian ball tails (cheap, vectorised).
+
+For ``X ~ N(mean, cov)`` in ``R^k``, :func:`log_ball_exceedance_spa` approximates
+``log P(||X|| > r)`` by the Lugannani-Rice formula with Daniels' second-order
+correction, at about 1/10 of the cost of the exact tail of
+:mod:`pinclear.reliability.gchisq` (one batched eigen-decomposition and a few
+vectorised Newton steps). It is used by the exact method
+(:mod:`pinclear.reliability.exact`) wherever exactness is not needed (pilots, the
+importance decision, the mode search) and as a control variate; it never enters an
+answer without its exact correction.
+
+Method
+------
+With ``cov = V diag(lam) V^T`` and ``m = V^T mean``, ``Q = ||X||^2`` has the cumulant
+generating function (zero-variance directions add the constant ``m_i^2`` to ``Q``)::
+
+    K(s) = sum_i [ -1/2 log(1 - 2 lam_i s) + m_i^2 s / (1 - 2 lam_i s) ],  s < 1/(2 max lam).
+
+``K'`` is convex and increasing, so the saddle point ``K'(s_hat) = x = r^2`` is found
+by Newton's method started above the root (it then converges monotonically), from
+an upper bound built from the largest eigenvalue. With
+``w = sign(s_hat) sqrt(2 (s_hat x - K(s_hat)))``, ``u = s_hat sqrt(K''(s_hat))`` and
+the standardised cumulants ``l3 = K''' / K''^(3/2)``, ``l4 = K'''' / K''^2``::
+
+    P(Q > x) ~ 1 - Phi(w) + phi(w) [1/u - 1/w + (l4/8 - 5 l3^2/24)/u - l3/(2 u^2)
+                                    - 1/u^3 + 1/w^3]
+
+(the bracket's last four terms are Daniels' second-order correction, used where
+``|w| >= 1``; below that the first-order formula, and within ``|w| < 1e-3`` its limit
+``1/2 - l3(0) / (6 sqrt(2 pi))``). Far tails are evaluated as
+``log phi(w) + log(Mills(w) + bracket)`` so nothing underflows. Relative error on the
+end-effector cases: about 1e-3 to 1e-2 in the tails (see the tests).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import erfcx, log_ndtr, ndtr
+
+from .gchisq import _check_inputs, _reduce
+
+__all__ = ["log_ball_exceedance_spa"]
+
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+_SQRT_HALF_PI = math.sqrt(0.5 * math.pi)
+_NEWTON_ITERS = 60
+_PRE_STEPS = 2
+
+
+def _cross(u, v):
+    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
+
+
+def _cross_rows(m):
+    """Largest cross product of two rows of each ``(B, 3, 3)`` matrix, and its norm^2."""
+    c = np.stack([_cross(m[:, 0], m[:, 1]), _cross(m[:, 0], m[:, 2]),
+                  _cross(m[:, 1], m[:, 2])], axis=1)
+    n2 = np.einsum("bij,bij->bi", c, c)
+    best = np.argmax(n2, axis=1)
+    rows = np.arange(m.shape[0])
+    return c[rows, best], n2[rows, best]
+
+
+def _reduce_3d(mean, cov, r):
+    """:func:`pinclear.reliability.gchisq._reduce` for ``k = 3`` in closed form.
+
+    Eigenvalues by the trigonometric formula, the extreme eigenvectors by cross
+    products of the rows of ``cov - lam I`` (the middle ``m_i^2`` is the remainder of
+    ``||mean||^2``). Rows that are ill-conditioned for it (close eigenvalues, nearly
+    singular or isotropic covariances) go through the LAPACK reduction instead.
+    """
+    a = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    q = np.trace(a, axis1=1, axis2=2) / 3.0
+    a01, a02, a12 = a[:, 0, 1], a[:, 0, 2], a[:, 1, 2]
+    b00, b11, b22 = a[:, 0, 0] - q, a[:, 1, 1] - q, a[:, 2, 2] - q
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12))
+                / 6.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det_b = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+                 + a02 * (a01 * a12 - b11 * a02))
+        phi = np.arccos(np.clip(det_b / (2.0 * p**3), -1.0, 1.0)) / 3.0
+    l1 = q + 2.0 * p * np.cos(phi)
+    l3 = q + 2.0 * p * np.cos(phi + 2.0 * math.pi / 3.0)
+    l2 = 3.0 * q - l1 - l3
+    eye = np.eye(3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c13, n13 = _cross_rows(np.concatenate([a - l1[:, None, None] * eye,
+                                               a - l3[:, None, None] * eye]))
+        v13 = c13 / np.sqrt(n13)[:, None]
+        v1, v3 = v13[: a.shape[0]], v13[a.shape[0] :]
+        ok = ((l1 - l2 > 1e-3 * l1) & (l2 - l3 > 1e-3 * l1) & (l3 > 1e-6 * l1)
+              & (np.abs(np.einsum("bi,bi->b", v1, v3)) < 1e-8) & np.isfinite(l1 + l3))
+    lam = np.stack([l3, l2, l1], axis=1)
+    m1 = np.einsum("bi,bi->b", v1, mean)
+    m3 = np.einsum("bi,bi->b", v3, mean)
+    norm2 = np.einsum("bi,bi->b", mean, mean)
+    scale = np.where(ok, l1, 1.0)
+    omega = np.stack([m3 * m3, np.maximum(norm2 - m1 * m1 - m3 * m3, 0.0), m1 * m1],
+                     axis=1) / scale[:, None]
+    lam = lam / scale[:, None]
+    x = r * r / scale
+    degenerate = np.zeros(mean.shape[0], dtype=bool)
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        lam_b, omega_b, x_b, deg_b, _ = _reduce(mean[bad], cov[bad], r[bad])
+        lam[bad], omega[bad], x[bad], degenerate[bad] = lam_b, omega_b, x_b, deg_b
+    return lam, omega, x, degenerate, norm2
+
+
+def _cumulants(s, lam, omega):
+    """``K, K', K'', K''', K''''`` of ``Q`` at real ``s`` (rows of ``lam``, ``omega``)."""
+    w = 1.0 - 2.0 * lam * s[:, None]
+    inv = 1.0 / w
+    li = lam * inv
+    oi = omega * inv
+    k0 = np.sum(-0.5 * np.log(w) + oi * s[:, None], axis=1)
+    k1 = np.sum(li + oi * inv, axis=1)
+    k2 = np.sum(2.0 * li * li + 4.0 * li * oi * inv, axis=1)
+    li2 = li * li
+    k3 = np.sum(8.0 * li2 * li + 24.0 * li2 * oi * inv, axis=1)
+    k4 = np.sum(48.0 * li2 * li2 + 192.0 * li2 * li * oi * inv, axis=1)
+    return k0, k1, k2, k3, k4
+
+
+def _k12(s, lam, omega):
+    """``K'(s)`` and ``K''(s)``."""
+    inv = 1.0 / (1.0 - 2.0 * lam * s[:, None])
+    li = lam * inv
+    oi = omega * inv * inv
+    return np.sum(li + oi, axis=1), np.sum(2.0 * li * (li + 2.0 * oi), axis=1)
+
+
+def _saddle(lam, omega, x):
+    """Root of ``K'(s) = x`` (Newton from an upper bound, kept above the root)."""
+    upper = x > np.sum(lam + omega, axis=1)  # x > E[Q]: s_hat > 0
+    # K'(s) >= a / w1 + b / w1^2 (w1 = 1 - 2 s, max lam = 1): a bound s_hat <= (1 - w*) / 2
+    a = np.where(upper, lam[:, -1], np.sum(lam, axis=1))
+    b = np.where(upper, omega[:, -1], np.sum(omega, axis=1))
+    w_star = (a + np.sqrt(a * a + 4.0 * b * x)) / (2.0 * x)
+    s = np.minimum(0.5 * (1.0 - w_star), 0.5 * (1.0 - 1e-300))
+    inv_sqrt_x = 1.0 / np.sqrt(x)
+    k1, k2 = _k12(s, lam, omega)
+    for it in range(_NEWTON_ITERS):
+        if it < _PRE_STEPS:
+            # Newton on K'(s)^(-1/2) (linear in s near a double pole), kept only if it
+            # stays above the root, so the plain Newton steps below start close
+            trial = s + 2.0 * (1.0 / np.sqrt(k1) - inv_sqrt_x) * k1**1.5 / k2
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1, t2 = _k12(trial, lam, omega)
+            good = (trial <= s) & (t1 >= x) & (t2 > 0.0) & np.isfinite(t1)
+            s = np.where(good, trial, s)
+            k1 = np.where(good, t1, k1)
+            k2 = np.where(good, t2, k2)
+            continue
+        # K' is convex and increasing: from above the root, Newton decreases monotonically
+        step = np.maximum(k1 - x, 0.0) / k2
+        s = s - step
+        if not np.any(step > 1e-13 * np.maximum(np.abs(s), 1e-8)):
+            break
+        k1, k2 = _k12(s, lam, omega)
+    return s
+
+
+def _log_lr(lam, omega, x):
+    """Log upper tail of ``Q`` at ``x > 0`` (scaled ``lam``, max 1) by the SPA."""
+    s = _saddle(lam, omega, x)
+    k0, _, k2, k3, k4 = _cumulants(s, lam, omega)
+    arg = np.maximum(2.0 * (s * x - k0), 0.0)
+    w = np.sign(s) * np.sqrt(arg)
+    u = s * np.sqrt(k2)
+    l3 = k3 / k2**1.5
+    l4 = k4 / (k2 * k2)
+    out = np.empty_like(x)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        first = 1.0 / u - 1.0 / w
+        second = ((l4 / 8.0 - 5.0 * l3 * l3 / 24.0) / u - l3 / (2.0 * u * u) - 1.0 / u**3
+                  + 1.0 / w**3)
+        bracket = first + np.where(np.abs(w) >= 1.0, second, 0.0)
+        log_pdf = -0.5 * w * w - _HALF_LOG_2PI
+        # far upper tail: log phi(w) + log(Mills(w) + bracket)
+        mills = _SQRT_HALF_PI * erfcx(w / math.sqrt(2.0))
+        tail = log_pdf + np.log(mills + bracket)
+        bulk = np.log(ndtr(-w) + np.exp(log_pdf) * bracket)
+    out = np.where(w > 1.0, tail, bulk)
+    # near the mean (w ~ 0): the limit of the first-order formula
+    near = np.abs(w) < 1e-3
+    if np.any(near):
+        _, _, c2, c3, _ = _cumulants(np.zeros(int(near.sum())), lam[near], omega[near])
+        out[near] = np.log(0.5 - c3 / c2**1.5 / (6.0 * math.sqrt(2.0 * math.pi)))
+    # breakdown (non-positive bracket sum, never seen on end-effector cases): Phi(-w)
+    bad = ~np.isfinite(out)
+    if np.any(bad):
+        out[bad] = log_ndtr(-w[bad])
+    return np.minimum(out, 0.0)
+
+
+def log_ball_exceedance_spa(mean, cov, radius) -> np.ndarray:
+    """Saddle-point approximation of ``log P(||X|| > r)``, ``X ~ N(mean, cov)``.
+
+    Args:
+        mean: Means ``(..., k)`` (any ``k``; 3 for an end-effector error, in [m] or
+            [rad]).
+        cov: Covariances ``(..., k, k)``, symmetric positive semi-definite (singular
+            and zero allowed: zero gives the indicator of ``||mean|| > r``).
+        radius: Radius ``r >= 0`` (e.g. ``e_max``), broadcast against the batch.
+
+    Returns:
+        Approximate log probabilities of the broadcast batch shape (``0`` where the
+        constant part alone exceeds the ball, ``-inf`` where the probability is 0).
+
+    Raises:
+        InvalidParameterError: shapes that do not match, non-finite values, a
+            negative radius or a clearly indefinite covariance.
+    """
+    mean, cov, r, batch = _check_inputs(mean, cov, radius)
+    n = mean.shape[0]
+    out = np.empty(n)
+    if n == 0:
+        return out.reshape(batch)
+    # the closed form pays off on large batches only (LAPACK is cheaper on a few rows)
+    reduce = _reduce_3d if mean.shape[1] == 3 and n >= 256 else _reduce
+    lam, omega, x, degenerate, norm2 = reduce(mean, cov, r)
+    out[degenerate] = np.where(norm2[degenerate] > r[degenerate] ** 2, 0.0, -np.inf)
+    sure = ~degenerate & (x <= 0.0)
+    out[sure] = 0.0
+    todo = np.flatnonzero(~degenerate & ~sure)
+    if todo.size:
+        out[todo] = _log_lr(lam[todo], omega[todo], x[todo])
+    return out.reshape(batch)
