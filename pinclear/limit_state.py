@@ -281,6 +281,40 @@ class ClearanceLimitState:
         return -hess_et
 
     # -- conditional structure (exact method) ------------------------------------
+    @cached_property
+    def _conditional_pieces(self) -> tuple[np.ndarray, ...]:
+        """Angle-independent parts of :meth:`conditional_gaussian`, computed once.
+
+        With ``c, s = cos g_j, sin g_j`` the mean is ``m0 + [c, s] @ Mcs`` and the
+        covariance ``C0 + [c^2, s^2, c s] @ Ccs`` (each joint's radial columns
+        ``(B0 c + B1 s) sd`` contribute ``c^2 B0 B0^T + s^2 B1 B1^T + c s (B0 B1^T +
+        B1 B0^T)`` times ``sd^2``; axial columns and actuators do not depend on g).
+        """
+        res = self.clearances
+        n = res.n_joints
+        b = self.rows.reshape(3, n, 6)
+        m = res.means
+        sd = res.means * res.cov[:, None]
+        mean0 = (b[:, :, 2] * m[:, 0] + b[:, :, 5] * m[:, 4]).sum(axis=1)
+        mcs = np.concatenate([(b[:, :, 0] * m[:, 1] + b[:, :, 3] * m[:, 3]).T,
+                              (b[:, :, 1] * m[:, 1] + b[:, :, 4] * m[:, 3]).T])  # (2n, 3)
+        cov0 = np.zeros((3, 3))
+        for k, col in ((2, 0), (5, 4)):  # axial rotation and shift: constant columns
+            v = b[:, :, k] * sd[:, col]
+            cov0 += v @ v.T
+        if self.actuator_rows.shape[1]:
+            a = self.actuator_rows * res.sigma_q
+            cov0 += a @ a.T
+        cc, ss, cs = (np.zeros((n, 3, 3)) for _ in range(3))
+        for k0, k1, col in ((0, 1, 1), (3, 4, 3)):  # radial tilt and radial shift
+            u0 = (b[:, :, k0] * sd[:, col]).T  # (n, 3)
+            u1 = (b[:, :, k1] * sd[:, col]).T
+            cc += np.einsum("ja,jb->jab", u0, u0)
+            ss += np.einsum("ja,jb->jab", u1, u1)
+            cs += np.einsum("ja,jb->jab", u0, u1) + np.einsum("ja,jb->jab", u1, u0)
+        ccs = np.concatenate([cc, ss, cs]).reshape(3 * n, 9)
+        return mean0, mcs, cov0, ccs
+
     def conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean ``(N, 3)`` and covariance ``(N, 3, 3)`` of the error given the angles.
 
@@ -290,29 +324,12 @@ class ClearanceLimitState:
         Gaussian.
         """
         res = self.clearances
-        n = res.n_joints
         angle_u = np.atleast_2d(np.asarray(angle_u, dtype=float))
         g = res.means[:, 2] * (1.0 + res.cov * angle_u)  # (N, n)
         c, s = np.cos(g), np.sin(g)
-        b = self.rows.reshape(3, n, 6)
-        m = res.means
-        sd = res.means * res.cov[:, None]
-        # mean screw given the angle
-        mean_screw = np.stack(
-            [m[:, 1] * c, m[:, 1] * s, np.broadcast_to(m[:, 0], c.shape),
-             m[:, 3] * c, m[:, 3] * s, np.broadcast_to(m[:, 4], c.shape)], axis=-1)
-        mean = np.einsum("rjk,njk->nr", b, mean_screw)
-        # columns of the linear part for (Bz, Bxy, bxy, bz), each (N, n, 3)
-        col_bz = np.broadcast_to((b[:, :, 2] * sd[:, 0]).T, c.shape + (3,))
-        col_bxy = (b[:, :, 0].T * c[..., None] + b[:, :, 1].T * s[..., None]) * sd[:, 1, None]
-        col_sxy = (b[:, :, 3].T * c[..., None] + b[:, :, 4].T * s[..., None]) * sd[:, 3, None]
-        col_sz = np.broadcast_to((b[:, :, 5] * sd[:, 4]).T, c.shape + (3,))
-        cov = np.zeros((angle_u.shape[0], 3, 3))
-        for col in (col_bz, col_bxy, col_sxy, col_sz):
-            cov += np.einsum("nja,njb->nab", col, col)
-        if self.actuator_rows.shape[1]:
-            a = self.actuator_rows * res.sigma_q
-            cov += a @ a.T
+        mean0, mcs, cov0, ccs = self._conditional_pieces
+        mean = np.concatenate([c, s], axis=1) @ mcs + mean0
+        cov = (np.concatenate([c * c, s * s, c * s], axis=1) @ ccs).reshape(-1, 3, 3) + cov0
         return mean, cov
 
 
