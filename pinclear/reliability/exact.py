@@ -406,8 +406,16 @@ class _Uniforms:
             self.bits = min(_BITS, max(20, int(max_rows).bit_length() + 1))
             bit = np.int64(1) << np.arange(self.bits, dtype=np.int64)
             low = gen.integers(0, 2**self.bits, size=(n_rep, dim, self.bits), dtype=np.int64)
-            self.masks = bit | (low & (bit - 1))  # input bit b -> bit b and random lower bits
+            masks = bit | (low & (bit - 1))  # input bit b -> bit b and random lower bits
             self.shift = gen.integers(0, 2**self.bits, size=(n_rep, dim), dtype=np.int64)
+            # the GF(2) matrix product as byte lookup tables: table[k][r, d, v] is the XOR of
+            # the masks of the set bits of byte value v at byte position k
+            self.tables = []
+            for k in range(0, self.bits, 8):
+                t = np.zeros((n_rep, dim, 256), dtype=np.int64)
+                for j in range(min(8, self.bits - k)):
+                    t[:, :, 1 << j : 2 << j] = t[:, :, : 1 << j] ^ masks[:, :, k + j, None]
+                self.tables.append(t)
 
     def rows(self, lo: int, hi: int) -> np.ndarray:
         """Rows ``lo:hi`` of every replicate's sequence, ``(R, hi - lo, dim)``."""
@@ -421,8 +429,10 @@ class _Uniforms:
             self.base = np.concatenate([self.base, ints])
         x = self.base[lo:hi]
         y = np.broadcast_to(self.shift[:, None, :], (self.n_rep,) + x.shape).copy()
-        for b in range(self.bits):
-            y ^= ((x >> b) & 1)[None] * self.masks[:, None, :, b]
+        rep = np.arange(self.n_rep)[:, None, None]
+        dims = np.arange(self.base_dim)[None, None, :]
+        for k, table in enumerate(self.tables):
+            y ^= table[rep, dims, ((x >> (8 * k)) & 255)[None]]
         return (y + self.gen.random(y.shape)) * 2.0**-self.bits
 
 
