@@ -40,6 +40,7 @@ __all__ = [
     "exact_error",
     "exact_errors",
     "frame_id",
+    "perturbed_placements",
     "to_paper_order",
 ]
 
@@ -293,6 +294,18 @@ def error_map(
     return to_paper_order(np.hstack(blocks))
 
 
+def perturbed_placements(model: pin.Model, data: pin.Data, inserts: dict) -> list[pin.SE3]:
+    """Joint placements ``oMi`` with ``inserts[joint_id]`` (SE3) right-multiplied onto
+    the joint frames after their motion; ``data.liMi`` must hold forward kinematics."""
+    omi = [pin.SE3.Identity()] * model.njoints
+    for jid in range(1, model.njoints):
+        m = omi[model.parents[jid]] * data.liMi[jid]
+        if jid in inserts:
+            m = m * inserts[jid]
+        omi[jid] = m
+    return omi
+
+
 def exact_error(
     model: pin.Model,
     data: pin.Data,
@@ -316,12 +329,7 @@ def exact_error(
     for cj, de in zip(joints, screws, strict=True):
         disp = pin.exp6(pin.Motion(de[3:], de[:3]))
         insert[cj.joint_id] = cj.align * disp * cj.align.inverse()
-    omi = [pin.SE3.Identity()] * model.njoints
-    for jid in range(1, model.njoints):
-        m = omi[model.parents[jid]] * data.liMi[jid]
-        if jid in insert:
-            m = m * insert[jid]
-        omi[jid] = m
+    omi = perturbed_placements(model, data, insert)
     fr = model.frames[fid]
     new = omi[fr.parentJoint] * fr.placement
     old = data.oMf[fid]

@@ -35,6 +35,7 @@ def test_all_is_sorted_and_complete():
     for module in (errors, propagation):
         missing = set(module.__all__) - set(pinclear.__all__) - {"ClearanceJoint",
                                                                   "configuration", "frame_id",
+                                                                  "perturbed_placements",
                                                                   "to_paper_order"}
         assert not missing, (module.__name__, missing)
     for name in ("ClearanceSpec", "JointClearance", "load_clearance_toml"):

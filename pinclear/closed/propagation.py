@@ -45,7 +45,12 @@ import pinocchio as pin
 from ..clearance import ClearanceSpec, ResolvedClearances
 from ..errors import ClosedChainError, InvalidParameterError
 from ..limit_state import COMPONENTS, ClearanceLimitState, LinearErrorModel, check_e_max
-from ..propagation import ClearanceJoint, clearance_joints, to_paper_order
+from ..propagation import (
+    ClearanceJoint,
+    clearance_joints,
+    perturbed_placements,
+    to_paper_order,
+)
 from .assembly import (
     _fk,
     closure_jacobian,
@@ -358,12 +363,7 @@ def closed_limit_state(
 def _perturbed_frames(mech: ClosedChain, data: pin.Data, q: np.ndarray, inserts: dict) -> list:
     model = mech.model
     pin.forwardKinematics(model, data, q)
-    omi = [pin.SE3.Identity()] * model.njoints
-    for jid in range(1, model.njoints):
-        m = omi[model.parents[jid]] * data.liMi[jid]
-        if jid in inserts:
-            m = m * inserts[jid]
-        omi[jid] = m
+    omi = perturbed_placements(model, data, inserts)
     return [omi[f.parentJoint] * f.placement for f in model.frames]
 
 
