@@ -146,6 +146,19 @@ class ClearanceLimitState:
         return 5 * np.arange(self.clearances.n_joints) + 2
 
     @property
+    def angle_periods(self) -> np.ndarray:
+        """Period in ``u`` of each clearance angle's standard normal, ``(n,)``.
+
+        ``g = gamma (1 + cov u)`` enters only through ``cos g`` and ``sin g``, so the
+        conditional law of the error repeats every ``2 pi / |gamma cov|`` in ``u``
+        (6 for the paper's ``gamma = pi``, ``cov = 1/3``; ``inf`` for ``cov = 0``).
+        """
+        res = self.clearances
+        step = np.abs(res.means[:, 2] * res.cov)
+        with np.errstate(divide="ignore"):
+            return np.where(step > 0.0, 2.0 * np.pi / step, np.inf)
+
+    @property
     def gaussian_indices(self) -> np.ndarray:
         """Positions in ``u`` of the inputs the error is linear in, given the angles."""
         mask = np.ones(self.dim, dtype=bool)

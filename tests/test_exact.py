@@ -138,6 +138,38 @@ def test_rare_event_matches_tensor_quadrature(robot_3r, e_max):
     assert ex.beta == pytest.approx(-norm.ppf(ex.p_f))
 
 
+def test_conditional_law_repeats_with_the_angle_period(robot_3r, robot_ur5):
+    """g = gamma (1 + cov u) enters through cos and sin: period 2 pi / (gamma cov) in u."""
+    rng = np.random.default_rng(3)
+    for robot, q in ((robot_3r, Q_3R), (robot_ur5, (0.3, -1.2, 1.5, -0.8, 1.2, 0.4))):
+        ls = _ls(robot, q, robot.default_frame)
+        periods = ls.angle_periods
+        np.testing.assert_allclose(periods, 2.0 * math.pi / (math.pi / 3.0))  # paper: 6
+        a = rng.standard_normal((50, periods.size))
+        mean, cov = ls.conditional_gaussian(a)
+        for j in range(periods.size):
+            shifted = a.copy()
+            shifted[:, j] -= periods[j]
+            mean_s, cov_s = ls.conditional_gaussian(shifted)
+            np.testing.assert_allclose(mean_s, mean, rtol=1e-9, atol=1e-18)
+            np.testing.assert_allclose(cov_s, cov, rtol=1e-9, atol=1e-24)
+    spec = ClearanceSpec().with_cov(0.0)
+    ls0 = clearance_limit_state(robot_3r.model, robot_3r.model.createData(), Q_3R, "ee", spec)
+    assert np.all(np.isinf(ls0.angle_periods))
+
+
+def test_tight_target_honest_where_a_periodic_image_mode_is_small():
+    """Pose (0, -90, 35) deg: a mode holding ~0.5% of p_f is the period-6 image of the
+    main one in u_2; proposals that missed it were ~0.6% low at a claimed 0.1% (7 SE).
+    With the images added, 8 seeds at 0.1% all sit within 4 SE of the quadrature."""
+    robot = load_robot("paper_3r")
+    ls = _ls(robot, np.radians([0.0, -90.0, 35.0]), "ee")
+    ref = _tensor_trapezoid_pf(ls)
+    for seed in range(1000, 1008):
+        ex = conditional_exact(ls, target_cov=0.001, seed=seed)
+        assert abs(ex.p_f - ref) < 4.0 * ex.std_error, (seed, ex.p_f, ref, ex.std_error)
+
+
 @pytest.mark.parametrize("e_max", [1.1e-3, 1.38e-3, 1.8e-3])
 def test_control_variate_is_unbiased_over_seeds(robot_3r, e_max):
     """p_f ~ 1e-2, 1e-3, 1e-6: the mean of 8 independent estimates hits the quadrature."""
@@ -161,12 +193,12 @@ def test_control_variate_stays_exact_with_a_poor_approximation(robot_3r, monkeyp
     """
     import pinclear.reliability.exact as exact_module
 
-    true_spa = exact_module.log_ball_exceedance_spa
+    true_spa = exact_module.log_spa_rows
 
     def distorted(mean, cov, radius):
         return true_spa(mean, cov, radius) + 0.3 + 0.3 * np.sin(7.0 * mean[:, 0] / radius)
 
-    monkeypatch.setattr(exact_module, "log_ball_exceedance_spa", distorted)
+    monkeypatch.setattr(exact_module, "log_spa_rows", distorted)
     for e_max in (1.38e-3, 1.8e-3):
         ls = _ls(robot_3r, Q_3R, "ee", e_max=e_max)
         ref = _grid_ref(robot_3r, e_max)

@@ -42,9 +42,13 @@ wider pilot; there are typically several, related by the symmetries of the arm),
 is unbiased with finite variance whatever the modes found. Everything that only
 shapes the proposal (the pilots, the mode search, ``importance="auto"``) uses the
 saddle-point tail ``p~(a)`` of :mod:`pinclear.reliability.saddlepoint` (about 10x
-cheaper than the exact tail); a poor ``q`` costs variance, never accuracy. If a
-mixture-pilot point shows ``phi p~ / q`` far above the pilot estimate (a missed
-mode), the search is rerun from such points once.
+cheaper than the exact tail); a poor ``q`` costs variance, never accuracy, but a
+missed mode is a heavy tail that small samples under-report. So: ``p`` is periodic in
+each angle (``limit_state.angle_periods``), and the periodic images of the modes found
+are added from their quadratic model (:func:`_periodic_images`); if a mixture-pilot
+point shows ``phi p~ / q`` far above the pilot estimate (a missed mode), the search is
+rerun from such points once; and a mixture pilot with a per-sample coefficient of
+variation above ``WIDEN_CV`` is retried with every component ``WIDEN`` times wider.
 
 Stratified RQMC. Component ``k`` of ``q`` (``k = 0`` the nominal) gets its own block
 of ``n`` Sobol' dimensions and ``n_k ~ beta_k N`` points per replicate, and::
@@ -94,7 +98,7 @@ from ..errors import InvalidParameterError, ReliabilityError
 from .gchisq import log_ball_exceedance
 from .mc import resolve_seed
 from .result import Diagnostics, ReliabilityResult
-from .saddlepoint import log_ball_exceedance_spa
+from .saddlepoint import log_spa_rows
 
 __all__ = ["conditional_exact", "conditional_log_pf", "conditional_log_pf_spa"]
 
@@ -120,6 +124,10 @@ WIDE = 2.0
 #: A mixture-pilot point whose term exceeds the pilot estimate this many times starts
 #: a second mode search.
 MISSED_RATIO = 8.0
+#: A mixture pilot with a per-sample coefficient of variation above ``WIDEN_CV`` is
+#: retried with every component ``WIDEN`` times wider (kept if more even).
+WIDEN_CV = 1.0
+WIDEN = 1.6
 #: Share of the proportional allocation in the blend with Neyman's (see _mixture_pilot).
 ALLOC_MIX = 0.25
 #: With ``n_angles`` fixed, the exact correction uses this fraction of the samples.
@@ -159,9 +167,12 @@ def conditional_log_pf_spa(limit_state, angle_u: np.ndarray) -> np.ndarray:
     """
     a = np.atleast_2d(np.asarray(angle_u, dtype=float))
     out = np.empty(a.shape[0])
+    e_max = float(limit_state.e_max)
+    if not (math.isfinite(e_max) and e_max > 0.0 and np.all(np.isfinite(a))):
+        raise InvalidParameterError(f"need finite angles and e_max > 0; got e_max={e_max!r}")
     for start in range(0, a.shape[0], CHUNK):
         mean, cov = limit_state.conditional_gaussian(a[start : start + CHUNK])
-        out[start : start + CHUNK] = log_ball_exceedance_spa(mean, cov, limit_state.e_max)
+        out[start : start + CHUNK] = log_spa_rows(mean, cov, np.full(mean.shape[0], e_max))
     return out
 
 
@@ -182,23 +193,19 @@ class _Mixture:
         self.cum[-1] = 1.0
         inv = np.linalg.inv(self.chols)
         self.inv_chols = inv
+        # log_density: y_k = inv_k (a - m_k) for all k by one product
+        self._inv_stack = inv.reshape(-1, inv.shape[-1]).T  # (n, K n)
+        self._inv_means = np.einsum("kij,kj->ki", inv, self.means).ravel()
         self.log_dets = 2.0 * np.sum(np.log(np.diagonal(self.chols, axis1=1, axis2=2)), axis=1)
+
+    def widened(self, factor: float) -> _Mixture:
+        """The same mixture with every component's standard deviations times ``factor``."""
+        covs = self.chols @ np.swapaxes(self.chols, -1, -2) * factor**2
+        return _Mixture(self.means, covs, self.weights)
 
     @property
     def n_components(self) -> int:
         return self.weights.size
-
-    def from_uniform(self, uni: np.ndarray) -> np.ndarray:
-        """Points from uniforms ``(N, n + 1)``: first column picks the component."""
-        comp = np.searchsorted(self.cum, uni[:, 0], side="right")
-        comp = np.minimum(comp, self.n_components - 1)
-        z = ndtri(np.clip(uni[:, 1:], 1e-16, 1.0 - 1e-16))
-        out = z.copy()
-        for k in range(1, self.n_components):
-            sel = comp == k
-            if np.any(sel):
-                out[sel] = self.means[k - 1] + z[sel] @ self.chols[k - 1].T
-        return out
 
     def component_points(self, k: int, z: np.ndarray) -> np.ndarray:
         """Points of component ``k`` (0 is the nominal) from standard normals ``z``."""
@@ -207,13 +214,56 @@ class _Mixture:
         return self.means[k - 1] + z @ self.chols[k - 1].T
 
     def log_density(self, a: np.ndarray) -> np.ndarray:
+        """``log q(a)`` for points ``a (N, n)``, all components in one batch."""
         n = a.shape[1]
-        terms = [math.log(self.weights[0]) + _log_phi(a)]
-        for k in range(1, self.n_components):
-            y = (a - self.means[k - 1]) @ self.inv_chols[k - 1].T
-            terms.append(math.log(self.weights[k]) - 0.5 * np.einsum("ij,ij->i", y, y)
-                         - 0.5 * n * _LOG_2PI - 0.5 * self.log_dets[k - 1])
-        return np.logaddexp.reduce(np.stack(terms), axis=0)
+        y = a @ self._inv_stack - self._inv_means  # (N, (K - 1) n)
+        terms = np.empty((a.shape[0], self.n_components))
+        terms[:, 0] = math.log(self.weights[0]) + _log_phi(a)
+        terms[:, 1:] = (np.log(self.weights[1:]) - 0.5 * (n * _LOG_2PI + self.log_dets)
+                        - 0.5 * (y * y).reshape(a.shape[0], -1, n).sum(axis=2))
+        top = terms.max(axis=1)
+        return top + np.log(np.exp(terms - top[:, None]).sum(axis=1))
+
+
+def _periodic_images(log_p, modes, hvals, neg_h, periods, counter):
+    """Modes of ``h`` at the periodic images of the modes found, from their quadratic model.
+
+    ``p`` is exactly periodic in each angle (period ``P_j``) and ``log phi`` has the
+    constant Hessian ``-I``, so around the image ``a = m + k P_j e_j`` of a mode ``m``,
+    ``h`` has the same Hessian ``-H`` as at ``m`` and the gradient ``m - a``: its
+    maximum is near ``a + H^-1 (m - a)``. Candidates: the images ``k = +-1`` of the
+    modes within ``log(1e3) + 1`` of the best, where the model's step stays below 1.5
+    and its value ``h(a) + (m - a)^T H^-1 (m - a) / 2`` within ``log(1e3) + 1`` of the
+    best; ``h`` is then evaluated there (one batch) and the candidates still above
+    that floor are added, with the Hessian of their source.
+    """
+    floor = float(np.max(hvals)) - math.log(1e3) - 1.0
+    idx = np.flatnonzero(hvals > floor)
+    dirs = np.flatnonzero(np.isfinite(periods))
+    m = modes[idx]  # (M, n)
+    w, v = np.linalg.eigh(0.5 * (neg_h[idx] + np.swapaxes(neg_h[idx], -1, -2)))
+    inv = (v / np.clip(w, 0.25, None)[:, None, :]) @ np.swapaxes(v, -1, -2)  # H^-1, (M, n, n)
+    per = periods[dirs]  # (J,)
+    sign = np.array([1.0, -1.0])
+    # image a = m + k P_j e_j, gradient m - a = -k P_j e_j, step H^-1 (m - a)
+    step = -(sign[None, None, :, None] * per[None, :, None, None]
+             * np.swapaxes(inv[:, :, dirs], 1, 2)[:, :, None, :])  # (M, J, 2, n)
+    h_a = (hvals[idx][:, None, None]
+           - 0.5 * (2.0 * sign[None, None, :] * per[None, :, None] * m[:, dirs][:, :, None]
+                    + per[None, :, None] ** 2)
+           + 0.5 * per[None, :, None] ** 2 * inv[:, dirs, dirs][:, :, None])
+    ok = (np.linalg.norm(step, axis=-1) < 1.5) & (h_a > floor)
+    if not np.any(ok):
+        return modes, hvals, neg_h
+    shift = np.zeros(step.shape)
+    shift[:, np.arange(dirs.size), :, dirs] = sign[None, None, :] * per[:, None, None]  # k P_j e_j
+    cand = (m[:, None, None, :] + shift + step)[ok]
+    src = np.broadcast_to(idx[:, None, None], ok.shape)[ok]
+    h_c = log_p(cand) + _log_phi(cand)
+    counter[0] += cand.shape[0]
+    keep = h_c > floor
+    return (np.concatenate([modes, cand[keep]]), np.concatenate([hvals, h_c[keep]]),
+            np.concatenate([neg_h, neg_h[src[keep]]]))
 
 
 def _fd_newton(log_p, starts, counter, iters=3, step=5e-2):
@@ -282,10 +332,12 @@ def _fd_newton(log_p, starts, counter, iters=3, step=5e-2):
     return a, h0, -hess
 
 
-def _build_mixture(log_p, pilot_a, pilot_h, counter, n_starts=24, found=None):
+def _build_mixture(log_p, pilot_a, pilot_h, counter, n_starts=24, found=None, periods=None):
     """Modes of ``h`` from the best distinct pilot points, and the defensive mixture.
 
     ``found``: modes of an earlier round ``(modes, h, neg_hessians)``, merged in.
+    ``periods``: period of ``p`` in each angle coordinate (``inf``: none); the
+    modes' periodic images are added (:func:`_periodic_images`).
     Returns ``(mixture, info, found)`` with every mode found so far.
     """
     top = pilot_a[np.argsort(-pilot_h)]
@@ -309,30 +361,32 @@ def _build_mixture(log_p, pilot_a, pilot_h, counter, n_starts=24, found=None):
         keep = flips[order][h_f[order] > float(np.max(pilot_h)) - math.log(1e3) - 1.0]
         starts = np.concatenate([starts, keep])
     modes, hvals, neg_h = _fd_newton(log_p, starts, counter)
+    if periods is not None and np.any(np.isfinite(periods)):
+        modes, hvals, neg_h = _periodic_images(log_p, modes, hvals, neg_h, periods, counter)
     if found is not None:
         modes, hvals, neg_h = (np.concatenate([f, x]) for f, x in
                                zip(found, (modes, hvals, neg_h), strict=True))
     # distinct modes; Laplace masses; covariances (inflated, positive definite)
     n = modes.shape[1]
-    keep_modes, keep_covs, keep_logmass, keep_h = [], [], [], []
-    for idx in np.argsort(-hvals):
-        if any(np.linalg.norm(modes[idx] - k) < 0.25 for k in keep_modes):
-            continue
-        w, v = np.linalg.eigh(0.5 * (neg_h[idx] + neg_h[idx].T))
-        w = np.clip(w, 0.25, None)  # curvature floor: variance at most 4 per direction
-        cov = (v / w) @ v.T * INFLATE**2
-        keep_modes.append(modes[idx])
-        keep_covs.append(cov)
-        keep_h.append(hvals[idx])
-        keep_logmass.append(hvals[idx] + 0.5 * (n * _LOG_2PI - np.sum(np.log(w))))
-    logmass = np.array(keep_logmass)
+    order = np.argsort(-hvals)
+    close = np.sum((modes[order, None, :] - modes[None, order, :]) ** 2, axis=-1) < 0.25**2
+    taken = np.zeros(order.size, dtype=bool)
+    kept = []
+    for i in range(order.size):  # greedy: the best, then the best not within 0.25 of a kept one
+        if not np.any(close[i] & taken):
+            kept.append(order[i])
+            taken[i] = True
+    kept = np.array(kept)
+    w, v = np.linalg.eigh(0.5 * (neg_h[kept] + np.swapaxes(neg_h[kept], -1, -2)))
+    w = np.clip(w, 0.25, None)  # curvature floor: variance at most 4 per direction
+    covs = (v / w[:, None, :]) @ np.swapaxes(v, -1, -2) * INFLATE**2
+    logmass = hvals[kept] + 0.5 * (n * _LOG_2PI - np.sum(np.log(w), axis=1))
     sel = logmass >= logmass.max() - math.log(1e3)
-    logmass = logmass[sel]
+    kept, covs, logmass = kept[sel], covs[sel], logmass[sel]
     mass = np.exp(logmass - logmass.max())
     comp_w = (1.0 - DEFENSIVE) * mass / mass.sum()
-    mixture = _Mixture(np.array(keep_modes)[sel], np.array(keep_covs)[sel],
-                       np.concatenate([[DEFENSIVE], comp_w]))
-    info = {"modes": np.array(keep_modes)[sel], "log_h_at_modes": np.array(keep_h)[sel],
+    mixture = _Mixture(modes[kept], covs, np.concatenate([[DEFENSIVE], comp_w]))
+    info = {"modes": modes[kept], "log_h_at_modes": hvals[kept],
             "component_weights": mixture.weights}
     return mixture, info, (modes, hvals, neg_h)
 
@@ -415,7 +469,9 @@ class _Uniforms:
                 t = np.zeros((n_rep, dim, 256), dtype=np.int64)
                 for j in range(min(8, self.bits - k)):
                     t[:, :, 1 << j : 2 << j] = t[:, :, : 1 << j] ^ masks[:, :, k + j, None]
-                self.tables.append(t)
+                self.tables.append(t.ravel())  # flat: one np.take per byte position
+            # offset of table (r, d) in the flat tables
+            self.offsets = (np.arange(n_rep * dim, dtype=np.int64) * 256).reshape(n_rep, 1, dim)
 
     def rows(self, lo: int, hi: int) -> np.ndarray:
         """Rows ``lo:hi`` of every replicate's sequence, ``(R, hi - lo, dim)``."""
@@ -429,20 +485,71 @@ class _Uniforms:
             self.base = np.concatenate([self.base, ints])
         x = self.base[lo:hi]
         y = np.broadcast_to(self.shift[:, None, :], (self.n_rep,) + x.shape).copy()
-        rep = np.arange(self.n_rep)[:, None, None]
-        dims = np.arange(self.base_dim)[None, None, :]
         for k, table in enumerate(self.tables):
-            y ^= table[rep, dims, ((x >> (8 * k)) & 255)[None]]
+            y ^= table.take(self.offsets + ((x >> (8 * k)) & 255)[None])
         return (y + self.gen.random(y.shape)) * 2.0**-self.bits
 
 
-def _points(uni, mixture):
-    """Angle normals ``a`` and ``log(phi(a) / q(a))`` for uniforms ``uni (N, n + 1)``."""
-    if mixture is None:
-        a = ndtri(np.clip(uni[:, 1:], 1e-16, 1.0 - 1e-16))
-        return a, np.zeros(a.shape[0])
-    a = mixture.from_uniform(uni)
-    return a, _log_phi(a) - mixture.log_density(a)
+class _Strata:
+    """Angle samples of the main estimate, by replicate and mixture component.
+
+    Flat storage (memory proportional to the points): the points are appended in
+    batches; in a batch, component ``k`` contributes ``d_k`` points per replicate,
+    replicate-major. ``counts[k]`` is the number of points of component ``k`` in
+    each replicate, ``group = r * K + k`` labels every point.
+    """
+
+    def __init__(self, n_rep: int, n_comp: int, dim: int):
+        self.n_rep, self.n_comp = n_rep, n_comp
+        self.counts = np.zeros(n_comp, dtype=np.int64)
+        self.a = np.empty((0, dim))
+        self.log_w = np.empty(0)  # log(phi / q)
+        self.log_tail = np.empty(0)  # log conditional tails (saddle-point or exact)
+        self.group = np.empty(0, dtype=np.int64)
+        self._first = np.empty((0, n_comp), dtype=np.int64)  # per batch: first rank of k
+        self._size = np.empty((0, n_comp), dtype=np.int64)  # per batch: d_k
+        self._offset = np.empty((0, n_comp), dtype=np.int64)  # flat start of k's points
+
+    def add(self, comps, adds, a, log_w, log_tail) -> None:
+        """Append a batch: ``adds[j]`` points per replicate of component ``comps[j]``."""
+        first = self.counts.copy()
+        size = np.zeros(self.n_comp, dtype=np.int64)
+        offset = np.zeros(self.n_comp, dtype=np.int64)
+        start = self.log_w.size
+        groups = []
+        rep = np.arange(self.n_rep, dtype=np.int64)
+        for k, d in zip(comps, adds, strict=True):
+            size[k], offset[k] = d, start
+            start += self.n_rep * d
+            groups.append(np.repeat(rep * self.n_comp + k, d))
+        self.counts += size
+        self.a = np.concatenate([self.a, a])
+        self.log_w = np.concatenate([self.log_w, log_w])
+        self.log_tail = np.concatenate([self.log_tail, log_tail])
+        self.group = np.concatenate([self.group, *groups])
+        self._first = np.vstack([self._first, first])
+        self._size = np.vstack([self._size, size])
+        self._offset = np.vstack([self._offset, offset])
+
+    def positions(self, r, k, i) -> np.ndarray:
+        """Flat positions of the ``i``-th point of component ``k`` in replicate ``r``."""
+        first = self._first[:, k]  # (n_batches, ...)
+        inside = (first <= i) & (i < first + self._size[:, k])
+        b = np.argmax(inside, axis=0)
+        return self._offset[b, k] + r * self._size[b, k] + (i - self._first[b, k])
+
+    def means(self, t: np.ndarray) -> np.ndarray:
+        """Per replicate and component means of the values ``t`` of the points, ``(R, K)``."""
+        sums = np.bincount(self.group, t, minlength=self.n_rep * self.n_comp)
+        return sums.reshape(self.n_rep, self.n_comp) / self.counts
+
+    def pooled_variances(self, t: np.ndarray) -> np.ndarray:
+        """Per component sample variance of ``t`` over all replicates, ``(K,)``."""
+        comp = self.group % self.n_comp
+        n_k = self.counts * self.n_rep
+        mean = np.bincount(comp, t, minlength=self.n_comp) / n_k
+        dev = t - mean[comp]
+        return np.bincount(comp, dev * dev, minlength=self.n_comp) / np.maximum(n_k - 1, 1)
 
 
 def _grow(m: int) -> int:
@@ -566,7 +673,8 @@ def conditional_exact(
         try:
             mixture, mix_info, found = _build_mixture(
                 log_spa, np.concatenate([pilot_a, wide_a]),
-                np.concatenate([pilot_log_p + _log_phi(pilot_a), wide_h]), n_spa)
+                np.concatenate([pilot_log_p + _log_phi(pilot_a), wide_h]), n_spa,
+                periods=getattr(limit_state, "angle_periods", None))
         except np.linalg.LinAlgError as exc:  # pragma: no cover - defensive
             warn.append(f"importance mixture could not be built ({exc}); sampled nominally")
             mixture = None
@@ -584,12 +692,20 @@ def conditional_exact(
                 try:
                     mixture, mix_info, found = _build_mixture(
                         log_spa, mix_a[missed], log_ratio[missed], n_spa, n_starts=6,
-                        found=found)
+                        found=found, periods=getattr(limit_state, "angle_periods", None))
                     alloc, cv_mixture, _, _ = _mixture_pilot(mixture, log_spa, n_mix, gen,
                                                              n_spa)
                     mix_info["second_search"] = True
                 except np.linalg.LinAlgError:  # pragma: no cover - defensive
                     pass
+            if cv_mixture > WIDEN_CV:
+                # a pilot this uneven: the Laplace components are narrower than phi p
+                # (a curved ridge, say); try them wider and keep the more even one
+                wider = mixture.widened(WIDEN)
+                alloc_w, cv_w, _, _ = _mixture_pilot(wider, log_spa, n_mix, gen, n_spa)
+                if cv_w < cv_mixture:
+                    mixture, alloc, cv_mixture = wider, alloc_w, cv_w
+                    mix_info["widened"] = WIDEN
             if importance == "auto" and AUTO_GAIN * cv_mixture >= cv_nominal:
                 mixture = None
             else:
@@ -597,17 +713,14 @@ def conditional_exact(
 
     # main estimate: R replicates, each stratified over the mixture components
     # (component k gets n_k ~ beta_k N points of its own Sobol' block, weight
-    # alpha_k / n_k), refined by doubling until the target is met
+    # alpha_k / n_k), refined by growing N until the target is met
     R = n_replicates
     alphas = np.array([1.0]) if mixture is None else mixture.weights
     alloc = alphas if mixture is None else alloc
     n_comp = alphas.size
     uniforms = _Uniforms(n * n_comp, R, sampler, np.random.default_rng(gen.integers(2**63)),
                          max_rows=max(n_angles or 0, max_angles) // R + 1)
-    c_a = [np.empty((R, 0, n)) for _ in range(n_comp)]  # angles
-    c_w = [np.empty((R, 0)) for _ in range(n_comp)]  # log(phi / q)
-    c_s = [np.empty((R, 0)) for _ in range(n_comp)]  # log SPA tails
-    c_e = [np.empty((R, 0)) for _ in range(n_comp)]  # log exact tails (first m_k points)
+    store = _Strata(R, n_comp, n)
 
     def counts(total):
         return [max(1, int(round(beta * total))) for beta in alloc]
@@ -615,97 +728,63 @@ def conditional_exact(
     # control variate: the exact correction at n_e points per replicate picked from
     # that replicate's points, component k with probability alpha_k and then a
     # uniformly random one of its points (so each pick is distributed as q)
-    pick_k = np.empty((R, 0), dtype=int)
-    pick_i = np.empty((R, 0), dtype=np.int64)
+    pick_pos = np.empty((R, 0), dtype=np.int64)  # flat positions in the store
     pick_ex = np.empty((R, 0))
     pick_gen = np.random.default_rng(gen.integers(2**63))
+    cum_alpha = np.cumsum(alphas)[:-1]
 
     def extend(n_c, n_e):
         """Grow to ``n_c`` points per replicate and ``n_e`` exact corrections (or all)."""
-        nonlocal n_exact, pick_k, pick_i, pick_ex
-        new = []
+        nonlocal n_exact, pick_pos, pick_ex
         targets = counts(n_c)
-        haves = [w.shape[1] for w in c_w]
+        haves = store.counts.tolist()
         grow = [k for k in range(n_comp) if targets[k] > haves[k]]
         if grow:
             lo = min(haves[k] for k in grow)
             block = uniforms.rows(lo, max(targets[k] for k in grow))
-        for k in grow:
-            uni = block[:, haves[k] - lo : targets[k] - lo, k * n : (k + 1) * n]
-            z = ndtri(np.clip(uni, 1e-16, 1.0 - 1e-16)).reshape(-1, n)
-            a = z if mixture is None else mixture.component_points(k, z)
-            c_a[k] = np.concatenate([c_a[k], a.reshape(R, -1, n)], axis=1)
-            new.append((k, haves[k], a))
-        if new:  # log(phi / q) of all new points in one batch
-            a_new = np.concatenate([a for _, _, a in new])
-            log_w = (np.zeros(a_new.shape[0]) if mixture is None
-                     else _log_phi(a_new) - mixture.log_density(a_new))
-            start = 0
-            for k, _, a in new:
-                c_w[k] = np.concatenate(
-                    [c_w[k], log_w[start : start + a.shape[0]].reshape(R, -1)], axis=1)
-                start += a.shape[0]
-        if not new and (not control_variate or n_e <= pick_ex.shape[1]):
-            return
-        if control_variate:
-            if new:
-                spa = log_spa(np.concatenate([a for _, _, a in new]))
-                n_spa[0] += spa.size
+            adds = [targets[k] - haves[k] for k in grow]
+            uni = np.concatenate([block[:, haves[k] - lo : targets[k] - lo, k * n : (k + 1) * n]
+                                  .reshape(-1, n) for k in grow])
+            a = ndtri(np.clip(uni, 1e-16, 1.0 - 1e-16))
+            if mixture is None:
+                log_w = np.zeros(a.shape[0])
+            else:
                 start = 0
-                for k, _, a in new:
-                    c_s[k] = np.concatenate(
-                        [c_s[k], spa[start : start + a.shape[0]].reshape(R, -1)], axis=1)
-                    start += a.shape[0]
-            more = n_e - pick_ex.shape[1]
-            if more > 0:
-                ks = np.searchsorted(np.cumsum(alphas)[:-1], pick_gen.random((R, more)),
-                                     side="right")
-                sizes = np.array([w.shape[1] for w in c_w])
-                idx = np.floor(pick_gen.random((R, more)) * sizes[ks]).astype(np.int64)
-                rows = np.repeat(np.arange(R), more)
-                pts = np.stack([c_a[k][r, i] for r, k, i in zip(rows, ks.ravel(), idx.ravel(),
-                                                                strict=True)])
-                ex = conditional_log_pf(limit_state, pts, rtol=rtol).reshape(R, more)
-                n_exact += ex.size
-                pick_k = np.concatenate([pick_k, ks], axis=1)
-                pick_i = np.concatenate([pick_i, idx], axis=1)
-                pick_ex = np.concatenate([pick_ex, ex], axis=1)
-            return
-        pts = np.concatenate([a for _, _, a in new])
-        ex = conditional_log_pf(limit_state, pts, rtol=rtol)
-        n_exact += ex.size
-        start = 0
-        for k, _, a in new:
-            c_e[k] = np.concatenate([c_e[k], ex[start : start + a.shape[0]].reshape(R, -1)],
-                                    axis=1)
-            start += a.shape[0]
-
-    def picked(arrays):
-        """Values of per-component ``(R, n_k)`` arrays at the picks, ``(R, n_e)``."""
-        out = np.empty(pick_k.shape)
-        for k in range(n_comp):
-            sel = pick_k == k
-            if np.any(sel):
-                out[sel] = np.take_along_axis(arrays[k], np.where(sel, pick_i, 0), axis=1)[sel]
-        return out
+                for k, d in zip(grow, adds, strict=True):
+                    if k:
+                        a[start : start + R * d] = mixture.component_points(k, a[start : start + R * d])
+                    start += R * d
+                log_w = _log_phi(a) - mixture.log_density(a)
+            if control_variate:
+                tails = log_spa(a)
+                n_spa[0] += tails.size
+            else:
+                tails = conditional_log_pf(limit_state, a, rtol=rtol)
+                n_exact += tails.size
+            store.add(grow, adds, a, log_w, tails)
+        if control_variate and n_e > pick_pos.shape[1]:
+            more = n_e - pick_pos.shape[1]
+            ks = np.searchsorted(cum_alpha, pick_gen.random((R, more)), side="right")
+            idx = np.floor(pick_gen.random((R, more)) * store.counts[ks]).astype(np.int64)
+            pos = store.positions(np.arange(R)[:, None], ks, idx)
+            ex = conditional_log_pf(limit_state, store.a[pos.ravel()], rtol=rtol).reshape(R, more)
+            n_exact += ex.size
+            pick_pos = np.concatenate([pick_pos, pos], axis=1)
+            pick_ex = np.concatenate([pick_ex, ex], axis=1)
 
     def combine():
         """Estimate, standard error and the two terms' means and variances."""
-        src = c_s if control_variate else c_e
-        shift = max(float(np.max(c_w[k] + src[k])) for k in range(n_comp))
+        log_t = store.log_w + store.log_tail
+        shift = float(log_t.max())
         if control_variate:
-            log_exact = picked(c_w) + pick_ex
+            log_exact = store.log_w[pick_pos] + pick_ex
             shift = max(shift, float(np.max(log_exact)))
         if not math.isfinite(shift):
             shift = 0.0
-        a_rep = np.zeros(R)
-        var_pooled = 0.0
-        for k in range(n_comp):
-            ta = np.exp(c_w[k] + src[k] - shift)  # (R, n_k)
-            a_rep += alphas[k] * ta.mean(axis=1)
-            var_pooled += alphas[k] ** 2 * float(ta.var(ddof=1)) / ta.size
+        t = np.exp(log_t - shift)
+        a_rep = store.means(t) @ alphas  # (R,)
         if control_variate:
-            tb = np.exp(log_exact - shift) - np.exp(picked(c_w) + picked(c_s) - shift)
+            tb = np.exp(log_exact - shift) - np.exp(log_t[pick_pos] - shift)
             b_rep = tb.mean(axis=1)
         else:
             b_rep = np.zeros(R)
@@ -714,7 +793,7 @@ def conditional_exact(
         var_a = float(a_rep.var(ddof=1)) / R
         var_b = float(b_rep.var(ddof=1)) / R
         if sampler == "random" and not control_variate:  # pooled i.i.d. samples
-            se_s = math.sqrt(var_pooled)
+            se_s = math.sqrt(float(np.dot(alphas**2, store.pooled_variances(t) / (R * store.counts))))
         else:  # spread of the independent replicates
             se_s = float(est.std(ddof=1) / math.sqrt(R))
         scale = math.exp(shift)
@@ -754,14 +833,14 @@ def conditional_exact(
                 n_c = grown
             else:
                 break
-    n_used = R * sum(w.shape[1] for w in c_w)
+    n_used = store.log_w.size
     if not reached:
         warn.append(f"target relative standard error {target_cov} not reached with "
                     f"{n_used} angle samples (got {se / p_f if p_f > 0 else float('inf'):.3g}); "
                     "raise max_angles")
 
-    allw = np.concatenate([w.ravel() for w in c_w])
-    allt = allw + np.concatenate([t.ravel() for t in (c_s if control_variate else c_e)])
+    allw = store.log_w
+    allt = allw + store.log_tail
     ew = np.exp(allw - allw.max())
     ess_weights = float(ew.sum() ** 2 / np.sum(ew * ew))
     et = np.exp(allt - allt.max())
@@ -788,8 +867,8 @@ def conditional_exact(
         "n_spa_tails": int(n_spa[0]),
     }
     if control_variate:
-        x = (picked(c_w) + pick_ex).ravel()
-        y = (picked(c_w) + picked(c_s)).ravel()
+        x = (store.log_w[pick_pos] + pick_ex).ravel()
+        y = allt[pick_pos].ravel()
         sh = max(x.max(), y.max())
         px, py = np.exp(x - sh), np.exp(y - sh)
         with np.errstate(invalid="ignore", divide="ignore"):

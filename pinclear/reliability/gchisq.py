@@ -40,7 +40,9 @@ the conjugate half follows by symmetry::
 
 The integrand is analytic, non-oscillating and Gaussian-weighted, so the trapezoidal
 rule converges exponentially and nothing cancels; the step is halved until the rules
-with steps ``h`` and ``2h`` agree (``rtol`` sets the start and the threshold).
+with steps ``h`` and ``2h`` agree (``rtol`` sets the start and the threshold). The
+first pass traces the nodes one after the other; a halving only adds the midpoints,
+all at once, each started from the path's cubic Hermite interpolant.
 ``L(s) - phi(c)`` is written in differences ``s - c`` so that nothing cancels near
 the branch points either. Cost: 30 to 80 nodes with about three Newton steps each.
 
@@ -242,27 +244,47 @@ def _tails(lam, omega, x, rtol):
     return log_up, log_lo
 
 
-def _log1p_abs(z: np.ndarray) -> np.ndarray:
-    """``log(1 + z)`` with absolute accuracy ~eps (numpy's complex log is slow)."""
-    a = 1.0 + z.real
-    return 0.5 * np.log(a * a + z.imag * z.imag) + 1j * np.arctan2(z.imag, a)
+def _path_coefficients(lam, omega, x, c, wc):
+    """Per-row constants of ``D`` along the path: ``(2 a, a, b, x, c)``, ``a = lam / wc``,
+    ``b = omega / wc^2`` with ``wc = 1 - 2 lam c``."""
+    a = lam / wc
+    return 2.0 * a, a, omega / (wc * wc), x, c
 
 
-def _d_terms(lam, omega, x, c, wc, delta):
-    """``D(delta) = L(c + delta) - phi(c)``, ``D'`` and ``D''``, complex ``(B,)``.
+def _d01(coef, t):
+    """``D(t) = L(c + t) - phi(c)`` and ``D'(t)``, complex ``(B,)``, and the pieces of ``D''``.
 
-    Only the absolute error of ``D`` matters (it enters through ``exp(D)``), so
-    ``log(1 + z)`` needs no special care for small ``z``.
+    With ``g_i = 1 / (1 - 2 a_i t)``::
+
+        D  = sum_i [-1/2 log(1 - 2 a_i t) + b_i t g_i] - t x - log(1 + t / c)
+        D' = sum_i g_i (a_i + b_i g_i) - x - 1 / (c + t)
+
+    Each logarithm is taken on its principal branch (real part from the moduli,
+    imaginary part from ``arctan2``: numpy's complex log is slower). Only the absolute
+    error of ``D`` matters (it enters through ``exp(D)``), so ``log(1 + z)`` needs no
+    special care for small ``z``.
     """
-    ratio = -2.0 * lam * delta[:, None] / wc  # (w - wc) / wc
-    w = wc * (1.0 + ratio)
-    inv = 1.0 / w
-    d0 = (np.sum(-0.5 * _log1p_abs(ratio) + omega * delta[:, None] * inv / wc, axis=1)
-          - delta * x - _log1p_abs(delta / c))
-    inv_s = 1.0 / (c + delta)
-    d1 = np.sum(inv * (lam + omega * inv), axis=1) - x - inv_s
-    d2 = np.sum(2.0 * lam * inv**2 * (lam + 2.0 * omega * inv), axis=1) + inv_s * inv_s
-    return d0, d1, d2
+    beta, a, b, x, c = coef
+    bt = beta * t[:, None]
+    g = 1.0 / (1.0 - bt)
+    bg = b * g
+    re, im = 1.0 - bt.real, bt.imag  # 1 - 2 a t = re - i im
+    u = 1.0 + t / c
+    d0 = (-0.25 * np.log(np.prod(re * re + im * im, axis=1)) - 0.5 * np.log(u.real * u.real
+          + u.imag * u.imag) + 1j * (0.5 * np.arctan2(im, re).sum(axis=1)
+                                     - np.arctan2(u.imag, u.real))
+          + (bg * t[:, None]).sum(axis=1) - t * x)
+    inv_s = 1.0 / (c + t)
+    d1 = (g * (a + bg)).sum(axis=1) - x - inv_s
+    return d0, d1, g, inv_s
+
+
+def _d2(coef, g, inv_s):
+    """``D'' = sum_i 2 a_i g_i^2 (a_i + 2 b_i g_i) + 1 / (c + t)^2`` from :func:`_d01`'s pieces
+    (``g_i' = 2 a_i g_i^2``)."""
+    _, a, b, _, _ = coef
+    agg = a * g * g
+    return (2.0 * agg * (a + 2.0 * b * g)).sum(axis=1) + inv_s * inv_s
 
 
 def _rule(rtol: float) -> tuple[float, float, float]:
@@ -285,68 +307,127 @@ def _contour(lam, omega, x, c, upper, rtol):
     traced by Newton continuation in ``v`` (upper half plane, so every logarithm
     stays on its principal branch); then
     ``P = exp(phi(c)) / pi * int_0^inf exp(-v^2/2) Im s'(v) dv`` by the trapezoidal
-    rule, whose integrand is analytic and non-oscillating: no cancellation. Each pass
-    also forms the rule with twice the step; rows where the two disagree by more
-    than ``sqrt(rtol) / 10`` are redone with half the step. Rows that fail (never
-    seen in testing) come back as NaN.
+    rule, whose integrand is analytic and non-oscillating: no cancellation. The
+    first pass traces the nodes one after the other; rows where the rules with steps
+    ``h`` and ``2h`` disagree get the midpoints of their nodes (step ``h / 2``), all at
+    once, each from the cubic Hermite interpolant of its two neighbours on the path.
+    Rows that fail (never seen in testing) come back as NaN.
     """
     wc = 1.0 - 2.0 * lam * c[:, None]
-    k_c = np.sum(-0.5 * np.log(wc) + omega * c[:, None] / wc, axis=1)
+    k_c = (-0.5 * np.log(wc) + omega * c[:, None] / wc).sum(axis=1)
     phi_c = k_c - c * x - np.log(np.abs(c))
-    d2_c = np.sum(2.0 * lam**2 / wc**2 + 4.0 * lam * omega / wc**3, axis=1) + 1.0 / c**2
+    d2_c = (2.0 * lam**2 / wc**2 + 4.0 * lam * omega / wc**3).sum(axis=1) + 1.0 / c**2
     total = np.full(lam.shape[0], np.nan)
-    rows = np.arange(lam.shape[0])
     h, v_max, refine = _rule(rtol)
-    while rows.size:
-        fine, coarse, ok = _trapezoid_path(lam[rows], omega[rows], x[rows], c[rows], wc[rows],
-                                           d2_c[rows], h, v_max, rtol)
+    fine, coarse, ok, nodes, slopes = _trapezoid_path(lam, omega, x, c, wc, d2_c, h, v_max, rtol)
+    rows = np.arange(lam.shape[0])
+    while True:
         agree = np.abs(fine - coarse) <= refine * np.abs(fine)
         keep = (agree & ok) | (h <= _H_MIN)
         total[rows[keep]] = np.where(ok[keep], fine[keep], np.nan)
-        rows = rows[~keep]
+        redo = ~keep
+        if not np.any(redo):
+            break
+        rows, nodes, slopes, coarse = rows[redo], nodes[redo], slopes[redo], fine[redo]
+        mid_sum, mid_ok, mid_z, mid_slope = _midpoints(
+            lam[rows], omega[rows], x[rows], c[rows], wc[rows], nodes, slopes, h, rtol)
         h *= 0.5
+        fine = 0.5 * coarse + h * mid_sum
+        ok = ok[redo] & mid_ok
+        nodes = _interleave(nodes, mid_z)
+        slopes = _interleave(slopes, mid_slope)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(total > 0.0, np.log(total / math.pi), np.where(np.isnan(total), np.nan,
                                                                          -np.inf)) + phi_c
 
 
+def _interleave(nodes, mids):
+    """Nodes ``(B, J + 1)`` and their midpoints ``(B, J)`` in path order ``(B, 2 J + 1)``."""
+    out = np.empty((nodes.shape[0], 2 * nodes.shape[1] - 1), dtype=nodes.dtype)
+    out[:, 0::2] = nodes
+    out[:, 1::2] = mids
+    return out
+
+
+def _newton_on_path(coef, z, target, tol, polish=False):
+    """Newton for ``D(z) = target`` from ``z`` (rows of ``coef``).
+
+    Returns ``z`` and ``D``, ``D'``, ``D''`` there. Iterates until
+    ``|D - target| <= tol``; ``polish`` adds one step at every row (an error of
+    ``~tol^2`` instead of ``~tol``: for the tightest ``rtol``).
+    """
+    d0, d1, g, inv_s = _d01(coef, z)
+    todo = np.arange(z.shape[0]) if polish else np.flatnonzero(np.abs(d0 - target) > tol)
+    for _ in range(_NEWTON_ITERS):
+        if todo.size == 0:
+            break
+        z[todo] -= (d0[todo] - target[todo]) / d1[todo]
+        e0, e1, eg, es = _d01(tuple(q[todo] for q in coef), z[todo])
+        d0[todo], d1[todo], g[todo], inv_s[todo] = e0, e1, eg, es
+        todo = todo[np.abs(e0 - target[todo]) > tol[todo]]
+    return z, d0, d1, _d2(coef, g, inv_s)
+
+
 def _trapezoid_path(lam, omega, x, c, wc, d2_c, h, v_max, rtol):
-    """Trapezoidal sums with steps ``h`` and ``2h`` along the steepest-descent path."""
+    """Trapezoidal sums with steps ``h`` and ``2h`` along the steepest-descent path.
+
+    Also returns the path points and slopes ``s'(v)`` at the nodes ``v = j h``,
+    ``j = 0 .. J`` (``(B, J + 1)`` complex), for the refinement.
+    """
     b = lam.shape[0]
+    coef = _path_coefficients(lam, omega, x, c, wc)
     slope0 = 1j / np.sqrt(d2_c)  # s'(0)
     f0 = 0.5 * np.imag(slope0)
     fine = f0.copy()
     coarse = f0.copy()
+    n_nodes = int(math.ceil(v_max / h))
+    nodes = np.zeros((b, n_nodes + 1), dtype=complex)
+    slopes = np.empty((b, n_nodes + 1), dtype=complex)
+    slopes[:, 0] = slope0
     z = np.zeros(b, dtype=complex)
     slope = slope0.copy()
     curv = np.zeros(b, dtype=complex)
-    d0 = np.empty(b, dtype=complex)
-    d1 = np.empty(b, dtype=complex)
-    d2 = np.empty(b, dtype=complex)
     ok = np.ones(b, dtype=bool)
-    n_nodes = int(math.ceil(v_max / h))
     for j in range(1, n_nodes + 1):
         v = j * h
         target = -0.5 * v * v
         tol = max(1e-13, 0.1 * rtol) * max(1.0, -target)
         z = z + h * slope + 0.5 * h * h * curv  # second-order predictor
-        todo = np.arange(b)
-        for it in range(_NEWTON_ITERS + 1):
-            e0, e1, e2 = _d_terms(lam[todo], omega[todo], x[todo], c[todo], wc[todo], z[todo])
-            d0[todo], d1[todo], d2[todo] = e0, e1, e2
-            still = np.abs(e0 - target) > tol
-            if it == _NEWTON_ITERS or not np.any(still):
-                break
-            todo = todo[still]
-            z[todo] -= (e0[still] - target) / e1[still]
+        z, d0, d1, d2 = _newton_on_path(coef, z, np.full(b, target), np.full(b, tol),
+                                        polish=rtol < 1e-8)
         ok &= (np.abs(d0 - target) <= 100.0 * tol) & (z.imag >= 0.0)
+        # derivatives of the path z(v), from D(z(v)) = -v^2 / 2
         slope = -v / d1
         curv = -(1.0 + d2 * slope * slope) / d1
+        nodes[:, j] = z
+        slopes[:, j] = slope
         term = math.exp(target) * np.imag(slope)
         fine += term
         if j % 2 == 0:
             coarse += term
-    return h * fine, 2.0 * h * coarse, ok
+    return h * fine, 2.0 * h * coarse, ok, nodes, slopes
+
+
+def _midpoints(lam, omega, x, c, wc, nodes, slopes, h, rtol):
+    """Path points at the midpoints ``v = (j + 1/2) h`` of the nodes, all at once.
+
+    Start: the cubic Hermite interpolant of the path between the two neighbouring
+    nodes (error ``O(h^4)``), then Newton on ``D(z) = -v^2 / 2`` (flattened over rows
+    and midpoints). Returns ``(sum_j exp(-v_j^2 / 2) Im s'(v_j), ok, z, s')``.
+    """
+    b, j1 = nodes.shape
+    n_mid = j1 - 1
+    v = (np.arange(n_mid) + 0.5) * h
+    z0 = 0.5 * (nodes[:, :-1] + nodes[:, 1:]) + 0.125 * h * (slopes[:, :-1] - slopes[:, 1:])
+    target = np.broadcast_to(-0.5 * v * v, (b, n_mid)).ravel()
+    tol = np.maximum(1e-13, 0.1 * rtol) * np.maximum(1.0, -target)
+    rep = np.repeat(np.arange(b), n_mid)
+    coef = tuple(q[rep] for q in _path_coefficients(lam, omega, x, c, wc))
+    z, d0, d1, _ = _newton_on_path(coef, z0.ravel(), target, tol, polish=rtol < 1e-8)
+    ok = ((np.abs(d0 - target) <= 100.0 * tol) & (z.imag >= 0.0)).reshape(b, n_mid).all(axis=1)
+    slope = (-np.broadcast_to(v, (b, n_mid)).ravel() / d1).reshape(b, n_mid)
+    total = np.imag(slope) @ np.exp(-0.5 * v * v)
+    return total, ok, z.reshape(b, n_mid), slope
 
 
 def log_ball_exceedance(mean, cov, radius, *, rtol: float = DEFAULT_RTOL) -> np.ndarray:

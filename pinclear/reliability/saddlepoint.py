@@ -47,35 +47,25 @@ _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _SQRT_HALF_PI = math.sqrt(0.5 * math.pi)
 _NEWTON_ITERS = 60
 _PRE_STEPS = 2
-
-
-def _cross(u, v):
-    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
-
-
-def _cross_rows(m):
-    """Largest cross product of two rows of each ``(B, 3, 3)`` matrix, and its norm^2."""
-    c = np.stack([_cross(m[:, 0], m[:, 1]), _cross(m[:, 0], m[:, 2]),
-                  _cross(m[:, 1], m[:, 2])], axis=1)
-    n2 = np.einsum("bij,bij->bi", c, c)
-    best = np.argmax(n2, axis=1)
-    rows = np.arange(m.shape[0])
-    return c[rows, best], n2[rows, best]
+_S_RTOL = 1e-10
 
 
 def _reduce_3d(mean, cov, r):
     """:func:`pinclear.reliability.gchisq._reduce` for ``k = 3`` in closed form.
 
-    Eigenvalues by the trigonometric formula, the extreme eigenvectors by cross
-    products of the rows of ``cov - lam I`` (the middle ``m_i^2`` is the remainder of
-    ``||mean||^2``). Rows that are ill-conditioned for it (close eigenvalues, nearly
-    singular or isotropic covariances) go through the LAPACK reduction instead.
+    Eigenvalues ``l1 >= l2 >= l3`` by the trigonometric formula; the squared
+    projections of the mean on the extreme eigenvectors by the spectral projectors
+    ``P_1 = (A - l2)(A - l3) / ((l1 - l2)(l1 - l3))`` and ``P_3`` likewise, applied
+    as vectors (``A mean`` and ``A^2 mean``; no eigenvectors), the middle one as the
+    remainder of ``||mean||^2``. Rows that are ill-conditioned for it (close
+    eigenvalues, nearly singular or isotropic covariances) go through the LAPACK
+    reduction instead.
     """
     a = 0.5 * (cov + np.swapaxes(cov, -1, -2))
-    q = np.trace(a, axis1=1, axis2=2) / 3.0
+    a00, a11, a22 = a[:, 0, 0], a[:, 1, 1], a[:, 2, 2]
     a01, a02, a12 = a[:, 0, 1], a[:, 0, 2], a[:, 1, 2]
-    b00, b11, b22 = a[:, 0, 0] - q, a[:, 1, 1] - q, a[:, 2, 2] - q
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
     p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12))
                 / 6.0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -85,21 +75,19 @@ def _reduce_3d(mean, cov, r):
     l1 = q + 2.0 * p * np.cos(phi)
     l3 = q + 2.0 * p * np.cos(phi + 2.0 * math.pi / 3.0)
     l2 = 3.0 * q - l1 - l3
-    eye = np.eye(3)
+    u1 = np.einsum("bij,bj->bi", a, mean)  # A m
+    u2 = np.einsum("bij,bj->bi", a, u1)  # A^2 m
     with np.errstate(divide="ignore", invalid="ignore"):
-        c13, n13 = _cross_rows(np.concatenate([a - l1[:, None, None] * eye,
-                                               a - l3[:, None, None] * eye]))
-        v13 = c13 / np.sqrt(n13)[:, None]
-        v1, v3 = v13[: a.shape[0]], v13[a.shape[0] :]
+        y1 = u2 - (l2 + l3)[:, None] * u1 + (l2 * l3)[:, None] * mean  # (l1-l2)(l1-l3) P_1 m
+        y3 = u2 - (l1 + l2)[:, None] * u1 + (l1 * l2)[:, None] * mean
+        m1 = np.einsum("bi,bi->b", y1, y1) / ((l1 - l2) * (l1 - l3)) ** 2
+        m3 = np.einsum("bi,bi->b", y3, y3) / ((l3 - l1) * (l3 - l2)) ** 2
+        norm2 = np.einsum("bi,bi->b", mean, mean)
         ok = ((l1 - l2 > 1e-3 * l1) & (l2 - l3 > 1e-3 * l1) & (l3 > 1e-6 * l1)
-              & (np.abs(np.einsum("bi,bi->b", v1, v3)) < 1e-8) & np.isfinite(l1 + l3))
+              & np.isfinite(l1 + l3 + m1 + m3) & (m1 + m3 <= norm2 * (1.0 + 1e-9) + 1e-300))
     lam = np.stack([l3, l2, l1], axis=1)
-    m1 = np.einsum("bi,bi->b", v1, mean)
-    m3 = np.einsum("bi,bi->b", v3, mean)
-    norm2 = np.einsum("bi,bi->b", mean, mean)
     scale = np.where(ok, l1, 1.0)
-    omega = np.stack([m3 * m3, np.maximum(norm2 - m1 * m1 - m3 * m3, 0.0), m1 * m1],
-                     axis=1) / scale[:, None]
+    omega = np.stack([m3, np.maximum(norm2 - m1 - m3, 0.0), m1], axis=1) / scale[:, None]
     lam = lam / scale[:, None]
     x = r * r / scale
     degenerate = np.zeros(mean.shape[0], dtype=bool)
@@ -130,38 +118,51 @@ def _k12(s, lam, omega):
     inv = 1.0 / (1.0 - 2.0 * lam * s[:, None])
     li = lam * inv
     oi = omega * inv * inv
-    return np.sum(li + oi, axis=1), np.sum(2.0 * li * (li + 2.0 * oi), axis=1)
+    return (li + oi).sum(axis=1), (2.0 * li * (li + 2.0 * oi)).sum(axis=1)
 
 
 def _saddle(lam, omega, x):
-    """Root of ``K'(s) = x`` (Newton from an upper bound, kept above the root)."""
-    upper = x > np.sum(lam + omega, axis=1)  # x > E[Q]: s_hat > 0
+    """Root of ``K'(s) = x`` (Newton from an upper bound, kept above the root).
+
+    Converged to a relative step of ``_S_RTOL``: the tail depends on ``s`` through
+    ``w`` (stationary at the root: second order) and ``u`` (first order), so the
+    approximation is unchanged to ~1e-10 relative.
+    """
+    upper = x > (lam + omega).sum(axis=1)  # x > E[Q]: s_hat > 0
     # K'(s) >= a / w1 + b / w1^2 (w1 = 1 - 2 s, max lam = 1): a bound s_hat <= (1 - w*) / 2
-    a = np.where(upper, lam[:, -1], np.sum(lam, axis=1))
-    b = np.where(upper, omega[:, -1], np.sum(omega, axis=1))
+    a = np.where(upper, lam[:, -1], lam.sum(axis=1))
+    b = np.where(upper, omega[:, -1], omega.sum(axis=1))
     w_star = (a + np.sqrt(a * a + 4.0 * b * x)) / (2.0 * x)
     s = np.minimum(0.5 * (1.0 - w_star), 0.5 * (1.0 - 1e-300))
     inv_sqrt_x = 1.0 / np.sqrt(x)
     k1, k2 = _k12(s, lam, omega)
-    for it in range(_NEWTON_ITERS):
-        if it < _PRE_STEPS:
-            # Newton on K'(s)^(-1/2) (linear in s near a double pole), kept only if it
-            # stays above the root, so the plain Newton steps below start close
-            trial = s + 2.0 * (1.0 / np.sqrt(k1) - inv_sqrt_x) * k1**1.5 / k2
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t1, t2 = _k12(trial, lam, omega)
-            good = (trial <= s) & (t1 >= x) & (t2 > 0.0) & np.isfinite(t1)
-            s = np.where(good, trial, s)
-            k1 = np.where(good, t1, k1)
-            k2 = np.where(good, t2, k2)
-            continue
-        # K' is convex and increasing: from above the root, Newton decreases monotonically
+    for _ in range(_PRE_STEPS):
+        # Newton on K'(s)^(-1/2) (linear in s near a double pole), kept only if it
+        # stays above the root, so the plain Newton steps below start close
+        trial = s + 2.0 * (1.0 - np.sqrt(k1) * inv_sqrt_x) * k1 / k2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = _k12(trial, lam, omega)
+        good = (trial <= s) & (t1 >= x) & (t2 > 0.0) & np.isfinite(t1)
+        s = np.where(good, trial, s)
+        k1 = np.where(good, t1, k1)
+        k2 = np.where(good, t2, k2)
+    # K' is convex and increasing: from above the root, Newton decreases monotonically;
+    # rows leave the iteration once converged (when that halves the work)
+    out = s
+    rows = np.arange(s.size)
+    for _ in range(_NEWTON_ITERS):
         step = np.maximum(k1 - x, 0.0) / k2
         s = s - step
-        if not np.any(step > 1e-13 * np.maximum(np.abs(s), 1e-8)):
+        active = step > _S_RTOL * np.maximum(np.abs(s), 1e-8)
+        n_active = int(np.count_nonzero(active))
+        if n_active == 0:
             break
+        if 2 * n_active <= active.size:
+            out[rows] = s
+            rows, s, lam, omega, x = rows[active], s[active], lam[active], omega[active], x[active]
         k1, k2 = _k12(s, lam, omega)
-    return s
+    out[rows] = s
+    return out
 
 
 def _log_lr(lam, omega, x):
@@ -216,10 +217,16 @@ def log_ball_exceedance_spa(mean, cov, radius) -> np.ndarray:
             negative radius or a clearly indefinite covariance.
     """
     mean, cov, r, batch = _check_inputs(mean, cov, radius)
+    return log_spa_rows(mean, cov, r).reshape(batch)
+
+
+def log_spa_rows(mean: np.ndarray, cov: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """:func:`log_ball_exceedance_spa` without input checks, for rows ``(B, k)``,
+    ``(B, k, k)``, ``(B,)`` of finite values (internal callers that built them)."""
     n = mean.shape[0]
     out = np.empty(n)
     if n == 0:
-        return out.reshape(batch)
+        return out
     # the closed form pays off on large batches only (LAPACK is cheaper on a few rows)
     reduce = _reduce_3d if mean.shape[1] == 3 and n >= 256 else _reduce
     lam, omega, x, degenerate, norm2 = reduce(mean, cov, r)
@@ -229,4 +236,4 @@ def log_ball_exceedance_spa(mean, cov, radius) -> np.ndarray:
     todo = np.flatnonzero(~degenerate & ~sure)
     if todo.size:
         out[todo] = _log_lr(lam[todo], omega[todo], x[todo])
-    return out.reshape(batch)
+    return out
