@@ -170,6 +170,60 @@ def test_tight_target_honest_where_a_periodic_image_mode_is_small():
         assert abs(ex.p_f - ref) < 4.0 * ex.std_error, (seed, ex.p_f, ref, ex.std_error)
 
 
+def test_mirror_image_mode_on_ur5(robot_ur5):
+    """UR5, p_f ~ 9e-8: a mode is the mirror u_6 -> -u_6 of the main one and the pilots
+    miss it (proposals without it were up to 5 standard errors low at 1% against a 2M
+    run, and took up to 1.2 s). Consistency across sizes: each of 10 seeds at 1% and
+    their mean sit within 4 standard errors of a run 26x larger (256k angle samples)."""
+    ls = _ls(robot_ur5, (0.3, -1.2, 1.5, -0.8, 1.2, 0.4), robot_ur5.default_frame, e_max=6e-3)
+    ref = conditional_exact(ls, seed=4242, n_angles=262_144)
+    runs = [conditional_exact(ls, seed=seed) for seed in range(10)]
+    for ex in runs:
+        assert abs(ex.p_f - ref.p_f) < 4.0 * math.hypot(ex.std_error, ref.std_error), \
+            (ex.seed, ex.p_f, ref.p_f, ex.std_error)
+    mean = np.mean([ex.p_f for ex in runs])
+    se_mean = math.hypot(math.sqrt(sum(ex.std_error**2 for ex in runs)) / len(runs), ref.std_error)
+    assert abs(mean - ref.p_f) < 4.0 * se_mean, (mean, ref.p_f, se_mean)
+
+
+def test_symmetry_images_add_the_mirror_and_the_periodic_image():
+    """A synthetic log p with a mirror-symmetric pair of peaks in u_0, period 6 in u_1:
+    from one mode, the mirror is added exactly and the periodic image next to the true
+    second mode (found by scipy), with h evaluated there, not modelled."""
+    from scipy.optimize import minimize
+
+    from pinclear.reliability.exact import _symmetry_images
+
+    def log_p(a):
+        wrap = 4.0 * (1.0 - np.cos(np.pi * (a[:, 1] - 2.5) / 3.0))
+        return np.logaddexp(-2.0 * ((a[:, 0] - 1.5) ** 2 + wrap), -2.0 * ((a[:, 0] + 1.5) ** 2 + wrap))
+
+    def h(a):  # log p + log of the standard normal density in 2-D
+        return float(log_p(a[None])[0] - 0.5 * a @ a - math.log(2.0 * math.pi))
+
+    mode = minimize(lambda a: -h(a), np.array([1.2, 2.0])).x
+    eps = 1e-4
+    e = np.eye(2) * eps
+    hess = np.array([[(h(mode + e[i] + e[j]) - h(mode + e[i] - e[j]) - h(mode - e[i] + e[j])
+                       + h(mode - e[i] - e[j])) / (4 * eps**2) for j in range(2)] for i in range(2)])
+    counter = [0]
+    modes, hvals, _ = _symmetry_images(log_p, mode[None], np.array([h(mode)]), -hess[None],
+                                       np.array([np.inf, 6.0]), counter)
+    added = modes[1:]
+    assert counter[0] >= added.shape[0] >= 2
+    mirror = mode * np.array([-1.0, 1.0])
+    assert np.min(np.linalg.norm(added - mirror, axis=1)) < 1e-9
+    image = minimize(lambda a: -h(a), mode + np.array([0.0, -6.0])).x  # the true image mode
+    assert np.min(np.linalg.norm(added - image, axis=1)) < 0.1
+    np.testing.assert_allclose(hvals[1:], [h(a) for a in added], rtol=1e-12)
+    # without a period only mirrors come
+    modes0, _, _ = _symmetry_images(log_p, mode[None], np.array([h(mode)]), -hess[None],
+                                    None, [0])
+    mirrors = mode[None] * (1.0 - 2.0 * np.eye(2))
+    assert modes0.shape[0] > 1
+    assert all(np.min(np.linalg.norm(mirrors - a, axis=1)) < 1e-12 for a in modes0[1:])
+
+
 @pytest.mark.parametrize("e_max", [1.1e-3, 1.38e-3, 1.8e-3])
 def test_control_variate_is_unbiased_over_seeds(robot_3r, e_max):
     """p_f ~ 1e-2, 1e-3, 1e-6: the mean of 8 independent estimates hits the quadrature."""

@@ -36,19 +36,21 @@ clearance errors, so the angles are importance-sampled from the defensive mixtur
 
 where ``m_k`` are the local maxima of ``log phi(a) + log p(a)`` (damped Newton with
 finite-difference derivatives from the 24 best distinct points of a nominal and a
-wider pilot; there are typically several, related by the symmetries of the arm),
+wider pilot, then the symmetry images of the modes found: there are typically several,
+related by the symmetries of the arm and the periodicity of ``p`` in the angles),
 ``H_k`` the negative Hessians there, ``alpha_k`` their Laplace masses and
 ``alpha_0 = 0.1``. The weight ``phi / q <= 1 / alpha_0`` is bounded, so the estimator
 is unbiased with finite variance whatever the modes found. Everything that only
 shapes the proposal (the pilots, the mode search, ``importance="auto"``) uses the
 saddle-point tail ``p~(a)`` of :mod:`pinclear.reliability.saddlepoint` (about 10x
 cheaper than the exact tail); a poor ``q`` costs variance, never accuracy, but a
-missed mode is a heavy tail that small samples under-report. So: ``p`` is periodic in
-each angle (``limit_state.angle_periods``), and the periodic images of the modes found
-are added from their quadratic model (:func:`_periodic_images`); if a mixture-pilot
-point shows ``phi p~ / q`` far above the pilot estimate (a missed mode), the search is
-rerun from such points once; and a mixture pilot with a per-sample coefficient of
-variation above ``WIDEN_CV`` is retried with every component ``WIDEN`` times wider.
+missed mode is a heavy tail that small samples under-report (the estimate and its
+standard error both come out low). So: the exact periodic images (``p`` repeats every
+``limit_state.angle_periods`` in each angle) and the mirror images ``u_j -> -u_j`` of
+the modes found are added (:func:`_symmetry_images`); if a mixture-pilot point shows
+``phi p~ / q`` far above the pilot estimate (a missed mode), the search is rerun from
+such points once; and a mixture pilot with a per-sample coefficient of variation above
+``WIDEN_CV`` is retried with every component ``WIDEN`` times wider.
 
 Stratified RQMC. Component ``k`` of ``q`` (``k = 0`` the nominal) gets its own block
 of ``n`` Sobol' dimensions and ``n_k ~ beta_k N`` points per replicate, and::
@@ -225,45 +227,70 @@ class _Mixture:
         return top + np.log(np.exp(terms - top[:, None]).sum(axis=1))
 
 
-def _periodic_images(log_p, modes, hvals, neg_h, periods, counter):
-    """Modes of ``h`` at the periodic images of the modes found, from their quadratic model.
+def _distinct(points, values, radius=0.25):
+    """Indices of the points kept greedily by value: the best, then the best farther
+    than ``radius`` from every kept one."""
+    order = np.argsort(-values)
+    close = np.sum((points[order, None, :] - points[None, order, :]) ** 2, axis=-1) < radius**2
+    taken = np.zeros(order.size, dtype=bool)
+    for i in range(order.size):
+        taken[i] = not np.any(close[i] & taken)
+    return order[taken]
 
-    ``p`` is exactly periodic in each angle (period ``P_j``) and ``log phi`` has the
-    constant Hessian ``-I``, so around the image ``a = m + k P_j e_j`` of a mode ``m``,
-    ``h`` has the same Hessian ``-H`` as at ``m`` and the gradient ``m - a``: its
-    maximum is near ``a + H^-1 (m - a)``. Candidates: the images ``k = +-1`` of the
-    modes within ``log(1e3) + 1`` of the best, where the model's step stays below 1.5
-    and its value ``h(a) + (m - a)^T H^-1 (m - a) / 2`` within ``log(1e3) + 1`` of the
-    best; ``h`` is then evaluated there (one batch) and the candidates still above
-    that floor are added, with the Hessian of their source.
+
+def _symmetry_images(log_p, modes, hvals, neg_h, periods, counter):
+    """The distinct modes and the modes of ``h`` their symmetries predict.
+
+    *Periodic images* (exact): ``p`` repeats every ``P_j`` in each angle
+    (``periods``, ``inf`` or ``None``: none) and ``log phi`` has the constant Hessian
+    ``-I``, so around the image ``a = m + k P_j e_j`` of a mode ``m``, ``h`` has the
+    Hessian ``-H`` of ``m`` and the gradient ``m - a``: its maximum is near
+    ``a + H^-1 (m - a)``, with the value ``h(m) + log phi(a) - log phi(m) + (m - a)^T
+    H^-1 (m - a) / 2``. Kept for ``k = +-1`` where that step is below 1.5 and that
+    value above the floor.
+    *Mirror images* (approximate: the arm's near-symmetries): ``u_j -> -u_j`` of each
+    mode, with the mirrored Hessian.
+    The modes considered are those within ``log(1e3) + 1`` of the best (the floor);
+    ``h`` is evaluated at all candidates in one batch, and those above the floor and
+    farther than 1 from every mode (not a point on a known mode's flank: the mirror of
+    a mode near ``u_j = 0``) are added.
     """
     floor = float(np.max(hvals)) - math.log(1e3) - 1.0
     idx = np.flatnonzero(hvals > floor)
-    dirs = np.flatnonzero(np.isfinite(periods))
-    m = modes[idx]  # (M, n)
-    w, v = np.linalg.eigh(0.5 * (neg_h[idx] + np.swapaxes(neg_h[idx], -1, -2)))
-    inv = (v / np.clip(w, 0.25, None)[:, None, :]) @ np.swapaxes(v, -1, -2)  # H^-1, (M, n, n)
-    per = periods[dirs]  # (J,)
-    sign = np.array([1.0, -1.0])
-    # image a = m + k P_j e_j, gradient m - a = -k P_j e_j, step H^-1 (m - a)
-    step = -(sign[None, None, :, None] * per[None, :, None, None]
-             * np.swapaxes(inv[:, :, dirs], 1, 2)[:, :, None, :])  # (M, J, 2, n)
-    h_a = (hvals[idx][:, None, None]
-           - 0.5 * (2.0 * sign[None, None, :] * per[None, :, None] * m[:, dirs][:, :, None]
-                    + per[None, :, None] ** 2)
-           + 0.5 * per[None, :, None] ** 2 * inv[:, dirs, dirs][:, :, None])
-    ok = (np.linalg.norm(step, axis=-1) < 1.5) & (h_a > floor)
-    if not np.any(ok):
+    m, nh = modes[idx], neg_h[idx]  # (M, n), (M, n, n)
+    n = modes.shape[1]
+    mirror = 1.0 - 2.0 * np.eye(n)  # row j flips u_j
+    cand = [(m[:, None, :] * mirror[None]).reshape(-1, n)]
+    cand_h = [(nh[:, None] * mirror[None, :, :, None] * mirror[None, :, None, :])
+              .reshape(-1, n, n)]
+    dirs = np.array([], dtype=int) if periods is None else np.flatnonzero(np.isfinite(periods))
+    if dirs.size:
+        w, v = np.linalg.eigh(0.5 * (nh + np.swapaxes(nh, -1, -2)))
+        inv = (v / np.clip(w, 0.25, None)[:, None, :]) @ np.swapaxes(v, -1, -2)  # H^-1
+        per = periods[dirs]  # (J,)
+        sign = np.array([1.0, -1.0])
+        # image a = m + k P_j e_j, gradient m - a = -k P_j e_j, step H^-1 (m - a)
+        step = -(sign[None, None, :, None] * per[None, :, None, None]
+                 * np.swapaxes(inv[:, :, dirs], 1, 2)[:, :, None, :])  # (M, J, 2, n)
+        h_a = (hvals[idx][:, None, None]
+               - 0.5 * (2.0 * sign[None, None, :] * per[None, :, None] * m[:, dirs][:, :, None]
+                        + per[None, :, None] ** 2)
+               + 0.5 * per[None, :, None] ** 2 * inv[:, dirs, dirs][:, :, None])
+        ok = (np.linalg.norm(step, axis=-1) < 1.5) & (h_a > floor)
+        shift = np.zeros(step.shape)
+        shift[:, np.arange(dirs.size), :, dirs] = sign[None, None, :] * per[:, None, None]
+        cand.append((m[:, None, None, :] + shift + step)[ok])
+        cand_h.append(nh[np.broadcast_to(np.arange(idx.size)[:, None, None], ok.shape)[ok]])
+    cand, cand_h = np.concatenate(cand), np.concatenate(cand_h)
+    new = np.min(np.sum((cand[:, None, :] - modes[None]) ** 2, axis=-1), axis=1) > 1.0
+    cand, cand_h = cand[new], cand_h[new]
+    if cand.shape[0] == 0:
         return modes, hvals, neg_h
-    shift = np.zeros(step.shape)
-    shift[:, np.arange(dirs.size), :, dirs] = sign[None, None, :] * per[:, None, None]  # k P_j e_j
-    cand = (m[:, None, None, :] + shift + step)[ok]
-    src = np.broadcast_to(idx[:, None, None], ok.shape)[ok]
     h_c = log_p(cand) + _log_phi(cand)
     counter[0] += cand.shape[0]
     keep = h_c > floor
     return (np.concatenate([modes, cand[keep]]), np.concatenate([hvals, h_c[keep]]),
-            np.concatenate([neg_h, neg_h[src[keep]]]))
+            np.concatenate([neg_h, cand_h[keep]]))
 
 
 def _fd_newton(log_p, starts, counter, iters=3, step=5e-2):
@@ -336,9 +363,9 @@ def _build_mixture(log_p, pilot_a, pilot_h, counter, n_starts=24, found=None, pe
     """Modes of ``h`` from the best distinct pilot points, and the defensive mixture.
 
     ``found``: modes of an earlier round ``(modes, h, neg_hessians)``, merged in.
-    ``periods``: period of ``p`` in each angle coordinate (``inf``: none); the
-    modes' periodic images are added (:func:`_periodic_images`).
-    Returns ``(mixture, info, found)`` with every mode found so far.
+    ``periods``: period of ``p`` in each angle coordinate (``inf`` or ``None``: none),
+    for the modes' symmetry images (:func:`_symmetry_images`).
+    Returns ``(mixture, info, found)`` with the distinct modes found so far.
     """
     top = pilot_a[np.argsort(-pilot_h)]
     alive = np.ones(top.shape[0], dtype=bool)
@@ -348,35 +375,17 @@ def _build_mixture(log_p, pilot_a, pilot_h, counter, n_starts=24, found=None, pe
         starts.append(top[i])
         alive &= np.sum((top - top[i]) ** 2, axis=1) > 1.0
     starts = np.array(starts)
-    # the arm's near-symmetries pair the modes by sign flips of single angles: add the
-    # flips of the best starts that land high and far from every start
-    n = starts.shape[1]
-    best = starts[: max(1, n_starts // 3)]
-    flips = (best[:, None, :] * (1.0 - 2.0 * np.eye(n))[None]).reshape(-1, n)
-    flips = flips[np.min(np.sum((flips[:, None, :] - starts[None]) ** 2, axis=-1), axis=1) > 1.0]
-    if flips.shape[0]:
-        h_f = log_p(flips) + _log_phi(flips)
-        counter[0] += flips.shape[0]
-        order = np.argsort(-h_f)[: n_starts // 2]
-        keep = flips[order][h_f[order] > float(np.max(pilot_h)) - math.log(1e3) - 1.0]
-        starts = np.concatenate([starts, keep])
     modes, hvals, neg_h = _fd_newton(log_p, starts, counter)
-    if periods is not None and np.any(np.isfinite(periods)):
-        modes, hvals, neg_h = _periodic_images(log_p, modes, hvals, neg_h, periods, counter)
     if found is not None:
         modes, hvals, neg_h = (np.concatenate([f, x]) for f, x in
                                zip(found, (modes, hvals, neg_h), strict=True))
-    # distinct modes; Laplace masses; covariances (inflated, positive definite)
+    kept = _distinct(modes, hvals)
+    modes, hvals, neg_h = modes[kept], hvals[kept], neg_h[kept]
+    # the symmetry images of the distinct modes (periodic ones and mirrors)
+    modes, hvals, neg_h = _symmetry_images(log_p, modes, hvals, neg_h, periods, counter)
+    # Laplace masses; covariances (inflated, positive definite)
     n = modes.shape[1]
-    order = np.argsort(-hvals)
-    close = np.sum((modes[order, None, :] - modes[None, order, :]) ** 2, axis=-1) < 0.25**2
-    taken = np.zeros(order.size, dtype=bool)
-    kept = []
-    for i in range(order.size):  # greedy: the best, then the best not within 0.25 of a kept one
-        if not np.any(close[i] & taken):
-            kept.append(order[i])
-            taken[i] = True
-    kept = np.array(kept)
+    kept = _distinct(modes, hvals)
     w, v = np.linalg.eigh(0.5 * (neg_h[kept] + np.swapaxes(neg_h[kept], -1, -2)))
     w = np.clip(w, 0.25, None)  # curvature floor: variance at most 4 per direction
     covs = (v / w[:, None, :]) @ np.swapaxes(v, -1, -2) * INFLATE**2
