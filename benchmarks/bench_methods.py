@@ -30,7 +30,7 @@ POSES = {"1e-1": (-45.0, -90.0), "1e-3": (-90.0, 0.0), "1e-6": (-90.0, 35.0)}
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mc-budget", type=int, default=4_000_000)
-    parser.add_argument("--seeds", type=int, default=9,
+    parser.add_argument("--seeds", type=int, default=21,
                         help="runs (seeds) of the exact method per pose; the median time is reported")
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.mc_budget < 1000:

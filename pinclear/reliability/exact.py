@@ -598,7 +598,7 @@ def conditional_exact(
     rng: np.random.Generator | None = None,
     importance: str = "auto",
     sampler: str = "sobol",
-    n_replicates: int = 16,
+    n_replicates: int = 32,
     n_pilot: int = 512,
     rtol: float = 1e-4,
     clearance=None,
@@ -624,7 +624,10 @@ def conditional_exact(
             ``"on"`` or ``"off"``.
         sampler: ``"sobol"`` (randomised QMC, ``n_replicates`` scrambles) or
             ``"random"`` (plain Monte Carlo over the angles).
-        n_replicates: Independent scrambles (standard error from their spread).
+        n_replicates: Independent scrambles (standard error from their spread). 32:
+            with 16, the stopping rule (stop once the estimated error is below the
+            target) picked low estimates often enough that the errors on UR5 were up
+            to 1.5x the reported ones; with 32 their ratio stays within 0.9-1.1.
         n_pilot: Angle samples of the nominal pilot (saddle-point tails); the wide
             pilot and the mixture pilot use ``n_pilot // 2`` each.
         rtol: Relative accuracy of each exact conditional tail (default 1e-4: a bias

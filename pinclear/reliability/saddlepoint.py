@@ -102,15 +102,14 @@ def _cumulants(s, lam, omega):
     """``K, K', K'', K''', K''''`` of ``Q`` at real ``s`` (rows of ``lam``, ``omega``)."""
     w = 1.0 - 2.0 * lam * s[:, None]
     inv = 1.0 / w
-    li = lam * inv
-    oi = omega * inv
-    k0 = np.sum(-0.5 * np.log(w) + oi * s[:, None], axis=1)
-    k1 = np.sum(li + oi * inv, axis=1)
-    k2 = np.sum(2.0 * li * li + 4.0 * li * oi * inv, axis=1)
+    li = lam * inv  # l = lam / w
+    oi = omega * inv * inv  # o = omega / w^2
+    k0 = (-0.5 * np.log(w) + omega * inv * s[:, None]).sum(axis=1)
     li2 = li * li
-    k3 = np.sum(8.0 * li2 * li + 24.0 * li2 * oi * inv, axis=1)
-    k4 = np.sum(48.0 * li2 * li2 + 192.0 * li2 * li * oi * inv, axis=1)
-    return k0, k1, k2, k3, k4
+    # K' = sum l + o, K'' = sum 2 l (l + 2 o), K''' = sum 8 l^2 (l + 3 o), K'''' = 48 l^3 (l + 4 o)
+    return (k0, (li + oi).sum(axis=1), (2.0 * li * (li + 2.0 * oi)).sum(axis=1),
+            (8.0 * li2 * (li + 3.0 * oi)).sum(axis=1),
+            (48.0 * li2 * li * (li + 4.0 * oi)).sum(axis=1))
 
 
 def _k12(s, lam, omega):
@@ -234,6 +233,8 @@ def log_spa_rows(mean: np.ndarray, cov: np.ndarray, r: np.ndarray) -> np.ndarray
     sure = ~degenerate & (x <= 0.0)
     out[sure] = 0.0
     todo = np.flatnonzero(~degenerate & ~sure)
-    if todo.size:
+    if todo.size == n:
+        out[:] = _log_lr(lam, omega, x)
+    elif todo.size:
         out[todo] = _log_lr(lam[todo], omega[todo], x[todo])
     return out
