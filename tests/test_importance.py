@@ -79,3 +79,20 @@ def test_3r_against_large_monte_carlo(robot_3r):
     assert abs(res.p_f - mc.p_f) < 4.5 * np.hypot(res.std_error, mc.std_error)
     assert res.diagnostics.trusted
     assert res.n_evaluations < mc.n_evaluations
+
+
+def test_single_angle_mirrors_complete_the_design_points(robot_3r):
+    """Table-2 pose b of the 3R (q2, q3 = 45, 30 deg), p_f ~ 9e-6: without the mirror starts
+    the search from seed 0 missed two of the five design points that carry probability
+    and IS came out 4% low (4 standard errors) yet trusted. Checked against the exact
+    conditional method (an independent estimator of the same p_f)."""
+    from pinclear.limit_state import clearance_limit_state
+
+    ls = clearance_limit_state(robot_3r.model, robot_3r.model.createData(),
+                               np.radians([0.0, 45.0, 30.0]), "ee")
+    exact = estimate(ls, "exact", target_cov=0.005, seed=3)
+    res = estimate(ls, "is", target_cov=0.01, seed=0)
+    betas = sorted(p.beta for p in res.design_points)
+    assert sum(b < betas[0] + 1.5 for b in betas) >= 5, betas  # 2 without the mirror starts
+    assert abs(res.p_f - exact.p_f) < 3.5 * np.hypot(res.std_error, exact.std_error), \
+        (res.p_f, exact.p_f)

@@ -204,7 +204,9 @@ def find_design_points(
     Starts, in order: the origin (the paper's single start), the failure-boundary
     point of the ray along ``+grad g(0)``; the boundary points of the ``n_starts`` random rays (out of
     ``8 n_starts``) that reach the surface soonest; any ``starts`` given; and the
-    mirror image ``-u*`` (its ray's boundary point) of each point found. A converged
+    mirror image ``-u*`` (its ray's boundary point) of each point found and, for the
+    points within ``SYMMETRY_BETA_MARGIN`` of the best, the single-angle mirrors of
+    :func:`_symmetry_starts` (clearance limit states only). A converged
     point that is a saddle of the distance (``1 + beta kappa_j < 0``) is left along
     its offending curvature direction, both ways, and dropped when that leads to a
     nearer point. Points closer than ``dedupe_distance * max(1, beta)`` are merged.
@@ -291,11 +293,44 @@ def find_design_points(
         s = _ray_start(ls, -u, r_max)
         if s is not None:
             queue.append(s)
+        if dp.beta <= min(p.beta for p in found) + SYMMETRY_BETA_MARGIN:
+            queue.extend(_symmetry_starts(ls, u, r_max))
     if not found:
         raise ReliabilityError(
             f"iHLRF did not converge from any of {n_failed} starts within max_iter={max_iter} "
             f"(tol={tol}); raise max_iter or tol")
     return tuple(sorted(found, key=lambda p: p.beta))
+
+
+#: Design points within this margin of the smallest beta found seed the single-angle
+#: mirror starts (``Phi(-beta)`` falls by ~1e-3 to 1e-4 over it at betas of 3-5).
+SYMMETRY_BETA_MARGIN = 2.0
+
+
+def _symmetry_starts(ls, u: np.ndarray, r_max: float) -> list[np.ndarray]:
+    """Starts at the single-angle mirrors of a design point ``u``.
+
+    For limit states that expose ``angle_indices`` (the clearance limit states), the
+    arm's near-symmetries pair the failure branches by a sign flip of one clearance
+    angle's normal, ``u_j -> -u_j``: the boundary point of the ray through each such
+    mirror (``|u_j| > 0.5``) is a start. At Table-2 pose b of the 3R the search from
+    the usual starts missed two of the five design points that carry probability in
+    one seed out of four (IS 4% low there); these starts find them. (The exact periodic
+    images ``u_j +- P_j`` were tried too: as many design points again, mostly beyond
+    beta + 4, at 3-4x the time.)
+    """
+    idx = getattr(getattr(ls, "inner", ls), "angle_indices", None)
+    if idx is None:
+        return []
+    out = []
+    for j in np.asarray(idx):
+        if abs(u[j]) > 0.5:
+            v = u.copy()
+            v[j] = -v[j]
+            s = _ray_start(ls, v, r_max)
+            if s is not None:
+                out.append(s)
+    return out
 
 
 def _tail_beyond(dim: int, r: float) -> float:
@@ -317,14 +352,20 @@ def _alphas(points) -> np.ndarray:
     return np.array(rows)
 
 
+#: Series system: a half-space whose own probability is below this fraction of the union
+#: so far is left out of the exact sum (its term is at most that; reported in the bounds).
+NEGLIGIBLE_TERM = 1e-5
+
+
 def series_system(betas, alphas) -> tuple[float, dict]:
     """``P(union_i {alpha_i . u > beta_i})`` for standard-normal ``u``.
 
     Exact (``1 - Phi_m(beta; R)``, ``R = alpha alpha^T``) for up to
     ``MAX_EXACT_UNION`` half-spaces, written as
     ``Phi(-beta_1) + sum_{i>1} P(Z_i > beta_i, Z_j <= beta_j for j < i)`` so small
-    probabilities keep their digits; beyond that, Ditlevsen's bounds, and the upper
-    bound is returned.
+    probabilities keep their digits (a term with ``Phi(-beta_i)`` below
+    ``NEGLIGIBLE_TERM`` times the sum so far is skipped and added to the upper bound);
+    beyond that, Ditlevsen's bounds, and the upper bound is returned.
 
     Args:
         betas: ``(m,)`` reliability indices.
@@ -351,18 +392,24 @@ def series_system(betas, alphas) -> tuple[float, dict]:
         sub = r[np.ix_(idx, idx)]
         val = multivariate_normal.cdf(upper, mean=np.zeros(len(idx)), cov=sub,
                                       lower_limit=lower, allow_singular=True,
-                                      abseps=max(1e-7 * single[0], 1e-300), releps=1e-4)
+                                      abseps=max(1e-6 * single[0], 1e-300), releps=1e-3)
         return float(max(val, 0.0))
 
     if m <= MAX_EXACT_UNION:
         p = float(single[0])
+        skipped = 0.0
         for i in range(1, m):
+            if single[i] <= NEGLIGIBLE_TERM * p:
+                # its term is at most Phi(-beta_i): negligible (and the m-dimensional
+                # normal integral is the expensive part); kept in the upper bound
+                skipped += float(single[i])
+                continue
             idx = [i, *range(i)]
             lower = np.array([b[i]] + [-np.inf] * i)
             upper = np.array([np.inf] + list(b[:i]))
             p += joint(idx, lower, upper)
         p = min(p, 1.0)
-        return p, {"method": "exact multivariate normal", "bounds": (p, p)}
+        return p, {"method": "exact multivariate normal", "bounds": (p, min(p + skipped, 1.0))}
     pij = np.zeros((m, m))
     for i in range(m):
         for j in range(i):
