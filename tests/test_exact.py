@@ -370,3 +370,35 @@ def test_target_not_reached_warns(robot_3r):
     res = conditional_exact(ls, target_cov=1e-4, max_angles=2048, importance="off")
     assert not res.diagnostics.trusted
     assert any("not reached" in w for w in res.diagnostics.warnings)
+
+
+def test_strata_store_finds_every_point_by_replicate_component_and_rank():
+    """The flat RQMC store: points appended in uneven batches are found again by
+    (replicate, component, rank), and the per-group means are the plain means."""
+    from pinclear.reliability.exact import _Strata
+
+    n_rep, n_comp = 3, 4
+    store = _Strata(n_rep, n_comp, 3)
+    ranks = np.zeros(n_comp, dtype=int)
+    for comps, adds in (([0, 1, 2, 3], [2, 1, 3, 1]), ([1, 3], [2, 4]), ([0, 2], [1, 1])):
+        rows = []
+        for k, d in zip(comps, adds, strict=True):
+            for r in range(n_rep):  # replicate-major within a component, as conditional_exact
+                for i in range(ranks[k], ranks[k] + d):
+                    rows.append((r, k, i))
+            ranks[k] += d
+        a = np.array(rows, dtype=float)
+        store.add(comps, adds, a, np.zeros(len(rows)), np.zeros(len(rows)))
+    np.testing.assert_array_equal(store.counts, ranks)
+    for r in range(n_rep):
+        for k in range(n_comp):
+            i = np.arange(ranks[k])
+            pos = store.positions(np.full(i.size, r), np.full(i.size, k), i)
+            np.testing.assert_array_equal(store.a[pos], np.column_stack([np.full(i.size, r),
+                                                                          np.full(i.size, k), i]))
+    values = np.random.default_rng(0).random(store.a.shape[0])
+    means = store.means(values)
+    for r in range(n_rep):
+        for k in range(n_comp):
+            sel = (store.a[:, 0] == r) & (store.a[:, 1] == k)
+            assert means[r, k] == pytest.approx(values[sel].mean(), rel=1e-12)
