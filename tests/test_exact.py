@@ -16,19 +16,8 @@ from pinclear.reliability import estimate
 from pinclear.reliability.exact import conditional_exact, conditional_log_pf
 from pinclear.reliability.gchisq import ball_exceedance
 from pinclear.reliability.mc import monte_carlo
-from pinclear.robots import load_robot
 
 Q_3R = np.array([0.3, -1.0, -1.2])
-
-
-@pytest.fixture(scope="module")
-def robot_3r():
-    return load_robot("paper_3r")
-
-
-@pytest.fixture(scope="module")
-def robot_ur5():
-    return load_robot("ur5")
 
 
 def _ls(robot, q, frame, **kw):
@@ -158,12 +147,11 @@ def test_conditional_law_repeats_with_the_angle_period(robot_3r, robot_ur5):
     assert np.all(np.isinf(ls0.angle_periods))
 
 
-def test_tight_target_honest_where_a_periodic_image_mode_is_small():
+def test_tight_target_honest_where_a_periodic_image_mode_is_small(robot_3r):
     """Pose (0, -90, 35) deg: a mode holding ~0.5% of p_f is the period-6 image of the
     main one in u_2; proposals that missed it were ~0.6% low at a claimed 0.1% (7 SE).
     With the images added, 8 seeds at 0.1% all sit within 4 SE of the quadrature."""
-    robot = load_robot("paper_3r")
-    ls = _ls(robot, np.radians([0.0, -90.0, 35.0]), "ee")
+    ls = _ls(robot_3r, np.radians([0.0, -90.0, 35.0]), "ee")
     ref = _tensor_trapezoid_pf(ls)
     for seed in range(1000, 1008):
         ex = conditional_exact(ls, target_cov=0.001, seed=seed)

@@ -191,8 +191,6 @@ class _Mixture:
         self.chols = np.linalg.cholesky(np.asarray(covs, float))  # (K, n, n)
         w = np.asarray(weights, float)
         self.weights = w / w.sum()  # includes the nominal component first
-        self.cum = np.cumsum(self.weights)
-        self.cum[-1] = 1.0
         inv = np.linalg.inv(self.chols)
         self.inv_chols = inv
         # log_density: y_k = inv_k (a - m_k) for all k by one product
