@@ -207,6 +207,7 @@ class ClearanceSpec:
             active=tuple(jc.active for jc in per_joint),
             actuated_names=tuple(actuated_names),
             sigma_q=np.full(len(actuated_names), self.sigma_q),
+            spec=self,
         )
 
     def to_dict(self) -> dict:
@@ -240,6 +241,8 @@ class ResolvedClearances:
         active: Per joint, actuated or not.
         actuated_names: Joints carrying actuator errors (after the clearance inputs).
         sigma_q: ``(n_a,)`` standard deviations of the actuator errors.
+        spec: The :class:`ClearanceSpec` these arrays were resolved from (None when
+            built by hand); results record it.
     """
 
     joint_names: tuple[str, ...]
@@ -248,6 +251,7 @@ class ResolvedClearances:
     active: tuple[bool, ...] = ()
     actuated_names: tuple[str, ...] = ()
     sigma_q: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    spec: ClearanceSpec | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_joints(self) -> int:

@@ -103,12 +103,12 @@ class ClearanceLimitState:
     """``g(u) = e_max - e_T(u)`` with exact derivatives.
 
     Attributes:
-        model: The linear error model at one pose.
+        error_model: The linear error model at one pose.
         e_max: Admissible error in [m] (translation) or [rad] (rotation).
         component: ``"translation"`` (``e_T = ||dp_t||``) or ``"rotation"``.
     """
 
-    model: LinearErrorModel
+    error_model: LinearErrorModel
     e_max: float = 1e-3
     component: str = "translation"
 
@@ -123,22 +123,27 @@ class ClearanceLimitState:
     @property
     def dim(self) -> int:
         """Dimension of ``u``."""
-        return self.model.dim
+        return self.error_model.dim
 
     @property
     def clearances(self) -> ResolvedClearances:
         """The resolved clearance parameters."""
-        return self.model.clearances
+        return self.error_model.clearances
+
+    @property
+    def clearance(self) -> ClearanceSpec | None:
+        """The clearance spec behind this limit state (recorded in every result)."""
+        return self.error_model.clearances.spec
 
     @property
     def rows(self) -> np.ndarray:
         """``(3, 6n)`` rows of the error map that ``e_T`` measures."""
-        return self.model.matrix[COMPONENTS[self.component]]
+        return self.error_model.matrix[COMPONENTS[self.component]]
 
     @property
     def actuator_rows(self) -> np.ndarray:
         """``(3, n_a)`` rows of the actuator map that ``e_T`` measures."""
-        return self.model.actuator_matrix[COMPONENTS[self.component]]
+        return self.error_model.actuator_matrix[COMPONENTS[self.component]]
 
     @property
     def angle_indices(self) -> np.ndarray:

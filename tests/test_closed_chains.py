@@ -46,14 +46,14 @@ def test_linearised_closure_matches_exact_reassembly_to_first_order(mech):
     data = mech.data()
     q = mech.q_reference
     cem = closure_error_model(mech, data, q, ClearanceSpec(sigma_q=1e-4))
-    res = cem.model.clearances
+    res = cem.error_model.clearances
     rng = np.random.default_rng(3)
     for _ in range(3):
         u = rng.standard_normal(res.dim)
         de, dqa = res.screws(u[None])[0], res.actuator_errors(u[None])[0]
         rel = []
         for s in (1.0, 0.1):
-            lin = cem.model.matrix @ (s * de).ravel() + cem.model.actuator_matrix @ (s * dqa)
+            lin = cem.error_model.matrix @ (s * de).ravel() + cem.error_model.actuator_matrix @ (s * dqa)
             ex = exact_closed_error(mech, q, s * de, s * dqa)
             rel.append(np.linalg.norm(lin - ex) / np.linalg.norm(ex))
         assert rel[0] < 0.05
@@ -160,7 +160,7 @@ def test_near_type2_singularity_pf_goes_to_one_without_nan():
         warnings.simplefilter("ignore", RuntimeWarning)
         ls, info = cli_limit_state("paper_5r", q_or_point=best[1])
     assert info["near_singular"]
-    assert np.all(np.isfinite(ls.model.matrix))
+    assert np.all(np.isfinite(ls.error_model.matrix))
     res = monte_carlo(ls, n_samples=20000, seed=2)
     assert res.p_f > 0.9
     far, info_far = cli_limit_state("paper_5r", q_or_point={"point": [0.0, 0.18]})

@@ -62,7 +62,7 @@ def test_actuator_errors_enter_the_conditional_covariance(robot_3r):
     spec = ClearanceSpec(sigma_q=2e-4)
     res = spec.resolve(["joint1", "joint2", "joint3"], actuated_names=["joint1", "joint2"])
     act = np.random.default_rng(0).standard_normal((6, 2)) * 0.5
-    model = LinearErrorModel(matrix=base.model.matrix, clearances=res, actuator_matrix=act)
+    model = LinearErrorModel(matrix=base.error_model.matrix, clearances=res, actuator_matrix=act)
     ls = ClearanceLimitState(model, e_max=1.1e-3)
     # the conditional covariance really contains the actuator part
     _, cov_with = ls.conditional_gaussian(np.zeros((1, 3)))

@@ -50,7 +50,7 @@ def test_counts_failures_by_the_definition(ls3r):
     c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
     de = np.stack([p[..., 1] * c, p[..., 1] * s, p[..., 0], p[..., 3] * c, p[..., 3] * s,
                    p[..., 4]], -1).reshape(len(u), -1)
-    dp_t = de @ ls3r.model.matrix[3:].T
+    dp_t = de @ ls3r.error_model.matrix[3:].T
     assert res.extras["failures"] == int(np.sum(np.linalg.norm(dp_t, axis=1) > 1e-3))
 
 

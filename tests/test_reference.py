@@ -386,7 +386,7 @@ def test_closure_5r_matches_numerical_reclosure():
             cols_mid.append((mp - mm) / (2 * h))
             cols_end2.append((ep - em) / (2 * h))
     M_mid, M_end2 = np.array(cols_mid).T, np.array(cols_end2).T
-    M_pin = ls.model.matrix
+    M_pin = ls.error_model.matrix
     assert M_pin.shape == (6, 30)
     # solver tolerance ~1e-15 / h plus O(h^2) -> 1e-8 on entries of order 1
     tol = 1e-7
@@ -401,7 +401,7 @@ def test_closure_5r_matches_numerical_reclosure():
     for nm in ("chain1_active", "chain2_active"):
         (mp, _), (mm, _) = platform_error(dq={nm: h}), platform_error(dq={nm: -h})
         A_mid.append((mp - mm) / (2 * h))
-    np.testing.assert_allclose(ls.model.actuator_matrix, np.array(A_mid).T, atol=tol)
+    np.testing.assert_allclose(ls.error_model.actuator_matrix, np.array(A_mid).T, atol=tol)
 
     # the public limit state: errors(u) for the paper's random model, against the
     # re-closed loop at screws scaled by t (central difference: O(t^2) relative)

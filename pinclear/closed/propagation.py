@@ -150,13 +150,13 @@ class ClosedErrorModel:
     """The closure-rule linear map at one assembled pose, plus what it saw.
 
     Attributes:
-        model: The :class:`LinearErrorModel` (all chains' screws, actuator map).
+        error_model: The :class:`LinearErrorModel` (all chains' screws, actuator map).
         q: Assembled configuration ``(nq,)``.
         singularity: Type I / II measures at ``q``.
         joints: The clearance joints, in standard-normal order.
     """
 
-    model: LinearErrorModel
+    error_model: LinearErrorModel
     q: np.ndarray = field(repr=False)
     singularity: SingularityInfo
     joints: tuple[ClearanceJoint, ...] = field(repr=False, default=())
@@ -226,7 +226,7 @@ def closure_error_model(
     if sing.near_type2:
         note += f" (near a type II singularity: sigma ratio {sing.type2:.2e})"
     lem = LinearErrorModel(matrix=matrix, clearances=res, actuator_matrix=act, note=note)
-    return ClosedErrorModel(model=lem, q=q.copy(), singularity=sing, joints=joints)
+    return ClosedErrorModel(error_model=lem, q=q.copy(), singularity=sing, joints=joints)
 
 
 # -- the paper's rule ------------------------------------------------------------------
@@ -350,7 +350,7 @@ def closed_limit_state(
         near = ls.near_singular
     else:
         cem = closure_error_model(mech, data, q, clearance, singular_tol=singular_tol)
-        ls = ClearanceLimitState(cem.model, e_max=e_max, component=component)
+        ls = ClearanceLimitState(cem.error_model, e_max=e_max, component=component)
         near = cem.near_singular
     if near:
         warnings.warn(
