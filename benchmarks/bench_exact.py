@@ -24,10 +24,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from pinclear.limit_state import clearance_limit_state
+from pinclear.mechanisms.serial import clearance_limit_state
 from pinclear.reliability.exact import conditional_exact
 from pinclear.reliability.mc import monte_carlo
-from pinclear.robots import load_robot
+from pinclear.mechanisms.robots import load_robot
 
 LEVELS = (1e-1, 1e-3, 1e-6, 1e-9)
 TARGET = 0.01

@@ -2,7 +2,7 @@
 
 Prints, measured in this run:
 
-* the batched float32 kernel (pinclear.batch) on 1000 poses x 1e5 samples (cold and
+* the batched float32 kernel (pinclear.reliability.batch) on 1000 poses x 1e5 samples (cold and
   with the sample features cached), and the float64 kernel on the same samples,
   with the number of failure counts that differ between float32 and float64;
 * the lead's ``monte_carlo_batch`` (float64, common random numbers);
@@ -22,13 +22,15 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from pinclear.batch import batch_failure_counts
-from pinclear.design import paper_3r_family, sweep
-from pinclear.indices import gri
-from pinclear.models import paper_3r_urdf
+from pinclear.reliability.batch import batch_failure_counts
+from pinclear.design import sweep
+from pinclear.paper.family import paper_3r_family
+from pinclear.workspace.indices import gri
+from pinclear.paper.models import paper_3r_urdf
 from pinclear.reliability import ReliabilityError, get_method
 from pinclear.reliability.mc import monte_carlo, monte_carlo_batch
-from pinclear.workspace import SerialMechanism, paper_3r_torus
+from pinclear.mechanisms.serial import SerialMechanism
+from pinclear.paper import paper_3r_torus
 
 
 def main() -> None:

@@ -34,7 +34,7 @@ def best_of(repeats, fn):
 
 def bench(name, frame, q, n, repeats, naive_n):
     robot = load_robot(name)
-    model, data = robot.model, robot.data()
+    model, data = robot.model, robot.data
     ls = clearance_limit_state(model, data, q, frame)
     nj = ls.clearances.n_joints
     joints = clearance_joints(model, frame)

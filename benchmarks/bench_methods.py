@@ -20,9 +20,9 @@ import time
 import numpy as np
 
 from pinclear.errors import ReliabilityError
-from pinclear.limit_state import clearance_limit_state
+from pinclear.mechanisms.serial import clearance_limit_state
 from pinclear.reliability import estimate
-from pinclear.robots import load_robot
+from pinclear.mechanisms.robots import load_robot
 
 POSES = {"1e-1": (-45.0, -90.0), "1e-3": (-90.0, 0.0), "1e-6": (-90.0, 35.0)}
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from pinclear import viz
 from pinclear.errors import VisualizationError
-from pinclear.robots import load_robot
+from pinclear.mechanisms.robots import load_robot
 
 ROOT = Path(__file__).resolve().parent.parent
 

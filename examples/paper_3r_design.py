@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pinclear.studies import paper_3r
+from pinclear.paper.studies import paper_3r
 
 
 def main() -> int:

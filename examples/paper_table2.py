@@ -29,9 +29,9 @@ import numpy as np
 import pinocchio as pin
 
 from pinclear.errors import ReliabilityError
-from pinclear.limit_state import clearance_limit_state
+from pinclear.mechanisms.serial import clearance_limit_state
 from pinclear.reliability import estimate
-from pinclear.robots import load_robot
+from pinclear.mechanisms.robots import load_robot
 
 #: (label, theta_1, theta_2, theta_3) in [deg], retracted to extended.
 POSES = [

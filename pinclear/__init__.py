@@ -7,7 +7,7 @@ Quick start::
 
     import pinclear
     robot = pinclear.load_robot("paper_3r")            # or "ur5", "panda", a URDF path
-    res = pinclear.failure_probability(robot.model, robot.data(), [0.3, -1.0, -1.2], "ee")
+    res = pinclear.failure_probability(robot.model, robot.data, [0.3, -1.0, -1.2], "ee")
     print(res.p_f, res.ci95)
 """
 
@@ -24,6 +24,7 @@ from .clearance import (
     load_clearance_toml,
     parse_clearance_toml,
 )
+
 from .design import SweepResult, sweep
 from .errors import (
     BadConfigurationError,
@@ -43,33 +44,35 @@ from .errors import (
     UrdfError,
     VisualizationError,
 )
-from .indices import GriResult, gci, gri, local_dexterity, workspace_gri
-from .limit_state import (
-    ClearanceLimitState,
-    LinearErrorModel,
+
+from .limit_state import ClearanceLimitState, LinearErrorModel
+from .mechanisms import Mechanism, Robot, is_closed_chain, load_mechanism, load_robot
+from .mechanisms.closed import ClosedChainMechanism
+from .mechanisms.dh import DHRow, dh_urdf
+from .mechanisms.serial import (
+    SerialMechanism,
+    clearance_joints,
     clearance_limit_state,
+    error_map,
+    exact_error,
+    exact_errors,
     serial_error_model,
 )
-from .models import DHRow, dh_urdf, paper_3r_urdf
-from .propagation import clearance_joints, error_map, exact_error, exact_errors
-from .reliability import (
-    DesignPoint,
-    Diagnostics,
-    ReliabilityResult,
-    available_methods,
-    estimate,
-)
+
+from .reliability import DesignPoint, Diagnostics, ReliabilityResult, available_methods, estimate
 from .reliability.mc import monte_carlo, monte_carlo_batch, pf_batch
-from .robots import Robot, load_robot
 from .workspace import (
     Box,
+    GriResult,
     JointBox,
     PointSet,
-    SerialMechanism,
     Sphere,
     TorusPart,
     Trajectory,
-    paper_3r_torus,
+    gci,
+    gri,
+    local_dexterity,
+    workspace_gri,
 )
 
 try:
@@ -85,6 +88,7 @@ __all__ = [
     "ClearanceSpec",
     "ClearanceSpecError",
     "ClosedChainError",
+    "ClosedChainMechanism",
     "DEFAULT_COV",
     "DHRow",
     "DesignPoint",
@@ -94,6 +98,7 @@ __all__ = [
     "JointBox",
     "JointClearance",
     "LinearErrorModel",
+    "Mechanism",
     "MechanismError",
     "NotSerialError",
     "OutputError",
@@ -126,13 +131,13 @@ __all__ = [
     "failure_probability",
     "gci",
     "gri",
+    "is_closed_chain",
     "load_clearance_toml",
+    "load_mechanism",
     "load_robot",
     "local_dexterity",
     "monte_carlo",
     "monte_carlo_batch",
-    "paper_3r_torus",
-    "paper_3r_urdf",
     "parse_clearance_toml",
     "pf_batch",
     "serial_error_model",

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from .clearance import ClearanceSpec
-from .limit_state import clearance_limit_state
+from .mechanisms.serial.mechanism import clearance_limit_state
 from .reliability import ReliabilityResult, estimate, get_method
 
 __all__ = ["failure_probability"]
@@ -43,7 +43,7 @@ def failure_probability(
     Example:
         >>> import pinocchio as pin, pinclear
         >>> robot = pinclear.load_robot("paper_3r")
-        >>> res = pinclear.failure_probability(robot.model, robot.data(), [0.3, -1.0, -1.2],
+        >>> res = pinclear.failure_probability(robot.model, robot.data, [0.3, -1.0, -1.2],
         ...                                    "ee", n_samples=20_000, seed=1)
         >>> 0.0 < res.p_f < 1.0
         True

@@ -6,7 +6,7 @@ each ``mean * (1 + cov * xi)`` with independent ``xi ~ N(0, 1)``, give the error
 
     de = [Bxy cos g, Bxy sin g, Bz, bxy cos g, bxy sin g, bz]
 
-expressed in the joint's clearance frame (see :mod:`pinclear.propagation`).
+expressed in the joint's clearance frame (see :mod:`pinclear.mechanisms.serial.propagation`).
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ then one per actuator error. The end-effector error is linear in the screws::
 
     dp(u) = M de(u) + A dq(u),    e_T(u) = || rows of dp ||
 
-with ``M`` from :func:`pinclear.propagation.error_map` (or a loop-closure map for
-parallel mechanisms). Values, exact gradients and exact Hessians follow from the chain
+with ``M`` from :func:`pinclear.mechanisms.serial.propagation.error_map` (or a loop-closure map
+for parallel mechanisms). Values, exact gradients and exact Hessians follow from the chain
 rule through the screw model (no finite-difference steps), and given the clearance
 angles the error is Gaussian (:meth:`ClearanceLimitState.conditional_gaussian`).
 """
@@ -16,24 +16,20 @@ angles the error is Gaussian (:meth:`ClearanceLimitState.conditional_gaussian`).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import pinocchio as pin
 
 from .clearance import ClearanceSpec, ResolvedClearances
 from .errors import InvalidParameterError
-from .propagation import clearance_joints, error_map, frame_id
 
 __all__ = [
     "COMPONENTS",
     "ClearanceLimitState",
     "LinearErrorModel",
+    "check_component",
     "check_e_max",
-    "clearance_limit_state",
-    "serial_error_model",
 ]
 
 #: Which rows of ``dp = [dp_r; dp_t]`` the performance function measures.
@@ -49,6 +45,13 @@ def check_e_max(e_max: float) -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise InvalidParameterError(f"e_max={e_max!r} must be a positive finite number [m or rad]")
     return value
+
+
+def check_component(component: str) -> str:
+    """Validate the measured error component (``"translation"`` or ``"rotation"``)."""
+    if component not in COMPONENTS:
+        raise InvalidParameterError(f"component={component!r} is not valid; valid: {sorted(COMPONENTS)}")
+    return component
 
 
 @dataclass(frozen=True)
@@ -114,10 +117,7 @@ class ClearanceLimitState:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "e_max", check_e_max(self.e_max))
-        if self.component not in COMPONENTS:
-            raise InvalidParameterError(
-                f"component={self.component!r} is not valid; valid: {sorted(COMPONENTS)}"
-            )
+        check_component(self.component)
 
     # -- structure -------------------------------------------------------------
     @property
@@ -349,56 +349,3 @@ class ClearanceLimitState:
         mean = np.concatenate([c, s], axis=1) @ mcs + mean0
         cov = (np.concatenate([c * c, s * s, c * s], axis=1) @ ccs).reshape(-1, 3, 3) + cov0
         return mean, cov
-
-
-def serial_error_model(
-    model: pin.Model,
-    data: pin.Data,
-    q: Sequence[float] | np.ndarray,
-    frame: str | int,
-    clearance: ClearanceSpec | None = None,
-    *,
-    include_prismatic: Sequence[str] | None = None,
-) -> LinearErrorModel:
-    """The :class:`LinearErrorModel` of a serial arm at configuration ``q``.
-
-    Args:
-        model: Pinocchio model (any tree; the chain supporting ``frame`` is used).
-        data: Its data (overwritten).
-        q: Configuration.
-        frame: End-effector frame name or index.
-        clearance: Clearance spec (default: the paper's values, CONVENTIONS 4).
-            Prismatic joints get a clearance only when the spec names them.
-        include_prismatic: Override which prismatic joints carry a clearance.
-    """
-    spec = clearance or ClearanceSpec()
-    include = tuple(spec.joints) if include_prismatic is None else tuple(include_prismatic)
-    fid = frame_id(model, frame)
-    joints = clearance_joints(model, fid, include=[n for n in include if model.existJointName(n)])
-    if not joints:
-        movable = [f.name for f in model.frames if f.parentJoint > 0][:8]
-        raise InvalidParameterError(
-            f'frame "{model.frames[fid].name}" has no joint with clearance between the base and '
-            f"it, so its error is zero; pick a frame after at least one revolute joint, e.g. "
-            f"{movable}"
-        )
-    matrix = error_map(model, data, q, fid, joints=joints)
-    res = spec.resolve([j.name for j in joints])
-    return LinearErrorModel(matrix=matrix, clearances=res,
-                            note=f"serial chain to frame {model.frames[fid].name!r}")
-
-
-def clearance_limit_state(
-    model: pin.Model,
-    data: pin.Data,
-    q: Sequence[float] | np.ndarray,
-    frame: str | int,
-    clearance: ClearanceSpec | None = None,
-    *,
-    e_max: float = 1e-3,
-    component: str = "translation",
-) -> ClearanceLimitState:
-    """The limit state of a serial arm at ``q`` (see :func:`serial_error_model`)."""
-    return ClearanceLimitState(
-        serial_error_model(model, data, q, frame, clearance), e_max=e_max, component=component
-    )

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinclear.robots import load_robot
+from pinclear.mechanisms.robots import load_robot
 
 
 @pytest.fixture(scope="session")

@@ -7,10 +7,11 @@ import math
 import pinocchio as pin
 
 import pinclear
+import pinclear.paper
 
 
 def test_failure_probability_takes_plain_pinocchio_objects():
-    model = pin.buildModelFromXML(pinclear.paper_3r_urdf())
+    model = pin.buildModelFromXML(pinclear.paper.paper_3r_urdf())
     data = model.createData()
     fid = model.getFrameId("ee")
     by_name = pinclear.failure_probability(model, data, [0.3, -1.0, -1.2], "ee",
@@ -26,28 +27,31 @@ def test_failure_probability_takes_plain_pinocchio_objects():
 
 
 def test_all_is_sorted_and_complete():
-    from pinclear import clearance, errors, limit_state, propagation
+    from pinclear import clearance, errors, limit_state
+    from pinclear.mechanisms.serial import propagation
 
     assert list(pinclear.__all__) == sorted(pinclear.__all__)
     for name in pinclear.__all__:
         assert hasattr(pinclear, name), name
     # every error class, and the core modules' entry points, are exported at the top
     for module in (errors, propagation):
-        missing = set(module.__all__) - set(pinclear.__all__) - {"ClearanceJoint",
+        missing = set(module.__all__) - set(pinclear.__all__) - {"ClearanceFrame",
                                                                   "configuration", "frame_id",
-                                                                  "perturbed_placements",
+                                                                  "perturbed_placements", "frame_position_jacobian",
                                                                   "to_paper_order"}
         assert not missing, (module.__name__, missing)
     for name in ("ClearanceSpec", "JointClearance", "load_clearance_toml"):
         assert name in clearance.__all__ and name in pinclear.__all__
-    for name in ("ClearanceLimitState", "clearance_limit_state"):
-        assert name in limit_state.__all__ and name in pinclear.__all__
+    from pinclear.mechanisms import serial
+
+    assert "ClearanceLimitState" in limit_state.__all__ and "ClearanceLimitState" in pinclear.__all__
+    assert "clearance_limit_state" in serial.__all__ and "clearance_limit_state" in pinclear.__all__
 
 
 def test_result_to_dict_is_json_ready():
     import json
 
-    model = pin.buildModelFromXML(pinclear.paper_3r_urdf())
+    model = pin.buildModelFromXML(pinclear.paper.paper_3r_urdf())
     res = pinclear.failure_probability(model, model.createData(), [0.3, -1.0, -1.2], "ee",
                                        n_samples=5000, seed=1)
     d = json.loads(json.dumps(res.to_dict()))

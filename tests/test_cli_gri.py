@@ -22,9 +22,10 @@ def test_gri_json_torus(capsys):
     # (float64), weighted mean; and the GCI as the weighted mean of 1/cond(J_t)
     import numpy as np
 
-    from pinclear import SerialMechanism, load_robot, paper_3r_torus
+    from pinclear import SerialMechanism, load_robot
+    from pinclear.paper import paper_3r_torus
     from pinclear.reliability.mc import monte_carlo
-    from pinclear.workspace.weights import positioning_jacobian
+    from pinclear.mechanisms.serial.propagation import frame_position_jacobian
 
     robot = load_robot("paper_3r")
     quad = paper_3r_torus(0.15, 0.10, n=(2, 4, 6)).quadrature()
@@ -34,7 +35,7 @@ def test_gri_json_torus(capsys):
     w = quad.weights / quad.weights.sum()
     se = np.sqrt(np.sum(w**2 * pf * (1 - pf) / 5000))  # float32 vs float64: a few flips at most
     assert abs(out["gri"] - float(w @ pf)) < 4.5 * se + 1e-12
-    dex = [1 / np.linalg.cond(positioning_jacobian(robot.model, robot.data(), q, "ee")) for q in qs]
+    dex = [1 / np.linalg.cond(frame_position_jacobian(robot.model, robot.data, q, "ee")) for q in qs]
     assert out["gci"] == pytest.approx(float(w @ np.array(dex)), rel=1e-9)
 
 

@@ -33,7 +33,7 @@ def test_cli_matches_the_library(capsys):
           "--cov", "0.2", "--e-max", "8e-4", "--json"])
     out = json.loads(capsys.readouterr().out)
     robot = pinclear.load_robot("paper_3r")
-    res = pinclear.failure_probability(robot.model, robot.data(), [0.3, -1.0, -1.2], "ee",
+    res = pinclear.failure_probability(robot.model, robot.data, [0.3, -1.0, -1.2], "ee",
                                        clearance=pinclear.ClearanceSpec().with_cov(0.2),
                                        e_max=8e-4, n_samples=10000, seed=3)
     assert out["p_f"] == res.p_f

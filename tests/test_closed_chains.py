@@ -10,31 +10,35 @@ import pinocchio as pin
 import pytest
 
 from pinclear.clearance import ClearanceSpec
-from pinclear.closed import (
+from pinclear.mechanisms.closed import (
     ClosedChain,
     Closure,
     assemble,
-    cli_limit_state,
+    closed_positioning_jacobian,
     closure_error_model,
     closure_jacobian,
     ee_position,
     exact_closed_error,
     from_pinocchio,
     inverse_kinematics,
-    is_closed_chain,
-    load_mechanism,
-    paper_5r,
-    paper_cpm,
+    load_closed_chain,
     paper_rule_limit_state,
     pinocchio_residuals,
-    positioning_jacobian,
 )
-from pinclear.closed.generators import paper_5r_ik, write_paper_files
+from pinclear.mechanisms import is_closed_chain, load_mechanism
+from pinclear.paper.mechanisms import paper_5r, paper_5r_ik, paper_cpm, write_paper_files
 from pinclear.errors import ClosedChainError, ReliabilityError, UnknownJointError
-from pinclear.propagation import error_map
+from pinclear.mechanisms.serial.propagation import error_map
 from pinclear.reliability.mc import monte_carlo
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def closed_pose_limit_state(name, values, **kw):
+    """``(limit_state, info)`` of a closed chain at ``values``, through the public API."""
+    mech = load_mechanism(name, **kw)
+    pose = mech.pose(values)
+    return mech.limit_state_at(pose.q), pose.info
 
 
 @pytest.fixture(scope="module", params=["5r", "cpm"])
@@ -63,7 +67,7 @@ def test_linearised_closure_matches_exact_reassembly_to_first_order(mech):
 def test_positioning_jacobian_matches_finite_differences(mech):
     data = mech.data()
     asm = assemble(mech, mech.q_reference[mech.active_q], data=data)
-    jac, _ = positioning_jacobian(mech, data, asm.q)
+    jac, _ = closed_positioning_jacobian(mech, data, asm.q)
     h = 1e-6
     fd = np.zeros_like(jac)
     for k in range(len(mech.active)):
@@ -84,7 +88,7 @@ def test_cpm_jacobian_is_identity_and_gci_is_one():
         p = mech.q_reference[mech.active_q] + rng.uniform(-0.01, 0.01, 3)
         asm = inverse_kinematics(mech, p, data=data)
         np.testing.assert_allclose(ee_position(mech, data, asm.q), p, atol=1e-12)
-        jac, _ = positioning_jacobian(mech, data, asm.q)
+        jac, _ = closed_positioning_jacobian(mech, data, asm.q)
         np.testing.assert_allclose(jac, np.eye(3), atol=1e-10)
         assert 1.0 / np.linalg.cond(jac) == pytest.approx(1.0, abs=1e-9)
 
@@ -129,8 +133,7 @@ def test_paper_rule_chain_map_is_the_serial_error_map():
 
 
 def test_paper_rule_runs_with_mc_and_form_refuses_it():
-    ls, info = cli_limit_state("paper_5r", q_or_point={"point": [0.0, 0.16]}, rule="paper",
-                               e_max=1e-4)
+    ls, info = closed_pose_limit_state("paper_5r", {"point": [0.0, 0.16]}, rule="paper", e_max=1e-4)
     res = monte_carlo(ls, n_samples=20000, seed=1)
     assert 0.0 <= res.p_f <= 1.0
     # Eq. 13 keeps the smallest component: never larger than any chain's error
@@ -153,17 +156,17 @@ def test_near_type2_singularity_pf_goes_to_one_without_nan():
     for y in ys:
         asm = inverse_kinematics(mech, [0.0, y], data=data, q0=q0)
         q0 = asm.q
-        _, ratio = positioning_jacobian(mech, data, asm.q)
+        _, ratio = closed_positioning_jacobian(mech, data, asm.q)
         if ratio < best[0]:
             best = (ratio, asm.q_active)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        ls, info = cli_limit_state("paper_5r", q_or_point=best[1])
+        ls, info = closed_pose_limit_state("paper_5r", best[1])
     assert info["near_singular"]
     assert np.all(np.isfinite(ls.error_model.matrix))
     res = monte_carlo(ls, n_samples=20000, seed=2)
     assert res.p_f > 0.9
-    far, info_far = cli_limit_state("paper_5r", q_or_point={"point": [0.0, 0.18]})
+    far, info_far = closed_pose_limit_state("paper_5r", {"point": [0.0, 0.18]})
     assert not info_far["near_singular"]
     assert monte_carlo(far, n_samples=20000, seed=2).p_f < 0.01
 
@@ -189,11 +192,11 @@ def test_sidecar_naming_unknown_joint_is_refused(tmp_path):
     side.write_text(side.read_text().replace('"chain1_active", "chain2_active"',
                                              '"chain1_active", "chain9_active"'))
     with pytest.raises(UnknownJointError, match="chain9_active"):
-        load_mechanism(tmp_path / "paper_5r.urdf")
+        load_closed_chain(tmp_path / "paper_5r.urdf")
     (tmp_path / "paper_cpm.mechanism.toml").unlink()
     assert not is_closed_chain(tmp_path / "paper_cpm.urdf")
     with pytest.raises(ClosedChainError, match="no mechanism sidecar"):
-        load_mechanism(tmp_path / "paper_cpm.urdf")
+        load_closed_chain(tmp_path / "paper_cpm.urdf")
 
 
 def test_generated_files_match_the_repository(tmp_path):
@@ -201,6 +204,6 @@ def test_generated_files_match_the_repository(tmp_path):
     for name in ("paper_5r.urdf", "paper_5r.mechanism.toml", "paper_cpm.urdf",
                  "paper_cpm.mechanism.toml"):
         assert (tmp_path / name).read_text() == (ROOT / "urdf" / name).read_text(), name
-    m = load_mechanism(ROOT / "urdf" / "paper_5r.urdf")
+    m = load_closed_chain(ROOT / "urdf" / "paper_5r.urdf")
     assert isinstance(m, ClosedChain) and m.closures[0] == Closure("chain1_P", "chain2_P", "frame", "loop_P")
     np.testing.assert_allclose(m.q_reference, paper_5r().q_reference, atol=1e-9)

@@ -15,7 +15,7 @@ import pytest
 def test_quick_study_writes_results(study, tmp_path):
     import importlib
 
-    mod = importlib.import_module(f"pinclear.studies.{study}")
+    mod = importlib.import_module(f"pinclear.paper.studies.{study}")
     args = argparse.Namespace(samples=2000, seed=0, method=None, quick=True, quiet=True)
     assert mod.run(tmp_path, args) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from pinclear.design import paper_3r_family, paper_3r_lengths, sweep
+from pinclear.design import sweep
+from pinclear.paper.family import paper_3r_family, paper_3r_lengths
 from pinclear.errors import InvalidParameterError
 
 

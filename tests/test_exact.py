@@ -11,7 +11,8 @@ from scipy.stats import norm
 
 from pinclear.clearance import ClearanceSpec
 from pinclear.errors import InvalidParameterError, ReliabilityError
-from pinclear.limit_state import ClearanceLimitState, LinearErrorModel, clearance_limit_state
+from pinclear.limit_state import ClearanceLimitState, LinearErrorModel
+from pinclear.mechanisms.serial import clearance_limit_state
 from pinclear.reliability import estimate
 from pinclear.reliability.exact import conditional_exact, conditional_log_pf
 from pinclear.reliability.gchisq import ball_exceedance

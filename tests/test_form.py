@@ -93,7 +93,7 @@ def test_non_finite_limit_state_is_an_error_not_nan():
 
 @pytest.fixture(scope="module")
 def ls_3r(robot_3r):
-    from pinclear.limit_state import clearance_limit_state
+    from pinclear.mechanisms.serial import clearance_limit_state
 
     return clearance_limit_state(robot_3r.model, robot_3r.model.createData(), np.zeros(3), "ee")
 

@@ -70,7 +70,7 @@ def test_bad_options():
 
 
 def test_3r_against_large_monte_carlo(robot_3r):
-    from pinclear.limit_state import clearance_limit_state
+    from pinclear.mechanisms.serial import clearance_limit_state
 
     ls = clearance_limit_state(robot_3r.model, robot_3r.model.createData(),
                                np.array([0.0, 0.3, -1.2]), "ee")
@@ -86,7 +86,7 @@ def test_single_angle_mirrors_complete_the_design_points(robot_3r):
     the search from seed 0 missed two of the five design points that carry probability
     and IS came out 4% low (4 standard errors) yet trusted. Checked against the exact
     conditional method (an independent estimator of the same p_f)."""
-    from pinclear.limit_state import clearance_limit_state
+    from pinclear.mechanisms.serial import clearance_limit_state
 
     ls = clearance_limit_state(robot_3r.model, robot_3r.model.createData(),
                                np.radians([0.0, 45.0, 30.0]), "ee")

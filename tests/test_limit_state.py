@@ -9,7 +9,8 @@ from conftest import random_q
 
 from pinclear.clearance import ClearanceSpec
 from pinclear.errors import InvalidParameterError
-from pinclear.limit_state import ClearanceLimitState, LinearErrorModel, clearance_limit_state
+from pinclear.limit_state import ClearanceLimitState, LinearErrorModel
+from pinclear.mechanisms.serial import clearance_limit_state
 
 
 @pytest.fixture(params=["translation", "rotation"])
@@ -18,7 +19,7 @@ def limit_states(request, arms):
     out = []
     for robot, frame in arms:
         q = random_q(robot.model, rng)
-        out.append(clearance_limit_state(robot.model, robot.data(), q, frame,
+        out.append(clearance_limit_state(robot.model, robot.data, q, frame,
                                          component=request.param))
     return out
 
@@ -47,7 +48,7 @@ def test_hessian_matches_differences_of_the_gradient(limit_states):
 
 
 def test_conditional_gaussian_matches_sample_moments(robot_3r):
-    ls = clearance_limit_state(robot_3r.model, robot_3r.data(), [0.3, -1.0, -1.2], "ee")
+    ls = clearance_limit_state(robot_3r.model, robot_3r.data, [0.3, -1.0, -1.2], "ee")
     rng = np.random.default_rng(2)
     angles = rng.standard_normal(3)
     mean, cov = ls.conditional_gaussian(angles[None])

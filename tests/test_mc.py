@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from pinclear.errors import InvalidParameterError, ReliabilityError
-from pinclear.limit_state import clearance_limit_state
-from pinclear.propagation import exact_errors
+from pinclear.mechanisms.serial import clearance_limit_state
+from pinclear.mechanisms.serial.propagation import exact_errors
 from pinclear.reliability.mc import monte_carlo, monte_carlo_batch
 
 Q = [0.3, -1.0, -1.2]
@@ -18,7 +18,7 @@ Q = [0.3, -1.0, -1.2]
 
 @pytest.fixture(scope="module")
 def ls3r(robot_3r):
-    return clearance_limit_state(robot_3r.model, robot_3r.data(), Q, "ee")
+    return clearance_limit_state(robot_3r.model, robot_3r.data, Q, "ee")
 
 
 def test_small_run_is_within_its_interval_of_a_much_larger_run(ls3r):
@@ -60,7 +60,7 @@ def test_linear_map_p_f_agrees_with_exact_kinematics(robot_3r, ls3r):
     n = 100_000
     u = np.random.default_rng(3).standard_normal((n, ls3r.dim))
     screws = ls3r.clearances.screws(u)
-    exact = exact_errors(robot_3r.model, robot_3r.data(), Q, "ee", screws)[:, 3:]
+    exact = exact_errors(robot_3r.model, robot_3r.data, Q, "ee", screws)[:, 3:]
     lin = ls3r.errors(u)
     f_exact = np.linalg.norm(exact, axis=1) > 1e-3
     f_lin = np.linalg.norm(lin, axis=1) > 1e-3
@@ -81,13 +81,13 @@ def test_target_cov_stops_when_reached(ls3r):
 
 
 def test_zero_failures_give_a_bound_not_a_claim(robot_3r):
-    ls = clearance_limit_state(robot_3r.model, robot_3r.data(), Q, "ee", e_max=1.0)
+    ls = clearance_limit_state(robot_3r.model, robot_3r.data, Q, "ee", e_max=1.0)
     res = monte_carlo(ls, n_samples=1000, seed=0)
     assert res.p_f == 0.0 and res.ci95[1] > 0.0 and not res.diagnostics.trusted
 
 
 def test_batch_equals_per_pose_with_the_same_numbers(robot_3r):
-    model, data = robot_3r.model, robot_3r.data()
+    model, data = robot_3r.model, robot_3r.data
     qs = [Q, [0.0, -0.5, 0.3], [1.0, 0.2, -0.8]]
     states = [clearance_limit_state(model, data, q, "ee") for q in qs]
     batch = monte_carlo_batch(states, n_samples=40_000, seed=4, chunk_size=3000)
@@ -96,7 +96,7 @@ def test_batch_equals_per_pose_with_the_same_numbers(robot_3r):
 
 
 def test_batch_rejects_mixed_models(robot_3r):
-    model, data = robot_3r.model, robot_3r.data()
+    model, data = robot_3r.model, robot_3r.data
     a = clearance_limit_state(model, data, Q, "ee")
     b = clearance_limit_state(model, data, Q, "ee", e_max=2e-3)
     with pytest.raises(ReliabilityError, match="one clearance model"):

@@ -10,7 +10,8 @@ import pinocchio as pin
 import pytest
 
 from pinclear.errors import InvalidParameterError
-from pinclear.models import DHRow, dh_urdf, paper_3r_rows, paper_3r_urdf
+from pinclear.mechanisms.dh import DHRow, dh_urdf
+from pinclear.paper.models import paper_3r_rows, paper_3r_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 

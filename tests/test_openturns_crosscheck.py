@@ -13,10 +13,10 @@ import pytest
 
 ot = pytest.importorskip("openturns")
 
-from pinclear.limit_state import clearance_limit_state  # noqa: E402
+from pinclear.mechanisms.serial import clearance_limit_state  # noqa: E402
 from pinclear.reliability.form import find_design_points, form  # noqa: E402
 from pinclear.reliability.sorm import sorm  # noqa: E402
-from pinclear.robots import load_robot  # noqa: E402
+from pinclear.mechanisms.robots import load_robot  # noqa: E402
 
 
 class Paraboloid:

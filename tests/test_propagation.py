@@ -12,7 +12,7 @@ from conftest import random_q
 
 from pinclear.clearance import ClearanceSpec
 from pinclear.errors import BadConfigurationError, UnknownFrameError, UnsupportedJointError
-from pinclear.propagation import (
+from pinclear.mechanisms.serial.propagation import (
     clearance_joints,
     configuration,
     error_map,
@@ -32,7 +32,7 @@ def test_linear_error_agrees_with_exact_to_first_order(arms):
     """Relative difference is O(|de|): scaling the screws by 1/10 divides it by ~10."""
     rng = np.random.default_rng(0)
     for robot, frame in arms:
-        model, data = robot.model, robot.data()
+        model, data = robot.model, robot.data
         for trial in range(3):
             q = random_q(model, rng)
             joints, screws = _screws(model, frame, 1, 10 + trial)
@@ -52,7 +52,7 @@ def test_error_map_is_the_derivative_of_the_exact_error(arms):
     rng = np.random.default_rng(1)
     h = 1e-7
     for robot, frame in arms:
-        model, data = robot.model, robot.data()
+        model, data = robot.model, robot.data
         q = random_q(model, rng)
         joints = clearance_joints(model, frame)
         m = error_map(model, data, q, frame, joints=joints)
@@ -85,7 +85,7 @@ def _adjoint_paper(t):
 
 def test_3r_error_map_matches_the_papers_eq_10_from_dh(robot_3r):
     """Eq. 10 written out with D-H matrices, adjoints and N, independent of Pinocchio."""
-    model, data = robot_3r.model, robot_3r.data()
+    model, data = robot_3r.model, robot_3r.data
     a2, d3, d4 = 0.15, 0.01, 0.10
     h = -math.pi / 2
     rng = np.random.default_rng(2)
@@ -110,7 +110,7 @@ def test_3r_error_map_matches_the_papers_eq_10_from_dh(robot_3r):
 def test_batched_exact_errors_equal_the_pinocchio_walk(arms):
     rng = np.random.default_rng(4)
     for robot, frame in arms:
-        model, data = robot.model, robot.data()
+        model, data = robot.model, robot.data
         q = random_q(model, rng)
         joints, screws = _screws(model, frame, 6, 5)
         screws *= 50.0  # large screws: exercise the non-linear part
@@ -122,7 +122,7 @@ def test_batched_exact_errors_equal_the_pinocchio_walk(arms):
 
 def test_clearance_frame_z_is_the_joint_axis(robot_ur5):
     """UR5 joints turn about y: the clearance frame's z must be the world joint axis."""
-    model, data = robot_ur5.model, robot_ur5.data()
+    model, data = robot_ur5.model, robot_ur5.data
     q = random_q(model, np.random.default_rng(6))
     pin.computeJointJacobians(model, data, q)
     for cj in clearance_joints(model, "tool0"):
@@ -170,7 +170,7 @@ def test_unsupported_joint_types_are_named():
 
 
 def test_bad_configuration_and_frame(robot_3r):
-    model, data = robot_3r.model, robot_3r.data()
+    model, data = robot_3r.model, robot_3r.data
     with pytest.raises(BadConfigurationError, match="needs 3"):
         error_map(model, data, [0.1, 0.2], "ee")
     with pytest.raises(BadConfigurationError, match="non-finite"):

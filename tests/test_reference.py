@@ -338,17 +338,11 @@ def test_pf_method_matches_reference(arms, method, name, q, component, e_max):
 # closed chain: the paper's 5R, "closure" rule, against a numerical re-closure
 # --------------------------------------------------------------------------------------
 def test_closure_5r_matches_numerical_reclosure():
-    closed = pytest.importorskip("pinclear.closed")
+    from pinclear import load_mechanism
 
-    ls, info = closed.cli_limit_state(
-        "paper_5r",
-        frame=None,
-        q_or_point=[1.9, 1.2],
-        clearance=None,
-        e_max=2e-4,
-        component="translation",
-        rule="closure",
-    )
+    mech = load_mechanism("paper_5r", e_max=2e-4, rule="closure")
+    pose = mech.pose([1.9, 1.2])
+    ls, info = mech.limit_state_at(pose.q), pose.info
     urdf = (Path(__file__).resolve().parent.parent / "urdf" / "paper_5r.urdf").read_text()
     c1 = ref.parse_urdf_chain(urdf, "chain1_P")
     c2 = ref.parse_urdf_chain(urdf, "chain2_P")

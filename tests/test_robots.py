@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from pinclear.errors import NotSerialError, UnknownJointError, UnknownRobotError, UrdfError
-from pinclear.robots import known_robot_names, load_robot
+from pinclear.mechanisms.robots import known_robot_names, load_robot
 
 
 def test_short_names_load_example_robot_data(robot_ur5, robot_panda):
@@ -52,7 +52,7 @@ def test_locking_an_unknown_joint_lists_valid_joints():
 
 
 def test_closed_chain_urdf_is_refused_by_the_serial_loader(tmp_path):
-    from pinclear.models import paper_3r_urdf
+    from pinclear.paper.models import paper_3r_urdf
 
     urdf = tmp_path / "loop.urdf"
     urdf.write_text(paper_3r_urdf())

@@ -10,10 +10,10 @@ from scipy import stats
 from scipy.special import log_ndtr
 
 from pinclear.errors import InvalidParameterError
-from pinclear.limit_state import clearance_limit_state
+from pinclear.mechanisms.serial import clearance_limit_state
 from pinclear.reliability.gchisq import log_ball_exceedance
 from pinclear.reliability.saddlepoint import log_ball_exceedance_spa
-from pinclear.robots import load_robot
+from pinclear.mechanisms.robots import load_robot
 
 
 def _rel(log_a, log_b):

@@ -32,7 +32,7 @@ VIRIDIS_1 = np.array([0xFD, 0xE7, 0x25]) / 255.0
 
 @pytest.fixture(scope="module")
 def r3():
-    from pinclear.robots import load_robot
+    from pinclear.mechanisms.robots import load_robot
 
     return load_robot("paper_3r")
 
@@ -144,7 +144,7 @@ def _mdh(alpha, a, theta, d):
 
 
 def _ee_3r(q, a2=0.15, d3=0.01, d4=0.10):
-    """Craig's modified D-H by hand (paper Table 1), independent of pinclear.models."""
+    """Craig's modified D-H by hand (paper Table 1), independent of pinclear.mechanisms.dh."""
     h = -math.pi / 2
     T = _mdh(0, 0, q[0], 0) @ _mdh(h, 0, q[1], 0) @ _mdh(0, a2, q[2], d3) @ _mdh(h, 0, 0, d4)
     return T[:3, 3]
@@ -279,7 +279,7 @@ def test_link_geometry_follows_kinematics(r3):
 
 
 def test_ur5_meshes_are_recorded():
-    from pinclear.robots import load_robot
+    from pinclear.mechanisms.robots import load_robot
 
     robot = load_robot("ur5")
     gm = robot.visual_model()

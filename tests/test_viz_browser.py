@@ -70,7 +70,7 @@ def _mask(img: np.ndarray, color: np.ndarray, tol: float = 0.12) -> np.ndarray:
 
 
 def test_static_page_cloud_colours_match_values(tmp_path):
-    from pinclear.robots import load_robot
+    from pinclear.mechanisms.robots import load_robot
     from pinclear.viz import ViewerScene
 
     robot = load_robot("paper_3r")
@@ -122,7 +122,7 @@ def test_static_page_cloud_colours_match_values(tmp_path):
 
 def test_ur5_meshes_render(tmp_path):
     """The UR5's example-robot-data meshes load (package:// resolved) and are drawn."""
-    from pinclear.robots import load_robot
+    from pinclear.mechanisms.robots import load_robot
     from pinclear.viz import ViewerScene
 
     robot = load_robot("ur5")

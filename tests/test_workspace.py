@@ -7,19 +7,17 @@ import pinocchio as pin
 import pytest
 
 from pinclear.errors import BadRegionError
-from pinclear.models import paper_3r_urdf
+from pinclear.paper.models import paper_3r_urdf
+from pinclear.mechanisms.serial import SerialMechanism, solve_positions
+from pinclear.paper import paper_3r_torus, paper_3r_torus_parameters
 from pinclear.workspace import (
     Box,
     JointBox,
     PointSet,
-    SerialMechanism,
     Sphere,
     TorusPart,
     Trajectory,
-    paper_3r_torus,
-    paper_3r_torus_parameters,
     rule_1d,
-    solve_positions,
     volume_factor,
 )
 
@@ -158,7 +156,7 @@ def test_ik_reaches_points_and_reports_failures(arm):
 
 
 def test_mechanism_limit_state_equals_builder(arm):
-    from pinclear.limit_state import clearance_limit_state
+    from pinclear.mechanisms.serial import clearance_limit_state
 
     model, data = arm
     mech = SerialMechanism(model, "ee", e_max=5e-4)

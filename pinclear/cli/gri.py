@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BadRegionError, InvalidParameterError
+from ..mechanisms import load_mechanism
 from .common import (
     add_clearance_args,
     add_output_args,
@@ -75,7 +76,8 @@ def _counts(value, what: str):
 
 def region_from_table(table: dict, *, source: str = "[region]"):
     """Build a region from a TOML table (or the equivalent CLI options)."""
-    from ..workspace import Box, JointBox, PointSet, Sphere, TorusPart, paper_3r_torus
+    from ..paper.torus import paper_3r_torus
+    from ..workspace import Box, JointBox, PointSet, Sphere, TorusPart
 
     kind = table.get("type")
     if kind not in REGION_TYPES:
@@ -274,54 +276,20 @@ def settings(args, study: dict | None) -> dict:
 
 
 def mechanism_from(settings_: dict, args, study: dict | None):
-    """The mechanism the options describe: a serial arm, or a closed chain."""
-    from ..robots import load_robot
-    from ..workspace import SerialMechanism
-
+    """``(mechanism, clearance spec)`` the options describe: a serial arm or a closed chain."""
     if not settings_["robot"]:
         raise InvalidParameterError("no robot given: pass ROBOT or set robot in the study file")
-    from .. import closed
-
-    if "rule" in (study or {}) and not closed.is_closed_chain(settings_["robot"]):
-        raise InvalidParameterError("rule applies to closed chains only; remove it from the study")
-    if closed.is_closed_chain(settings_["robot"]):
-        return _closed_mechanism(settings_, args, study)
-    robot = load_robot(settings_["robot"])
-    frame = settings_["frame"] or robot.default_frame
-    if frame is None:
-        raise InvalidParameterError(f'robot "{robot.name}" has no default frame; pass --frame')
     study = study or {}
     spec = clearance_from_study(args, study)
-    e_max, component = option(args, "e_max", study), option(args, "component", study)
-    return robot, SerialMechanism(robot.model, frame, clearance=spec, e_max=e_max,
-                                  component=component, name=robot.name), spec
-
-
-def _closed_mechanism(settings_: dict, args, study: dict | None):
-    """A closed chain (paper_5r, paper_cpm, a URDF with a sidecar) as a GRI mechanism."""
-    from dataclasses import replace
-
-    from ..closed import load_mechanism
-    from ..closed.gri import ClosedChainMechanism
-    from ..errors import UnknownFrameError
-
-    mech = load_mechanism(settings_["robot"])
-    frame = settings_["frame"]
-    if frame is not None and frame != mech.ee_frame:
-        if not mech.model.existFrame(frame):
-            raise UnknownFrameError(frame, [f.name for f in mech.model.frames])
-        mech = replace(mech, ee_frame=frame)
-    study = study or {}
-    spec = clearance_from_study(args, study)
-    e_max, component = option(args, "e_max", study), option(args, "component", study)
-    rule = option(args, "rule", study)
-    adapter = ClosedChainMechanism(mech, clearance=spec, e_max=e_max, component=component,
-                                   rule=rule, name=mech.name)
-    return adapter, adapter, spec
+    rule = getattr(args, "rule", None) or study.get("rule")
+    mech = load_mechanism(settings_["robot"], frame=settings_["frame"], clearance=spec,
+                          e_max=option(args, "e_max", study),
+                          component=option(args, "component", study), rule=rule)
+    return mech, spec
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..indices import workspace_gri
+    from ..workspace.indices import workspace_gri
 
     study = load_study(args.study) if args.study else None
     region = _cli_region(args)
@@ -334,7 +302,7 @@ def run(args: argparse.Namespace) -> int:
             table["n"] = args.n
         region = region_from_table(table)
     s = settings(args, study)
-    robot, mech, spec = mechanism_from(s, args, study)
+    mech, spec = mechanism_from(s, args, study)
     bar = None
     if progress_enabled(args):
         from tqdm import tqdm
@@ -352,12 +320,12 @@ def run(args: argparse.Namespace) -> int:
     if bar is not None:
         bar.close()
     if args.json:
-        out = {"robot": robot.name, "frame": mech.frame, **result.to_dict(arrays=args.arrays),
+        out = {"robot": mech.name, "frame": mech.frame, **result.to_dict(arrays=args.arrays),
                "clearance": spec.to_dict()}
         print_json(out)
         return 0
     se = "n/a" if result.std_error is None else f"{result.std_error:.3g}"
-    print(f"robot {robot.name}, frame {mech.frame}, region: {result.label}")
+    print(f"robot {mech.name}, frame {mech.frame}, region: {result.label}")
     print(f"GRI = {result.gri:.6g} +- {se} ({result.method}, {result.n_points} points, "
           f"{result.n_samples} samples/pose, e_max = {result.e_max:g})")
     print(f"  sampling error {result.sampling_std_error} ({result.sampling_error_kind}), "
@@ -368,7 +336,4 @@ def run(args: argparse.Namespace) -> int:
         print(f"region volume {result.volume:.6g}, quadrature weight sum {result.weight_sum:.6g}")
     for w in result.warnings:
         print(f"warning: {w}")
-    if getattr(mech, "n_near_singular", 0):
-        print(f"warning: {mech.n_near_singular} points are near a type II singularity "
-              "(errors amplified without bound there)")
     return 0

@@ -1,6 +1,6 @@
 """``pinclear paper 3r|5r|cpm --out DIR``: the paper's studies, figures and CSVs.
 
-Each study lives in :mod:`pinclear.studies` as a module with ``run(out_dir, args)``.
+Each study lives in :mod:`pinclear.paper.studies` as a module with ``run(out_dir, args)``.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
             f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}')
     name = STUDIES[args.study]
     try:
-        mod = importlib.import_module(f"pinclear.studies.{name}")
+        mod = importlib.import_module(f"pinclear.paper.studies.{name}")
     except ModuleNotFoundError as exc:
         if exc.name and exc.name.startswith("pinclear"):
             raise PinclearError(f'the "{args.study}" study is not available in this build') from None

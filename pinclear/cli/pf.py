@@ -6,7 +6,8 @@ import argparse
 import inspect
 import math
 
-from ..errors import InvalidParameterError, UnknownFrameError
+from ..errors import InvalidParameterError
+from ..mechanisms import load_mechanism
 from ..reliability import METHODS, ReliabilityResult, get_method
 from .common import (
     add_clearance_args,
@@ -43,36 +44,20 @@ def add_parser(sub) -> None:
                        help="sample until the estimate's coefficient of variation is at most this")
     p.add_argument("--max-samples", type=int, default=None, help="cap for --target-cov runs")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--rule", choices=["closure", "paper"], default="closure",
-                   help="closed chains only: error propagation rule (CONVENTIONS 6)")
+    p.add_argument("--rule", choices=["closure", "paper"], default=None,
+                   help="closed chains only: error propagation rule (CONVENTIONS 6; default closure)")
     add_output_args(p)
     p.set_defaults(run=run)
 
 
 def _limit_state(args: argparse.Namespace, spec):
-    """Build the limit state for a serial arm or (if pinclear.closed says so) a closed chain."""
+    """The limit state at the pose the options describe (serial arm or closed chain)."""
     q = parse_floats(args.q, "--q")
-    try:
-        from .. import closed
-    except ImportError:
-        closed = None
-    is_closed = getattr(closed, "is_closed_chain", None)
-    if is_closed is not None and is_closed(args.target):
-        ls, info = closed.cli_limit_state(
-            args.target, frame=args.frame, q_or_point=q, clearance=spec,
-            e_max=option(args, "e_max"), component=option(args, "component"), rule=args.rule,
-        )
-        return ls, dict(info), q
-    from ..limit_state import clearance_limit_state
-    from ..robots import load_robot
-
-    robot = load_robot(args.target)
-    frame = args.frame or robot.default_frame
-    if frame is None:
-        raise UnknownFrameError("(none given)", [f.name for f in robot.model.frames])
-    ls = clearance_limit_state(robot.model, robot.model.createData(), q, frame, spec,
-                               e_max=option(args, "e_max"), component=option(args, "component"))
-    return ls, {"robot": robot.name, "frame": frame}, q
+    mech = load_mechanism(args.target, frame=args.frame, clearance=spec,
+                          e_max=option(args, "e_max"), component=option(args, "component"),
+                          rule=args.rule)
+    pose = mech.pose(q)
+    return mech.limit_state_at(pose.q), dict(pose.info), q
 
 
 #: CLI flag -> the option name each method takes for it (None: not applicable).

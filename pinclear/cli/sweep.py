@@ -72,7 +72,8 @@ def _values(table: dict) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..design import paper_3r_family, sweep
+    from ..design import sweep
+    from ..paper.family import paper_3r_family
 
     study = load_study(args.study)
     table = study.get("sweep")

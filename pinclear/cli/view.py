@@ -156,7 +156,7 @@ def run(args) -> int:
 
 def _run(args) -> int:
     from .. import viz
-    from ..robots import load_robot
+    from ..mechanisms.robots import load_robot
 
     _check_args(args)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))

@@ -233,7 +233,7 @@ def pf_batch(
         ``(P,)`` failure probabilities.
     """
     from ..clearance import ClearanceSpec
-    from ..limit_state import clearance_limit_state
+    from ..mechanisms.serial import clearance_limit_state
 
     spec = clearance or ClearanceSpec()
     if cov is not None:

@@ -1,43 +1,31 @@
-"""Workspace regions, quadrature weights, inverse kinematics and mechanisms for GRI."""
+"""Workspace regions, quadrature, volume weights and the global indices (dexterity, GCI, GRI)."""
 
 from __future__ import annotations
 
-from .ik import IkOptions, IkResult, solve_positions
-from .mechanism import Mechanism, SerialMechanism
-from .quadrature import Rule1D, rule_1d
-from .regions import (
-    Box,
-    JointBox,
-    PointSet,
-    Quadrature,
-    Region,
-    Sphere,
-    TorusPart,
-    Trajectory,
-    paper_3r_torus,
-    paper_3r_torus_parameters,
-)
-from .weights import joint_space_weights, positioning_jacobian, volume_factor
+from .indices import GriResult, dexterity, gci, gri, local_dexterity, weighted_average, workspace_gri
+from .quadrature import QUADRATURE_RULES, Rule1D, rule_1d
+from .regions import Box, JointBox, PointSet, Quadrature, Region, Sphere, TorusPart, Trajectory
+from .weights import joint_space_weights, volume_factor
 
 __all__ = [
+    "QUADRATURE_RULES",
     "Box",
-    "IkOptions",
-    "IkResult",
+    "GriResult",
     "JointBox",
-    "Mechanism",
     "PointSet",
     "Quadrature",
     "Region",
     "Rule1D",
-    "SerialMechanism",
     "Sphere",
     "TorusPart",
     "Trajectory",
+    "dexterity",
+    "gci",
+    "gri",
     "joint_space_weights",
-    "paper_3r_torus",
-    "paper_3r_torus_parameters",
-    "positioning_jacobian",
+    "local_dexterity",
     "rule_1d",
-    "solve_positions",
     "volume_factor",
+    "weighted_average",
+    "workspace_gri",
 ]

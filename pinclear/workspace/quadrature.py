@@ -15,11 +15,11 @@ import numpy as np
 
 from ..errors import BadRegionError
 
-__all__ = ["RULES", "Rule1D", "rule_1d"]
+__all__ = ["QUADRATURE_RULES", "Rule1D", "rule_1d"]
 
 #: Names of the 1-D rules: Gauss-Legendre, midpoint (uniform cells), and the
 #: trapezoid rule on a full period (exact for trigonometric polynomials).
-RULES = ("gauss", "midpoint", "periodic")
+QUADRATURE_RULES = ("gauss", "midpoint", "periodic")
 
 
 @dataclass(frozen=True)
@@ -62,8 +62,8 @@ def rule_1d(kind: str, n: int, a: float, b: float) -> Rule1D:
     Raises:
         BadRegionError: unknown kind, ``n < 1`` or an empty interval.
     """
-    if kind not in RULES:
-        raise BadRegionError(f"quadrature rule {kind!r} is not valid; valid rules: {list(RULES)}")
+    if kind not in QUADRATURE_RULES:
+        raise BadRegionError(f"quadrature rule {kind!r} is not valid; valid rules: {list(QUADRATURE_RULES)}")
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise BadRegionError(f"a quadrature rule needs n >= 1 nodes; got n={n!r}")
     if not (math.isfinite(a) and math.isfinite(b) and b > a):

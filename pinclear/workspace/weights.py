@@ -1,24 +1,13 @@
-"""Positioning Jacobians and the joint-to-task volume factor (CONVENTIONS section 7)."""
+"""The joint-to-task volume factor of joint-space samples (CONVENTIONS section 7)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 
-from ..propagation import configuration, frame_id
+from ..mechanisms.serial.propagation import configuration, frame_id
 
-__all__ = ["joint_space_weights", "positioning_jacobian", "volume_factor"]
-
-
-def positioning_jacobian(model: pin.Model, data: pin.Data, q, frame) -> np.ndarray:
-    """The ``(3, nv)`` positioning Jacobian of ``frame`` at ``q``.
-
-    Rows 0:3 of ``computeFrameJacobian(..., LOCAL_WORLD_ALIGNED)``: the velocity of
-    the frame origin in base axes [m/rad or m/m].
-    """
-    fid = frame_id(model, frame)
-    qq = configuration(model, q)
-    return pin.computeFrameJacobian(model, data, qq, fid, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
+__all__ = ["joint_space_weights", "volume_factor"]
 
 
 def volume_factor(jacobian: np.ndarray) -> float:

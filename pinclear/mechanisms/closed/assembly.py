@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..errors import BadConfigurationError, ClosedChainError
+from ...errors import BadConfigurationError, ClosedChainError
 from .linalg import clamped_pinv, numerical_rank
-from .mechanism import ClosedChain
+from .chain import ClosedChain
 
 __all__ = [
     "Assembly",
@@ -34,7 +34,7 @@ __all__ = [
     "generic_passive_rank",
     "inverse_kinematics",
     "pinocchio_residuals",
-    "positioning_jacobian",
+    "closed_positioning_jacobian",
 ]
 
 #: Closure tolerance: residual norm [m, rad] below which a loop counts as closed.
@@ -283,7 +283,7 @@ def generic_passive_rank(mech: ClosedChain) -> int:
     return numerical_rank(c[:, mech.passive_v])
 
 
-def positioning_jacobian(
+def closed_positioning_jacobian(
     mech: ClosedChain,
     data: pin.Data,
     q: np.ndarray,

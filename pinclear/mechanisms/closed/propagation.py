@@ -10,7 +10,7 @@ frame ``f`` of the tree moves by ``d_f = J_f dq + D_f de`` (``D_f`` the serial e
 of the joints supporting ``f``). Closure ``k`` between frames ``f1``, ``f2`` requires
 ``S_k (d_f1 - d_f2) = 0``; stacked: ``C_a dq_a + C_p dq_p + K de = r``. The passive
 joints take the least-squares solution ``dq_p = -C_p^+ (C_a dq_a + K de)`` (rows
-weighted to metres, clamped pseudo-inverse, see :mod:`pinclear.closed.linalg`); what
+weighted to metres, clamped pseudo-inverse, see :mod:`pinclear.mechanisms.closed.linalg`); what
 they cannot absorb, ``r``, is the mismatch an overconstrained loop (a planar loop out
 of its plane, the CPM's rotations) leaves between the chains. The platform takes the
 least-squares compromise between the chains' claims: ``dp = d_ee + sum_k s_k r_k /
@@ -42,11 +42,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..clearance import ClearanceSpec, ResolvedClearances
-from ..errors import ClosedChainError, InvalidParameterError
-from ..limit_state import COMPONENTS, ClearanceLimitState, LinearErrorModel, check_e_max
-from ..propagation import (
-    ClearanceJoint,
+from ...clearance import ClearanceSpec, ResolvedClearances
+from ...errors import ClosedChainError, InvalidParameterError
+from ...limit_state import COMPONENTS, ClearanceLimitState, LinearErrorModel, check_e_max
+from ..serial.propagation import (
+    ClearanceFrame,
     clearance_joints,
     perturbed_placements,
     to_paper_order,
@@ -58,14 +58,14 @@ from .assembly import (
     closure_weights,
     frame_jacobian,
     generic_passive_rank,
-    positioning_jacobian,
+    closed_positioning_jacobian,
 )
 from .linalg import clamped_pinv
-from .mechanism import ClosedChain
+from .chain import ClosedChain
 from .singularity import DEFAULT_SINGULAR_TOL, SingularityInfo, singularity_info
 
 __all__ = [
-    "RULES",
+    "PROPAGATION_RULES",
     "ClosedErrorModel",
     "PaperRuleLimitState",
     "closed_clearance_joints",
@@ -76,17 +76,17 @@ __all__ = [
 ]
 
 #: Propagation rules for parallel mechanisms (CONVENTIONS section 6).
-RULES = ("closure", "paper")
+PROPAGATION_RULES = ("closure", "paper")
 
 
 def closed_clearance_joints(mech: ClosedChain, clearance: ClearanceSpec | None = None
-                            ) -> tuple[ClearanceJoint, ...]:
+                            ) -> tuple[ClearanceFrame, ...]:
     """Clearance joints of all chains in model order (revolute joints; prismatic ones
     only when the clearance spec names them)."""
     spec = clearance or ClearanceSpec()
     model = mech.model
     include = [n for n in spec.joints if model.existJointName(n)]
-    found: dict[int, ClearanceJoint] = {}
+    found: dict[int, ClearanceFrame] = {}
     ends = list(mech.chain_ends) + [mech.ee_frame]
     ends += [fr for c in mech.closures for fr in (c.frame1, c.frame2)]
     for fr in ends:
@@ -159,7 +159,7 @@ class ClosedErrorModel:
     error_model: LinearErrorModel
     q: np.ndarray = field(repr=False)
     singularity: SingularityInfo
-    joints: tuple[ClearanceJoint, ...] = field(repr=False, default=())
+    joints: tuple[ClearanceFrame, ...] = field(repr=False, default=())
 
     @property
     def near_singular(self) -> bool:
@@ -181,7 +181,7 @@ def closure_error_model(
     Args:
         mech: The mechanism.
         data: Scratch data (overwritten).
-        q: Assembled configuration (see :func:`pinclear.closed.assemble`).
+        q: Assembled configuration (see :func:`pinclear.mechanisms.closed.assemble`).
         clearance: Clearance spec (default: the paper's; passive joints get
             ``beta_z = 0``, actuators ``N(0, sigma_q^2)``).
         singular_tol: Threshold of the near-singular flag.
@@ -199,7 +199,7 @@ def closure_error_model(
         if gap > 1e-7:
             raise ClosedChainError(
                 f"configuration does not close the loops of \"{mech.name}\" (residual {gap:.3g}); "
-                "assemble it first with pinclear.closed.assemble or inverse_kinematics"
+                "assemble it first with pinclear.mechanisms.closed.assemble or inverse_kinematics"
             )
     wts = closure_weights(mech)[:, None]
     c = closure_jacobian(mech, data) * wts
@@ -315,7 +315,7 @@ def paper_rule_limit_state(
     for fr in mech.chain_ends:
         fid = mech.model.getFrameId(fr)
         maps.append(to_paper_order(_screw_map(mech, data, fid, joints, at=p_ee)))
-    jac, _ = positioning_jacobian(mech, data, q)
+    jac, _ = closed_positioning_jacobian(mech, data, q)
     w = np.zeros((6, len(mech.task)))
     for row, t in enumerate(mech.task):
         w[3 + t, row] = 1.0
@@ -342,8 +342,8 @@ def closed_limit_state(
     methods apply) or a :class:`PaperRuleLimitState` for ``"paper"`` (``mc`` only).
     Near a type II singularity a ``RuntimeWarning`` is issued; the map stays finite.
     """
-    if rule not in RULES:
-        raise InvalidParameterError(f'rule="{rule}" is not a propagation rule; valid: {list(RULES)}')
+    if rule not in PROPAGATION_RULES:
+        raise InvalidParameterError(f'rule="{rule}" is not a propagation rule; valid: {list(PROPAGATION_RULES)}')
     if rule == "paper":
         ls = paper_rule_limit_state(mech, data, q, clearance, e_max=e_max, component=component,
                                     singular_tol=singular_tol)

@@ -1,7 +1,7 @@
 """Type I and type II singularities of closed chains (Gosselin-Angeles).
 
 With the passive constraint Jacobian ``C_p`` (rows weighted to metres, see
-:func:`pinclear.closed.assembly.closure_weights`) and the end-effector task Jacobian:
+:func:`pinclear.mechanisms.closed.assembly.closure_weights`) and the end-effector task Jacobian:
 
 * **type II** (direct-kinematics, "parallel") singularity: ``C_p`` loses rank, so the
   passive joints (and the platform) can move with the actuators locked, and errors
@@ -30,7 +30,7 @@ from .assembly import (
     generic_passive_rank,
 )
 from .linalg import numerical_rank
-from .mechanism import ClosedChain
+from .chain import ClosedChain
 
 __all__ = ["DEFAULT_SINGULAR_TOL", "SingularityInfo", "singularity_info"]
 

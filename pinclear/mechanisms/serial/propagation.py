@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .errors import (
+from ...errors import (
     BadConfigurationError,
     UnknownFrameError,
     UnknownJointError,
@@ -33,13 +33,14 @@ from .errors import (
 )
 
 __all__ = [
-    "ClearanceJoint",
+    "ClearanceFrame",
     "clearance_joints",
     "configuration",
     "error_map",
     "exact_error",
     "exact_errors",
     "frame_id",
+    "frame_position_jacobian",
     "perturbed_placements",
     "to_paper_order",
 ]
@@ -70,7 +71,7 @@ def to_paper_order(matrix_or_vector: np.ndarray, *, rows: bool = True, cols: boo
 
 
 @dataclass(frozen=True)
-class ClearanceJoint:
+class ClearanceFrame:
     """A joint that carries a clearance screw.
 
     Attributes:
@@ -164,7 +165,7 @@ def clearance_joints(
     frame: str | int,
     *,
     include: Sequence[str] = (),
-) -> tuple[ClearanceJoint, ...]:
+) -> tuple[ClearanceFrame, ...]:
     """Joints between the base and ``frame`` that carry a clearance screw.
 
     Revolute joints always do; prismatic joints only when named in ``include``
@@ -191,7 +192,7 @@ def clearance_joints(
         if kind == "prismatic" and names[jid] not in include:
             continue
         out.append(
-            ClearanceJoint(
+            ClearanceFrame(
                 joint_id=jid, name=names[jid], kind=kind, axis=axis,
                 align=pin.SE3(_minimal_rotation(axis), np.zeros(3)),
             )
@@ -246,7 +247,18 @@ def configuration(model: pin.Model, q: Sequence[float] | np.ndarray) -> np.ndarr
     )
 
 
-def _kinematics(model, data, q, frame, joints) -> tuple[int, Sequence[ClearanceJoint]]:
+def frame_position_jacobian(model: pin.Model, data: pin.Data, q, frame) -> np.ndarray:
+    """The ``(3, nv)`` positioning Jacobian of ``frame`` at ``q``.
+
+    Rows 0:3 of ``computeFrameJacobian(..., LOCAL_WORLD_ALIGNED)``: the velocity of
+    the frame origin in base axes [m/rad or m/m].
+    """
+    fid = frame_id(model, frame)
+    qq = configuration(model, q)
+    return pin.computeFrameJacobian(model, data, qq, fid, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
+
+
+def _kinematics(model, data, q, frame, joints) -> tuple[int, Sequence[ClearanceFrame]]:
     """Validate the inputs, run forward kinematics on ``data``; ``(frame id, joints)``."""
     fid = frame_id(model, frame)
     qq = configuration(model, q)
@@ -268,7 +280,7 @@ def error_map(
     q: Sequence[float] | np.ndarray,
     frame: str | int,
     *,
-    joints: Sequence[ClearanceJoint] | None = None,
+    joints: Sequence[ClearanceFrame] | None = None,
 ) -> np.ndarray:
     """The linear map ``M(q)`` from clearance screws to end-effector error (Eq. 11).
 
@@ -313,7 +325,7 @@ def exact_error(
     frame: str | int,
     screws: np.ndarray,
     *,
-    joints: Sequence[ClearanceJoint] | None = None,
+    joints: Sequence[ClearanceFrame] | None = None,
 ) -> np.ndarray:
     """Exact end-effector error for one set of clearance screws (Pinocchio SE3 algebra).
 
@@ -363,7 +375,7 @@ def exact_errors(
     frame: str | int,
     screws: np.ndarray,
     *,
-    joints: Sequence[ClearanceJoint] | None = None,
+    joints: Sequence[ClearanceFrame] | None = None,
 ) -> np.ndarray:
     """Vectorised :func:`exact_error` over a batch of screws ``(N, n, 6)`` -> ``(N, 6)``.
 

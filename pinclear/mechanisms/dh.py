@@ -9,32 +9,27 @@ end-effector frame. Link lengths are plain parameters, so design studies can swe
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import yourdfpy
 
-from .errors import InvalidParameterError
+from ..errors import InvalidParameterError
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 __all__ = [
     "DHRow",
-    "PAPER_3R_LIMITS_DEG",
-    "PAPER_SERIAL_MODELS",
     "dh_chain_joints",
     "dh_transform",
     "dh_urdf",
-    "paper_3r_rows",
-    "paper_3r_urdf",
     "write_urdf",
 ]
 
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
-
-#: Joint limits of the paper's 3R arm (section 4.1), in degrees.
-PAPER_3R_LIMITS_DEG: tuple[tuple[float, float], ...] = ((-100.0, 90.0), (-90.0, 45.0), (-90.0, 90.0))
-
 
 @dataclass(frozen=True)
 class DHRow:
@@ -108,6 +103,8 @@ def dh_chain_joints(
     Returns:
         ``(links, joints)``, ready to add to a :class:`yourdfpy.Robot`.
     """
+    import yourdfpy  # heavy (trimesh): imported only when a URDF is generated
+
     links: list[yourdfpy.Link] = []
     joints: list[yourdfpy.Joint] = []
     current = parent
@@ -142,6 +139,8 @@ def dh_urdf(rows: Sequence[DHRow], *, name: str, base: str = "base", ee_link: st
         raise InvalidParameterError(
             f"a D-H table needs at least one joint row and the end-effector row; got {len(rows)}"
         )
+    import yourdfpy
+
     links, joints = dh_chain_joints(rows, parent=base, ee_link=ee_link)
     robot = yourdfpy.Robot(name=name, links=[yourdfpy.Link(name=base), *links], joints=joints)
     urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
@@ -152,39 +151,10 @@ def dh_urdf(rows: Sequence[DHRow], *, name: str, base: str = "base", ee_link: st
     return etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="utf-8").decode()
 
 
-def paper_3r_rows(
-    a2: float = 0.15,
-    d3: float = 0.01,
-    d4: float = 0.10,
-    limits_deg: Sequence[tuple[float, float]] = PAPER_3R_LIMITS_DEG,
-) -> list[DHRow]:
-    """Table 1 of the paper: the 3R arm, lengths in [m], limits in [deg]."""
-    for key, value in (("a2", a2), ("d3", d3), ("d4", d4)):
-        if not (math.isfinite(value) and value >= 0.0):
-            raise InvalidParameterError(f"3R link length {key}={value!r} must be finite and >= 0 [m]")
-    if len(limits_deg) != 3:
-        raise InvalidParameterError(f"the 3R needs 3 joint limit pairs; got {len(limits_deg)}")
-    lim = [(math.radians(lo), math.radians(hi)) for lo, hi in limits_deg]
-    h = -math.pi / 2
-    return [
-        DHRow(0.0, 0.0, 0.0, joint="revolute", lower=lim[0][0], upper=lim[0][1], name="joint1"),
-        DHRow(h, 0.0, 0.0, joint="revolute", lower=lim[1][0], upper=lim[1][1], name="joint2"),
-        DHRow(0.0, a2, d3, joint="revolute", lower=lim[2][0], upper=lim[2][1], name="joint3"),
-        DHRow(h, 0.0, d4, joint="fixed", name="ee_joint"),
-    ]
-
-
-def paper_3r_urdf(a2: float = 0.15, d3: float = 0.01, d4: float = 0.10) -> str:
-    """URDF text of the paper's 3R arm (Table 1) with end-effector frame ``ee``."""
-    return dh_urdf(paper_3r_rows(a2, d3, d4), name="paper_3r")
-
-
 def write_urdf(text: str, path: str | Path) -> Path:
     """Write URDF text atomically (a temporary file renamed into place)."""
-    from ._io import write_text_atomic
+    from .._io import write_text_atomic
 
     return write_text_atomic(path, text)
 
 
-#: Generated serial models reachable by short name in :func:`pinclear.load_robot`.
-PAPER_SERIAL_MODELS: dict[str, Callable[[], str]] = {"paper_3r": paper_3r_urdf}

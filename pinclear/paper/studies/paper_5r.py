@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import write_text_atomic
-from ..closed import paper_5r
-from ..closed.studyutils import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
-from ..closed.workspace import max_inscribed_circle, solve_task_grid
-from ..errors import PinclearError
+from ..._io import write_text_atomic
+from ..mechanisms import paper_5r
+from .common import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
+from ...mechanisms.closed.grids import max_inscribed_circle, solve_task_grid
+from ...errors import PinclearError
 
 
 def _grid(mech, n):

@@ -40,7 +40,7 @@ from types import MappingProxyType
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ClosedChainError, MechanismError, UnknownJointError, UrdfError, _listing
+from ...errors import ClosedChainError, MechanismError, UnknownJointError, UrdfError, _listing
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -53,7 +53,7 @@ __all__ = [
     "Closure",
     "TASK_AXES",
     "from_pinocchio",
-    "load_mechanism",
+    "load_closed_chain",
     "parse_sidecar",
     "sidecar_path",
     "sidecar_text",
@@ -150,7 +150,7 @@ class ClosedChain:
             )
         for c in closures:
             if not isinstance(c, Closure):
-                raise ClosedChainError(f"closure {c!r} must be a pinclear.closed.Closure")
+                raise ClosedChainError(f"closure {c!r} must be a pinclear.mechanisms.closed.Closure")
             for fr in (c.frame1, c.frame2):
                 if not model.existFrame(fr):
                     raise ClosedChainError(
@@ -386,7 +386,7 @@ def sidecar_text(mech_or_kwargs, *, model: pin.Model | None = None) -> str:
     else:
         kw = mech_or_kwargs
     lines = [
-        "# pinclear closed-chain mechanism sidecar (generated; see pinclear.closed.mechanism)",
+        "# pinclear closed-chain mechanism sidecar (generated; see pinclear.mechanisms.closed.chain)",
         f'name = "{kw["name"]}"',
         f'ee_frame = "{kw["ee_frame"]}"',
         "active = [" + ", ".join(f'"{a}"' for a in kw["active"]) + "]",
@@ -480,7 +480,7 @@ def from_pinocchio(
                        q_reference=q_reference)
 
 
-def load_mechanism(name_or_path: str | Path) -> ClosedChain:
+def load_closed_chain(name_or_path: str | Path) -> ClosedChain:
     """Load a closed-chain mechanism by short name or URDF path.
 
     Args:
@@ -491,16 +491,16 @@ def load_mechanism(name_or_path: str | Path) -> ClosedChain:
         ClosedChainError: no sidecar, or a sidecar that does not fit the URDF.
         UrdfError: the URDF is missing or does not parse.
     """
-    from .generators import PAPER_MECHANISMS
+    from ..robots import GENERATED_CLOSED, generator
 
     key = str(name_or_path)
-    if key in PAPER_MECHANISMS:
-        return PAPER_MECHANISMS[key]()
+    if key in GENERATED_CLOSED:
+        return generator(GENERATED_CLOSED[key])()
     path = Path(name_or_path).expanduser()
     if not path.is_file():
         raise UrdfError(
             f'"{name_or_path}" is neither a URDF file nor a known closed-chain mechanism; known '
-            f"names: {sorted(PAPER_MECHANISMS)}"
+            f"names: {sorted(GENERATED_CLOSED)}"
         )
     side = sidecar_path(path)
     if not side.is_file():

@@ -12,13 +12,14 @@ within the joint limits. Failures are reported, never dropped.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import BadRegionError, InvalidParameterError
-from ..propagation import configuration, frame_id
+from ...errors import BadRegionError, InvalidParameterError
+from ..protocol import IkResult
+from .propagation import configuration, frame_id
 
 __all__ = ["IkOptions", "IkResult", "solve_positions"]
 
@@ -51,38 +52,6 @@ class IkOptions:
                 raise InvalidParameterError(f"IK {key}={v!r} must be a positive number")
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 1:
             raise InvalidParameterError(f"IK max_iter={self.max_iter!r} must be a positive integer")
-
-
-@dataclass(frozen=True)
-class IkResult:
-    """Configurations reaching task-space points.
-
-    Attributes:
-        configurations: ``(P, nq)``; rows of failed points hold the last iterate.
-        success: ``(P,)`` True where the point was reached within the limits.
-        residual: ``(P,)`` final position error in [m].
-        points: ``(P, 3)`` the targets in [m].
-    """
-
-    configurations: np.ndarray = field(repr=False)
-    success: np.ndarray = field(repr=False)
-    residual: np.ndarray = field(repr=False)
-    points: np.ndarray = field(repr=False)
-
-    @property
-    def n_failed(self) -> int:
-        """Number of points with no solution."""
-        return int(np.count_nonzero(~self.success))
-
-    def failure_message(self, limit: int = 3) -> str:
-        """Plain-language summary of the unreachable points."""
-        bad = np.flatnonzero(~self.success)
-        shown = ", ".join(
-            "(" + ", ".join(f"{v:.4g}" for v in self.points[k]) + ")" for k in bad[:limit]
-        )
-        more = f" and {bad.size - limit} more" if bad.size > limit else ""
-        return (f"{bad.size} of {self.success.size} workspace points have no inverse-kinematics "
-                f"solution within the joint limits: {shown}{more} [m]")
 
 
 def _clik(model, data, fid, target, q0, lo, hi, opts: IkOptions) -> tuple[np.ndarray, float]:

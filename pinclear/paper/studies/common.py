@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_path, save_figure
-from ..clearance import ClearanceSpec
-from ..reliability.mc import monte_carlo, monte_carlo_batch
-from .propagation import closed_limit_state
+from ..._io import atomic_path, save_figure
+from ...clearance import ClearanceSpec
+from ...reliability.mc import monte_carlo, monte_carlo_batch
+from ...mechanisms.closed.propagation import closed_limit_state
 
 
 def pf_over(mech, qs, *, rule, samples, seed, method=None, clearance=None, e_max=1e-3):
@@ -29,7 +29,7 @@ def pf_over(mech, qs, *, rule, samples, seed, method=None, clearance=None, e_max
     elif method in (None, "mc"):
         res = [monte_carlo(ls, n_samples=samples, seed=seed) for ls in lss]
     else:
-        from ..reliability import estimate
+        from ...reliability import estimate
 
         res = [estimate(ls, method) for ls in lss]
     pf = np.array([r.p_f for r in res])
@@ -74,7 +74,7 @@ def say(args, text: str) -> None:
 
 def view_html(path: Path, mech, points, values, title: str) -> None:
     try:
-        from ..viz import write_cloud_html
+        from ...viz import write_cloud_html
     except ImportError:
         return
     try:

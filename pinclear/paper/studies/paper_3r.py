@@ -27,12 +27,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .._io import write_text_atomic
-from ..design import paper_3r_family, sweep
-from ..indices import gri as gri_of_states
-from ..indices import local_dexterity, workspace_gri
+from ..._io import write_text_atomic
+from ...design.sweep import sweep
+from ...mechanisms.serial import SerialMechanism
+from ...workspace.indices import gri as gri_of_states
+from ...workspace.indices import local_dexterity, workspace_gri
+from ..family import paper_3r_family
 from ..models import paper_3r_urdf
-from ..workspace import SerialMechanism, paper_3r_torus
+from ..torus import paper_3r_torus
 
 __all__ = ["NOMINAL", "run"]
 
@@ -121,8 +123,8 @@ def _border_trend(sl: dict) -> dict:
 
 def run(out_dir: Path, args) -> int:
     """Write the 3R study's figures, CSV and summary into ``out_dir``."""
-    from ..cli.common import progress_enabled
-    from ..plots import plot_design_sweep, plot_slice_maps
+    from ...cli.common import progress_enabled
+    from ...plots import plot_design_sweep, plot_slice_maps
 
     s = _settings(args)
     out_dir = Path(out_dir)
@@ -188,7 +190,7 @@ def run(out_dir: Path, args) -> int:
         "seconds": None,
     }
     try:
-        from ..viz import write_cloud_html
+        from ...viz import write_cloud_html
     except ImportError:
         write_cloud_html = None
     if write_cloud_html is not None:

@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InvalidParameterError, ReliabilityError
-from .reliability.mc import resolve_seed
-from .reliability.result import Diagnostics, ReliabilityResult, wilson_interval
+from ..errors import InvalidParameterError, ReliabilityError
+from .mc import resolve_seed
+from .result import Diagnostics, ReliabilityResult, wilson_interval
 
 __all__ = ["BatchCounts", "batch_failure_counts", "check_common_model", "feature_rows"]
 

@@ -8,7 +8,7 @@ of side ``d_w = min(l1, l2) / 4``), ``summary.json`` and ``view.html``.
 Cuboid placement (our reading): the paper centres it at ``(d_w/2)(1, 1, 1)`` without
 saying where its origin is; with the sliders on the base axes a cube at the base
 origin is unreachable for most ``l1 != l2``, so the cube's corner is the home point
-``h (1, 1, 1)``, ``h = (l1 + l2) / 2`` (see :func:`pinclear.closed.generators.cpm_home`).
+``h (1, 1, 1)``, ``h = (l1 + l2) / 2`` (see :func:`pinclear.paper.mechanisms.cpm_home`).
 """
 
 from __future__ import annotations
@@ -20,11 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import write_text_atomic
-from ..closed import paper_cpm
-from ..closed.generators import cpm_home
-from ..closed.studyutils import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
-from ..closed.workspace import solve_task_grid
+from ..._io import write_text_atomic
+from ..mechanisms import cpm_home, paper_cpm
+from .common import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
+from ...mechanisms.closed.grids import solve_task_grid
 
 #: Extra, lower threshold [m] (not the paper's): with the paper's clearances the CPM's
 #: errors stay well below e_max = 1e-3, so p_f is 0 there; this one shows the trends.

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import BadRegionError, ClosedChainError
+from ...errors import BadRegionError, ClosedChainError
 from .assembly import (
     _fk,
     closure_jacobian,
@@ -23,9 +23,9 @@ from .assembly import (
     ee_position,
     frame_jacobian,
     inverse_kinematics,
-    positioning_jacobian,
+    closed_positioning_jacobian,
 )
-from .mechanism import ClosedChain
+from .chain import ClosedChain
 from .singularity import DEFAULT_SINGULAR_TOL, _ranks, singularity_info
 
 __all__ = ["GridSolution", "max_inscribed_circle", "mode_signature", "solve_task_grid"]
@@ -140,7 +140,7 @@ def solve_task_grid(
             qs[idx] = asm.q
             s = singularity_info(mech, data, asm.q, tol=tol)
             t1[idx], t2[idx] = s.type1, s.type2
-            jac, _ = positioning_jacobian(mech, data, asm.q)
+            jac, _ = closed_positioning_jacobian(mech, data, asm.q)
             sv = np.linalg.svd(jac, compute_uv=False)
             dex[idx] = sv[-1] / sv[0] if sv[0] > 0 else 0.0
             sig_ok[idx] = mode_signature(mech, data, asm.q, bases) == ref_sig

@@ -24,14 +24,14 @@ import inspect
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import BadRegionError, InvalidParameterError
-from .limit_state import ClearanceLimitState
-from .reliability import estimate, get_method
+from ..errors import BadRegionError, InvalidParameterError
+from ..limit_state import ClearanceLimitState
+from ..reliability import estimate, get_method
 
 __all__ = [
     "GriResult",
@@ -59,9 +59,9 @@ def local_dexterity(jacobian: np.ndarray) -> float:
 
 def dexterity(model: pin.Model, data: pin.Data, q, frame) -> float:
     """Local dexterity of the positioning Jacobian of ``frame`` at ``q``."""
-    from .workspace.weights import positioning_jacobian
+    from ..mechanisms.serial.propagation import frame_position_jacobian
 
-    return local_dexterity(positioning_jacobian(model, data, q, frame))
+    return local_dexterity(frame_position_jacobian(model, data, q, frame))
 
 
 def _normalised_weights(weights, n: int) -> np.ndarray:
@@ -203,6 +203,70 @@ def _accepts(func: Callable, name: str) -> bool:
     return name in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
 
 
+@dataclass(frozen=True)
+class _PoseEstimates:
+    """Per-pose ``p_f`` of one GRI evaluation and what the average's error is made of."""
+
+    p_f: np.ndarray
+    std_error: np.ndarray
+    value: float
+    sampling: float | None
+    kind: str
+    n_samples: int
+    seed: int | None
+    warnings: tuple[str, ...] = ()
+    details: dict = field(default_factory=dict)
+
+
+def _batched_estimates(states, w, *, n_samples, seed, dtype, progress) -> _PoseEstimates:
+    """All poses at once on common random numbers (:mod:`pinclear.reliability.batch`)."""
+    from ..reliability.batch import batch_failure_counts
+
+    counts = batch_failure_counts(states, n_samples=n_samples or 100_000, seed=seed,
+                                  dtype=dtype, progress=progress)
+    value, sampling = counts.weighted_mean(w)
+    warnings = []
+    if np.any(counts.failures == 0):
+        zero = int(np.count_nonzero(counts.failures == 0))
+        warnings.append(
+            f"{zero} of {len(states)} points had no failure in {counts.n_samples} samples (p_f < "
+            f"~{3.0 / counts.n_samples:.1e} there); use method 'exact' for small p_f"
+        )
+    return _PoseEstimates(
+        p_f=counts.p_f, std_error=counts.std_error, value=value, sampling=sampling,
+        kind="batch-means" if sampling is not None else "none", n_samples=counts.n_samples,
+        seed=counts.seed, warnings=tuple(warnings),
+        details={"kernel": counts.kernel, "dtype": counts.dtype, "batch_seconds": counts.seconds,
+                 "n_batches": int(counts.batch_sizes.size)})
+
+
+def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, options
+                            ) -> _PoseEstimates:
+    """One reliability estimate per pose, all with the same seed."""
+    opts = dict(options)
+    if n_samples is not None:
+        opts["n_samples"] = n_samples
+    if seed is not None and "rng" not in opts and _accepts(get_method(method), "seed"):
+        opts["seed"] = seed
+    results = []
+    for k, ls in enumerate(states):
+        results.append(estimate(ls, method, **opts))
+        if progress is not None:
+            progress(k + 1)
+    p = np.array([r.p_f for r in results])
+    se = np.array([np.nan if r.std_error is None else r.std_error for r in results])
+    if np.all(np.isfinite(se)):
+        sampling, kind = float(w @ se), "correlated-bound"
+    else:
+        sampling, kind = None, "none"
+    untrusted = sum(1 for r in results if not r.diagnostics.trusted)
+    warnings = ((f"{untrusted} of {len(states)} p_f estimates are flagged untrusted by method "
+                 f"{method!r}",) if untrusted else ())
+    return _PoseEstimates(p_f=p, std_error=se, value=float(w @ p), sampling=sampling, kind=kind,
+                          n_samples=int(max(r.n_samples for r in results)),
+                          seed=results[0].seed, warnings=warnings)
+
+
 def gri(
     limit_states: Sequence,
     weights,
@@ -231,7 +295,8 @@ def gri(
             ``"mc"``; the method's own default otherwise).
         seed: Seed, shared by all poses (common random numbers).
         batched: For ``"mc"``: evaluate all poses at once on common random numbers
-            (:mod:`pinclear.batch`). Default: True for ``"mc"`` without extra options.
+            (:mod:`pinclear.reliability.batch`). Default: True for ``"mc"`` without extra
+            options.
         dtype: Precision of the batched products (float32 or float64).
         progress: Called with a count of work done (batched: samples; else poses).
         volume: Region volume, recorded in the result.
@@ -251,70 +316,31 @@ def gri(
     if batched is None:
         # the batched kernel needs the linear structure; other limit states go pose by pose
         batched = method == "mc" and not options and all(
-            isinstance(ls, ClearanceLimitState) for ls in limit_states)
+            isinstance(ls, ClearanceLimitState) for ls in states)
     if batched and method != "mc":
         raise InvalidParameterError(f"batched evaluation exists for method 'mc' only, not {method!r}")
-    warnings: list[str] = []
-    details: dict = {}
-    first = states[0]
     if batched:
-        from .batch import batch_failure_counts
-
-        counts = batch_failure_counts(states, n_samples=n_samples or 100_000, seed=seed,
-                                      dtype=dtype, progress=progress)
-        p = counts.p_f
-        se = counts.std_error
-        value, sampling = counts.weighted_mean(w)
-        kind = "batch-means" if sampling is not None else "none"
-        n_used, seed_used = counts.n_samples, counts.seed
-        details.update(kernel=counts.kernel, dtype=counts.dtype, batch_seconds=counts.seconds,
-                       n_batches=int(counts.batch_sizes.size))
-        if np.any(counts.failures == 0):
-            zero = int(np.count_nonzero(counts.failures == 0))
-            warnings.append(
-                f"{zero} of {len(states)} points had no failure in {n_used} samples (p_f < "
-                f"~{3.0 / n_used:.1e} there); use method 'exact' for small p_f"
-            )
+        est = _batched_estimates(states, w, n_samples=n_samples, seed=seed, dtype=dtype,
+                                 progress=progress)
     else:
-        func = get_method(method)
-        opts = dict(options)
-        if n_samples is not None:
-            opts["n_samples"] = n_samples
-        if seed is not None and "rng" not in opts and _accepts(func, "seed"):
-            opts["seed"] = seed
-        results = []
-        for k, ls in enumerate(states):
-            results.append(estimate(ls, method, **opts))
-            if progress is not None:
-                progress(k + 1)
-        p = np.array([r.p_f for r in results])
-        se = np.array([np.nan if r.std_error is None else r.std_error for r in results])
-        value = float(w @ p)
-        if np.all(np.isfinite(se)):
-            sampling, kind = float(w @ se), "correlated-bound"
-        else:
-            sampling, kind = None, "none"
-        n_used = int(max(r.n_samples for r in results))
-        seed_used = results[0].seed
-        untrusted = sum(1 for r in results if not r.diagnostics.trusted)
-        if untrusted:
-            warnings.append(f"{untrusted} of {len(states)} p_f estimates are flagged untrusted "
-                            f"by method {method!r}")
+        est = _pose_by_pose_estimates(states, w, method=method, n_samples=n_samples, seed=seed,
+                                      progress=progress, options=options)
     quad = None
     if weights_low is not None:
         wl = np.asarray(weights_low, dtype=float).ravel()
         if wl.shape == w.shape and wl.sum() > 0.0:
-            quad = abs(value - float(wl @ p) / float(wl.sum()))
-    parts = [x for x in (sampling, quad) if x is not None]
-    total = math.sqrt(sum(x * x for x in parts)) if parts else None
+            quad = abs(est.value - float(wl @ est.p_f) / float(wl.sum()))
+    parts = [x for x in (est.sampling, quad) if x is not None]
+    first = states[0]
     return GriResult(
-        gri=value, std_error=total, sampling_std_error=sampling, sampling_error_kind=kind,
-        quadrature_error=quad, method=method, n_points=len(states), n_samples=n_used,
-        seed=seed_used, e_max=float(first.e_max), component=str(first.component),
-        p_f=np.asarray(p, dtype=float), p_f_std_error=np.asarray(se, dtype=float),
+        gri=est.value, std_error=math.sqrt(sum(x * x for x in parts)) if parts else None,
+        sampling_std_error=est.sampling, sampling_error_kind=est.kind,
+        quadrature_error=quad, method=method, n_points=len(states), n_samples=est.n_samples,
+        seed=est.seed, e_max=float(first.e_max), component=str(first.component),
+        p_f=np.asarray(est.p_f, dtype=float), p_f_std_error=np.asarray(est.std_error, dtype=float),
         weights=np.asarray(weights, dtype=float).ravel(), volume=volume,
-        seconds=time.perf_counter() - start, label=label, warnings=tuple(warnings),
-        details=details,
+        seconds=time.perf_counter() - start, label=label, warnings=est.warnings,
+        details=dict(est.details),
     )
 
 
@@ -355,48 +381,13 @@ def workspace_gri(
         BadRegionError: empty region, unreachable points (with ``"error"``), or
             weights that sum to zero.
     """
-    from .workspace.regions import Quadrature
-
     if on_unreachable not in ("error", "skip"):
         raise InvalidParameterError(
             f"on_unreachable={on_unreachable!r} is not valid; valid: ['error', 'skip']")
     start = time.perf_counter()
-    if isinstance(region, Quadrature):
-        quad = region
-    elif getattr(region, "space", "task") == "joint":
-        model = getattr(mechanism, "model", None)
-        frame = getattr(mechanism, "frame", None)
-        if model is None or frame is None:
-            raise BadRegionError(
-                "a joint-space region needs a mechanism with .model and .frame (a serial arm)")
-        quad = region.quadrature(model=model, data=model.createData(), frame=frame)
-    else:
-        quad = region.quadrature()
-    n_unreach = 0
-    unreachable = None
-    timings = {}
-    if quad.configurations is None:
-        t0 = time.perf_counter()
-        ik = mechanism.configurations(quad.points, q_seed=q_seed)
-        timings["ik_seconds"] = time.perf_counter() - t0
-        if ik.n_failed:
-            if on_unreachable == "error":
-                raise BadRegionError(
-                    ik.failure_message() + "; shrink the region, or pass on_unreachable='skip' "
-                    "(CLI: --skip-unreachable) to average over the reachable points")
-            n_unreach = ik.n_failed
-            unreachable = quad.points[~ik.success]
-            if not np.any(ik.success):
-                raise BadRegionError(ik.failure_message() + "; no point of the region is reachable")
-            quad = Quadrature(
-                weights=quad.weights[ik.success], points=quad.points[ik.success],
-                configurations=ik.configurations[ik.success],
-                weights_low=None if quad.weights_low is None else quad.weights_low[ik.success],
-                volume=None, label=quad.label)
-        else:
-            quad = Quadrature(weights=quad.weights, points=quad.points,
-                              configurations=ik.configurations, weights_low=quad.weights_low,
-                              volume=quad.volume, label=quad.label)
+    t0 = time.perf_counter()
+    quad, unreachable = _solved_quadrature(mechanism, region, on_unreachable, q_seed)
+    timings = {"ik_seconds": time.perf_counter() - t0} if unreachable is not None else {}
     qs = quad.configurations
     t0 = time.perf_counter()
     states = [mechanism.limit_state_at(q) for q in qs]
@@ -412,15 +403,56 @@ def workspace_gri(
     points = quad.points
     if points is None:
         points = np.array([mechanism.position(q) for q in qs])
+    n_unreach = 0 if unreachable is None else len(unreachable)
     warnings = list(result.warnings)
     if n_unreach:
         warnings.insert(0, f"{n_unreach} region points had no IK solution and were left out; "
                            "the average is over the reachable part only")
-    details = dict(result.details)
-    details.update(timings)
-    from dataclasses import replace
-
+    n_singular = sum(mechanism.near_singular(q) for q in qs)
+    if n_singular:
+        warnings.append(f"{n_singular} points are near a type II singularity "
+                        "(errors amplified without bound there)")
     return replace(result, gci=gci_value, dexterity=dex, points=points, configurations=qs,
-                   n_unreachable=n_unreach, unreachable_points=unreachable,
+                   n_unreachable=n_unreach,
+                   unreachable_points=unreachable if n_unreach else None,
                    seconds=time.perf_counter() - start, warnings=tuple(warnings),
-                   details=details)
+                   details={**result.details, **timings})
+
+
+def _solved_quadrature(mechanism, region, on_unreachable: str, q_seed):
+    """The region's quadrature with configurations (IK where it has only points), and the
+    unreachable points (None when no IK ran).
+
+    Raises:
+        BadRegionError: unreachable points under ``"error"``, or none reachable.
+    """
+    from .regions import Quadrature
+
+    if isinstance(region, Quadrature):
+        quad = region
+    elif getattr(region, "space", "task") == "joint":
+        model = getattr(mechanism, "model", None)
+        frame = getattr(mechanism, "frame", None)
+        if model is None or frame is None:
+            raise BadRegionError(
+                "a joint-space region needs a mechanism with .model and .frame (a serial arm)")
+        quad = region.quadrature(model=model, data=model.createData(), frame=frame)
+    else:
+        quad = region.quadrature()
+    if quad.configurations is not None:
+        return quad, None
+    ik = mechanism.configurations(quad.points, q_seed=q_seed)
+    if not ik.n_failed:
+        return replace(quad, configurations=ik.configurations), quad.points[:0]
+    if on_unreachable == "error":
+        raise BadRegionError(
+            ik.failure_message() + "; shrink the region, or pass on_unreachable='skip' "
+            "(CLI: --skip-unreachable) to average over the reachable points")
+    if not np.any(ik.success):
+        raise BadRegionError(ik.failure_message() + "; no point of the region is reachable")
+    ok = ik.success
+    kept = Quadrature(weights=quad.weights[ok], points=quad.points[ok],
+                      configurations=ik.configurations[ok],
+                      weights_low=None if quad.weights_low is None else quad.weights_low[ok],
+                      volume=None, label=quad.label)
+    return kept, quad.points[~ok]

@@ -39,8 +39,8 @@ import yourdfpy
 
 from .._io import write_text_atomic
 from ..errors import ClosedChainError, InvalidParameterError
-from ..models import DHRow, dh_chain_joints
-from .mechanism import ClosedChain, Closure, parse_sidecar, sidecar_path, sidecar_text
+from ..mechanisms.dh import DHRow, dh_chain_joints
+from ..mechanisms.closed.chain import ClosedChain, Closure, parse_sidecar, sidecar_path, sidecar_text
 
 __all__ = [
     "PAPER_MECHANISMS",
@@ -272,7 +272,7 @@ def paper_cpm(l1: float = 0.075, l2: float = 0.075, lp: float = 0.018) -> Closed
     return ClosedChain(model=model, urdf_xml=xml, **_cpm_kwargs(model, l1, l2, lp))
 
 
-#: Short names accepted by :func:`pinclear.closed.load_mechanism`.
+#: Short names accepted by :func:`pinclear.mechanisms.closed.load_mechanism`.
 PAPER_MECHANISMS: dict[str, Callable[[], ClosedChain]] = {
     "paper_5r": paper_5r,
     "paper_cpm": paper_cpm,

@@ -1,7 +1,7 @@
 """Design sweeps: GRI and GCI along a one-parameter family of designs.
 
 A family maps a parameter value to a mechanism and a region (link lengths are plain
-parameters of the URDF generators in :mod:`pinclear.models`). All designs share the
+parameters of the URDF generators in :mod:`pinclear.mechanisms.dh`). All designs share the
 same random numbers (same seed): differences between designs are not sampling noise
 of independent runs.
 """
@@ -9,29 +9,18 @@ of independent runs.
 from __future__ import annotations
 
 import csv
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
-from ._io import atomic_path
-from .errors import InvalidParameterError
-from .indices import GriResult, workspace_gri
+from .._io import atomic_path
+from ..errors import InvalidParameterError
+from ..workspace.indices import GriResult, workspace_gri
 
-__all__ = [
-    "PAPER_3R_TOTAL",
-    "SweepResult",
-    "paper_3r_family",
-    "paper_3r_lengths",
-    "sweep",
-]
-
-#: The paper's constraint ``a2 + d4 = 0.25 m`` (Eq. 19).
-PAPER_3R_TOTAL = 0.25
+__all__ = ["SweepResult", "sweep"]
 
 
 @dataclass(frozen=True)
@@ -42,7 +31,7 @@ class SweepResult:
         parameter: Name of the swept parameter.
         values: ``(K,)`` parameter values.
         designs: Per value, the design's named lengths (e.g. ``{"a2": .., "d4": ..}``).
-        results: Per value, the :class:`~pinclear.indices.GriResult`.
+        results: Per value, the :class:`~pinclear.workspace.indices.GriResult`.
         seconds: Wall time in [s].
     """
 
@@ -114,7 +103,7 @@ def sweep(
         family: ``value -> (mechanism, region, lengths)``; raises
             :class:`~pinclear.errors.InvalidParameterError` for invalid values.
         method, n_samples, seed, on_unreachable, **options: As in
-            :func:`~pinclear.indices.workspace_gri`; the seed is shared by all
+            :func:`~pinclear.workspace.indices.workspace_gri`; the seed is shared by all
             designs.
         progress: Called with the number of designs done.
     """
@@ -136,43 +125,3 @@ def sweep(
                        results=tuple(results), seconds=time.perf_counter() - start)
 
 
-def paper_3r_lengths(t: float, total: float = PAPER_3R_TOTAL) -> tuple[float, float]:
-    """``(a2, d4)`` of the 3R design at auxiliary coordinate ``t`` (section 4.1).
-
-    ``t = 2 / sqrt(2) a2 = sqrt(2) a2`` and ``a2 + d4 = total`` (Eq. 19).
-
-    Raises:
-        InvalidParameterError: ``t`` outside ``(0, sqrt(2) total)`` (a link would have
-            zero or negative length).
-    """
-    t_max = math.sqrt(2.0) * total
-    if not (math.isfinite(t) and 0.0 < t < t_max):
-        raise InvalidParameterError(
-            f"t={t!r} gives a2 = t/sqrt(2) = {t / math.sqrt(2.0) if math.isfinite(t) else t!r} and "
-            f"d4 = {total} - a2; both lengths must be positive, so t must be in (0, {t_max:.6g}) [m]"
-        )
-    a2 = t / math.sqrt(2.0)
-    return a2, total - a2
-
-
-def paper_3r_family(
-    *,
-    d3: float = 0.01,
-    total: float = PAPER_3R_TOTAL,
-    region_n: Sequence[int] = (3, 8, 12),
-    clearance=None,
-    e_max: float = 1e-3,
-    component: str = "translation",
-) -> Callable[[float], tuple[object, object, dict]]:
-    """The family of Fig. 8: ``t -> (3R mechanism, torus part of Eq. 18, lengths)``."""
-    from .models import paper_3r_urdf
-    from .workspace import SerialMechanism, paper_3r_torus
-
-    def build(t: float):
-        a2, d4 = paper_3r_lengths(t, total)
-        model = pin.buildModelFromXML(paper_3r_urdf(a2, d3, d4))
-        mech = SerialMechanism(model, "ee", clearance=clearance, e_max=e_max, component=component,
-                               name=f"paper_3r(a2={a2:.4g}, d4={d4:.4g})")
-        return mech, paper_3r_torus(a2, d4, n=region_n), {"a2": a2, "d4": d4}
-
-    return build
