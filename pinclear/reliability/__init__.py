@@ -1,35 +1,99 @@
-"""Reliability methods: every one maps a limit state to a :class:`ReliabilityResult`.
+"""Reliability methods: a registry of every method that maps a limit state to a :class:`ReliabilityResult`.
 
-Methods are registered by name and imported lazily; each takes the limit state
-first and keyword options after it.
+The contract: a method is ``func(limit_state, *, <keyword-only options>)`` returning a
+:class:`ReliabilityResult`. It checks the limit-state protocol it needs
+(:mod:`pinclear.reliability.protocols`) and never records the clearance spec itself:
+:func:`estimate` copies ``limit_state.clearance`` into the result. Common options carry
+the same names wherever they apply: ``n_samples``, ``target_cov``, ``max_samples``
+(sampling methods only), ``seed`` and ``rng``. Methods are imported lazily.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
-from collections.abc import Callable
+import inspect
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from functools import cache
+from types import MappingProxyType
+from typing import Any
 
-from ..errors import ReliabilityError
+from ..errors import InvalidParameterError, ReliabilityError
+from .protocols import (
+    ConditionallyGaussian,
+    DifferentiableLimitState,
+    ErrorLimitState,
+    LimitState,
+    LinearLimitState,
+    SmoothLimitState,
+    require,
+)
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
 __all__ = [
     "METHODS",
+    "ConditionallyGaussian",
     "DesignPoint",
     "Diagnostics",
+    "DifferentiableLimitState",
+    "ErrorLimitState",
+    "LimitState",
+    "LinearLimitState",
+    "MethodInfo",
     "ReliabilityResult",
+    "SmoothLimitState",
     "available_methods",
     "estimate",
     "get_method",
+    "method_options",
+    "require",
 ]
 
-#: Method name -> ``module:function`` (relative to this package).
-METHODS: dict[str, str] = {
-    "mc": "mc:monte_carlo",
-    "form": "form:form",
-    "sorm": "sorm:sorm",
-    "is": "importance:importance_sampling",
-    "exact": "exact:conditional_exact",
-}
+#: Options only the sampling methods take (a clearer refusal for the others).
+SAMPLE_COUNT_OPTIONS = ("n_samples", "target_cov", "max_samples")
+
+
+@dataclass(frozen=True)
+class MethodInfo:
+    """One registered reliability method.
+
+    Attributes:
+        name: Registry name (``"mc"``, ``"form"``, ...).
+        target: ``"module:function"``, the module relative to this package.
+        sampling: Whether it draws random samples (then its results carry a
+            ``std_error`` and it takes ``n_samples``, ``target_cov``, ``max_samples``).
+        summary: One line for listings.
+    """
+
+    name: str
+    target: str
+    sampling: bool
+    summary: str
+
+
+#: Method name -> :class:`MethodInfo`.
+METHODS: Mapping[str, MethodInfo] = MappingProxyType({
+    info.name: info for info in (
+        MethodInfo("mc", "mc:monte_carlo", True, "plain Monte Carlo (paper Eq. 20)"),
+        MethodInfo("form", "form:form", False,
+                   "first-order reliability, multiple design points (series system)"),
+        MethodInfo("sorm", "sorm:sorm", False,
+                   "second-order reliability: curvature corrections of FORM"),
+        MethodInfo("is", "importance:importance_sampling", True,
+                   "importance sampling around the design points"),
+        MethodInfo("exact", "exact:conditional_exact", True,
+                   "conditional Gaussian tails averaged over the clearance angles"),
+    )
+})
+
+
+def _info(name: str) -> MethodInfo:
+    try:
+        return METHODS[name]
+    except (KeyError, TypeError):
+        raise ReliabilityError(
+            f'method "{name}" is not a reliability method; valid: {sorted(METHODS)}') from None
 
 
 def get_method(name: str) -> Callable[..., ReliabilityResult]:
@@ -38,9 +102,7 @@ def get_method(name: str) -> Callable[..., ReliabilityResult]:
     Raises:
         ReliabilityError: unknown name, or a method whose module is not available.
     """
-    if name not in METHODS:
-        raise ReliabilityError(f'method "{name}" is not a reliability method; valid: {sorted(METHODS)}')
-    module, func = METHODS[name].split(":")
+    module, func = _info(name).target.split(":")
     try:
         mod = importlib.import_module(f"{__name__}.{module}")
     except ModuleNotFoundError as exc:
@@ -62,6 +124,38 @@ def available_methods() -> list[str]:
     return out
 
 
-def estimate(limit_state, method: str = "mc", **options) -> ReliabilityResult:
-    """Run reliability method ``method`` on ``limit_state`` with ``options``."""
-    return get_method(method)(limit_state, **options)
+@cache
+def method_options(name: str) -> tuple[str, ...]:
+    """The keyword-only options method ``name`` takes, in signature order."""
+    params = inspect.signature(get_method(name)).parameters.values()
+    return tuple(p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY)
+
+
+def _check_options(info: MethodInfo, options: Mapping[str, Any]) -> None:
+    valid = method_options(info.name)
+    unknown = [key for key in options if key not in valid]
+    if not unknown:
+        return
+    counts = [key for key in unknown if key in SAMPLE_COUNT_OPTIONS]
+    why = " (it is not a sampling method)" if counts and not info.sampling else ""
+    raise InvalidParameterError(
+        f"method {info.name!r} does not take {', '.join(unknown)}{why}; "
+        f"valid options: {list(valid)}"
+    )
+
+
+def estimate(limit_state: LimitState, method: str = "mc", **options: Any) -> ReliabilityResult:
+    """Run reliability method ``method`` on ``limit_state`` with ``options``.
+
+    The result records ``limit_state.clearance`` (the spec behind the limit state).
+
+    Raises:
+        ReliabilityError: unknown method, or a limit state the method cannot use.
+        InvalidParameterError: an option the method does not take (the message lists
+            the valid ones).
+    """
+    info = _info(method)
+    _check_options(info, options)
+    require(limit_state, LimitState, method)
+    result = get_method(method)(limit_state, **options)
+    return dataclasses.replace(result, clearance=limit_state.clearance)

@@ -11,14 +11,17 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
-from ..errors import InvalidParameterError, ReliabilityError
-from ..limit_state import ClearanceLimitState
+from .._validate import fraction, integer, resolve_seed
+from ..errors import InvalidParameterError
+from .batch import check_common_model
+from .protocols import ErrorLimitState, LinearLimitState, require
 from .result import Diagnostics, ReliabilityResult, wilson_interval
 
-__all__ = ["monte_carlo", "monte_carlo_batch", "pf_batch", "resolve_seed"]
+__all__ = ["monte_carlo", "monte_carlo_batch"]
 
 DEFAULT_SAMPLES = 100_000
 DEFAULT_CHUNK = 1 << 13  # fits in cache: faster than larger chunks
@@ -26,44 +29,24 @@ DEFAULT_CHUNK = 1 << 13  # fits in cache: faster than larger chunks
 BATCH_ELEMENTS = 4_000_000
 
 
-def resolve_seed(seed: int | None, rng: np.random.Generator | None) -> tuple[np.random.Generator, int | None]:
-    """The generator to draw from and the seed to report.
-
-    ``rng`` wins when given (its seed is unknown, reported as None); otherwise
-    ``seed`` (None draws fresh entropy and reports it so the run can be repeated).
-    """
-    if rng is not None:
-        if not isinstance(rng, np.random.Generator):
-            raise InvalidParameterError(f"rng={rng!r} must be a numpy.random.Generator")
-        return rng, None
-    if seed is None:
-        seed = int(np.random.SeedSequence().entropy % (2**63))
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InvalidParameterError(f"seed={seed!r} must be a non-negative integer")
-    return np.random.default_rng(int(seed)), int(seed)
-
-
 def _check_counts(
     n_samples, target_cov, max_samples, chunk_size
 ) -> tuple[int | None, float | None, int, int]:
     if n_samples is not None and target_cov is not None:
-        raise InvalidParameterError("give either n_samples or target_cov, not both")
+        raise InvalidParameterError(
+            f"give either n_samples or target_cov, not both (got n_samples={n_samples!r}, "
+            f"target_cov={target_cov!r})")
     if n_samples is None and target_cov is None:
         n_samples = DEFAULT_SAMPLES
     if n_samples is not None:
-        if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
-            raise InvalidParameterError(f"n_samples={n_samples!r} must be a positive integer")
-    if target_cov is not None and not (math.isfinite(target_cov) and 0.0 < target_cov < 1.0):
-        raise InvalidParameterError(f"target_cov={target_cov!r} must be in (0, 1)")
-    if isinstance(max_samples, bool) or not isinstance(max_samples, (int, np.integer)) or max_samples < 1:
-        raise InvalidParameterError(f"max_samples={max_samples!r} must be a positive integer")
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise InvalidParameterError(f"chunk_size={chunk_size!r} must be a positive integer")
-    return n_samples, target_cov, int(max_samples), int(chunk_size)
+        n_samples = integer("n_samples", n_samples)
+    if target_cov is not None:
+        target_cov = fraction("target_cov", target_cov)
+    return n_samples, target_cov, integer("max_samples", max_samples), integer("chunk_size", chunk_size)
 
 
-def _result(ls: ClearanceLimitState, failures: int, n: int, seconds: float, seed, target_cov,
-            clearance) -> ReliabilityResult:
+def _result(ls: ErrorLimitState, failures: int, n: int, seconds: float, seed,
+            target_cov) -> ReliabilityResult:
     p = failures / n
     se = math.sqrt(p * (1.0 - p) / n)
     warnings = []
@@ -85,12 +68,12 @@ def _result(ls: ClearanceLimitState, failures: int, n: int, seconds: float, seed
         beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
         diagnostics=Diagnostics(trusted=failures >= 10 and reached, warnings=tuple(warnings),
                                 details={"failures": failures}),
-        clearance=clearance, extras={"failures": failures, "target_cov": target_cov},
+        extras={"failures": failures, "target_cov": target_cov},
     )
 
 
 def monte_carlo(
-    limit_state: ClearanceLimitState,
+    limit_state: ErrorLimitState,
     *,
     n_samples: int | None = None,
     target_cov: float | None = None,
@@ -98,13 +81,13 @@ def monte_carlo(
     seed: int | None = 0,
     rng: np.random.Generator | None = None,
     chunk_size: int = DEFAULT_CHUNK,
-    clearance=None,
     progress=None,
 ) -> ReliabilityResult:
     """Monte Carlo ``p_f`` at one pose.
 
     Args:
-        limit_state: The limit state (see :func:`pinclear.clearance_limit_state`).
+        limit_state: The limit state (an :class:`~.protocols.ErrorLimitState`, e.g.
+            :func:`pinclear.clearance_limit_state`).
         n_samples: Fixed sample count (default 100 000 when no target is given).
         target_cov: Instead, sample until the coefficient of variation of ``p_f``
             is at most this (checked after each chunk), up to ``max_samples``.
@@ -113,9 +96,9 @@ def monte_carlo(
         rng: Explicit generator.
         chunk_size: Samples per vectorised chunk (memory bound); does not change
             the answer.
-        clearance: The spec, recorded in the result.
         progress: Optional callable ``progress(n_done, n_limit)`` after each chunk.
     """
+    require(limit_state, ErrorLimitState, "mc")
     n_samples, target_cov, max_samples, chunk_size = _check_counts(
         n_samples, target_cov, max_samples, chunk_size)
     gen, seed_used = resolve_seed(seed, rng)
@@ -135,17 +118,16 @@ def monte_carlo(
             if math.sqrt((1.0 - p) / (done * p)) <= target_cov:
                 break
     return _result(limit_state, failures, done, time.perf_counter() - start, seed_used,
-                   target_cov, clearance)
+                   target_cov)
 
 
 def monte_carlo_batch(
-    limit_states: Sequence[ClearanceLimitState],
+    limit_states: Sequence[LinearLimitState],
     *,
     n_samples: int = DEFAULT_SAMPLES,
     seed: int | None = 0,
     rng: np.random.Generator | None = None,
     chunk_size: int | None = None,
-    clearance=None,
     progress=None,
 ) -> list[ReliabilityResult]:
     """Monte Carlo ``p_f`` at many poses on the same samples (common random numbers).
@@ -158,19 +140,9 @@ def monte_carlo_batch(
     Args:
         progress: Optional callable ``progress(n_done)`` called after each chunk.
     """
-    if not limit_states:
-        raise ReliabilityError("monte_carlo_batch needs at least one limit state")
+    check_common_model(limit_states, "monte_carlo_batch")
     first = limit_states[0]
     res = first.clearances
-    for ls in limit_states[1:]:
-        if (ls.dim != first.dim or ls.e_max != first.e_max or ls.component != first.component
-                or not np.array_equal(ls.clearances.means, res.means)
-                or not np.array_equal(ls.clearances.cov, res.cov)
-                or not np.array_equal(ls.clearances.sigma_q, res.sigma_q)):
-            raise ReliabilityError(
-                "monte_carlo_batch needs limit states with one clearance model, e_max and "
-                "component; evaluate different models in separate calls"
-            )
     n_samples, _, _, _ = _check_counts(n_samples, None, 1, 1)
     gen, seed_used = resolve_seed(seed, rng)
     npose = len(limit_states)
@@ -179,6 +151,8 @@ def monte_carlo_batch(
     has_act = act.shape[0] > 0
     if chunk_size is None:
         chunk_size = max(256, min(DEFAULT_CHUNK, BATCH_ELEMENTS // (3 * npose)))
+    else:
+        chunk_size = integer("chunk_size", chunk_size)
     e2 = first.e_max**2
     failures = np.zeros(npose, dtype=np.int64)
     start = time.perf_counter()
@@ -195,50 +169,6 @@ def monte_carlo_batch(
         if progress is not None:
             progress(done)
     seconds = (time.perf_counter() - start) / npose
-    return [_result(ls, int(f), done, seconds, seed_used, None, clearance)
+    # not a registered method (estimate() does not see it): record each pose's spec here
+    return [replace(_result(ls, int(f), done, seconds, seed_used, None), clearance=ls.clearance)
             for ls, f in zip(limit_states, failures, strict=True)]
-
-
-def pf_batch(
-    model,
-    data,
-    qs,
-    frame,
-    *,
-    clearance=None,
-    e_max: float = 1e-3,
-    cov: float | None = None,
-    n_samples: int = 20_000,
-    seed: int | None = 0,
-    component: str = "translation",
-) -> np.ndarray:
-    """Monte Carlo ``p_f`` of a serial arm at many configurations, as an array.
-
-    A thin convenience over :func:`monte_carlo_batch` for code that only wants the
-    numbers (viewers, maps). All poses share the same samples.
-
-    Args:
-        model: Pinocchio model.
-        data: Its data (overwritten).
-        qs: Configurations ``(P, nq)``.
-        frame: End-effector frame name or index.
-        clearance: Clearance spec (default: the paper's).
-        e_max: Admissible error in [m] or [rad].
-        cov: If given, overrides every joint's coefficient of variation.
-        n_samples: Samples (shared by all poses).
-        seed: Seed of the generator.
-        component: ``"translation"`` or ``"rotation"``.
-
-    Returns:
-        ``(P,)`` failure probabilities.
-    """
-    from ..clearance import ClearanceSpec
-    from ..limit_state import clearance_limit_state
-
-    spec = clearance or ClearanceSpec()
-    if cov is not None:
-        spec = spec.with_cov(cov)
-    qs = np.atleast_2d(np.asarray(qs, dtype=float))
-    states = [clearance_limit_state(model, data, q, frame, spec, e_max=e_max, component=component)
-              for q in qs]
-    return np.array([r.p_f for r in monte_carlo_batch(states, n_samples=n_samples, seed=seed)])
