@@ -22,11 +22,11 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from pinclear.batch import batch_failure_counts
 from pinclear.design import paper_3r_family, sweep
 from pinclear.indices import gri
 from pinclear.models import paper_3r_urdf
 from pinclear.reliability import ReliabilityError, get_method
+from pinclear.reliability.batch import batch_failure_counts
 from pinclear.reliability.mc import monte_carlo, monte_carlo_batch
 from pinclear.workspace import SerialMechanism, paper_3r_torus
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .api import failure_probability
+from .api import failure_probability, pf_batch
 from .clearance import (
     DEFAULT_COV,
     ClearanceSpec,
@@ -59,7 +59,7 @@ from .reliability import (
     available_methods,
     estimate,
 )
-from .reliability.mc import monte_carlo, monte_carlo_batch, pf_batch
+from .reliability.mc import monte_carlo, monte_carlo_batch
 from .robots import Robot, load_robot
 from .workspace import (
     Box,

@@ -1,8 +1,7 @@
-"""One-call entry points that take Pinocchio's own objects."""
+"""One-call entry points that take Pinocchio's own objects: one pose, or many on common random numbers."""
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Sequence
 
 import numpy as np
@@ -10,9 +9,10 @@ import pinocchio as pin
 
 from .clearance import ClearanceSpec
 from .limit_state import clearance_limit_state
-from .reliability import ReliabilityResult, estimate, get_method
+from .reliability import ReliabilityResult, estimate
+from .reliability.mc import monte_carlo_batch
 
-__all__ = ["failure_probability"]
+__all__ = ["failure_probability", "pf_batch"]
 
 
 def failure_probability(
@@ -38,7 +38,11 @@ def failure_probability(
         e_max: Admissible error in [m] (translation) or [rad] (rotation).
         component: ``"translation"`` (``e_T = ||dp_t||``) or ``"rotation"``.
         method: ``"mc"``, ``"form"``, ``"sorm"``, ``"is"`` or ``"exact"``.
-        **options: Passed to the method (e.g. ``n_samples``, ``target_cov``, ``seed``).
+        **options: Passed to the method (e.g. ``n_samples``, ``target_cov``, ``seed``);
+            see :func:`pinclear.reliability.method_options` for each method's.
+
+    Raises:
+        InvalidParameterError: an option the method does not take.
 
     Example:
         >>> import pinocchio as pin, pinclear
@@ -48,8 +52,47 @@ def failure_probability(
         >>> 0.0 < res.p_f < 1.0
         True
     """
-    spec = clearance or ClearanceSpec()
-    ls = clearance_limit_state(model, data, q, frame, spec, e_max=e_max, component=component)
-    if "clearance" in inspect.signature(get_method(method)).parameters:
-        options.setdefault("clearance", spec)
+    ls = clearance_limit_state(model, data, q, frame, clearance, e_max=e_max, component=component)
     return estimate(ls, method, **options)
+
+
+def pf_batch(
+    model: pin.Model,
+    data: pin.Data,
+    qs: Sequence[Sequence[float]] | np.ndarray,
+    frame: str | int,
+    *,
+    clearance: ClearanceSpec | None = None,
+    e_max: float = 1e-3,
+    cov: float | None = None,
+    n_samples: int = 20_000,
+    seed: int | None = 0,
+    component: str = "translation",
+) -> np.ndarray:
+    """Monte Carlo ``p_f`` of a serial arm at many configurations, as an array.
+
+    A thin convenience over :func:`pinclear.reliability.mc.monte_carlo_batch` for code
+    that only wants the numbers (viewers, maps). All poses share the same samples.
+
+    Args:
+        model: Pinocchio model.
+        data: Its data (overwritten).
+        qs: Configurations ``(P, nq)``.
+        frame: End-effector frame name or index.
+        clearance: Clearance spec (default: the paper's).
+        e_max: Admissible error in [m] or [rad].
+        cov: If given, overrides every joint's coefficient of variation.
+        n_samples: Samples (shared by all poses).
+        seed: Seed of the generator.
+        component: ``"translation"`` or ``"rotation"``.
+
+    Returns:
+        ``(P,)`` failure probabilities.
+    """
+    spec = clearance or ClearanceSpec()
+    if cov is not None:
+        spec = spec.with_cov(cov)
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    states = [clearance_limit_state(model, data, q, frame, spec, e_max=e_max, component=component)
+              for q in qs]
+    return np.array([r.p_f for r in monte_carlo_batch(states, n_samples=n_samples, seed=seed)])

@@ -258,7 +258,7 @@ def gri(
     details: dict = {}
     first = states[0]
     if batched:
-        from .batch import batch_failure_counts
+        from .reliability.batch import batch_failure_counts
 
         counts = batch_failure_counts(states, n_samples=n_samples or 100_000, seed=seed,
                                       dtype=dtype, progress=progress)

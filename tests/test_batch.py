@@ -4,9 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinclear.batch import batch_failure_counts
 from pinclear.errors import ReliabilityError
 from pinclear.models import paper_3r_urdf
+from pinclear.reliability.batch import batch_failure_counts
 from pinclear.reliability.mc import monte_carlo
 from pinclear.workspace import JointBox, SerialMechanism
 

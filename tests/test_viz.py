@@ -189,12 +189,12 @@ def test_cloud_values_pf_uses_pf_batch_signature(r3, monkeypatch):
         calls.append(dict(n=len(qs), frame=frame, e_max=e_max, n_samples=n_samples, seed=seed))
         return np.full(len(qs), e_max)
 
-    fake = types.ModuleType("pinclear.reliability.mc")
+    fake = types.ModuleType("pinclear.api")
     fake.pf_batch = pf_batch
-    monkeypatch.setitem(sys.modules, "pinclear.reliability.mc", fake)
-    import pinclear.reliability as rel
+    monkeypatch.setitem(sys.modules, "pinclear.api", fake)
+    import pinclear
 
-    monkeypatch.setattr(rel, "mc", fake, raising=False)
+    monkeypatch.setattr(pinclear, "api", fake, raising=False)
     qs = viz.sample_configurations(r3.model, 40, seed=1)
     v = viz.cloud_values(r3.model, "ee", qs, e_max=2e-3, n_samples=100, seed=7, chunk=16)
     np.testing.assert_allclose(v, 2e-3)
@@ -212,7 +212,7 @@ def test_cloud_values_pf_uses_pf_batch_signature(r3, monkeypatch):
 
 
 def test_cloud_values_pf_missing_is_a_clear_error(r3, monkeypatch):
-    monkeypatch.setitem(sys.modules, "pinclear.reliability.mc", None)
+    monkeypatch.setitem(sys.modules, "pinclear.api", None)
     qs = viz.sample_configurations(r3.model, 3, seed=1)
     with pytest.raises(VisualizationError, match="color_by='dexterity'"):
         viz.cloud_values(r3.model, "ee", qs)

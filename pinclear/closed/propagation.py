@@ -267,6 +267,11 @@ class PaperRuleLimitState:
         """Dimension of ``u``."""
         return self.clearances.dim
 
+    @property
+    def clearance(self) -> ClearanceSpec | None:
+        """The clearance spec behind this limit state (recorded in every result)."""
+        return self.clearances.spec
+
     def chain_errors(self, u: np.ndarray) -> np.ndarray:
         """Per-chain errors ``dp_i`` ``(N, m, 6)`` of Eq. 12."""
         u = np.atleast_2d(np.asarray(u, dtype=float))

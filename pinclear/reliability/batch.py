@@ -28,9 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InvalidParameterError, ReliabilityError
-from .reliability.mc import resolve_seed
-from .reliability.result import Diagnostics, ReliabilityResult, wilson_interval
+from .._validate import choice, integer, resolve_seed
+from ..errors import InvalidParameterError, ReliabilityError
+from .protocols import LinearLimitState, require
+from .result import Diagnostics, ReliabilityResult, wilson_interval
 
 __all__ = ["BatchCounts", "batch_failure_counts", "check_common_model", "feature_rows"]
 
@@ -43,21 +44,32 @@ BLOCK_POSES = 512
 MAX_QUADRATIC_FEATURES = 64
 
 
-def check_common_model(limit_states: Sequence) -> None:
-    """Raise unless all limit states share one clearance model, ``e_max`` and component."""
+def check_common_model(limit_states: Sequence[LinearLimitState], method_name: str = "batch") -> None:
+    """Raise unless all limit states are linear and share one clearance model, ``e_max`` and component.
+
+    Args:
+        limit_states: The poses of a common-random-number batch.
+        method_name: Who asks (for the message).
+
+    Raises:
+        ReliabilityError: no limit states, one without the linear structure, or one
+            whose clearance model, ``e_max`` or component differs from the first's.
+    """
     if len(limit_states) == 0:
-        raise ReliabilityError("no limit states given: a batch needs at least one pose")
-    first = limit_states[0]
+        raise ReliabilityError(f"no limit states given: {method_name} needs at least one pose")
+    first = require(limit_states[0], LinearLimitState, method_name)
     res = first.clearances
     for k, ls in enumerate(limit_states[1:], start=1):
+        require(ls, LinearLimitState, method_name)
         if (ls.dim != first.dim or ls.e_max != first.e_max or ls.component != first.component
                 or not np.array_equal(ls.clearances.means, res.means)
                 or not np.array_equal(ls.clearances.cov, res.cov)
                 or not np.array_equal(ls.clearances.sigma_q, res.sigma_q)):
             raise ReliabilityError(
                 f"limit state {k} differs from limit state 0 in its clearance model, e_max or "
-                "component; a common-random-number batch needs one model (evaluate different "
-                "models in separate calls)"
+                f"component; {method_name} runs on common random numbers and needs one "
+                "clearance model, e_max and component (evaluate different models in separate "
+                "calls)"
             )
 
 
@@ -166,12 +178,8 @@ class BatchCounts:
         return out
 
 
-#: Largest feature cache kept between calls [bytes] (one entry).
-FEATURE_CACHE_BYTES = 256 * 2**20
-_FEATURE_CACHE: dict = {}
-
-
-def _feature_block(res, live, dt, z: np.ndarray, offsets) -> np.ndarray:
+def _feature_block(dt: np.dtype, z: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """The quadratic features ``phi(z) = [z_a z_b, a <= b]`` of one block, in ``dt``."""
     d = z.shape[1]
     zz = z.astype(dt)
     feats = np.empty((z.shape[0], offsets[-1]), dtype=dt)
@@ -182,17 +190,136 @@ def _feature_block(res, live, dt, z: np.ndarray, offsets) -> np.ndarray:
 
 def _block_samples(n_samples: int, block_samples: int | None) -> int:
     if block_samples is not None:
-        if isinstance(block_samples, bool) or not isinstance(block_samples, (int, np.integer)) \
-                or block_samples < 1:
-            raise InvalidParameterError(
-                f"block_samples={block_samples!r} must be a positive integer")
-        return int(block_samples)
+        return integer("block_samples", block_samples)
     # about 32 blocks, for the batch-means standard error
     return int(min(MAX_BLOCK_SAMPLES, max(MIN_BLOCK_SAMPLES, math.ceil(n_samples / 32))))
 
 
+def _float_dtype(dtype) -> np.dtype:
+    try:
+        dt = np.dtype(dtype)
+    except TypeError:
+        dt = None
+    if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise InvalidParameterError(f"dtype={dtype!r} must be float32 or float64")
+    return dt
+
+
+@dataclass(frozen=True)
+class _Kernel:
+    """How one batch counts failures: the matrix product and what it compares.
+
+    Attributes:
+        name: ``"quadratic"`` (``phi(z) @ coef``, ``coef`` ``(K, P)``) or ``"linear"``
+            (``z @ coef`` then the norm, ``coef`` ``(D, 3P)``).
+        coef: The coefficients, in ``dtype``.
+        live: ``(D,)`` mask of the live features.
+        offsets: Start of each feature's products in ``phi`` (quadratic only).
+        dtype: Precision of the product.
+        n_poses: Poses ``P``.
+        e2: ``e_max^2``.
+        block_poses: Poses per matrix product.
+    """
+
+    name: str
+    coef: np.ndarray = field(repr=False)
+    live: np.ndarray = field(repr=False)
+    offsets: np.ndarray | None = field(repr=False)
+    dtype: np.dtype
+    n_poses: int
+    e2: float
+    block_poses: int
+
+
+def _build_kernel(limit_states: Sequence[LinearLimitState], kernel: str, dt: np.dtype,
+                  block_poses: int) -> _Kernel:
+    rows, live = feature_rows(limit_states)
+    rows = rows[:, :, live]  # (P, 3, D)
+    npose, _, d = rows.shape
+    if kernel == "auto":
+        kernel = "quadratic" if d <= MAX_QUADRATIC_FEATURES else "linear"
+    offsets = None
+    if kernel == "quadratic":
+        ia, ib = np.triu_indices(d)
+        q = np.einsum("pia,pib->pab", rows, rows)
+        coef = q[:, ia, ib] * np.where(ia == ib, 1.0, 2.0)  # (P, K)
+        coef = np.ascontiguousarray(coef.T, dtype=dt)  # (K, P)
+        offsets = np.r_[0, np.cumsum(np.arange(d, 0, -1))]
+    else:
+        coef = np.ascontiguousarray(rows.transpose(2, 0, 1).reshape(d, 3 * npose), dtype=dt)
+    return _Kernel(name=kernel, coef=coef, live=live, offsets=offsets, dtype=dt, n_poses=npose,
+                   e2=limit_states[0].e_max**2, block_poses=block_poses)
+
+
+def _block_inputs(kern: _Kernel, res, dim: int, gen: np.random.Generator, k: int) -> np.ndarray:
+    """Draw ``k`` samples: their features ``phi`` (quadratic) or live ``z`` (linear)."""
+    z = _features(res, gen.standard_normal((k, dim)))[:, kern.live]
+    if kern.name == "quadratic":
+        return _feature_block(kern.dtype, z, kern.offsets)
+    return z.astype(kern.dtype)
+
+
+def _count_block(kern: _Kernel, x: np.ndarray) -> np.ndarray:
+    """Failures ``(P,)`` of every pose on one block of inputs (see :func:`_block_inputs`)."""
+    counts = np.empty(kern.n_poses, dtype=np.int64)
+    for p0 in range(0, kern.n_poses, kern.block_poses):
+        p1 = min(kern.n_poses, p0 + kern.block_poses)
+        if kern.name == "quadratic":
+            sq = x @ kern.coef[:, p0:p1]
+        else:
+            err = x @ kern.coef[:, 3 * p0 : 3 * p1]
+            err *= err
+            sq = err.reshape(x.shape[0], p1 - p0, 3).sum(axis=2)
+        counts[p0:p1] = np.count_nonzero(sq > kern.e2, axis=0)
+    return counts
+
+
+#: Largest feature cache kept between calls [bytes] (one entry).
+FEATURE_CACHE_BYTES = 256 * 2**20
+_FEATURE_CACHE: dict = {}
+
+
+def _cache_key(kern: _Kernel, first: LinearLimitState, seed_used: int | None, seeded: bool,
+               n_samples: int, block: int) -> tuple | None:
+    """Key of the feature cache, or None when this run's features are not kept.
+
+    The features depend on the samples only: they are kept for the next call with the
+    same seed and clearance model (designs of a sweep, repeated regions).
+    """
+    if kern.name != "quadratic" or seed_used is None or not seeded:
+        return None
+    if n_samples * kern.coef.shape[0] * kern.dtype.itemsize > FEATURE_CACHE_BYTES:
+        return None
+    res = first.clearances
+    return (seed_used, n_samples, block, kern.dtype.name, first.dim, kern.live.tobytes(),
+            res.means.tobytes(), res.cov.tobytes(), res.sigma_q.tobytes())
+
+
+def _run_blocks(kern: _Kernel, first: LinearLimitState, gen: np.random.Generator,
+                n_samples: int, block: int, cached: list | None, keep: bool,
+                progress: Callable[[int], None] | None) -> tuple[np.ndarray, np.ndarray, list]:
+    """Failures ``(B, P)`` and sizes ``(B,)`` per block, and the fresh inputs if ``keep``.
+
+    Blocks come from ``cached`` when given (no draws), else from ``gen`` in order.
+    """
+    counts, sizes, fresh = [], [], []
+    for index, done in enumerate(range(0, n_samples, block)):
+        k = min(block, n_samples - done)
+        if cached is not None:
+            x = cached[index]
+        else:
+            x = _block_inputs(kern, first.clearances, first.dim, gen, k)
+            if keep:
+                fresh.append(x)
+        counts.append(_count_block(kern, x))
+        sizes.append(k)
+        if progress is not None:
+            progress(done + k)
+    return np.stack(counts), np.array(sizes, dtype=float), fresh
+
+
 def batch_failure_counts(
-    limit_states: Sequence,
+    limit_states: Sequence[LinearLimitState],
     *,
     n_samples: int = 100_000,
     seed: int | None = 0,
@@ -223,87 +350,25 @@ def batch_failure_counts(
         block_poses: Poses per matrix product.
         progress: Called with the number of samples done after each block.
     """
-    check_common_model(limit_states)
-    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
-        raise InvalidParameterError(f"n_samples={n_samples!r} must be a positive integer")
-    dt = np.dtype(dtype)
-    if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
-        raise InvalidParameterError(f"dtype={dtype!r} must be float32 or float64")
-    if kernel not in ("auto", "quadratic", "linear"):
-        raise InvalidParameterError(
-            f"kernel={kernel!r} is not valid; valid: ['auto', 'quadratic', 'linear']")
-    if isinstance(block_poses, bool) or not isinstance(block_poses, (int, np.integer)) \
-            or block_poses < 1:
-        raise InvalidParameterError(f"block_poses={block_poses!r} must be a positive integer")
+    check_common_model(limit_states, "batch_failure_counts")
+    n_samples = integer("n_samples", n_samples)
+    dt = _float_dtype(dtype)
+    choice("kernel", kernel, ["auto", "quadratic", "linear"])
+    block_poses = integer("block_poses", block_poses)
     gen, seed_used = resolve_seed(seed, rng)
     start = time.perf_counter()
     first = limit_states[0]
-    res = first.clearances
-    rows, live = feature_rows(limit_states)
-    rows = rows[:, :, live]  # (P, 3, D)
-    npose, _, d = rows.shape
-    if kernel == "auto":
-        kernel = "quadratic" if d <= MAX_QUADRATIC_FEATURES else "linear"
-    if kernel == "quadratic":
-        ia, ib = np.triu_indices(d)
-        q = np.einsum("pia,pib->pab", rows, rows)
-        coef = q[:, ia, ib] * np.where(ia == ib, 1.0, 2.0)  # (P, K)
-        coef = np.ascontiguousarray(coef.T, dtype=dt)  # (K, P)
-        offsets = np.r_[0, np.cumsum(np.arange(d, 0, -1))]
-    else:
-        coef = np.ascontiguousarray(rows.transpose(2, 0, 1).reshape(d, 3 * npose), dtype=dt)
-    e2 = first.e_max**2
-    nb = _block_samples(int(n_samples), block_samples)
-    blocks = []
-    sizes = []
-    done = 0
-    # The features depend on the samples only: keep them for the next call with the
-    # same seed and clearance model (designs of a sweep, repeated regions).
-    key = None
-    if kernel == "quadratic" and seed_used is not None and rng is None:
-        nbytes = n_samples * coef.shape[0] * dt.itemsize
-        if nbytes <= FEATURE_CACHE_BYTES:
-            key = (seed_used, int(n_samples), nb, dt.name, first.dim, live.tobytes(),
-                   res.means.tobytes(), res.cov.tobytes(), res.sigma_q.tobytes())
+    kern = _build_kernel(limit_states, kernel, dt, block_poses)
+    block = _block_samples(n_samples, block_samples)
+    key = _cache_key(kern, first, seed_used, rng is None, n_samples, block)
     cached = _FEATURE_CACHE.get(key) if key is not None else None
-    fresh = []
-    block_index = 0
-    while done < n_samples:
-        k = min(nb, n_samples - done)
-        counts = np.empty(npose, dtype=np.int64)
-        if kernel == "quadratic":
-            if cached is not None:
-                feats = cached[block_index]
-            else:
-                z = _features(res, gen.standard_normal((k, first.dim)))[:, live]
-                feats = _feature_block(res, live, dt, z, offsets)
-                if key is not None:
-                    fresh.append(feats)
-            block_index += 1
-            for p0 in range(0, npose, block_poses):
-                p1 = min(npose, p0 + block_poses)
-                sq = feats @ coef[:, p0:p1]
-                counts[p0:p1] = np.count_nonzero(sq > e2, axis=0)
-        else:
-            z = _features(res, gen.standard_normal((k, first.dim)))[:, live]
-            zz = z.astype(dt)
-            for p0 in range(0, npose, block_poses):
-                p1 = min(npose, p0 + block_poses)
-                err = zz @ coef[:, 3 * p0 : 3 * p1]
-                err *= err
-                sq = err.reshape(k, p1 - p0, 3).sum(axis=2)
-                counts[p0:p1] = np.count_nonzero(sq > e2, axis=0)
-        blocks.append(counts)
-        sizes.append(k)
-        done += k
-        if progress is not None:
-            progress(done)
+    batch, sizes, fresh = _run_blocks(kern, first, gen, n_samples, block, cached,
+                                      key is not None, progress)
     if key is not None and cached is None:
         _FEATURE_CACHE.clear()
         _FEATURE_CACHE[key] = fresh
-    batch = np.stack(blocks)
     return BatchCounts(
-        failures=batch.sum(axis=0), n_samples=int(n_samples), batch_failures=batch,
-        batch_sizes=np.array(sizes, dtype=float), seed=seed_used, dtype=dt.name, kernel=kernel,
+        failures=batch.sum(axis=0), n_samples=n_samples, batch_failures=batch,
+        batch_sizes=sizes, seed=seed_used, dtype=dt.name, kernel=kern.name,
         seconds=time.perf_counter() - start, e_max=first.e_max, component=first.component,
     )

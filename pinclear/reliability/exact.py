@@ -96,9 +96,9 @@ import numpy as np
 from scipy.special import ndtri
 from scipy.stats import norm, qmc
 
+from .._validate import resolve_seed
 from ..errors import InvalidParameterError, ReliabilityError
 from .gchisq import log_ball_exceedance
-from .mc import resolve_seed
 from .result import Diagnostics, ReliabilityResult
 from .saddlepoint import log_spa_rows
 

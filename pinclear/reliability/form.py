@@ -36,6 +36,7 @@ import time
 import numpy as np
 from scipy.stats import multivariate_normal, norm
 
+from .._validate import resolve_seed
 from ..errors import InvalidParameterError, ReliabilityError
 from .diagnostics import (
     CountingLimitState,
@@ -45,7 +46,6 @@ from .diagnostics import (
     subset_probe,
     wrap,
 )
-from .mc import resolve_seed
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
 __all__ = [

@@ -34,6 +34,7 @@ import numpy as np
 from scipy.special import logsumexp
 from scipy.stats import norm
 
+from .._validate import resolve_seed
 from ..errors import InvalidParameterError, ReliabilityError
 from .diagnostics import CountingLimitState, predicted_is_cov, wrap
 from .form import (
@@ -44,7 +45,6 @@ from .form import (
     find_design_points,
     search_with_probe,
 )
-from .mc import resolve_seed
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
 __all__ = ["importance_sampling"]

@@ -38,6 +38,7 @@ import numpy as np
 from scipy.special import erfcx
 from scipy.stats import norm
 
+from .._validate import resolve_seed
 from ..errors import InvalidParameterError
 from .diagnostics import wrap
 from .form import (
@@ -52,7 +53,6 @@ from .form import (
     series_system,
     union_of_points,
 )
-from .mc import resolve_seed
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
 __all__ = ["FORMULAS", "breitung", "hohenbichler", "sorm", "tvedt"]

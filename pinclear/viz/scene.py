@@ -227,7 +227,7 @@ def cloud_values(
     if not (e_max > 0 and math.isfinite(e_max)):
         raise VisualizationError(f"e_max={e_max!r} must be a finite number > 0 [m]")
     try:
-        from ..reliability.mc import pf_batch
+        from ..api import pf_batch
     except ImportError as exc:
         raise VisualizationError(
             "colouring by p_f needs pinclear.reliability.mc.pf_batch, which this install "
