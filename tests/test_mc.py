@@ -8,9 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from pinclear.clearance import ClearanceSpec
 from pinclear.errors import InvalidParameterError, ReliabilityError
 from pinclear.limit_state import clearance_limit_state
 from pinclear.propagation import exact_errors
+from pinclear.reliability import estimate
 from pinclear.reliability.mc import monte_carlo, monte_carlo_batch
 
 Q = [0.3, -1.0, -1.2]
@@ -95,6 +97,33 @@ def test_batch_equals_per_pose_with_the_same_numbers(robot_3r):
         assert monte_carlo(ls, n_samples=40_000, seed=4).extras["failures"] == b.extras["failures"]
 
 
+def test_batch_records_each_limit_states_spec(robot_3r):
+    """monte_carlo_batch is not run through estimate(): it attaches the specs itself."""
+    model, data = robot_3r.model, robot_3r.data()
+    spec = ClearanceSpec().with_cov(0.25)
+    states = [clearance_limit_state(model, data, q, "ee", spec) for q in (Q, [0.0, -0.5, 0.3])]
+    for res in monte_carlo_batch(states, n_samples=500, seed=1):
+        assert res.clearance is spec
+
+
+def test_mc_through_estimate_records_the_spec(ls3r):
+    assert monte_carlo(ls3r, n_samples=100, seed=0).clearance is None  # the method does not
+    assert estimate(ls3r, "mc", n_samples=100, seed=0).clearance == ClearanceSpec()
+
+
+def test_needs_the_error_vector(ls3r):
+    class ValueOnly:
+        dim, e_max, clearance = 15, 1e-3, None
+
+        def value(self, u):
+            return np.ones(len(u))
+
+    with pytest.raises(ReliabilityError, match=r"'mc' needs .*lacks \['component', 'errors'\]"):
+        monte_carlo(ValueOnly(), n_samples=10)
+    with pytest.raises(ReliabilityError, match="LinearLimitState"):
+        monte_carlo_batch([ls3r, ValueOnly()], n_samples=10)
+
+
 def test_batch_rejects_mixed_models(robot_3r):
     model, data = robot_3r.model, robot_3r.data()
     a = clearance_limit_state(model, data, Q, "ee")
@@ -106,7 +135,8 @@ def test_batch_rejects_mixed_models(robot_3r):
 
 
 @pytest.mark.parametrize("kw", [{"n_samples": 0}, {"n_samples": 10, "target_cov": 0.1},
-                                {"target_cov": 2.0}, {"seed": -1}, {"chunk_size": 0}])
+                                {"target_cov": 2.0}, {"target_cov": float("nan")},
+                                {"max_samples": 0}, {"seed": -1}, {"chunk_size": 0}])
 def test_bad_options(ls3r, kw):
     with pytest.raises(InvalidParameterError):
         monte_carlo(ls3r, **kw)
