@@ -7,7 +7,7 @@ import inspect
 import math
 
 from ..errors import InvalidParameterError, UnknownFrameError
-from ..reliability import METHODS, ReliabilityResult, get_method
+from ..reliability import METHODS, ReliabilityResult, estimate, get_method
 from .common import (
     add_clearance_args,
     add_output_args,
@@ -193,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
     func = get_method(args.method)
     options = _method_options(args, func)
     try:
-        res = func(ls, **options)
+        res = estimate(ls, args.method, **options)
     finally:
         if isinstance(options.get("progress"), _ProgressBar):
             options["progress"].close()
