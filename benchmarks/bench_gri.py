@@ -22,15 +22,15 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from pinclear.reliability.batch import batch_failure_counts
 from pinclear.design import sweep
-from pinclear.paper.family import paper_3r_family
-from pinclear.workspace.indices import gri
-from pinclear.paper.models import paper_3r_urdf
-from pinclear.reliability import ReliabilityError, get_method
-from pinclear.reliability.mc import monte_carlo, monte_carlo_batch
 from pinclear.mechanisms.serial import SerialMechanism
 from pinclear.paper import paper_3r_torus
+from pinclear.paper.family import paper_3r_family
+from pinclear.paper.models import paper_3r_urdf
+from pinclear.reliability import ReliabilityError, get_method
+from pinclear.reliability.batch import batch_failure_counts
+from pinclear.reliability.mc import monte_carlo, monte_carlo_batch
+from pinclear.workspace.indices import gri
 
 
 def main() -> None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .api import failure_probability
+from .api import failure_probability, pf_batch
 from .clearance import (
     DEFAULT_COV,
     ClearanceSpec,
@@ -60,7 +60,7 @@ from .mechanisms.serial import (
 )
 
 from .reliability import DesignPoint, Diagnostics, ReliabilityResult, available_methods, estimate
-from .reliability.mc import monte_carlo, monte_carlo_batch, pf_batch
+from .reliability.mc import monte_carlo, monte_carlo_batch
 from .workspace import (
     Box,
     GriResult,

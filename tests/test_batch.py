@@ -4,9 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinclear.reliability.batch import batch_failure_counts
 from pinclear.errors import ReliabilityError
 from pinclear.paper.models import paper_3r_urdf
+from pinclear.reliability.batch import batch_failure_counts
 from pinclear.reliability.mc import monte_carlo
 from pinclear.mechanisms.serial import SerialMechanism
 from pinclear.workspace import JointBox

@@ -8,7 +8,7 @@ import math
 
 from ..errors import InvalidParameterError
 from ..mechanisms import load_mechanism
-from ..reliability import METHODS, ReliabilityResult, get_method
+from ..reliability import METHODS, ReliabilityResult, estimate, get_method
 from .common import (
     add_clearance_args,
     add_output_args,
@@ -178,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
     func = get_method(args.method)
     options = _method_options(args, func)
     try:
-        res = func(ls, **options)
+        res = estimate(ls, args.method, **options)
     finally:
         if isinstance(options.get("progress"), _ProgressBar):
             options["progress"].close()
