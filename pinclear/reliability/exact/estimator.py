@@ -96,11 +96,11 @@ import numpy as np
 from scipy.special import ndtri
 from scipy.stats import norm, qmc
 
-from ..errors import InvalidParameterError, ReliabilityError
-from .gchisq import log_ball_exceedance
-from .mc import resolve_seed
-from .result import Diagnostics, ReliabilityResult
-from .saddlepoint import log_spa_rows
+from ...errors import InvalidParameterError, ReliabilityError
+from ..gchisq import log_ball_exceedance
+from ..mc import resolve_seed
+from ..result import Diagnostics, ReliabilityResult
+from ..saddlepoint import log_spa_rows
 
 __all__ = ["conditional_exact", "conditional_log_pf", "conditional_log_pf_spa"]
 
