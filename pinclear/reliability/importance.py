@@ -31,20 +31,19 @@ import math
 import time
 
 import numpy as np
-from scipy.special import logsumexp
 from scipy.stats import norm
 
+from .._validate import choice, integer, real, resolve_seed
 from ..errors import InvalidParameterError, ReliabilityError
 from .diagnostics import CountingLimitState, predicted_is_cov, wrap
 from .form import (
     DEFAULT_CHECK,
     PROBE_SIGMAS,
     TRUST_RATIO,
-    _check_positive_int,
     find_design_points,
     search_with_probe,
 )
-from .mc import resolve_seed
+from .mixture import DefensiveMixture
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
 __all__ = ["importance_sampling"]
@@ -57,103 +56,57 @@ UNCOVERED_FACTOR = 100.0
 COVERAGE_RATIO = 3.0
 #: Fewest failures before a target CoV may stop the sampling.
 MIN_FAILURES = 30
-
-
 #: Bounds of the per-direction variance of a SORM-shaped component.
 VAR_BOUNDS = (0.7, 4.0)
 
 
-class _Mixture:
+def _design_point_mixture(ls: CountingLimitState, points: tuple[DesignPoint, ...], defensive: float,
+                          scale: float, shape: str) -> tuple[DefensiveMixture, float]:
     """The proposal: defensive standard normal plus one Gaussian per design point.
 
     ``shape="sorm"``: each component's covariance follows the failure set's curvature
     at its design point, variance ``1 / (1 + beta kappa_j)`` along each principal
     direction (bounded by ``VAR_BOUNDS``), 1 along the normal; ``shape="unit"``: the
-    identity. Both are scaled by ``scale**2``.
+    identity. Both are scaled by ``scale**2``. The weights are proportional to each
+    point's Breitung (else FORM) probability. Returns the mixture and the sum of those
+    probabilities (what the mixture expects ``p_f`` to be).
     """
+    from .form import principal_curvatures
+    from .sorm import breitung
 
-    def __init__(self, ls: CountingLimitState, points: tuple[DesignPoint, ...], defensive: float,
-                 scale: float, shape: str):
-        from .form import principal_curvatures
-        from .sorm import breitung
-
-        dim = ls.dim
-        self.centres = np.array([p.u for p in points])
-        probs, bases, stds = [], [], []
-        for p in points:
-            val = None
-            basis = np.eye(dim)
-            std = np.ones(dim)
-            if shape == "sorm" and ls.has_hessian:
-                kappa, vec = principal_curvatures(ls, p.u)
-                val = breitung(p.beta, kappa)
-                normal = p.u / np.linalg.norm(p.u)
-                basis = np.column_stack([normal, vec])
-                fac = 1.0 + p.beta * kappa
-                var = np.where(fac > 0, 1.0 / np.where(fac > 0, fac, 1.0), VAR_BOUNDS[1])
-                std = np.sqrt(np.concatenate([[1.0], np.clip(var, *VAR_BOUNDS)]))
-            elif p.curvatures is not None:
-                val = breitung(p.beta, p.curvatures)
-            probs.append(val if val is not None and val > 0 else float(norm.sf(p.beta)))
-            bases.append(basis)
-            stds.append(std * scale)
-        probs = np.maximum(np.array(probs), 1e-300)
-        self.point_probabilities = probs
-        self.weights = (1.0 - defensive) * probs / probs.sum()
-        self.defensive = defensive
-        self.bases = np.array(bases)  # (m, dim, dim), columns orthonormal
-        self.stds = np.array(stds)  # (m, dim)
-        self._log_w = np.log(self.weights)
-        self._log_w0 = math.log(defensive) if defensive > 0 else None
-
-    @property
-    def implied_p(self) -> float:
-        """Sum of the per-point approximations (what the mixture expects ``p_f`` to be)."""
-        return float(self.point_probabilities.sum())
-
-    def log_weight(self, u: np.ndarray) -> np.ndarray:
-        """``log(phi(u) / q(u))``."""
-        u = np.atleast_2d(u)
-        sq_u = np.einsum("ij,ij->i", u, u)
-        terms = np.empty((u.shape[0], self.centres.shape[0] + (self._log_w0 is not None)))
-        for i, (c, b, sd) in enumerate(zip(self.centres, self.bases, self.stds, strict=True)):
-            y = ((u - c) @ b) / sd
-            terms[:, i] = (self._log_w[i] - 0.5 * np.einsum("ij,ij->i", y, y)
-                           - np.log(sd).sum() + 0.5 * sq_u)
-        if self._log_w0 is not None:
-            terms[:, -1] = self._log_w0
-        return -logsumexp(terms, axis=1)
-
-    def sample(self, gen: np.random.Generator, k: int) -> np.ndarray:
-        """``(k, dim)`` draws from the mixture."""
-        m, dim = self.centres.shape
-        probs = np.append(self.weights, self.defensive)
-        comp = gen.choice(m + 1, size=k, p=probs / probs.sum())
-        z = gen.standard_normal((k, dim))
-        for i in range(m):
-            rows = comp == i
-            if rows.any():
-                z[rows] = self.centres[i] + (z[rows] * self.stds[i]) @ self.bases[i].T
-        return z
+    dim = ls.dim
+    probs, bases, stds = [], [], []
+    for p in points:
+        val = None
+        basis = np.eye(dim)
+        std = np.ones(dim)
+        if shape == "sorm" and ls.has_hessian:
+            kappa, vec = principal_curvatures(ls, p.u)
+            val = breitung(p.beta, kappa)
+            normal = p.u / np.linalg.norm(p.u)
+            basis = np.column_stack([normal, vec])
+            fac = 1.0 + p.beta * kappa
+            var = np.where(fac > 0, 1.0 / np.where(fac > 0, fac, 1.0), VAR_BOUNDS[1])
+            std = np.sqrt(np.concatenate([[1.0], np.clip(var, *VAR_BOUNDS)]))
+        elif p.curvatures is not None:
+            val = breitung(p.beta, p.curvatures)
+        probs.append(val if val is not None and val > 0 else float(norm.sf(p.beta)))
+        bases.append(basis)
+        stds.append(std * scale)
+    probs = np.maximum(np.array(probs), 1e-300)
+    mixture = DefensiveMixture.from_principal_axes(
+        defensive, (1.0 - defensive) * probs / probs.sum(), np.array([p.u for p in points]),
+        np.array(bases), np.array(stds))
+    return mixture, float(probs.sum())
 
 
-def _check_fraction(name: str, value, low: float, high: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        v = float("nan")
-    if not (math.isfinite(v) and low <= v < high):
-        raise InvalidParameterError(f"{name}={value!r} must be in [{low}, {high})")
-    return v
-
-
-def _refine(ls: CountingLimitState, points, mixture: _Mixture, samples: np.ndarray,
-            tol: float, max_iter: int) -> tuple[DesignPoint, ...]:
+def _refine(ls: CountingLimitState, points, mixture: DefensiveMixture, implied_p: float,
+            samples: np.ndarray, tol: float, max_iter: int) -> tuple[DesignPoint, ...]:
     """Search again from the probe's failure samples the mixture does not cover."""
     if samples.shape[0] == 0:
         return points
     lw = mixture.log_weight(samples)
-    bad = samples[lw > math.log(UNCOVERED_FACTOR * mixture.implied_p)]
+    bad = samples[lw > math.log(UNCOVERED_FACTOR * implied_p)]
     if bad.shape[0] == 0:
         return points
     from .diagnostics import SubsetProbe
@@ -176,6 +129,119 @@ def _with_curvatures(ls, points):
     return add(ls, points)
 
 
+def _proposal(ls: CountingLimitState, design_points, gen, *, defensive, scale, shape, refine,
+              n_starts, tol, max_iter, check):
+    """Design points (given or searched, refined from the probe) and their mixture.
+
+    Returns ``(points, probe, mixture, n_refined)``.
+    """
+    points, probe = search_with_probe(ls, design_points, multi=True, n_starts=n_starts, gen=gen,
+                                      tol=tol, max_iter=max_iter, check=check)
+    if ls.has_hessian:
+        points = _with_curvatures(ls, points)
+    mixture, implied_p = _design_point_mixture(ls, points, defensive, scale, shape)
+    n_refined = 0
+    if refine and probe is not None:
+        more = _refine(ls, points, mixture, implied_p, probe.failure_samples, tol, max_iter)
+        if len(more) > len(points):
+            n_refined = len(more) - len(points)
+            if ls.has_hessian:
+                more = _with_curvatures(ls, more)
+            points = more
+            mixture, _ = _design_point_mixture(ls, points, defensive, scale, shape)
+    return points, probe, mixture, n_refined
+
+
+class _Tally:
+    """Running sums of the importance weights ``w = 1_F phi / q`` and the failures."""
+
+    def __init__(self):
+        self.s1 = self.s2 = 0.0
+        self.failures = self.done = 0
+
+    def add(self, w: np.ndarray, fail: np.ndarray) -> None:
+        self.s1 += float(w.sum())
+        self.s2 += float(w @ w)
+        self.failures += int(fail.sum())
+        self.done += w.size
+
+    @property
+    def p(self) -> float:
+        return self.s1 / self.done
+
+    @property
+    def std_error(self) -> float:
+        p = self.s1 / self.done
+        return math.sqrt(max(self.s2 / self.done - p * p, 0.0) / self.done)
+
+
+def _sample(ls, mixture: DefensiveMixture, gen, *, limit, chunk_size, target_cov,
+            min_samples) -> _Tally:
+    """Draw chunks from the mixture until ``limit`` samples or ``target_cov`` is met."""
+    tally = _Tally()
+    while tally.done < limit:
+        k = min(chunk_size, limit - tally.done)
+        u = mixture.sample(gen, k)
+        fail = ls.value(u) < 0.0
+        w = np.zeros(k)
+        if fail.any():
+            w[fail] = np.exp(mixture.log_weight(u[fail]))
+        tally.add(w, fail)
+        if (target_cov is not None and tally.done >= min_samples
+                and tally.failures >= MIN_FAILURES):
+            p = tally.s1 / tally.done
+            var = max(tally.s2 / tally.done - p * p, 0.0) / tally.done
+            if p > 0 and math.sqrt(var) / p <= target_cov:
+                break
+    return tally
+
+
+def _sampling_warnings(tally: _Tally, target_cov, cov) -> list[str]:
+    """What makes the sampler's own numbers untrustworthy (too few failures, target missed)."""
+    out = []
+    if tally.failures == 0:
+        out.append(f"no failure among {tally.done} importance samples: p_f is not estimated")
+    elif tally.failures < MIN_FAILURES:
+        out.append(f"only {tally.failures} failures among the importance samples")
+    if target_cov is not None and not cov <= target_cov:
+        out.append(f"target CoV {target_cov} not reached within {tally.done} samples "
+                   f"(CoV {cov:.3g})")
+    return out
+
+
+def _coverage(probe, mixture: DefensiveMixture, p: float, cov: float, done: int, details: dict,
+              warnings: list[str]) -> tuple[bool | None, float | None]:
+    """Does the proposal cover the failure set, judged by the independent probe?
+
+    Returns ``(covers, predicted_cov)``; adds to ``details`` and ``warnings``.
+    """
+    covers: bool | None = None
+    predicted = None
+    details.update({"probe_p_f": probe.p_f, "probe_cov": probe.cov,
+                    "probe_evaluations": probe.n_evaluations,
+                    "probe_failure_samples": int(probe.failure_samples.shape[0])})
+    if probe.failure_samples.shape[0] and p > 0:
+        predicted = predicted_is_cov(probe.failure_samples, mixture.log_weight, done, p)
+        details["predicted_cov"] = predicted
+        covers = bool(predicted <= max(COVERAGE_RATIO * cov, COVERAGE_RATIO * 1e-3))
+        if not covers:
+            warnings.append(
+                f"the proposal misses part of the failure set: failure samples drawn "
+                f"independently of it imply a CoV of {predicted:.3g}, not the "
+                f"{cov:.3g} the importance samples show; p_f is probably too low. Use "
+                "method 'exact' or more design-point starts")
+    if probe.p_f > 0 and p > 0:
+        ratio = p / probe.p_f
+        details["ratio_to_probe"] = ratio
+        sigma = math.hypot(math.log1p(probe.cov), math.log1p(cov))
+        if abs(math.log(ratio)) > max(PROBE_SIGMAS * sigma, math.log(TRUST_RATIO)):
+            covers = False
+            warnings.append(
+                f"importance sampling p_f = {p:.3g} disagrees with an independent "
+                f"subset-simulation check, p_f = {probe.p_f:.3g} (CoV {probe.cov:.2f})")
+    return covers, predicted
+
+
 def importance_sampling(
     limit_state,
     *,
@@ -195,7 +261,6 @@ def importance_sampling(
     n_starts: int = 8,
     tol: float = 1e-6,
     max_iter: int = 200,
-    clearance=None,
 ) -> ReliabilityResult:
     """Importance-sampling ``p_f`` with a mixture over all design points.
 
@@ -223,111 +288,48 @@ def importance_sampling(
         min_samples: Fewest samples before ``target_cov`` may stop the run.
         n_starts, tol, max_iter: Design-point search options (see
             :func:`~pinclear.reliability.form.find_design_points`).
-        clearance: The spec, recorded in the result.
 
     Raises:
         ReliabilityError: no design point found.
         InvalidParameterError: a bad option.
     """
     if n_samples is not None:
-        n_samples = _check_positive_int("n_samples", n_samples)
+        n_samples = integer("n_samples", n_samples)
         target_cov = None
     elif target_cov is None:
         raise InvalidParameterError("give n_samples or target_cov")
     else:
-        target_cov = _check_fraction("target_cov", target_cov, 1e-9, 1.0)
-    max_samples = _check_positive_int("max_samples", max_samples)
-    chunk_size = _check_positive_int("chunk_size", chunk_size)
-    min_samples = _check_positive_int("min_samples", min_samples)
-    check = _check_positive_int("check", check, 0)
-    defensive = _check_fraction("defensive", defensive, 0.0, 1.0)
-    scale = _check_fraction("scale", scale, 1e-3, 1e3)
-    if shape not in ("sorm", "unit"):
-        raise InvalidParameterError(f"shape={shape!r} is not valid; valid: 'sorm', 'unit'")
+        target_cov = real("target_cov", target_cov, low=1e-9, high=1.0, high_open=True)
+    max_samples = integer("max_samples", max_samples)
+    chunk_size = integer("chunk_size", chunk_size)
+    min_samples = integer("min_samples", min_samples)
+    check = integer("check", check, minimum=0)
+    defensive = real("defensive", defensive, low=0.0, high=1.0, high_open=True)
+    scale = real("scale", scale, low=1e-3, high=1e3, high_open=True)
+    shape = choice("shape", shape, ("sorm", "unit"))
     start = time.perf_counter()
     ls = wrap(limit_state)
     gen, seed_used = resolve_seed(seed, rng)
-    points, probe = search_with_probe(ls, design_points, multi=True, n_starts=n_starts, gen=gen,
-                                      tol=tol, max_iter=max_iter, check=check)
-    if ls.has_hessian:
-        points = _with_curvatures(ls, points)
-    mixture = _Mixture(ls, points, defensive, scale, shape)
-    n_refined = 0
-    if refine and probe is not None:
-        more = _refine(ls, points, mixture, probe.failure_samples, tol, max_iter)
-        if len(more) > len(points):
-            n_refined = len(more) - len(points)
-            if ls.has_hessian:
-                more = _with_curvatures(ls, more)
-            points = more
-            mixture = _Mixture(ls, points, defensive, scale, shape)
+    points, probe, mixture, n_refined = _proposal(
+        ls, design_points, gen, defensive=defensive, scale=scale, shape=shape, refine=refine,
+        n_starts=n_starts, tol=tol, max_iter=max_iter, check=check)
     n_search = ls.total
-
-    limit = n_samples if n_samples is not None else max_samples
-    s1 = s2 = 0.0
-    failures = done = 0
-    while done < limit:
-        k = min(chunk_size, limit - done)
-        u = mixture.sample(gen, k)
-        fail = ls.value(u) < 0.0
-        w = np.zeros(k)
-        if fail.any():
-            w[fail] = np.exp(mixture.log_weight(u[fail]))
-        s1 += float(w.sum())
-        s2 += float(w @ w)
-        failures += int(fail.sum())
-        done += k
-        if target_cov is not None and done >= min_samples and failures >= MIN_FAILURES:
-            p = s1 / done
-            var = max(s2 / done - p * p, 0.0) / done
-            if p > 0 and math.sqrt(var) / p <= target_cov:
-                break
-    p = s1 / done
-    se = math.sqrt(max(s2 / done - p * p, 0.0) / done)
+    tally = _sample(ls, mixture, gen, limit=n_samples if n_samples is not None else max_samples,
+                    chunk_size=chunk_size, target_cov=target_cov, min_samples=min_samples)
+    p, se, done = tally.p, tally.std_error, tally.done
     cov = se / p if p > 0 else math.inf
 
-    warnings: list[str] = []
-    trusted = True
+    warnings = _sampling_warnings(tally, target_cov, cov)
+    trusted = not warnings
     covers: bool | None = None
     predicted = None
-    details: dict = {"failures": failures, "mixture_weights": mixture.weights.tolist(),
+    details: dict = {"failures": tally.failures, "mixture_weights": mixture.weights[1:].tolist(),
                      "defensive": defensive, "n_refined_points": n_refined,
                      "n_evaluations_search": n_search}
-    if failures == 0:
-        trusted = False
-        warnings.append(f"no failure among {done} importance samples: p_f is not estimated")
-    elif failures < MIN_FAILURES:
-        trusted = False
-        warnings.append(f"only {failures} failures among the importance samples")
-    if target_cov is not None and not cov <= target_cov:
-        trusted = False
-        warnings.append(f"target CoV {target_cov} not reached within {done} samples "
-                        f"(CoV {cov:.3g})")
     if probe is None:
         warnings.append("coverage of the failure set was not checked (check=0)")
     else:
-        details.update({"probe_p_f": probe.p_f, "probe_cov": probe.cov,
-                        "probe_evaluations": probe.n_evaluations,
-                        "probe_failure_samples": int(probe.failure_samples.shape[0])})
-        if probe.failure_samples.shape[0] and p > 0:
-            predicted = predicted_is_cov(probe.failure_samples, mixture.log_weight, done, p)
-            details["predicted_cov"] = predicted
-            covers = bool(predicted <= max(COVERAGE_RATIO * cov, COVERAGE_RATIO * 1e-3))
-            if not covers:
-                warnings.append(
-                    f"the proposal misses part of the failure set: failure samples drawn "
-                    f"independently of it imply a CoV of {predicted:.3g}, not the "
-                    f"{cov:.3g} the importance samples show; p_f is probably too low. Use "
-                    "method 'exact' or more design-point starts")
-        if probe.p_f > 0 and p > 0:
-            ratio = p / probe.p_f
-            details["ratio_to_probe"] = ratio
-            sigma = math.hypot(math.log1p(probe.cov), math.log1p(cov))
-            if abs(math.log(ratio)) > max(PROBE_SIGMAS * sigma, math.log(TRUST_RATIO)):
-                covers = False
-                warnings.append(
-                    f"importance sampling p_f = {p:.3g} disagrees with an independent "
-                    f"subset-simulation check, p_f = {probe.p_f:.3g} (CoV {probe.cov:.2f})")
+        covers, predicted = _coverage(probe, mixture, p, cov, done, details, warnings)
         trusted = trusted and covers is not False
     half = 1.959963984540054 * se
     return ReliabilityResult(
@@ -341,7 +343,6 @@ def importance_sampling(
                              else () for q in points),
             proposal_covers_failure_set=covers, trusted=trusted, warnings=tuple(warnings),
             details=details),
-        clearance=clearance,
-        extras={"target_cov": target_cov, "failures": failures, "predicted_cov": predicted,
+        extras={"target_cov": target_cov, "failures": tally.failures, "predicted_cov": predicted,
                 "evaluations": ls.counts(), "n_evaluations_search": n_search},
     )
