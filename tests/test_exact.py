@@ -164,7 +164,7 @@ def test_mirror_image_mode_on_ur5(robot_ur5):
     run, and took up to 1.2 s). Consistency across sizes: each of 10 seeds at 1% and
     their mean sit within 4 standard errors of a run 26x larger (256k angle samples)."""
     ls = _ls(robot_ur5, (0.3, -1.2, 1.5, -0.8, 1.2, 0.4), robot_ur5.default_frame, e_max=6e-3)
-    ref = conditional_exact(ls, seed=4242, n_angles=262_144)
+    ref = conditional_exact(ls, seed=4242, n_samples=262_144)
     runs = [conditional_exact(ls, seed=seed) for seed in range(10)]
     for ex in runs:
         assert abs(ex.p_f - ref.p_f) < 4.0 * math.hypot(ex.std_error, ref.std_error), \
@@ -180,7 +180,7 @@ def test_symmetry_images_add_the_mirror_and_the_periodic_image():
     second mode (found by scipy), with h evaluated there, not modelled."""
     from scipy.optimize import minimize
 
-    from pinclear.reliability.exact import _symmetry_images
+    from pinclear.reliability.exact.proposal import symmetry_images
 
     def log_p(a):
         wrap = 4.0 * (1.0 - np.cos(np.pi * (a[:, 1] - 2.5) / 3.0))
@@ -194,19 +194,23 @@ def test_symmetry_images_add_the_mirror_and_the_periodic_image():
     e = np.eye(2) * eps
     hess = np.array([[(h(mode + e[i] + e[j]) - h(mode + e[i] - e[j]) - h(mode - e[i] + e[j])
                        + h(mode - e[i] - e[j])) / (4 * eps**2) for j in range(2)] for i in range(2)])
-    counter = [0]
-    modes, hvals, _ = _symmetry_images(log_p, mode[None], np.array([h(mode)]), -hess[None],
-                                       np.array([np.inf, 6.0]), counter)
+    rows = []  # rows of every log_p call
+
+    def counted(a):
+        rows.append(a.shape[0])
+        return log_p(a)
+
+    modes, hvals, _ = symmetry_images(counted, mode[None], np.array([h(mode)]), -hess[None],
+                                      np.array([np.inf, 6.0]))
     added = modes[1:]
-    assert counter[0] >= added.shape[0] >= 2
+    assert sum(rows) >= added.shape[0] >= 2
     mirror = mode * np.array([-1.0, 1.0])
     assert np.min(np.linalg.norm(added - mirror, axis=1)) < 1e-9
     image = minimize(lambda a: -h(a), mode + np.array([0.0, -6.0])).x  # the true image mode
     assert np.min(np.linalg.norm(added - image, axis=1)) < 0.1
     np.testing.assert_allclose(hvals[1:], [h(a) for a in added], rtol=1e-12)
     # without a period only mirrors come
-    modes0, _, _ = _symmetry_images(log_p, mode[None], np.array([h(mode)]), -hess[None],
-                                    None, [0])
+    modes0, _, _ = symmetry_images(log_p, mode[None], np.array([h(mode)]), -hess[None], None)
     mirrors = mode[None] * (1.0 - 2.0 * np.eye(2))
     assert modes0.shape[0] > 1
     assert all(np.min(np.linalg.norm(mirrors - a, axis=1)) < 1e-12 for a in modes0[1:])
@@ -217,7 +221,7 @@ def test_control_variate_is_unbiased_over_seeds(robot_3r, e_max):
     """p_f ~ 1e-2, 1e-3, 1e-6: the mean of 8 independent estimates hits the quadrature."""
     ls = _ls(robot_3r, Q_3R, "ee", e_max=e_max)
     ref = _grid_ref(robot_3r, e_max)
-    runs = [conditional_exact(ls, n_angles=1024, seed=s) for s in range(8)]
+    runs = [conditional_exact(ls, n_samples=1024, seed=s) for s in range(8)]
     assert all(r.diagnostics.details["control_variate"] for r in runs)
     est = np.array([r.p_f for r in runs])
     se_mean = est.std(ddof=1) / math.sqrt(est.size)
@@ -233,14 +237,14 @@ def test_control_variate_stays_exact_with_a_poor_approximation(robot_3r, monkeyp
     The approximation only enters through E[w SPA] + E[w (p - SPA)], so a wrong one
     must cost variance, never accuracy.
     """
-    import pinclear.reliability.exact as exact_module
+    import pinclear.reliability.exact.tails as tails_module
 
-    true_spa = exact_module.log_spa_rows
+    true_spa = tails_module.log_spa_rows
 
     def distorted(mean, cov, radius):
         return true_spa(mean, cov, radius) + 0.3 + 0.3 * np.sin(7.0 * mean[:, 0] / radius)
 
-    monkeypatch.setattr(exact_module, "log_spa_rows", distorted)
+    monkeypatch.setattr(tails_module, "log_spa_rows", distorted)
     for e_max in (1.38e-3, 1.8e-3):
         ls = _ls(robot_3r, Q_3R, "ee", e_max=e_max)
         ref = _grid_ref(robot_3r, e_max)
@@ -271,7 +275,7 @@ def test_control_variate_on_and_off_agree(robot_3r):
 def test_importance_on_and_off_agree(robot_3r):
     ls = _ls(robot_3r, Q_3R, "ee", e_max=1.5e-3)
     on = conditional_exact(ls, importance="on", seed=1)
-    off = conditional_exact(ls, importance="off", sampler="random", n_angles=30_000, seed=2)
+    off = conditional_exact(ls, importance="off", sampler="random", n_samples=30_000, seed=2)
     assert on.diagnostics.details["proposal"] == "mixture"
     assert off.diagnostics.details["proposal"] == "nominal"
     _agree(on, off)
@@ -285,6 +289,7 @@ def test_fixed_angles_isotropic_closed_form():
         e_max = 1.0
         component = "translation"
         angle_indices = np.array([2, 7])
+        angle_periods = np.array([np.inf, np.inf])  # p does not depend on the angles
         sigma = 0.1
         mean = np.array([0.3, 0.0, 0.0])
 
@@ -296,7 +301,7 @@ def test_fixed_angles_isotropic_closed_form():
     stub = Stub()
     ref = ncx2.sf((stub.e_max / stub.sigma) ** 2, 3, (0.3 / stub.sigma) ** 2)
     assert 1e-13 < ref < 1e-10
-    ex = conditional_exact(stub, n_angles=64, importance="off")
+    ex = conditional_exact(stub, n_samples=64, importance="off")
     assert ex.p_f == pytest.approx(ref, rel=1e-6)
     assert ex.std_error <= 1e-12 * ex.p_f
     assert float(ball_exceedance(stub.mean, stub.sigma**2 * np.eye(3), 1.0)) == pytest.approx(
@@ -339,7 +344,9 @@ def test_needs_conditional_structure():
     "options, match",
     [
         ({"target_cov": 0.0}, "target_cov"),
-        ({"n_angles": 1}, "n_angles"),
+        ({"n_samples": 1}, "n_samples"),
+        ({"max_samples": 8}, "max_samples"),
+        ({"n_pilot": 8}, "n_pilot"),
         ({"importance": "maybe"}, "importance"),
         ({"sampler": "halton"}, "sampler"),
         ({"n_replicates": 1}, "n_replicates"),
@@ -355,7 +362,7 @@ def test_invalid_options(robot_3r, options, match):
 
 def test_target_not_reached_warns(robot_3r):
     ls = replace(_ls(robot_3r, Q_3R, "ee"), e_max=1.2e-3)
-    res = conditional_exact(ls, target_cov=1e-4, max_angles=2048, importance="off")
+    res = conditional_exact(ls, target_cov=1e-4, max_samples=2048, importance="off")
     assert not res.diagnostics.trusted
     assert any("not reached" in w for w in res.diagnostics.warnings)
 
@@ -363,10 +370,10 @@ def test_target_not_reached_warns(robot_3r):
 def test_strata_store_finds_every_point_by_replicate_component_and_rank():
     """The flat RQMC store: points appended in uneven batches are found again by
     (replicate, component, rank), and the per-group means are the plain means."""
-    from pinclear.reliability.exact import _Strata
+    from pinclear.reliability.exact.rqmc import Strata
 
     n_rep, n_comp = 3, 4
-    store = _Strata(n_rep, n_comp, 3)
+    store = Strata(n_rep, n_comp, 3)
     ranks = np.zeros(n_comp, dtype=int)
     for comps, adds in (([0, 1, 2, 3], [2, 1, 3, 1]), ([1, 3], [2, 4]), ([0, 2], [1, 1])):
         rows = []
@@ -390,3 +397,13 @@ def test_strata_store_finds_every_point_by_replicate_component_and_rank():
         for k in range(n_comp):
             sel = (store.a[:, 0] == r) & (store.a[:, 1] == k)
             assert means[r, k] == pytest.approx(values[sel].mean(), rel=1e-12)
+
+
+def test_common_option_names_through_estimate(robot_3r):
+    """The method contract: n_samples / max_samples are the exact method's sample counts."""
+    ls = _ls(robot_3r, Q_3R, "ee")
+    res = estimate(ls, "exact", n_samples=2000, seed=1)
+    assert res.n_samples == 2016  # rounded up to a multiple of the 32 replicates
+    capped = estimate(ls, "exact", target_cov=1e-5, max_samples=4096, seed=1)
+    assert capped.n_samples <= 4096 and not capped.diagnostics.trusted
+    assert any("raise max_samples" in w for w in capped.diagnostics.warnings)

@@ -96,3 +96,59 @@ def test_single_angle_mirrors_complete_the_design_points(robot_3r):
     assert sum(b < betas[0] + 1.5 for b in betas) >= 5, betas  # 2 without the mirror starts
     assert abs(res.p_f - exact.p_f) < 3.5 * np.hypot(res.std_error, exact.std_error), \
         (res.p_f, exact.p_f)
+
+
+@pytest.mark.parametrize("stacked", [False, True])
+def test_mixture_log_weight_against_scipy_densities(stacked):
+    """Both evaluation orders of log(phi / q), for both kinds of component factor,
+    against a mixture density assembled from scipy's multivariate normals."""
+    from scipy.stats import multivariate_normal
+
+    from pinclear.reliability.mixture import DefensiveMixture
+
+    gen = np.random.default_rng(0)
+    means = np.array([[2.0, -1.0, 0.5], [-1.5, 0.0, 2.5]])
+    raw = gen.standard_normal((2, 3, 3))
+    covs = raw @ np.swapaxes(raw, -1, -2) + 0.3 * np.eye(3)
+    axes = np.linalg.qr(gen.standard_normal((2, 3, 3)))[0]
+    stds = np.array([[0.5, 1.0, 2.0], [1.5, 0.8, 0.7]])
+    u = 2.0 * gen.standard_normal((50, 3))
+    built = [(DefensiveMixture.from_covariances([0.2, 0.5, 0.3], means, covs), covs, 0.2, [0.5, 0.3]),
+             (DefensiveMixture.from_principal_axes(0.1, [0.6, 0.3], means, axes, stds),
+              axes * stds[:, None, :] ** 2 @ np.swapaxes(axes, -1, -2), 0.1, [0.6, 0.3])]
+    for mixture, c, w0, w in built:
+        q = w0 * multivariate_normal(np.zeros(3)).pdf(u) + sum(
+            wk * multivariate_normal(m, ck).pdf(u) for wk, m, ck in zip(w, means, c, strict=True))
+        expected = multivariate_normal(np.zeros(3)).logpdf(u) - np.log(q)
+        np.testing.assert_allclose(mixture.log_weight(u, stacked=stacked), expected, rtol=1e-10,
+                                   atol=1e-10)
+
+
+def test_mixture_draws_have_the_component_moments():
+    """component_points and sample: means and covariances of the draws (4-sigma bands)."""
+    from pinclear.reliability.mixture import DefensiveMixture
+
+    mean = np.array([[3.0, -2.0]])
+    cov = np.array([[[2.0, 0.6], [0.6, 0.5]]])
+    mixture = DefensiveMixture.from_covariances([0.25, 0.75], mean, cov)
+    gen = np.random.default_rng(1)
+    n = 200_000
+    pts = mixture.component_points(1, gen.standard_normal((n, 2)))
+    np.testing.assert_allclose(pts.mean(axis=0), mean[0], atol=4 * np.sqrt(2.0 / n))
+    np.testing.assert_allclose(np.cov(pts.T), cov[0], atol=0.03)
+    draws = mixture.sample(gen, n)
+    # mixture mean 0.75 m; the share of points near the component's mean is about 0.75
+    np.testing.assert_allclose(draws.mean(axis=0), 0.75 * mean[0], atol=0.02)
+    wider = mixture.widened(2.0)
+    np.testing.assert_allclose(wider.bases[0] @ wider.bases[0].T, 4.0 * cov[0], rtol=1e-12)
+    np.testing.assert_allclose(wider.weights, mixture.weights, rtol=1e-15)
+
+
+def test_defensive_share_bounds_the_weight():
+    """phi / q <= 1 / w_0 everywhere (the defensive mixture's point)."""
+    from pinclear.reliability.mixture import DefensiveMixture
+
+    mixture = DefensiveMixture.from_covariances([0.1, 0.9], [[4.0, 4.0]], [np.eye(2) * 0.01])
+    u = np.random.default_rng(2).uniform(-8, 8, (10_000, 2))
+    for stacked in (False, True):
+        assert np.max(mixture.log_weight(u, stacked=stacked)) <= np.log(10.0) + 1e-12

@@ -1,0 +1,133 @@
+"""Randomised QMC for the exact method: Sobol' points scrambled per replicate, the flat strata store."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.stats import qmc
+
+__all__ = ["Strata", "Uniforms", "next_size"]
+
+_BITS = 30
+
+
+class Uniforms:
+    """Uniforms ``(R, m, d)`` for ``R`` independent replicates, row ranges on demand.
+
+    ``sampler="sobol"``: one unscrambled Sobol' base sequence (scipy), randomised
+    independently for every replicate by a random linear matrix scramble and a
+    digital shift (the randomisation of ``scipy.stats.qmc.Sobol(scramble=True)``,
+    vectorised here so that ``R`` replicates cost one engine) and a uniform jitter
+    inside the last binary cell, so that every point is exactly uniform. Rows
+    ``lo:hi`` of a dimension block always return the same replicate points.
+    ``sampler="random"``: pseudo-random uniforms.
+    """
+
+    def __init__(self, dim, n_rep, sampler, gen, max_rows=2**20):
+        self.sampler = sampler
+        self.gen = gen
+        self.n_rep = n_rep
+        self.base_dim = dim
+        if sampler == "sobol":
+            self.engine = qmc.Sobol(dim, scramble=False, bits=_BITS)
+            self.base = np.empty((0, dim), dtype=np.int64)
+            # only the leading digits that the sequence can resolve are scrambled
+            self.bits = min(_BITS, max(20, int(max_rows).bit_length() + 1))
+            bit = np.int64(1) << np.arange(self.bits, dtype=np.int64)
+            low = gen.integers(0, 2**self.bits, size=(n_rep, dim, self.bits), dtype=np.int64)
+            masks = bit | (low & (bit - 1))  # input bit b -> bit b and random lower bits
+            self.shift = gen.integers(0, 2**self.bits, size=(n_rep, dim), dtype=np.int64)
+            # the GF(2) matrix product as byte lookup tables: table[k][r, d, v] is the XOR of
+            # the masks of the set bits of byte value v at byte position k
+            self.tables = []
+            for k in range(0, self.bits, 8):
+                t = np.zeros((n_rep, dim, 256), dtype=np.int64)
+                for j in range(min(8, self.bits - k)):
+                    t[:, :, 1 << j : 2 << j] = t[:, :, : 1 << j] ^ masks[:, :, k + j, None]
+                self.tables.append(t.ravel())  # flat: one np.take per byte position
+            # offset of table (r, d) in the flat tables
+            self.offsets = (np.arange(n_rep * dim, dtype=np.int64) * 256).reshape(n_rep, 1, dim)
+
+    def rows(self, lo: int, hi: int) -> np.ndarray:
+        """Rows ``lo:hi`` of every replicate's sequence, ``(R, hi - lo, dim)``."""
+        if self.sampler != "sobol":
+            return self.gen.random((self.n_rep, hi - lo, self.base_dim))
+        if hi > self.base.shape[0]:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # balance warning
+                new = self.engine.random(hi - self.base.shape[0])
+            ints = np.rint(new * 2.0**_BITS).astype(np.int64) >> (_BITS - self.bits)
+            self.base = np.concatenate([self.base, ints])
+        x = self.base[lo:hi]
+        y = np.broadcast_to(self.shift[:, None, :], (self.n_rep,) + x.shape).copy()
+        for k, table in enumerate(self.tables):
+            y ^= table.take(self.offsets + ((x >> (8 * k)) & 255)[None])
+        return (y + self.gen.random(y.shape)) * 2.0**-self.bits
+
+
+class Strata:
+    """Angle samples of the main estimate, by replicate and mixture component.
+
+    Flat storage (memory proportional to the points): the points are appended in
+    batches; in a batch, component ``k`` contributes ``d_k`` points per replicate,
+    replicate-major. ``counts[k]`` is the number of points of component ``k`` in
+    each replicate, ``group = r * K + k`` labels every point.
+    """
+
+    def __init__(self, n_rep: int, n_comp: int, dim: int):
+        self.n_rep, self.n_comp = n_rep, n_comp
+        self.counts = np.zeros(n_comp, dtype=np.int64)
+        self.a = np.empty((0, dim))
+        self.log_w = np.empty(0)  # log(phi / q)
+        self.log_tail = np.empty(0)  # log conditional tails (saddle-point or exact)
+        self.group = np.empty(0, dtype=np.int64)
+        self._first = np.empty((0, n_comp), dtype=np.int64)  # per batch: first rank of k
+        self._size = np.empty((0, n_comp), dtype=np.int64)  # per batch: d_k
+        self._offset = np.empty((0, n_comp), dtype=np.int64)  # flat start of k's points
+
+    def add(self, comps, adds, a, log_w, log_tail) -> None:
+        """Append a batch: ``adds[j]`` points per replicate of component ``comps[j]``."""
+        first = self.counts.copy()
+        size = np.zeros(self.n_comp, dtype=np.int64)
+        offset = np.zeros(self.n_comp, dtype=np.int64)
+        start = self.log_w.size
+        groups = []
+        rep = np.arange(self.n_rep, dtype=np.int64)
+        for k, d in zip(comps, adds, strict=True):
+            size[k], offset[k] = d, start
+            start += self.n_rep * d
+            groups.append(np.repeat(rep * self.n_comp + k, d))
+        self.counts += size
+        self.a = np.concatenate([self.a, a])
+        self.log_w = np.concatenate([self.log_w, log_w])
+        self.log_tail = np.concatenate([self.log_tail, log_tail])
+        self.group = np.concatenate([self.group, *groups])
+        self._first = np.vstack([self._first, first])
+        self._size = np.vstack([self._size, size])
+        self._offset = np.vstack([self._offset, offset])
+
+    def positions(self, r, k, i) -> np.ndarray:
+        """Flat positions of the ``i``-th point of component ``k`` in replicate ``r``."""
+        first = self._first[:, k]  # (n_batches, ...)
+        inside = (first <= i) & (i < first + self._size[:, k])
+        b = np.argmax(inside, axis=0)
+        return self._offset[b, k] + r * self._size[b, k] + (i - self._first[b, k])
+
+    def means(self, t: np.ndarray) -> np.ndarray:
+        """Per replicate and component means of the values ``t`` of the points, ``(R, K)``."""
+        sums = np.bincount(self.group, t, minlength=self.n_rep * self.n_comp)
+        return sums.reshape(self.n_rep, self.n_comp) / self.counts
+
+    def pooled_variances(self, t: np.ndarray) -> np.ndarray:
+        """Per component sample variance of ``t`` over all replicates, ``(K,)``."""
+        comp = self.group % self.n_comp
+        n_k = self.counts * self.n_rep
+        mean = np.bincount(comp, t, minlength=self.n_comp) / n_k
+        dev = t - mean[comp]
+        return np.bincount(comp, dev * dev, minlength=self.n_comp) / np.maximum(n_k - 1, 1)
+
+
+def next_size(m: int) -> int:
+    """Next sample size: 64, 96, 128, 192, 256, ... (factor 1.5 or 4/3)."""
+    return m * 3 // 2 if m & (m - 1) == 0 else m * 4 // 3
