@@ -77,9 +77,9 @@ def _limit_state(args: argparse.Namespace, spec):
 
 #: CLI flag -> the option name each method takes for it (None: not applicable).
 _FLAG_OPTIONS = {
-    "--samples": {"mc": "n_samples", "is": "n_samples", "exact": "n_angles"},
+    "--samples": {"mc": "n_samples", "is": "n_samples", "exact": "n_samples"},
     "--target-cov": {"mc": "target_cov", "is": "target_cov", "exact": "target_cov"},
-    "--max-samples": {"mc": "max_samples", "is": "max_samples", "exact": "max_angles"},
+    "--max-samples": {"mc": "max_samples", "is": "max_samples", "exact": "max_samples"},
 }
 
 

@@ -61,9 +61,11 @@ import math
 
 import numpy as np
 
+from .._validate import real
 from ..errors import InvalidParameterError
 
-__all__ = ["ball_exceedance", "ball_probability", "log_ball_exceedance", "log_ball_tails"]
+__all__ = ["ball_exceedance", "ball_probability", "batch_rows", "eigen_reduce", "log_ball_exceedance",
+           "log_ball_tails"]
 
 _EPS = np.finfo(float).eps
 #: Eigenvalues below this fraction of the largest are treated as exactly zero.
@@ -75,7 +77,13 @@ _H_MIN = 1.0 / 256.0
 _NEWTON_ITERS = 30
 
 
-def _check_inputs(mean, cov, radius):
+def batch_rows(mean, cov, radius):
+    """Checked inputs flattened to rows: ``(mean (B, k), cov (B, k, k), r (B,), batch shape)``.
+
+    Raises:
+        InvalidParameterError: shapes that do not broadcast, non-finite values or a
+            negative radius.
+    """
     mean = np.asarray(mean, dtype=float)
     cov = np.asarray(cov, dtype=float)
     if mean.ndim < 1:
@@ -100,17 +108,7 @@ def _check_inputs(mean, cov, radius):
     return mean, cov, r, batch
 
 
-def _check_rtol(rtol) -> float:
-    try:
-        value = float(rtol)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"rtol={rtol!r} must be a number in [1e-15, 1e-2]") from None
-    if not (1e-15 <= value <= 1e-2):
-        raise InvalidParameterError(f"rtol={rtol!r} must be in [1e-15, 1e-2]")
-    return value
-
-
-def _reduce(mean, cov, r):
+def eigen_reduce(mean, cov, r):
     """Eigen-reduction to ``(lam, omega, x)`` scaled so that ``max lam = 1``.
 
     Returns ``lam (B, k)``, ``omega (B, k)`` (``m_i^2``, zero where ``lam_i = 0``),
@@ -208,14 +206,14 @@ def log_ball_tails(mean, cov, radius, *, rtol: float = DEFAULT_RTOL
         InvalidParameterError: shapes that do not match, non-finite values, a
             negative radius or a covariance with a clearly negative eigenvalue.
     """
-    mean, cov, r, batch = _check_inputs(mean, cov, radius)
-    rtol = _check_rtol(rtol)
+    mean, cov, r, batch = batch_rows(mean, cov, radius)
+    rtol = real("rtol", rtol, low=1e-15, high=1e-2)
     n = mean.shape[0]
     log_up = np.empty(n)
     log_lo = np.empty(n)
     if n == 0:
         return log_up.reshape(batch), log_lo.reshape(batch)
-    lam, omega, x, degenerate, norm2 = _reduce(mean, cov, r)
+    lam, omega, x, degenerate, norm2 = eigen_reduce(mean, cov, r)
     # deterministic rows: indicator of ||mean|| > r
     det_out = norm2 > r * r
     log_up[degenerate] = np.where(det_out[degenerate], 0.0, -np.inf)

@@ -242,6 +242,50 @@ def _coverage(probe, mixture: DefensiveMixture, p: float, cov: float, done: int,
     return covers, predicted
 
 
+def _sample_count(n_samples, target_cov) -> tuple[int | None, float | None]:
+    """``(n_samples, target_cov)`` checked: a fixed count wins over the target."""
+    if n_samples is not None:
+        return integer("n_samples", n_samples), None
+    if target_cov is None:
+        raise InvalidParameterError("give n_samples or target_cov")
+    return None, real("target_cov", target_cov, low=1e-9, high=1.0, high_open=True)
+
+
+def _result(limit_state, ls: CountingLimitState, points, probe, mixture: DefensiveMixture,
+            tally: _Tally, *, target_cov, n_refined: int, n_search: int, seed,
+            seconds: float) -> ReliabilityResult:
+    """The result: the estimate, its warnings and the coverage verdict of the probe."""
+    p, se, done = tally.p, tally.std_error, tally.done
+    cov = se / p if p > 0 else math.inf
+    warnings = _sampling_warnings(tally, target_cov, cov)
+    trusted = not warnings
+    covers: bool | None = None
+    predicted = None
+    details: dict = {"failures": tally.failures, "mixture_weights": mixture.weights[1:].tolist(),
+                     "defensive": float(mixture.weights[0]), "n_refined_points": n_refined,
+                     "n_evaluations_search": n_search}
+    if probe is None:
+        warnings.append("coverage of the failure set was not checked (check=0)")
+    else:
+        covers, predicted = _coverage(probe, mixture, p, cov, done, details, warnings)
+        trusted = trusted and covers is not False
+    half = 1.959963984540054 * se
+    return ReliabilityResult(
+        method="is", p_f=p, std_error=se, ci95=(max(0.0, p - half), min(1.0, p + half)),
+        n_samples=done, n_evaluations=ls.total, seconds=seconds,
+        seed=seed, e_max=ls.e_max, component=getattr(limit_state, "component", "translation"),
+        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None, design_points=points,
+        diagnostics=Diagnostics(
+            n_design_points=len(points),
+            curvatures=tuple(tuple(map(float, q.curvatures)) if q.curvatures is not None
+                             else () for q in points),
+            proposal_covers_failure_set=covers, trusted=trusted, warnings=tuple(warnings),
+            details=details),
+        extras={"target_cov": target_cov, "failures": tally.failures, "predicted_cov": predicted,
+                "evaluations": ls.counts(), "n_evaluations_search": n_search},
+    )
+
+
 def importance_sampling(
     limit_state,
     *,
@@ -293,13 +337,7 @@ def importance_sampling(
         ReliabilityError: no design point found.
         InvalidParameterError: a bad option.
     """
-    if n_samples is not None:
-        n_samples = integer("n_samples", n_samples)
-        target_cov = None
-    elif target_cov is None:
-        raise InvalidParameterError("give n_samples or target_cov")
-    else:
-        target_cov = real("target_cov", target_cov, low=1e-9, high=1.0, high_open=True)
+    n_samples, target_cov = _sample_count(n_samples, target_cov)
     max_samples = integer("max_samples", max_samples)
     chunk_size = integer("chunk_size", chunk_size)
     min_samples = integer("min_samples", min_samples)
@@ -316,33 +354,6 @@ def importance_sampling(
     n_search = ls.total
     tally = _sample(ls, mixture, gen, limit=n_samples if n_samples is not None else max_samples,
                     chunk_size=chunk_size, target_cov=target_cov, min_samples=min_samples)
-    p, se, done = tally.p, tally.std_error, tally.done
-    cov = se / p if p > 0 else math.inf
-
-    warnings = _sampling_warnings(tally, target_cov, cov)
-    trusted = not warnings
-    covers: bool | None = None
-    predicted = None
-    details: dict = {"failures": tally.failures, "mixture_weights": mixture.weights[1:].tolist(),
-                     "defensive": defensive, "n_refined_points": n_refined,
-                     "n_evaluations_search": n_search}
-    if probe is None:
-        warnings.append("coverage of the failure set was not checked (check=0)")
-    else:
-        covers, predicted = _coverage(probe, mixture, p, cov, done, details, warnings)
-        trusted = trusted and covers is not False
-    half = 1.959963984540054 * se
-    return ReliabilityResult(
-        method="is", p_f=p, std_error=se, ci95=(max(0.0, p - half), min(1.0, p + half)),
-        n_samples=done, n_evaluations=ls.total, seconds=time.perf_counter() - start,
-        seed=seed_used, e_max=ls.e_max, component=getattr(limit_state, "component", "translation"),
-        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None, design_points=points,
-        diagnostics=Diagnostics(
-            n_design_points=len(points),
-            curvatures=tuple(tuple(map(float, q.curvatures)) if q.curvatures is not None
-                             else () for q in points),
-            proposal_covers_failure_set=covers, trusted=trusted, warnings=tuple(warnings),
-            details=details),
-        extras={"target_cov": target_cov, "failures": tally.failures, "predicted_cov": predicted,
-                "evaluations": ls.counts(), "n_evaluations_search": n_search},
-    )
+    return _result(limit_state, ls, points, probe, mixture, tally, target_cov=target_cov,
+                   n_refined=n_refined, n_search=n_search, seed=seed_used,
+                   seconds=time.perf_counter() - start)

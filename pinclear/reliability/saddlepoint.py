@@ -39,7 +39,7 @@ import math
 import numpy as np
 from scipy.special import erfcx, log_ndtr, ndtr
 
-from .gchisq import _check_inputs, _reduce
+from .gchisq import batch_rows, eigen_reduce
 
 __all__ = ["log_ball_exceedance_spa"]
 
@@ -51,7 +51,7 @@ _S_RTOL = 1e-10
 
 
 def _reduce_3d(mean, cov, r):
-    """:func:`pinclear.reliability.gchisq._reduce` for ``k = 3`` in closed form.
+    """:func:`pinclear.reliability.gchisq.eigen_reduce` for ``k = 3`` in closed form.
 
     Eigenvalues ``l1 >= l2 >= l3`` by the trigonometric formula; the squared
     projections of the mean on the extreme eigenvectors by the spectral projectors
@@ -93,7 +93,7 @@ def _reduce_3d(mean, cov, r):
     degenerate = np.zeros(mean.shape[0], dtype=bool)
     bad = np.flatnonzero(~ok)
     if bad.size:
-        lam_b, omega_b, x_b, deg_b, _ = _reduce(mean[bad], cov[bad], r[bad])
+        lam_b, omega_b, x_b, deg_b, _ = eigen_reduce(mean[bad], cov[bad], r[bad])
         lam[bad], omega[bad], x[bad], degenerate[bad] = lam_b, omega_b, x_b, deg_b
     return lam, omega, x, degenerate, norm2
 
@@ -215,7 +215,7 @@ def log_ball_exceedance_spa(mean, cov, radius) -> np.ndarray:
         InvalidParameterError: shapes that do not match, non-finite values, a
             negative radius or a clearly indefinite covariance.
     """
-    mean, cov, r, batch = _check_inputs(mean, cov, radius)
+    mean, cov, r, batch = batch_rows(mean, cov, radius)
     return log_spa_rows(mean, cov, r).reshape(batch)
 
 
@@ -227,7 +227,7 @@ def log_spa_rows(mean: np.ndarray, cov: np.ndarray, r: np.ndarray) -> np.ndarray
     if n == 0:
         return out
     # the closed form pays off on large batches only (LAPACK is cheaper on a few rows)
-    reduce = _reduce_3d if mean.shape[1] == 3 and n >= 256 else _reduce
+    reduce = _reduce_3d if mean.shape[1] == 3 and n >= 256 else eigen_reduce
     lam, omega, x, degenerate, norm2 = reduce(mean, cov, r)
     out[degenerate] = np.where(norm2[degenerate] > r[degenerate] ** 2, 0.0, -np.inf)
     sure = ~degenerate & (x <= 0.0)
