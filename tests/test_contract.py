@@ -115,7 +115,9 @@ def test_std_error_exactly_for_sampling_methods(runs, method):
     res = runs[method][0]
     assert (res.std_error is not None) == (method in SAMPLING)
     if method in SAMPLING:
-        assert res.n_samples == SMALL
+        # exact draws whole RQMC replicates: the count is rounded up to a multiple of them
+        step = 32 if method == "exact" else 1
+        assert SMALL <= res.n_samples < SMALL + step
         assert res.std_error > 0.0
     else:
         assert res.n_samples == 0
@@ -190,7 +192,8 @@ def test_estimate_refuses_a_limit_state_without_the_base_protocol():
 def test_failure_probability_takes_n_samples_for_sampling_methods(robot_3r, method):
     res = pinclear.failure_probability(robot_3r.model, robot_3r.data, Q, "ee", method=method,
                                        n_samples=2000, seed=1)
-    assert res.method == method and res.n_samples == 2000 and res.seed == 1
+    step = 32 if method == "exact" else 1  # exact: whole RQMC replicates
+    assert res.method == method and 2000 <= res.n_samples < 2000 + step and res.seed == 1
     assert 0.0 < res.p_f < 0.5
     assert res.clearance == ClearanceSpec()
 
