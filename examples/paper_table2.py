@@ -53,9 +53,9 @@ def methods(samples: int) -> list[tuple[str, str, dict]]:
     """(column, registry name, options) of every column."""
     return [
         ("mc", "mc", {"n_samples": samples}),
-        ("form_paper", "form", {"variant": "single", "multi": False}),
+        ("form_paper", "form", {"variant": "single"}),
         ("form_multi", "form", {}),
-        ("sorm_paper", "sorm", {"formula": "breitung", "variant": "single", "multi": False}),
+        ("sorm_paper", "sorm", {"formula": "breitung", "variant": "single"}),
         ("sorm_multi", "sorm", {"formula": "breitung"}),
         ("is", "is", {"target_cov": 0.01}),
         ("exact", "exact", {"target_cov": 0.01}),

@@ -34,7 +34,7 @@ def test_form_exact_on_linear_limit_state():
 
 def test_form_paper_mode_single_search_from_origin():
     ls = Linear(3.1, [1.0, 2.0, -1.0])
-    res = form(ls, variant="single", multi=False, check=0)
+    res = form(ls, variant="single", check=0)
     assert res.p_f == pytest.approx(norm.sf(3.1), rel=1e-9)
 
 
@@ -53,7 +53,7 @@ def test_both_design_points_of_elliptic_cylinder():
 def test_multi_point_form_is_union_of_half_spaces():
     ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
     multi = form(ls)
-    single = form(ls, variant="single")
+    single = form(ls, variant="nearest")
     # two opposite half-spaces are disjoint: the union is exactly twice one of them
     assert multi.p_f == pytest.approx(2 * norm.sf(3.5), rel=1e-6)
     assert single.p_f == pytest.approx(norm.sf(3.5), rel=1e-9)
@@ -104,7 +104,7 @@ def mc_3r(ls_3r):
 
 
 def test_single_point_form_flagged_on_3r(ls_3r, mc_3r):
-    single = form(ls_3r, variant="single", multi=False)
+    single = form(ls_3r, variant="single")
     # the paper's FORM is far off at this pose (several design points, strong curvature)
     assert single.p_f / mc_3r.p_f > 2.0
     assert not single.diagnostics.trusted

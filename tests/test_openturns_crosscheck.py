@@ -79,7 +79,7 @@ def _compare(ls, point, ours, rel):
 
 def test_paraboloid_matches_openturns():
     ls = Paraboloid(2.5, [0.2, -0.1, 0.3, 0.05])
-    ours = sorm(ls, formula="all", check=0, variant="single")
+    ours = sorm(ls, formula="all", check=0, variant="nearest")
     _compare(ls, ours.design_points[0], ours, rel=1e-6)
 
 

@@ -46,7 +46,7 @@ def test_zero_curvature_sorm_equals_form():
 def test_paraboloid_curvatures_and_sign(scale):
     kappa = [0.3, -0.1, 0.05, 0.2]
     ls = Paraboloid(2.5, kappa, scale=scale)
-    res = sorm(ls, formula="breitung", variant="single", check=0)
+    res = sorm(ls, formula="breitung", variant="nearest", check=0)
     (dp,) = res.design_points
     assert dp.beta == pytest.approx(2.5, rel=1e-9)
     assert np.allclose(np.sort(dp.curvatures), np.sort(kappa), atol=1e-9)
@@ -60,14 +60,14 @@ def test_paraboloid_curvatures_and_sign(scale):
 
 def test_positive_curvature_means_sorm_below_form():
     ls = Paraboloid(3.0, [0.4, 0.4])
-    res = sorm(ls, formula="breitung", variant="single", check=0)
+    res = sorm(ls, formula="breitung", variant="nearest", check=0)
     assert res.p_f < norm.sf(3.0)
 
 
 def test_tvedt_near_exact_on_symmetric_paraboloid():
     ls = Paraboloid(3.0, [0.1] * 4)
     exact = ls.exact_equal_kappa()
-    res = sorm(ls, formula="all", variant="single", check=0)
+    res = sorm(ls, formula="all", variant="nearest", check=0)
     by = res.extras["p_by_formula"]
     assert by["tvedt"] == pytest.approx(exact, rel=0.01)
     assert abs(by["tvedt"] - exact) < abs(by["breitung"] - exact)

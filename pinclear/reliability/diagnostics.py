@@ -1,5 +1,7 @@
-"""Shared machinery of the approximate methods: the limit-state protocol, evaluation
-counting, ray scans in standard-normal space and an independent subset-simulation probe.
+"""Shared machinery of the approximate methods: protocol check, counting, ray scans, probe.
+
+The limit-state protocol check, evaluation counting, ray scans in standard-normal space
+and an independent subset-simulation probe.
 
 The methods in :mod:`~pinclear.reliability.form`, :mod:`~pinclear.reliability.sorm`
 and :mod:`~pinclear.reliability.importance` accept any object with
@@ -10,7 +12,9 @@ and :mod:`~pinclear.reliability.importance` accept any object with
 - ``gradient(u)``: ``(dim,)`` -> ``(dim,)``, exact,
 - ``hessian(u)``: ``(dim,)`` -> ``(dim, dim)``, exact (SORM and curvature checks only),
 
-so they know nothing about robots.
+so they know nothing about robots. :func:`check_limit_state` is the one place that
+checks this interface (the optional ``hessian``, ``angle_indices`` and ``component`` are
+read through :class:`CountingLimitState`).
 
 The subset probe (:func:`subset_probe`) is the independent check the approximate
 methods use to tell the user when not to trust them. Subset simulation (Au and Beck
@@ -31,6 +35,7 @@ import numpy as np
 from scipy.special import logsumexp
 from scipy.stats import chi2
 
+from .._validate import integer
 from ..errors import InvalidParameterError, ReliabilityError
 
 __all__ = [
@@ -41,6 +46,7 @@ __all__ = [
     "predicted_is_cov",
     "ray_scan",
     "subset_probe",
+    "wrap",
 ]
 
 #: Tail probability of ``chi^2_n`` at the default scan radius: failure beyond it is ignored.
@@ -99,6 +105,16 @@ class CountingLimitState:
     def has_hessian(self) -> bool:
         """Whether the wrapped object offers ``hessian``."""
         return callable(getattr(self.inner, "hessian", None))
+
+    @property
+    def angle_indices(self) -> np.ndarray | None:
+        """Indices of the clearance angles in ``u`` (clearance limit states), else None."""
+        return getattr(self.inner, "angle_indices", None)
+
+    @property
+    def component(self) -> str:
+        """The error component the limit state measures (``"translation"`` if unsaid)."""
+        return getattr(self.inner, "component", "translation")
 
     @property
     def total(self) -> int:
@@ -286,6 +302,30 @@ def _gamma(ind: np.ndarray) -> float:
     return max(gam, 0.0)
 
 
+def _grow_chains(ls: CountingLimitState, rng: np.random.Generator, seeds: np.ndarray,
+                 gs: np.ndarray, level: float, length: int, rho: float
+                 ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Grow ``length`` pCN steps from each seed, staying below ``level``.
+
+    Returns:
+        ``(chains (n_seed, length, dim), g (n_seed, length), acceptance rate)``.
+    """
+    n_seed = seeds.shape[0]
+    chains = np.empty((n_seed, length, ls.dim))
+    gch = np.empty((n_seed, length))
+    cur, gcur = seeds, gs
+    accepted = 0
+    for step in range(length):
+        prop = rho * cur + math.sqrt(1.0 - rho * rho) * rng.standard_normal(cur.shape)
+        gp = ls.value(prop)
+        ok = gp <= level
+        accepted += int(ok.sum())
+        cur = np.where(ok[:, None], prop, cur)
+        gcur = np.where(ok, gp, gcur)
+        chains[:, step], gch[:, step] = cur, gcur
+    return chains, gch, accepted / (n_seed * length)
+
+
 def subset_probe(ls: CountingLimitState, rng: np.random.Generator, *, n_per_level: int = 1000,
                  p0: float = 0.1, max_levels: int = 20, rho: float = 0.8) -> SubsetProbe:
     """Subset simulation (Au and Beck 2001) with vectorised pCN chains.
@@ -301,16 +341,13 @@ def subset_probe(ls: CountingLimitState, rng: np.random.Generator, *, n_per_leve
     Args:
         ls: Wrapped limit state.
         rng: Generator.
-        n_per_level: Samples per level.
+        n_per_level: Samples per level (at least 20).
         p0: Level probability.
         max_levels: Give up (p_f below ``p0 ** max_levels``) after this many levels.
         rho: Initial pCN correlation.
     """
-    if isinstance(n_per_level, bool) or not isinstance(n_per_level, (int, np.integer)) \
-            or n_per_level < 20:
-        raise InvalidParameterError(f"n_per_level={n_per_level!r} must be an integer >= 20")
+    n = integer("n_per_level", n_per_level, minimum=20)
     start = ls.total
-    n = int(n_per_level)
     n_seed = max(1, int(round(p0 * n)))
     length = int(math.ceil(n / n_seed))
     u = rng.standard_normal((n, ls.dim))
@@ -333,20 +370,8 @@ def subset_probe(ls: CountingLimitState, rng: np.random.Generator, *, n_per_leve
         p *= n_seed / n
         cov2 += (1.0 - p0) / (p0 * n) * (1.0 + gam)
         levels.append(b)
-        seeds, gs = u[order[:n_seed]], g[order[:n_seed]]
-        chains = np.empty((n_seed, length, ls.dim))
-        gch = np.empty((n_seed, length))
-        cur, gcur = seeds, gs
-        accepted = 0
-        for step in range(length):
-            prop = rho * cur + math.sqrt(1.0 - rho * rho) * rng.standard_normal(cur.shape)
-            gp = ls.value(prop)
-            ok = gp <= b
-            accepted += int(ok.sum())
-            cur = np.where(ok[:, None], prop, cur)
-            gcur = np.where(ok, gp, gcur)
-            chains[:, step], gch[:, step] = cur, gcur
-        rate = accepted / (n_seed * length)
+        chains, gch, rate = _grow_chains(ls, rng, u[order[:n_seed]], g[order[:n_seed]], b,
+                                         length, rho)
         rho = float(np.clip(rho + (0.05 if rate < 0.3 else -0.05 if rate > 0.5 else 0.0),
                             0.3, 0.98))
         u = chains.reshape(-1, ls.dim)[:n]

@@ -34,17 +34,16 @@ import numpy as np
 from scipy.special import logsumexp
 from scipy.stats import norm
 
+from .._validate import integer, resolve_seed
 from ..errors import InvalidParameterError, ReliabilityError
 from .diagnostics import CountingLimitState, predicted_is_cov, wrap
 from .form import (
     DEFAULT_CHECK,
     PROBE_SIGMAS,
     TRUST_RATIO,
-    _check_positive_int,
     find_design_points,
     search_with_probe,
 )
-from .mc import resolve_seed
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
 __all__ = ["importance_sampling"]
@@ -171,7 +170,7 @@ def _refine(ls: CountingLimitState, points, mixture: _Mixture, samples: np.ndarr
 
 
 def _with_curvatures(ls, points):
-    from .sorm import _with_curvatures as add
+    from .sorm import with_curvatures as add
 
     return add(ls, points)
 
@@ -230,16 +229,16 @@ def importance_sampling(
         InvalidParameterError: a bad option.
     """
     if n_samples is not None:
-        n_samples = _check_positive_int("n_samples", n_samples)
+        n_samples = integer("n_samples", n_samples)
         target_cov = None
     elif target_cov is None:
         raise InvalidParameterError("give n_samples or target_cov")
     else:
         target_cov = _check_fraction("target_cov", target_cov, 1e-9, 1.0)
-    max_samples = _check_positive_int("max_samples", max_samples)
-    chunk_size = _check_positive_int("chunk_size", chunk_size)
-    min_samples = _check_positive_int("min_samples", min_samples)
-    check = _check_positive_int("check", check, 0)
+    max_samples = integer("max_samples", max_samples)
+    chunk_size = integer("chunk_size", chunk_size)
+    min_samples = integer("min_samples", min_samples)
+    check = integer("check", check, minimum=0)
     defensive = _check_fraction("defensive", defensive, 0.0, 1.0)
     scale = _check_fraction("scale", scale, 1e-3, 1e3)
     if shape not in ("sorm", "unit"):

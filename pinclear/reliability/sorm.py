@@ -22,8 +22,9 @@ fails) each formula is applied to the safe set (``-g``: ``beta -> -beta``,
 
 Across design points the per-point probabilities are turned into equivalent indices
 ``beta_i = -Phi^-1(p_i)`` and combined as a series system with the FORM correlation
-``R_ij = alpha_i . alpha_j`` (``variant="multi"``, default); ``variant="single"`` uses
-the nearest design point only, as the paper.
+``R_ij = alpha_i . alpha_j`` (``variant="multi"``, default); ``variant="nearest"`` uses
+the nearest design point of the multi-start search only, ``variant="single"`` the one
+design point of the paper's search from the origin.
 
 The paper's SORM used finite-difference Hessians (step ``iota``) and a tolerance
 ``epsilon`` tuned by trial and error; pinclear uses exact derivatives.
@@ -33,29 +34,30 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import erfcx
 from scipy.stats import norm
 
-from ..errors import InvalidParameterError
-from .diagnostics import wrap
+from .._validate import choice, resolve_seed
+from .diagnostics import CountingLimitState, wrap
 from .form import (
     DEFAULT_CHECK,
     TRUST_RATIO,
-    _alphas,
-    _check_positive_int,
-    _ratio_off,
+    VARIANTS,
+    alphas,
     principal_curvatures,
     probe_check,
+    ratio_off,
     search_with_probe,
     series_system,
     union_of_points,
 )
-from .mc import resolve_seed
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
-__all__ = ["FORMULAS", "breitung", "hohenbichler", "sorm", "tvedt"]
+__all__ = ["FORMULAS", "breitung", "combine_all", "hohenbichler", "sorm", "tvedt",
+           "with_curvatures"]
 
 #: The asymptotic formulas, in order of preference for ``formula="all"``.
 FORMULAS = ("tvedt", "hohenbichler", "breitung")
@@ -129,7 +131,8 @@ def tvedt(beta: float, kappa) -> float | None:
 _FUNCS = {"breitung": breitung, "hohenbichler": hohenbichler, "tvedt": tvedt}
 
 
-def _with_curvatures(ls, points) -> tuple[DesignPoint, ...]:
+def with_curvatures(ls: CountingLimitState, points) -> tuple[DesignPoint, ...]:
+    """``points`` with their principal curvatures (computed where they are missing)."""
     out = []
     for p in points:
         if p.curvatures is None:
@@ -144,6 +147,134 @@ def _equivalent_beta(p: float) -> float:
     return float(-norm.ppf(min(max(p, 1e-300), 1.0 - 1e-16)))
 
 
+def _series(vals: list[float], normals: np.ndarray) -> float:
+    """Per-point probabilities ``vals`` combined as a series system (one point: itself)."""
+    if len(vals) == 1:
+        return float(vals[0])
+    return series_system([_equivalent_beta(v) for v in vals], normals)[0]
+
+
+def _per_point(points) -> list[dict]:
+    """Per design point: ``beta``, FORM's value, ``min(1 + beta kappa)`` and each formula."""
+    rows = []
+    for p in points:
+        row = {"beta": p.beta, "form": float(norm.sf(p.beta)),
+               "min_1_plus_beta_kappa": float(np.min(1.0 + p.beta * p.curvatures))
+               if p.curvatures.size else 1.0}
+        for name, fn in _FUNCS.items():
+            row[name] = fn(p.beta, p.curvatures)
+        rows.append(row)
+    return rows
+
+
+def _combine(per_point: list[dict], name: str, normals: np.ndarray) -> float | None:
+    """Series-system value of formula ``name`` over the rows (None if undefined at one)."""
+    vals = [r[name] for r in per_point]
+    if any(v is None for v in vals):
+        return None
+    return _series(vals, normals)
+
+
+def combine_all(points, name: str) -> float | None:
+    """Series-system value of formula ``name`` over all ``points`` (None if undefined)."""
+    vals = [_FUNCS[name](p.beta, p.curvatures) for p in points]
+    if any(v is None for v in vals):
+        return None
+    return _series(vals, alphas(points))
+
+
+def _chosen_value(per_point: list[dict], p_by: dict, chosen: str, normals: np.ndarray
+                  ) -> tuple[float, bool, list[str]]:
+    """``(p, fallback, warnings)``: formula ``chosen``, FORM where it is undefined."""
+    if p_by[chosen] is not None:
+        return float(p_by[chosen]), False, []
+    # FORM stands in at the points where the formula is undefined: said, not hidden
+    vals = [r[chosen] if r[chosen] is not None else r["form"] for r in per_point]
+    bad = [i for i, r in enumerate(per_point) if r[chosen] is None]
+    return float(_series(vals, normals)), True, [
+        f"the {chosen} formula is undefined at design point(s) {bad} (1 + c kappa <= 0: "
+        "the failure surface curves around the origin faster than the formula allows); "
+        "FORM's Phi(-beta) was used there instead, so p_f is a first-order value at those "
+        "points: do not trust it"]
+
+
+def _formula_checks(p_by: dict, chosen: str) -> tuple[list[str], bool]:
+    """Warnings on the other undefined formulas, and whether the defined ones agree."""
+    warnings = [f"the {name} formula is undefined at some design point"
+                for name in FORMULAS if p_by[name] is None and name != chosen]
+    defined = [v for v in p_by.values() if v is not None]
+    if len(defined) >= 2 and ratio_off(max(defined), min(defined)) > TRUST_RATIO:
+        warnings.append(
+            "the second-order formulas disagree ("
+            + ", ".join(f"{n} {p_by[n]:.3g}" for n in FORMULAS if p_by[n] is not None)
+            + "): the curvature is too strong for an asymptotic formula; use 'exact' or 'is'")
+        return warnings, False
+    return warnings, True
+
+
+def _left_out_check(points, variant: str, chosen: str, p: float) -> tuple[list[str], bool]:
+    """Flag a single-point value when the series system of all points differs."""
+    if variant == "multi" or len(points) <= 1:
+        return [], True
+    p_all = combine_all(points, chosen)
+    if p_all is not None and ratio_off(p_all, p) > TRUST_RATIO:
+        return [f"SORM found {len(points)} design points; the single-point value keeps only "
+                f"the nearest and the series system of all of them is {p_all / p:.3g} times "
+                "larger: use variant='multi' or a sampling method"], False
+    return [], True
+
+
+@dataclass(frozen=True)
+class _SecondOrder:
+    """The second-order answer at the design points, before the outside checks."""
+
+    p: float
+    chosen: str
+    p_by: dict
+    per_point: list
+    undefined: tuple[str, ...]
+    fallback: bool
+    warnings: tuple[str, ...]
+    trusted: bool
+
+
+def _second_order(points, variant: str, formula: str) -> _SecondOrder:
+    """Every formula at the points ``variant`` keeps, the chosen one, its own checks."""
+    used = points if variant == "multi" else points[:1]
+    normals = alphas(used)
+    per_point = _per_point(used)
+    p_by = {name: _combine(per_point, name, normals) for name in FORMULAS}
+    undefined = tuple(name for name in FORMULAS if p_by[name] is None)
+    chosen = (next((n for n in FORMULAS if p_by[n] is not None), "tvedt")
+              if formula == "all" else formula)
+    p, fallback, warnings = _chosen_value(per_point, p_by, chosen, normals)
+    more, formulas_ok = _formula_checks(p_by, chosen)
+    warnings += more
+    converged = all(pt.converged for pt in points)
+    if not converged:
+        warnings.append("a design-point search did not converge")
+    return _SecondOrder(p=p, chosen=chosen, p_by=p_by, per_point=per_point, undefined=undefined,
+                        fallback=fallback, warnings=tuple(warnings),
+                        trusted=not fallback and formulas_ok and converged)
+
+
+def _diagnostics(points, so: _SecondOrder, variant: str, probe) -> Diagnostics:
+    """SORM's :class:`Diagnostics`: its own checks, the points left out, the probe."""
+    more, all_ok = _left_out_check(points, variant, so.chosen, so.p)
+    msgs, det, probe_ok = probe_check(so.p, probe, f"SORM ({so.chosen}, {variant})")
+    return Diagnostics(
+        n_design_points=len(points),
+        curvatures=tuple(tuple(map(float, pt.curvatures)) for pt in points),
+        undefined=so.undefined,
+        trusted=so.trusted and all_ok and probe_ok,
+        warnings=so.warnings + tuple(more + msgs),
+        details={"betas": [pt.beta for pt in points], "formula": so.chosen,
+                 "fallback": so.fallback,
+                 "min_1_plus_beta_kappa": [r["min_1_plus_beta_kappa"] for r in so.per_point],
+                 **det},
+    )
+
+
 def sorm(
     limit_state,
     *,
@@ -154,15 +285,13 @@ def sorm(
     rng: np.random.Generator | None = None,
     tol: float = 1e-6,
     max_iter: int = 200,
-    multi: bool = True,
     check: int = DEFAULT_CHECK,
     design_points: tuple[DesignPoint, ...] | None = None,
-    clearance=None,
 ) -> ReliabilityResult:
     """SORM ``p_f`` (Breitung, Hohenbichler, Tvedt) with trust diagnostics.
 
-    The paper's SORM is ``formula="breitung", variant="single", multi=False`` (with
-    exact instead of finite-difference derivatives).
+    The paper's SORM is ``formula="breitung", variant="single"`` (with exact instead of
+    finite-difference derivatives).
 
     Args:
         limit_state: Any object with ``dim``, ``e_max``, ``value``, ``gradient`` and
@@ -170,9 +299,10 @@ def sorm(
         formula: ``"breitung"`` (default, the paper's Eq. 23), ``"hohenbichler"``,
             ``"tvedt"``, or ``"all"``: the first formula of ``FORMULAS`` defined at
             every design point. All three are always in ``extras``.
-        variant: ``"multi"``: series system over all design points; ``"single"``: the
-            nearest one only.
-        n_starts, seed, rng, tol, max_iter, multi, check, design_points, clearance:
+        variant: ``"multi"`` (default): multi-start search, series system over all
+            design points; ``"nearest"``: multi-start search, the nearest point only;
+            ``"single"``: the paper's search from the origin, its one point.
+        n_starts, seed, rng, tol, max_iter, check, design_points:
             As for :func:`~pinclear.reliability.form.form`.
 
     Returns:
@@ -184,115 +314,27 @@ def sorm(
         ReliabilityError: no Hessian, or no design point found.
         InvalidParameterError: a bad option.
     """
-    if formula not in (*FORMULAS, "all"):
-        raise InvalidParameterError(
-            f"formula={formula!r} is not valid; valid: {sorted((*FORMULAS, 'all'))}")
-    if variant not in ("multi", "single"):
-        raise InvalidParameterError(f"variant={variant!r} is not valid; valid: 'multi', 'single'")
-    check = _check_positive_int("check", check, 0)
+    formula = choice("formula", formula, (*FORMULAS, "all"))
+    variant = choice("variant", variant, VARIANTS)
     start = time.perf_counter()
     ls = wrap(limit_state, hessian=True)
     gen, seed_used = resolve_seed(seed, rng)
-    points, probe = search_with_probe(ls, design_points, multi=multi, n_starts=n_starts,
-                                      gen=gen, tol=tol, max_iter=max_iter, check=check)
-    points = _with_curvatures(ls, points)
-    used = points if variant == "multi" else points[:1]
-    alphas = _alphas(used)
-
-    per_point = []
-    for p in used:
-        row = {"beta": p.beta, "form": float(norm.sf(p.beta)),
-               "min_1_plus_beta_kappa": float(np.min(1.0 + p.beta * p.curvatures))
-               if p.curvatures.size else 1.0}
-        for name, fn in _FUNCS.items():
-            row[name] = fn(p.beta, p.curvatures)
-        per_point.append(row)
-
-    def combine(name: str) -> float | None:
-        vals = [r[name] for r in per_point]
-        if any(v is None for v in vals):
-            return None
-        if len(vals) == 1:
-            return float(vals[0])
-        return series_system([_equivalent_beta(v) for v in vals], alphas)[0]
-
-    p_by = {name: combine(name) for name in FORMULAS}
-    undefined = tuple(name for name in FORMULAS if p_by[name] is None)
-    if formula == "all":
-        chosen = next((n for n in FORMULAS if p_by[n] is not None), "tvedt")
-    else:
-        chosen = formula
-    warnings: list[str] = []
-    trusted = True
-    if p_by[chosen] is not None:
-        p = float(p_by[chosen])
-        fallback = False
-    else:
-        # FORM stands in at the points where the formula is undefined: said, not hidden
-        vals = [r[chosen] if r[chosen] is not None else r["form"] for r in per_point]
-        p = float(vals[0]) if len(vals) == 1 else series_system(
-            [_equivalent_beta(v) for v in vals], alphas)[0]
-        fallback = True
-        trusted = False
-        bad = [i for i, r in enumerate(per_point) if r[chosen] is None]
-        warnings.append(
-            f"the {chosen} formula is undefined at design point(s) {bad} (1 + c kappa <= 0: "
-            "the failure surface curves around the origin faster than the formula allows); "
-            "FORM's Phi(-beta) was used there instead, so p_f is a first-order value at those "
-            "points: do not trust it")
-    for name in undefined:
-        if name != chosen:
-            warnings.append(f"the {name} formula is undefined at some design point")
-    defined = [v for v in p_by.values() if v is not None]
-    if len(defined) >= 2 and _ratio_off(max(defined), min(defined)) > TRUST_RATIO:
-        trusted = False
-        warnings.append(
-            "the second-order formulas disagree ("
-            + ", ".join(f"{n} {p_by[n]:.3g}" for n in FORMULAS if p_by[n] is not None)
-            + "): the curvature is too strong for an asymptotic formula; use 'exact' or 'is'")
-    if not all(pt.converged for pt in points):
-        trusted = False
-        warnings.append("a design-point search did not converge")
+    points, probe = search_with_probe(ls, design_points, multi=variant != "single",
+                                      n_starts=n_starts, gen=gen, tol=tol, max_iter=max_iter,
+                                      check=check)
+    points = with_curvatures(ls, points)
+    so = _second_order(points, variant, formula)
     p_multi_form, _ = union_of_points(points)
-    if variant == "single" and len(points) > 1:
-        p_all = combine_all(points, chosen)
-        if p_all is not None and _ratio_off(p_all, p) > TRUST_RATIO:
-            trusted = False
-            warnings.append(
-                f"SORM found {len(points)} design points; the single-point value keeps only "
-                f"the nearest and the series system of all of them is {p_all / p:.3g} times "
-                "larger: use variant='multi' or a sampling method")
-    msgs, det, ok = probe_check(p, probe, f"SORM ({chosen}, {variant})")
-    warnings.extend(msgs)
-    trusted = trusted and ok
-    diag = Diagnostics(
-        n_design_points=len(points),
-        curvatures=tuple(tuple(map(float, pt.curvatures)) for pt in points),
-        undefined=undefined,
-        trusted=trusted,
-        warnings=tuple(warnings),
-        details={"betas": [pt.beta for pt in points], "formula": chosen, "fallback": fallback,
-                 "min_1_plus_beta_kappa": [r["min_1_plus_beta_kappa"] for r in per_point],
-                 **det},
-    )
+    diag = _diagnostics(points, so, variant, probe)
+    p = so.p
     return ReliabilityResult(
         method="sorm", p_f=p, std_error=None, ci95=None, n_samples=0,
         n_evaluations=ls.total, seconds=time.perf_counter() - start, seed=seed_used,
-        e_max=ls.e_max, component=getattr(limit_state, "component", "translation"),
+        e_max=ls.e_max, component=ls.component,
         beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None, design_points=points,
-        diagnostics=diag, clearance=clearance,
-        extras={"formula": chosen, "variant": variant, "p_by_formula": p_by,
-                "per_point": per_point, "p_form_single": float(norm.sf(points[0].beta)),
+        diagnostics=diag,
+        extras={"formula": so.chosen, "variant": variant, "p_by_formula": so.p_by,
+                "per_point": so.per_point, "p_form_single": float(norm.sf(points[0].beta)),
                 "p_form_multi": p_multi_form, "evaluations": ls.counts(),
                 "derivatives": "exact"},
     )
-
-
-def combine_all(points, name: str) -> float | None:
-    """Series-system value of formula ``name`` over all ``points`` (None if undefined)."""
-    vals = [_FUNCS[name](p.beta, p.curvatures) for p in points]
-    if any(v is None for v in vals):
-        return None
-    if len(vals) == 1:
-        return float(vals[0])
-    return series_system([_equivalent_beta(v) for v in vals], _alphas(points))[0]

@@ -1,0 +1,117 @@
+"""The FORM method (paper Appendix A.2): design points -> ``p_f`` with trust diagnostics.
+
+Unlike the paper, whose implementation used finite-difference derivatives with a step
+``iota`` tuned by trial and error, pinclear uses the limit state's exact gradient (and
+exact Hessian for the curvature checks): there is no step to tune.
+
+Three answers (``variant``):
+
+- ``"multi"`` (default): the multi-start search, and ``p_f`` the series system of the
+  tangent half-spaces at all design points, ``p_f = 1 - Phi_m(beta; R)`` with
+  ``R_ij = alpha_i . alpha_j``, which is the better estimate on these failure sets;
+- ``"nearest"``: the multi-start search, and ``p_f = Phi(-beta_min)`` at the nearest
+  design point (flagged when the union of all of them differs);
+- ``"single"``: the paper's FORM, one iHLRF search from the origin and
+  ``p_f = Phi(-beta)``.
+
+Both values (nearest point and union) are always in ``extras``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.stats import norm
+
+from ..._validate import choice, resolve_seed
+from ..diagnostics import wrap
+from ..result import DesignPoint, Diagnostics, ReliabilityResult
+from .search import search_with_probe
+from .series import union_of_points
+from .trust import DEFAULT_CHECK, form_diagnostics, probe_check
+
+__all__ = ["VARIANTS", "form"]
+
+#: The values of ``variant`` of :func:`form` and :func:`~pinclear.reliability.sorm.sorm`.
+VARIANTS = ("multi", "nearest", "single")
+
+
+def form(
+    limit_state,
+    *,
+    variant: str = "multi",
+    n_starts: int = 8,
+    seed: int | None = 0,
+    rng: np.random.Generator | None = None,
+    tol: float = 1e-6,
+    max_iter: int = 200,
+    check: int = DEFAULT_CHECK,
+    design_points: tuple[DesignPoint, ...] | None = None,
+) -> ReliabilityResult:
+    """FORM ``p_f`` with every design point found and trust diagnostics.
+
+    The paper's FORM (Appendix A.2) is ``variant="single"``: one Rackwitz search from
+    the origin and ``p_f = Phi(-beta)``; the paper evaluated the derivatives by finite
+    differences, pinclear uses exact ones.
+
+    Args:
+        limit_state: Any object with ``dim``, ``e_max``, ``value(u)``, ``gradient(u)``
+            (``hessian(u)`` enables the curvature checks).
+        variant: ``"multi"`` (default): multi-start search, ``p_f`` the series system of
+            the tangent half-spaces at all design points; ``"nearest"``: multi-start
+            search, ``Phi(-beta_min)``; ``"single"``: the paper's search from the origin
+            only, ``Phi(-beta)``.
+        n_starts: Random-ray starts of the design-point search.
+        seed: Seed (random starts and the check); ignored when ``rng`` is given.
+        rng: Explicit generator.
+        tol: Convergence tolerance (``|g|/e_max`` and KKT residual).
+        max_iter: iHLRF iterations per start.
+        check: Samples per level of the independent subset-simulation check (0
+            disables it; its evaluations are counted). It compares its ``p_f`` with
+            FORM's to set ``diagnostics.trusted``, and its failure samples are extra
+            starts of the multi-start search, so design points that carry probability
+            are not missed.
+        design_points: Reuse design points found before (skips the search).
+
+    Returns:
+        A :class:`ReliabilityResult` with ``std_error=None`` (an approximation, no
+        error bar), ``beta`` the generalised index ``-Phi^-1(p_f)``, the design
+        points, and ``extras`` holding ``p_single``, ``p_multi``, ``beta_min``.
+
+    Raises:
+        ReliabilityError: the limit state lacks the protocol or no design point is found.
+        InvalidParameterError: a bad option.
+    """
+    variant = choice("variant", variant, VARIANTS)
+    start = time.perf_counter()
+    ls = wrap(limit_state)
+    gen, seed_used = resolve_seed(seed, rng)
+    points, probe = search_with_probe(ls, design_points, multi=variant != "single",
+                                      n_starts=n_starts, gen=gen, tol=tol, max_iter=max_iter,
+                                      check=check)
+    n_search = ls.total
+    p, answers, diag = _answer(points, variant, probe)
+    return ReliabilityResult(
+        method="form", p_f=p, std_error=None, ci95=None, n_samples=0,
+        n_evaluations=ls.total, seconds=time.perf_counter() - start, seed=seed_used,
+        e_max=ls.e_max, component=ls.component,
+        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None, design_points=points,
+        diagnostics=diag,
+        extras={"variant": variant, "p_single": answers["p_single"],
+                "p_multi": answers["p_multi"], "beta_min": points[0].beta,
+                "union": answers["union"], "union_bounds": answers["union_bounds"],
+                "n_evaluations_search": n_search, "evaluations": ls.counts(),
+                "derivatives": "exact"},
+    )
+
+
+def _answer(points, variant: str, probe) -> tuple[float, dict, Diagnostics]:
+    """FORM's ``p_f`` for ``variant``, both answers (nearest point, union), diagnostics."""
+    p_single = float(norm.sf(points[0].beta))
+    p_multi, union = union_of_points(points)
+    p = p_multi if variant == "multi" else p_single
+    msgs, det, ok = probe_check(p, probe, f"FORM ({variant})")
+    diag = form_diagnostics(points, variant, p_single, p_multi, union, msgs, det, ok)
+    return p, {"p_single": p_single, "p_multi": p_multi, "union": union["method"],
+               "union_bounds": union["bounds"]}, diag
