@@ -80,6 +80,27 @@ def test_form_rejects_bad_input():
         form(Linear(2.0, [1.0, 0.0]), variant="double")
     with pytest.raises(InvalidParameterError, match="n_starts"):
         find_design_points(Linear(2.0, [1.0, 0.0]), n_starts=-1)
+    for variant in ("multi", "single"):
+        for bad, match in (({"tol": 2.0}, "tol"), ({"max_iter": 0}, "max_iter"),
+                           ({"check": -1}, "check"), ({"n_starts": 1.5}, "n_starts")):
+            with pytest.raises(InvalidParameterError, match=match):
+                form(Linear(2.0, [1.0, 0.0]), variant=variant, **bad)
+
+
+def test_variants_nearest_and_single_differ_only_in_the_search():
+    ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
+    nearest = form(ls, variant="nearest", check=0)
+    assert nearest.diagnostics.n_design_points == 2
+    assert nearest.extras["p_multi"] == pytest.approx(2 * norm.sf(3.5), rel=1e-6)
+    # the paper's search from the origin: g has no gradient there, no design point
+    with pytest.raises(ReliabilityError, match="origin"):
+        form(ls, variant="single", check=0)
+    plane = Linear(2.2, [1.0, 1.0, 0.0])
+    single = form(plane, variant="single", check=0)
+    assert single.diagnostics.n_design_points == 1
+    assert single.p_f == pytest.approx(norm.sf(2.2), rel=1e-9)
+    # one iHLRF run and no ray scans: far fewer evaluations than the multi-start search
+    assert single.n_evaluations < form(plane, variant="nearest", check=0).n_evaluations / 10
 
 
 def test_non_finite_limit_state_is_an_error_not_nan():
