@@ -141,3 +141,16 @@ def test_multi_point_form_and_sorm_on_3r(ls_3r, mc_3r):
     s = estimate(ls_3r, "sorm", design_points=multi.design_points)
     # second order at every design point: close to the large MC
     assert s.p_f == pytest.approx(mc_3r.p_f, rel=0.3)
+
+
+def test_series_system_is_a_function_of_its_inputs():
+    # Genz's integration is randomised: the answer must not depend on numpy's global state
+    betas = [2.0, 2.3, 2.6, 3.0]
+    alphas = np.linalg.qr(np.random.default_rng(4).standard_normal((4, 4)))[0] @ np.diag(
+        [1.0, 0.8, 0.6, 0.4])
+    alphas = alphas / np.linalg.norm(alphas, axis=1, keepdims=True)
+    np.random.seed(1)  # noqa: NPY002 (the legacy global state is what scipy used)
+    first, _ = series_system(betas, alphas)
+    np.random.seed(2)  # noqa: NPY002
+    second, _ = series_system(betas, alphas)
+    assert first == second

@@ -12,7 +12,7 @@ from scipy.stats import multivariate_normal, norm
 
 from ...errors import InvalidParameterError, ReliabilityError
 
-__all__ = ["MAX_EXACT_UNION", "NEGLIGIBLE_TERM", "alphas", "series_system", "union_of_points"]
+__all__ = ["GENZ_SEED", "MAX_EXACT_UNION", "NEGLIGIBLE_TERM", "alphas", "series_system", "union_of_points"]
 
 #: Largest number of design points combined with the exact multivariate normal CDF;
 #: beyond it, Ditlevsen's bounds (the upper bound is reported).
@@ -20,6 +20,10 @@ MAX_EXACT_UNION = 10
 #: Series system: a half-space whose own probability is below this fraction of the union
 #: so far is left out of the exact sum (its term is at most that; reported in the bounds).
 NEGLIGIBLE_TERM = 1e-5
+#: Seed of the randomised quasi-Monte Carlo lattice of Genz's algorithm, fixed so that
+#: the series system is a function of its inputs (scipy otherwise draws from numpy's
+#: global generator, and the same FORM run differed in the ninth digit).
+GENZ_SEED = 0
 
 
 def alphas(points) -> np.ndarray:
@@ -36,10 +40,10 @@ def alphas(points) -> np.ndarray:
 def _box(r: np.ndarray, idx, lower: np.ndarray, upper: np.ndarray, abseps: float) -> float:
     """``P(lower < Z < upper)`` for ``Z ~ N(0, R[idx, idx])`` (Genz's algorithm)."""
     sub = r[np.ix_(idx, idx)]
-    val = multivariate_normal.cdf(upper, mean=np.zeros(len(idx)), cov=sub,
-                                  lower_limit=lower, allow_singular=True,
-                                  abseps=abseps, releps=1e-3)
-    return float(max(val, 0.0))
+    dist = multivariate_normal(mean=np.zeros(len(idx)), cov=sub, allow_singular=True,
+                               seed=np.random.default_rng(GENZ_SEED), abseps=abseps,
+                               releps=1e-3)
+    return float(max(dist.cdf(upper, lower_limit=lower), 0.0))
 
 
 def _exact_union(b: np.ndarray, single: np.ndarray, r: np.ndarray, abseps: float
