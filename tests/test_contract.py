@@ -89,14 +89,7 @@ def test_result_type_and_range(runs, method):
     assert 0.01 < res.p_f < 0.5  # about 6% here (a 2e6-sample Monte Carlo run)
 
 
-#: FORM's series system calls scipy's multivariate_normal.cdf (randomised Genz
-#: integration) without a generator, so its p_f moves in the 9th digit between runs.
-_UNSEEDED_MVN = pytest.mark.xfail(strict=True, reason="form.py: multivariate_normal.cdf "
-                                  "draws from an unseeded generator (pass rng=)")
-
-
-@pytest.mark.parametrize("method", [pytest.param(m, marks=_UNSEEDED_MVN) if m in ("form", "sorm")
-                                    else m for m in METHODS])
+@pytest.mark.parametrize("method", list(METHODS))
 def test_same_seed_same_result(runs, method):
     a, b, _ = runs[method]
     assert _comparable(a) == _comparable(b)

@@ -34,7 +34,7 @@ def test_form_exact_on_linear_limit_state():
 
 def test_form_paper_mode_single_search_from_origin():
     ls = Linear(3.1, [1.0, 2.0, -1.0])
-    res = form(ls, variant="single", multi=False, check=0)
+    res = form(ls, variant="single", check=0)
     assert res.p_f == pytest.approx(norm.sf(3.1), rel=1e-9)
 
 
@@ -53,7 +53,7 @@ def test_both_design_points_of_elliptic_cylinder():
 def test_multi_point_form_is_union_of_half_spaces():
     ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
     multi = form(ls)
-    single = form(ls, variant="single")
+    single = form(ls, variant="nearest")
     # two opposite half-spaces are disjoint: the union is exactly twice one of them
     assert multi.p_f == pytest.approx(2 * norm.sf(3.5), rel=1e-6)
     assert single.p_f == pytest.approx(norm.sf(3.5), rel=1e-9)
@@ -80,6 +80,27 @@ def test_form_rejects_bad_input():
         form(Linear(2.0, [1.0, 0.0]), variant="double")
     with pytest.raises(InvalidParameterError, match="n_starts"):
         find_design_points(Linear(2.0, [1.0, 0.0]), n_starts=-1)
+    for variant in ("multi", "single"):
+        for bad, match in (({"tol": 2.0}, "tol"), ({"max_iter": 0}, "max_iter"),
+                           ({"check": -1}, "check"), ({"n_starts": 1.5}, "n_starts")):
+            with pytest.raises(InvalidParameterError, match=match):
+                form(Linear(2.0, [1.0, 0.0]), variant=variant, **bad)
+
+
+def test_variants_nearest_and_single_differ_only_in_the_search():
+    ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
+    nearest = form(ls, variant="nearest", check=0)
+    assert nearest.diagnostics.n_design_points == 2
+    assert nearest.extras["p_multi"] == pytest.approx(2 * norm.sf(3.5), rel=1e-6)
+    # the paper's search from the origin: g has no gradient there, no design point
+    with pytest.raises(ReliabilityError, match="origin"):
+        form(ls, variant="single", check=0)
+    plane = Linear(2.2, [1.0, 1.0, 0.0])
+    single = form(plane, variant="single", check=0)
+    assert single.diagnostics.n_design_points == 1
+    assert single.p_f == pytest.approx(norm.sf(2.2), rel=1e-9)
+    # one iHLRF run and no ray scans: far fewer evaluations than the multi-start search
+    assert single.n_evaluations < form(plane, variant="nearest", check=0).n_evaluations / 10
 
 
 def test_non_finite_limit_state_is_an_error_not_nan():
@@ -104,7 +125,7 @@ def mc_3r(ls_3r):
 
 
 def test_single_point_form_flagged_on_3r(ls_3r, mc_3r):
-    single = form(ls_3r, variant="single", multi=False)
+    single = form(ls_3r, variant="single")
     # the paper's FORM is far off at this pose (several design points, strong curvature)
     assert single.p_f / mc_3r.p_f > 2.0
     assert not single.diagnostics.trusted
@@ -120,3 +141,16 @@ def test_multi_point_form_and_sorm_on_3r(ls_3r, mc_3r):
     s = estimate(ls_3r, "sorm", design_points=multi.design_points)
     # second order at every design point: close to the large MC
     assert s.p_f == pytest.approx(mc_3r.p_f, rel=0.3)
+
+
+def test_series_system_is_a_function_of_its_inputs():
+    # Genz's integration is randomised: the answer must not depend on numpy's global state
+    betas = [2.0, 2.3, 2.6, 3.0]
+    alphas = np.linalg.qr(np.random.default_rng(4).standard_normal((4, 4)))[0] @ np.diag(
+        [1.0, 0.8, 0.6, 0.4])
+    alphas = alphas / np.linalg.norm(alphas, axis=1, keepdims=True)
+    np.random.seed(1)  # noqa: NPY002 (the legacy global state is what scipy used)
+    first, _ = series_system(betas, alphas)
+    np.random.seed(2)  # noqa: NPY002
+    second, _ = series_system(betas, alphas)
+    assert first == second

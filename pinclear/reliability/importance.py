@@ -124,7 +124,7 @@ def _refine(ls: CountingLimitState, points, mixture: DefensiveMixture, implied_p
 
 
 def _with_curvatures(ls, points):
-    from .sorm import _with_curvatures as add
+    from .sorm import with_curvatures as add
 
     return add(ls, points)
 
