@@ -24,10 +24,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from pinclear.mechanisms.robots import load_robot
 from pinclear.mechanisms.serial import clearance_limit_state
 from pinclear.reliability.exact import conditional_exact
 from pinclear.reliability.mc import monte_carlo
-from pinclear.mechanisms.robots import load_robot
 
 LEVELS = (1e-1, 1e-3, 1e-6, 1e-9)
 TARGET = 0.01
@@ -53,15 +53,15 @@ def tune_e_max(ls, level: float, e0: float) -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one repetition, MC only at 1e-1")
-    parser.add_argument("--mc-limit", type=float, default=5e-4,
-                        help="measure MC directly for p_f >= this (else extrapolate)")
+    parser.add_argument(
+        "--mc-limit", type=float, default=5e-4, help="measure MC directly for p_f >= this (else extrapolate)"
+    )
     args = parser.parse_args(argv)
     reps = 1 if args.quick else 5
     mc_limit = 1e-1 if args.quick else args.mc_limit
 
     robot = load_robot("paper_3r")
-    ls0 = clearance_limit_state(robot.model, robot.model.createData(),
-                                np.array([0.3, -1.0, -1.2]), "ee")
+    ls0 = clearance_limit_state(robot.model, robot.model.createData(), np.array([0.3, -1.0, -1.2]), "ee")
     conditional_exact(ls0, target_cov=0.05)  # warm-up (imports, caches)
 
     # per-sample cost of plain MC, measured once on 1e6 samples
@@ -77,8 +77,7 @@ def main(argv=None) -> int:
         ls = replace(ls0, e_max=e_max)
         runs = [conditional_exact(ls, target_cov=TARGET, seed=s) for s in range(reps)]
         t_exact = statistics.median(r.seconds for r in runs)
-        plain = [conditional_exact(ls, target_cov=TARGET, seed=s, control_variate=False)
-                 for s in range(reps)]
+        plain = [conditional_exact(ls, target_cov=TARGET, seed=s, control_variate=False) for s in range(reps)]
         t_plain = statistics.median(r.seconds for r in plain)
         best = runs[0]
         p = best.p_f
@@ -89,21 +88,41 @@ def main(argv=None) -> int:
             n_mc = int(math.ceil((1.0 - p) / (p * TARGET**2)))
             t_mc, how = n_mc * mc_per_sample, "extrapolated"
         d = best.diagnostics.details
-        rows.append((level, e_max, p, best.cov, best.n_samples, d["n_exact_tails"],
-                     d["n_spa_tails"], d["proposal"], t_exact, t_plain, n_mc, t_mc, how))
+        rows.append(
+            (
+                level,
+                e_max,
+                p,
+                best.cov,
+                best.n_samples,
+                d["n_exact_tails"],
+                d["n_spa_tails"],
+                d["proposal"],
+                t_exact,
+                t_plain,
+                n_mc,
+                t_mc,
+                how,
+            )
+        )
 
-    print(f"paper 3R, q = (0.3, -1.0, -1.2), target relative standard error {TARGET:.0%}; "
-          f"MC cost {mc_per_sample * 1e6:.2f} us/sample (measured)")
-    head = (f"{'level':>7} {'e_max [m]':>10} {'p_f':>10} {'cov':>6} {'angles':>7} {'exact':>6} "
-            f"{'SPA':>6} {'proposal':>8} {'exact [s]':>9} {'no CV [s]':>9} {'MC samples':>11} "
-            f"{'MC [s]':>10} {'MC/exact':>9}  MC time")
+    print(
+        f"paper 3R, q = (0.3, -1.0, -1.2), target relative standard error {TARGET:.0%}; "
+        f"MC cost {mc_per_sample * 1e6:.2f} us/sample (measured)"
+    )
+    head = (
+        f"{'level':>7} {'e_max [m]':>10} {'p_f':>10} {'cov':>6} {'angles':>7} {'exact':>6} "
+        f"{'SPA':>6} {'proposal':>8} {'exact [s]':>9} {'no CV [s]':>9} {'MC samples':>11} "
+        f"{'MC [s]':>10} {'MC/exact':>9}  MC time"
+    )
     print(head)
     print("-" * len(head))
-    for (level, e_max, p, cov, n_ang, n_ex, n_spa, prop, t_ex, t_plain, n_mc, t_mc,
-         how) in rows:
-        print(f"{level:7.0e} {e_max:10.4e} {p:10.3e} {cov:6.4f} {n_ang:7d} {n_ex:6d} "
-              f"{n_spa:6d} {prop:>8} {t_ex:9.3f} {t_plain:9.3f} {n_mc:11.3e} {t_mc:10.3g} "
-              f"{t_mc / t_ex:9.3g}  {how}")
+    for level, e_max, p, cov, n_ang, n_ex, n_spa, prop, t_ex, t_plain, n_mc, t_mc, how in rows:
+        print(
+            f"{level:7.0e} {e_max:10.4e} {p:10.3e} {cov:6.4f} {n_ang:7d} {n_ex:6d} "
+            f"{n_spa:6d} {prop:>8} {t_ex:9.3f} {t_plain:9.3f} {n_mc:11.3e} {t_mc:10.3g} "
+            f"{t_mc / t_ex:9.3g}  {how}"
+        )
     return 0
 
 

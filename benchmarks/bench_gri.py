@@ -36,10 +36,15 @@ from pinclear.workspace.indices import gri
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=100_000)
-    ap.add_argument("--loop-poses", type=int, default=None,
-                    help="time the per-pose loop on this many poses and extrapolate")
-    ap.add_argument("--e-max", type=float, default=5e-4,
-                    help="threshold [m] (5e-4 gives p_f of order 0.1 over the torus)")
+    ap.add_argument(
+        "--loop-poses",
+        type=int,
+        default=None,
+        help="time the per-pose loop on this many poses and extrapolate",
+    )
+    ap.add_argument(
+        "--e-max", type=float, default=5e-4, help="threshold [m] (5e-4 gives p_f of order 0.1 over the torus)"
+    )
     a = ap.parse_args()
     model = pin.buildModelFromXML(paper_3r_urdf())
     mech = SerialMechanism(model, "ee", e_max=a.e_max)
@@ -60,11 +65,15 @@ def main() -> None:
     b64 = batch_failure_counts(states, n_samples=n, seed=0, dtype=np.float64)
     t64 = time.perf_counter() - t
     diff = np.abs(b32.failures - b64.failures)
-    print(f"batched float32: {cold:.3f} s cold, {warm:.3f} s with cached features "
-          f"({work / cold / 1e6:.0f} M sample-poses/s)")
-    print(f"batched float64: {t64:.3f} s; float32 vs float64 on the same samples: "
-          f"{int(diff.sum())} of {int(b64.failures.sum())} failures differ "
-          f"(max {int(diff.max())} at one pose of {n} samples)")
+    print(
+        f"batched float32: {cold:.3f} s cold, {warm:.3f} s with cached features "
+        f"({work / cold / 1e6:.0f} M sample-poses/s)"
+    )
+    print(
+        f"batched float64: {t64:.3f} s; float32 vs float64 on the same samples: "
+        f"{int(diff.sum())} of {int(b64.failures.sum())} failures differ "
+        f"(max {int(diff.max())} at one pose of {n} samples)"
+    )
     t = time.perf_counter()
     monte_carlo_batch(states, n_samples=n, seed=0)
     lead = time.perf_counter() - t
@@ -74,13 +83,19 @@ def main() -> None:
     per_pose = (time.perf_counter() - t) * len(states) / k
     assert np.array_equal(loop, b64.failures[:k]), "float64 batch must equal the per-pose loop"
     print(f"monte_carlo_batch (lead, float64): {lead:.3f} s")
-    print(f"per-pose monte_carlo loop: {per_pose:.2f} s"
-          + (f" (extrapolated from {k} poses)" if k < len(states) else ""))
-    print(f"speed-up of batched float32 over the per-pose loop: {per_pose / cold:.1f}x cold, "
-          f"{per_pose / warm:.1f}x warm; over monte_carlo_batch: {lead / cold:.1f}x")
+    print(
+        f"per-pose monte_carlo loop: {per_pose:.2f} s"
+        + (f" (extrapolated from {k} poses)" if k < len(states) else "")
+    )
+    print(
+        f"speed-up of batched float32 over the per-pose loop: {per_pose / cold:.1f}x cold, "
+        f"{per_pose / warm:.1f}x warm; over monte_carlo_batch: {lead / cold:.1f}x"
+    )
     res = gri(states, quad.weights, weights_low=quad.weights_low, n_samples=n, seed=0)
-    print(f"GRI = {res.gri:.5g} +- {res.std_error:.2g} (sampling {res.sampling_std_error:.2g}, "
-          f"quadrature {res.quadrature_error:.2g})")
+    print(
+        f"GRI = {res.gri:.5g} +- {res.std_error:.2g} (sampling {res.sampling_std_error:.2g}, "
+        f"quadrature {res.quadrature_error:.2g})"
+    )
     try:
         get_method("exact")
     except ReliabilityError as exc:
@@ -88,13 +103,14 @@ def main() -> None:
     else:
         t = time.perf_counter()
         ex = gri(states, quad.weights, weights_low=quad.weights_low, method="exact", seed=0)
-        print(f"GRI exact = {ex.gri:.5g} +- {ex.std_error}: {time.perf_counter() - t:.2f} s "
-              f"for {len(states)} poses")
+        print(
+            f"GRI exact = {ex.gri:.5g} +- {ex.std_error}: {time.perf_counter() - t:.2f} s "
+            f"for {len(states)} poses"
+        )
     ts = np.linspace(0.01, 0.345, 35)
     t = time.perf_counter()
     sweep("t", ts, paper_3r_family(region_n=(3, 8, 16)), n_samples=n, seed=0)
-    print(f"Fig. 8 sweep, {ts.size} designs x 384 poses x {n} samples: "
-          f"{time.perf_counter() - t:.1f} s")
+    print(f"Fig. 8 sweep, {ts.size} designs x 384 poses x {n} samples: {time.perf_counter() - t:.1f} s")
 
 
 if __name__ == "__main__":

@@ -81,8 +81,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     print(f"clearance defaults: {ClearanceSpec().default}")
     bench("paper_3r", "ee", [0.3, -1.0, -1.2], args.samples, args.repeats, args.naive_samples)
-    bench("ur5", "tool0", [0.0, -1.2, 1.4, -0.6, 1.3, 0.2], args.samples, args.repeats,
-          args.naive_samples)
+    bench("ur5", "tool0", [0.0, -1.2, 1.4, -0.6, 1.3, 0.2], args.samples, args.repeats, args.naive_samples)
 
 
 if __name__ == "__main__":

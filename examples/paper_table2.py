@@ -29,9 +29,9 @@ import numpy as np
 import pinocchio as pin
 
 from pinclear.errors import ReliabilityError
+from pinclear.mechanisms.robots import load_robot
 from pinclear.mechanisms.serial import clearance_limit_state
 from pinclear.reliability import estimate
-from pinclear.mechanisms.robots import load_robot
 
 #: (label, theta_1, theta_2, theta_3) in [deg], retracted to extended.
 POSES = [
@@ -80,20 +80,40 @@ def run(samples: int, quiet: bool) -> list[dict]:
         pin.framesForwardKinematics(model, data, q)
         pos = data.oMf[fid].translation.copy()
         ls = clearance_limit_state(model, data, q, "ee")
-        row = {"pose": label, "theta1_deg": deg[0], "theta2_deg": deg[1], "theta3_deg": deg[2],
-               "x": pos[0], "y": pos[1], "z": pos[2]}
+        row = {
+            "pose": label,
+            "theta1_deg": deg[0],
+            "theta2_deg": deg[1],
+            "theta3_deg": deg[2],
+            "x": pos[0],
+            "y": pos[1],
+            "z": pos[2],
+        }
         for col, name, opts in cols:
             try:
                 res = estimate(ls, name, seed=0, **opts)
             except ReliabilityError as exc:
-                row.update({f"{col}_p_f": None, f"{col}_std_error": None,
-                            f"{col}_seconds": None, f"{col}_evaluations": None,
-                            f"{col}_trusted": None, f"{col}_note": str(exc)[:80]})
+                row.update(
+                    {
+                        f"{col}_p_f": None,
+                        f"{col}_std_error": None,
+                        f"{col}_seconds": None,
+                        f"{col}_evaluations": None,
+                        f"{col}_trusted": None,
+                        f"{col}_note": str(exc)[:80],
+                    }
+                )
             else:
-                row.update({f"{col}_p_f": res.p_f, f"{col}_std_error": res.std_error,
-                            f"{col}_seconds": res.seconds, f"{col}_evaluations": res.n_evaluations,
-                            f"{col}_trusted": res.diagnostics.trusted,
-                            f"{col}_note": "; ".join(w[:60] for w in res.diagnostics.warnings[:2])})
+                row.update(
+                    {
+                        f"{col}_p_f": res.p_f,
+                        f"{col}_std_error": res.std_error,
+                        f"{col}_seconds": res.seconds,
+                        f"{col}_evaluations": res.n_evaluations,
+                        f"{col}_trusted": res.diagnostics.trusted,
+                        f"{col}_note": "; ".join(w[:60] for w in res.diagnostics.warnings[:2]),
+                    }
+                )
             if bar is not None:
                 bar.update()
         rows.append(row)

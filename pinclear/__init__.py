@@ -24,7 +24,6 @@ from .clearance import (
     load_clearance_toml,
     parse_clearance_toml,
 )
-
 from .design import SweepResult, sweep
 from .errors import (
     BadConfigurationError,
@@ -44,7 +43,6 @@ from .errors import (
     UrdfError,
     VisualizationError,
 )
-
 from .limit_state import ClearanceLimitState, LinearErrorModel
 from .mechanisms import Mechanism, Robot, is_closed_chain, load_mechanism, load_robot
 from .mechanisms.closed import ClosedChainMechanism
@@ -58,7 +56,6 @@ from .mechanisms.serial import (
     exact_errors,
     serial_error_model,
 )
-
 from .reliability import DesignPoint, Diagnostics, ReliabilityResult, available_methods, estimate
 from .reliability.mc import monte_carlo, monte_carlo_batch
 from .workspace import (

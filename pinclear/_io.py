@@ -34,8 +34,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     if path.is_dir():
         raise OutputError(f'cannot write "{path}": it is a directory; give a file name')
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}",
-                                    dir=directory)
+        fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=directory)
     except OSError as exc:
         raise OutputError(f'cannot write "{path}": {exc.strerror or exc}') from None
     os.close(fd)

@@ -31,7 +31,9 @@ def _bounds(minimum, maximum) -> str:
     if minimum is not None and maximum is not None:
         return f" in [{minimum}, {maximum}]"
     if minimum is not None:
-        return " >= 0" if minimum == 0 else (" >= 1 (a positive integer)" if minimum == 1 else f" >= {minimum}")
+        return (
+            " >= 0" if minimum == 0 else (" >= 1 (a positive integer)" if minimum == 1 else f" >= {minimum}")
+        )
     if maximum is not None:
         return f" <= {maximum}"
     return ""
@@ -94,7 +96,9 @@ def choice(name: str, value, valid: Iterable[str]) -> str:
     return value
 
 
-def resolve_seed(seed: int | None, rng: np.random.Generator | None = None) -> tuple[np.random.Generator, int | None]:
+def resolve_seed(
+    seed: int | None, rng: np.random.Generator | None = None
+) -> tuple[np.random.Generator, int | None]:
     """The generator to draw from and the seed to report.
 
     ``rng`` wins when given (its seed is unknown, reported as None); otherwise

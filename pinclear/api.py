@@ -93,6 +93,7 @@ def pf_batch(
     if cov is not None:
         spec = spec.with_cov(cov)
     qs = np.atleast_2d(np.asarray(qs, dtype=float))
-    states = [clearance_limit_state(model, data, q, frame, spec, e_max=e_max, component=component)
-              for q in qs]
+    states = [
+        clearance_limit_state(model, data, q, frame, spec, e_max=e_max, component=component) for q in qs
+    ]
     return np.array([r.p_f for r in monte_carlo_batch(states, n_samples=n_samples, seed=seed)])

@@ -151,7 +151,10 @@ class ClearanceSpec:
         if not isinstance(other, ClearanceSpec):
             return NotImplemented
         return (self.default, dict(self.joints), self.sigma_q) == (
-            other.default, dict(other.joints), other.sigma_q)
+            other.default,
+            dict(other.joints),
+            other.sigma_q,
+        )
 
     def with_cov(self, cov: float) -> ClearanceSpec:
         """The same spec with every joint's coefficient of variation set to ``cov``."""
@@ -188,9 +191,7 @@ class ClearanceSpec:
         if active is None:
             active = (True,) * len(names)
         if len(active) != len(names):
-            raise ClearanceSpecError(
-                f"active flags ({len(active)}) must match the joints ({len(names)})"
-            )
+            raise ClearanceSpecError(f"active flags ({len(active)}) must match the joints ({len(names)})")
         per_joint = []
         for name, act in zip(names, active, strict=True):
             jc = self.joints.get(name)
@@ -314,7 +315,14 @@ def screws_from_normals(u: np.ndarray, means: np.ndarray, cov: np.ndarray) -> np
 
 
 _ALLOWED_KEYS = {
-    "beta_xy_deg", "beta_z_deg", "gamma_deg", "b_xy", "b_z", "cov", "active", "passive",
+    "beta_xy_deg",
+    "beta_z_deg",
+    "gamma_deg",
+    "b_xy",
+    "b_z",
+    "cov",
+    "active",
+    "passive",
 }
 
 

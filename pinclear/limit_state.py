@@ -182,8 +182,14 @@ class ClearanceLimitState:
         n = res.n_joints
         b = self.rows.reshape(3, n, 6)
         m, k = res.means, res.means * res.cov[:, None]
-        kmat = np.concatenate([(b[:, :, 0] * m[:, 1]).T, (b[:, :, 1] * m[:, 1]).T,
-                               (b[:, :, 3] * m[:, 3]).T, (b[:, :, 4] * m[:, 3]).T])
+        kmat = np.concatenate(
+            [
+                (b[:, :, 0] * m[:, 1]).T,
+                (b[:, :, 1] * m[:, 1]).T,
+                (b[:, :, 3] * m[:, 3]).T,
+                (b[:, :, 4] * m[:, 3]).T,
+            ]
+        )
         gmat = np.zeros((self.dim, 3))
         gmat[5 * np.arange(n)] = (b[:, :, 2] * k[:, 0]).T
         gmat[5 * np.arange(n) + 4] = (b[:, :, 5] * k[:, 4]).T
@@ -290,8 +296,7 @@ class ClearanceLimitState:
             h[3, 2] = h[2, 3] = s3 * s2 * (w[j, 3] * -s[j] + w[j, 4] * c[j])
             # d2/dxi2^2
             h[2, 2] = s2**2 * (
-                -p[j, 1] * (w[j, 0] * c[j] + w[j, 1] * s[j])
-                - p[j, 3] * (w[j, 3] * c[j] + w[j, 4] * s[j])
+                -p[j, 1] * (w[j, 0] * c[j] + w[j, 1] * s[j]) - p[j, 3] * (w[j, 3] * c[j] + w[j, 4] * s[j])
             )
             second[5 * j : 5 * j + 5, 5 * j : 5 * j + 5] = h
         je = jac.T @ e
@@ -314,8 +319,9 @@ class ClearanceLimitState:
         m = res.means
         sd = res.means * res.cov[:, None]
         mean0 = (b[:, :, 2] * m[:, 0] + b[:, :, 5] * m[:, 4]).sum(axis=1)
-        mcs = np.concatenate([(b[:, :, 0] * m[:, 1] + b[:, :, 3] * m[:, 3]).T,
-                              (b[:, :, 1] * m[:, 1] + b[:, :, 4] * m[:, 3]).T])  # (2n, 3)
+        mcs = np.concatenate(
+            [(b[:, :, 0] * m[:, 1] + b[:, :, 3] * m[:, 3]).T, (b[:, :, 1] * m[:, 1] + b[:, :, 4] * m[:, 3]).T]
+        )  # (2n, 3)
         cov0 = np.zeros((3, 3))
         for k, col in ((2, 0), (5, 4)):  # axial rotation and shift: constant columns
             v = b[:, :, k] * sd[:, col]

@@ -58,10 +58,10 @@ def plot_slice_maps(
         hi = max(finite.max() if finite.size else 1.0, lo * 10)
         norm = colors.LogNorm(vmin=lo, vmax=hi)
     else:
-        norm = colors.Normalize(vmin=finite.min() if finite.size else 0.0,
-                                vmax=finite.max() if finite.size else 1.0)
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.4), dpi=dpi,
-                             squeeze=False)
+        norm = colors.Normalize(
+            vmin=finite.min() if finite.size else 0.0, vmax=finite.max() if finite.size else 1.0
+        )
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.4), dpi=dpi, squeeze=False)
     mappable = None
     for ax, p in zip(axes[0], panels, strict=True):
         x, y = np.asarray(p["x"], float), np.asarray(p["y"], float)
@@ -123,8 +123,7 @@ def plot_design_sweep(
     x = np.asarray(values, float)
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=dpi)
     se = None if gri_std_error is None else np.nan_to_num(np.asarray(gri_std_error, float))
-    ax.errorbar(x, gri, yerr=se, color="tab:red", marker="o", ms=3, lw=1.4, capsize=2,
-                label="GRI")
+    ax.errorbar(x, gri, yerr=se, color="tab:red", marker="o", ms=3, lw=1.4, capsize=2, label="GRI")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("GRI (volume-average p_f)", color="tab:red")
     ax.tick_params(axis="y", colors="tab:red")

@@ -55,8 +55,14 @@ class Paraboloid:
 
         k = float(self.kappa[0])
         n1 = self.kappa.size
-        val, _ = integrate.quad(lambda y: norm.sf(self.beta + 0.5 * k * y) * chi2.pdf(y, n1),
-                                0, np.inf, epsabs=0, epsrel=1e-10, limit=200)
+        val, _ = integrate.quad(
+            lambda y: norm.sf(self.beta + 0.5 * k * y) * chi2.pdf(y, n1),
+            0,
+            np.inf,
+            epsabs=0,
+            epsrel=1e-10,
+            limit=200,
+        )
         return val
 
 
@@ -101,6 +107,5 @@ class EllipticCylinder:
         def inner(x):
             return 2.0 * norm.sf(np.sqrt(max(self.e**2 - (self.s1 * x) ** 2, 0.0)) / self.s2)
 
-        val, _ = integrate.quad(lambda x: norm.pdf(x) * inner(x), -a, a, epsabs=0,
-                                epsrel=1e-11, limit=200)
+        val, _ = integrate.quad(lambda x: norm.pdf(x) * inner(x), -a, a, epsabs=0, epsrel=1e-11, limit=200)
         return val + 2.0 * norm.sf(a)

@@ -5,10 +5,10 @@ import pinocchio as pin
 import pytest
 
 from pinclear.errors import ReliabilityError
+from pinclear.mechanisms.serial import SerialMechanism
 from pinclear.paper.models import paper_3r_urdf
 from pinclear.reliability.batch import batch_failure_counts
 from pinclear.reliability.mc import monte_carlo
-from pinclear.mechanisms.serial import SerialMechanism
 from pinclear.workspace import JointBox
 
 
@@ -23,8 +23,9 @@ def states():
 @pytest.mark.parametrize("kernel", ["quadratic", "linear"])
 def test_float64_batch_equals_per_pose_monte_carlo(states, kernel):
     n = 20_000
-    batch = batch_failure_counts(states, n_samples=n, seed=7, dtype=np.float64, kernel=kernel,
-                                 block_samples=3000, block_poses=7)
+    batch = batch_failure_counts(
+        states, n_samples=n, seed=7, dtype=np.float64, kernel=kernel, block_samples=3000, block_poses=7
+    )
     ref = [monte_carlo(ls, n_samples=n, seed=7).extras["failures"] for ls in states]
     assert batch.failures.sum() > 1000
     np.testing.assert_array_equal(batch.failures, ref)

@@ -26,8 +26,7 @@ def test_passive_joint_with_axial_clearance_is_rejected():
         JointClearance(active=False, beta_z=0.01)
 
 
-@pytest.mark.parametrize("kw", [{"beta_xy": -1e-3}, {"cov": -0.1}, {"b_z": float("nan")},
-                                {"b_xy": "big"}])
+@pytest.mark.parametrize("kw", [{"beta_xy": -1e-3}, {"cov": -0.1}, {"b_z": float("nan")}, {"b_xy": "big"}])
 def test_bad_values_are_rejected(kw):
     with pytest.raises(ClearanceSpecError):
         JointClearance(**kw)
@@ -40,9 +39,8 @@ def test_screws_follow_eq2_with_the_parameters_of_eq3():
     screws = res.screws(u)
     for k in range(4):
         for j in range(2):
-            bz, bxy, g, sxy, sz = (res.means[j] * (1 + res.cov[j] * u[k, 5 * j : 5 * j + 5]))
-            expect = [bxy * math.cos(g), bxy * math.sin(g), bz, sxy * math.cos(g),
-                      sxy * math.sin(g), sz]
+            bz, bxy, g, sxy, sz = res.means[j] * (1 + res.cov[j] * u[k, 5 * j : 5 * j + 5])
+            expect = [bxy * math.cos(g), bxy * math.sin(g), bz, sxy * math.cos(g), sxy * math.sin(g), sz]
             np.testing.assert_allclose(screws[k, j], expect, rtol=1e-14, atol=1e-20)
 
 

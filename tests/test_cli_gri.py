@@ -12,8 +12,22 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "studies"
 
 
 def test_gri_json_torus(capsys):
-    rc = main(["gri", "paper_3r", "--paper-torus", "0.15,0.10", "--n", "2,4,6",
-               "--samples", "5000", "--e-max", "5e-4", "--json", "--quiet"])
+    rc = main(
+        [
+            "gri",
+            "paper_3r",
+            "--paper-torus",
+            "0.15,0.10",
+            "--n",
+            "2,4,6",
+            "--samples",
+            "5000",
+            "--e-max",
+            "5e-4",
+            "--json",
+            "--quiet",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["n_points"] == 48
@@ -23,9 +37,9 @@ def test_gri_json_torus(capsys):
     import numpy as np
 
     from pinclear import SerialMechanism, load_robot
+    from pinclear.mechanisms.serial.propagation import frame_position_jacobian
     from pinclear.paper import paper_3r_torus
     from pinclear.reliability.mc import monte_carlo
-    from pinclear.mechanisms.serial.propagation import frame_position_jacobian
 
     robot = load_robot("paper_3r")
     quad = paper_3r_torus(0.15, 0.10, n=(2, 4, 6)).quadrature()
@@ -40,8 +54,18 @@ def test_gri_json_torus(capsys):
 
 
 def test_gri_study_file(capsys):
-    rc = main(["gri", "--study", str(EXAMPLES / "paper_3r_torus.toml"), "--samples", "2000",
-               "--n", "2,4,4", "--json"])
+    rc = main(
+        [
+            "gri",
+            "--study",
+            str(EXAMPLES / "paper_3r_torus.toml"),
+            "--samples",
+            "2000",
+            "--n",
+            "2,4,4",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["method"] == "mc" and out["n_samples"] == 2000 and out["n_points"] == 32
@@ -54,12 +78,15 @@ def test_gri_unreachable_region_is_a_clear_error(capsys):
     assert "8 of 8 workspace points have no inverse-kinematics solution" in err
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["gri", "paper_3r"], "no region given"),
-    (["gri", "paper_3r", "--box", "0,0,0,0,1,1"], "Box is empty along axis x"),
-    (["gri", "paper_3r", "--sphere", "0,0,0"], "needs 4 numbers"),
-    (["gri", "paper_3r", "--torus", "0.1,0.2,90"], "must not exceed c_w"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["gri", "paper_3r"], "no region given"),
+        (["gri", "paper_3r", "--box", "0,0,0,0,1,1"], "Box is empty along axis x"),
+        (["gri", "paper_3r", "--sphere", "0,0,0"], "needs 4 numbers"),
+        (["gri", "paper_3r", "--torus", "0.1,0.2,90"], "must not exceed c_w"),
+    ],
+)
 def test_gri_bad_input(capsys, argv, needle):
     assert main(argv) == 2
     assert needle in capsys.readouterr().err
@@ -67,20 +94,21 @@ def test_gri_bad_input(capsys, argv, needle):
 
 def test_sweep_cli(tmp_path, capsys):
     study = tmp_path / "s.toml"
-    study.write_text('samples = 2000\n[sweep]\nfamily = "paper_3r"\nvalues = [0.1, 0.3]\n'
-                     'region_n = [1, 4, 4]\ncsv = "out.csv"\n')
+    study.write_text(
+        'samples = 2000\n[sweep]\nfamily = "paper_3r"\nvalues = [0.1, 0.3]\n'
+        'region_n = [1, 4, 4]\ncsv = "out.csv"\n'
+    )
     assert main(["sweep", str(study), "--out", str(tmp_path), "--json"]) == 0
     rows = list(csv.DictReader((tmp_path / "out.csv").open()))
     assert [float(r["t"]) for r in rows] == [0.1, 0.3]
     bad = tmp_path / "b.toml"
-    bad.write_text('[sweep]\nvalues = [0.1, 0.4]\n')
+    bad.write_text("[sweep]\nvalues = [0.1, 0.4]\n")
     assert main(["sweep", str(bad)]) == 2
     assert "t must be in (0, 0.353553)" in capsys.readouterr().err
 
 
 def test_paper_3r_quick(tmp_path):
-    assert main(["paper", "3r", "--out", str(tmp_path), "--quick", "--quiet",
-                 "--samples", "5000"]) == 0
+    assert main(["paper", "3r", "--out", str(tmp_path), "--quick", "--quiet", "--samples", "5000"]) == 0
     rows = list(csv.DictReader((tmp_path / "gri_vs_t.csv").open()))
     assert list(rows[0]) == ["t", "a2", "d4", "gri", "gri_std_error", "gci"]
     for name in ("fig5_pf_map.png", "fig6_dexterity_map.png", "fig8_gri_gci.png"):

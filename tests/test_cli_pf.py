@@ -16,11 +16,20 @@ URDF = str(ROOT / "urdf" / "paper_3r.urdf")
 
 
 def test_json_output_has_the_documented_keys(capsys):
-    assert main(["pf", URDF, "--frame", "ee", "--q", "0.3,-1.0,-1.2", "--samples", "20000",
-                 "--json"]) == 0
+    assert main(["pf", URDF, "--frame", "ee", "--q", "0.3,-1.0,-1.2", "--samples", "20000", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ("p_f", "std_error", "ci95", "n_samples", "method", "seconds", "beta",
-                "design_points", "n_evaluations", "diagnostics"):
+    for key in (
+        "p_f",
+        "std_error",
+        "ci95",
+        "n_samples",
+        "method",
+        "seconds",
+        "beta",
+        "design_points",
+        "n_evaluations",
+        "diagnostics",
+    ):
         assert key in out
     assert out["n_samples"] == 20000 and out["method"] == "mc"
     assert out["ci95"][0] <= out["p_f"] <= out["ci95"][1]
@@ -29,13 +38,35 @@ def test_json_output_has_the_documented_keys(capsys):
 def test_cli_matches_the_library(capsys):
     import pinclear
 
-    main(["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--samples", "10000", "--seed", "3",
-          "--cov", "0.2", "--e-max", "8e-4", "--json"])
+    main(
+        [
+            "pf",
+            "paper_3r",
+            "--q",
+            "0.3,-1.0,-1.2",
+            "--samples",
+            "10000",
+            "--seed",
+            "3",
+            "--cov",
+            "0.2",
+            "--e-max",
+            "8e-4",
+            "--json",
+        ]
+    )
     out = json.loads(capsys.readouterr().out)
     robot = pinclear.load_robot("paper_3r")
-    res = pinclear.failure_probability(robot.model, robot.data, [0.3, -1.0, -1.2], "ee",
-                                       clearance=pinclear.ClearanceSpec().with_cov(0.2),
-                                       e_max=8e-4, n_samples=10000, seed=3)
+    res = pinclear.failure_probability(
+        robot.model,
+        robot.data,
+        [0.3, -1.0, -1.2],
+        "ee",
+        clearance=pinclear.ClearanceSpec().with_cov(0.2),
+        e_max=8e-4,
+        n_samples=10000,
+        seed=3,
+    )
     assert out["p_f"] == res.p_f
 
 
@@ -44,8 +75,9 @@ def test_clearance_file_is_used(tmp_path, capsys):
     toml.write_text("[default]\nb_xy = 1e-4\nb_z = 1e-4\n")
     main(["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--samples", "10000", "--json"])
     base = json.loads(capsys.readouterr().out)["p_f"]
-    main(["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--samples", "10000", "--json",
-          "--clearances", str(toml)])
+    main(
+        ["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--samples", "10000", "--json", "--clearances", str(toml)]
+    )
     bigger = json.loads(capsys.readouterr().out)["p_f"]
     assert bigger > base
 
@@ -76,11 +108,27 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
 
 
 def test_console_script_runs_and_fails_cleanly():
-    ok = subprocess.run([sys.executable, "-m", "pinclear", "pf", URDF, "--frame", "ee", "--q",
-                         "0.3,-1.0,-1.2", "--samples", "2000"], capture_output=True, text=True)
+    ok = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pinclear",
+            "pf",
+            URDF,
+            "--frame",
+            "ee",
+            "--q",
+            "0.3,-1.0,-1.2",
+            "--samples",
+            "2000",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert ok.returncode == 0, ok.stderr
-    bad = subprocess.run([sys.executable, "-m", "pinclear", "pf", URDF, "--q", "1"],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "pinclear", "pf", URDF, "--q", "1"], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
 
 
@@ -90,8 +138,10 @@ def test_console_script_runs_and_fails_cleanly():
         (["pf", "paper_3r", "--q", "0,0,0", "--frame", "base"], "no joint with clearance"),
         (["pf", "paper_3r", "--q", "0,0,0", "--samples", "0"], "--samples 0"),
         (["pf", "paper_3r", "--q", "0,0,0", "--max-samples", "10"], "give --target-cov"),
-        (["pf", "paper_3r", "--q", "0,0,0", "--method", "form", "--samples", "10"],
-         "does not apply to method 'form'"),
+        (
+            ["pf", "paper_3r", "--q", "0,0,0", "--method", "form", "--samples", "10"],
+            "does not apply to method 'form'",
+        ),
         (["paper", "3r", "--out", "/tmp/pinclear-test-never", "--samples", "0"], "--samples 0"),
     ],
 )
@@ -109,20 +159,40 @@ def test_binary_clearance_file_is_a_clear_error(tmp_path, capsys):
 
 
 def test_samples_mean_angle_samples_for_the_exact_method(capsys):
-    assert main(["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--method", "exact", "--samples",
-                 "512", "--json"]) == 0
+    assert (
+        main(["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--method", "exact", "--samples", "512", "--json"])
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out["method"] == "exact" and out["n_samples"] >= 512
 
 
 def test_command_line_wins_over_the_study_file(tmp_path, capsys):
     study = tmp_path / "s.toml"
-    study.write_text('robot = "paper_3r"\ne_max = 5e-5\ncomponent = "rotation"\n'
-                     '[region]\ntype = "points"\npoints = [[0.2, 0.0, 0.0]]\n')
+    study.write_text(
+        'robot = "paper_3r"\ne_max = 5e-5\ncomponent = "rotation"\n'
+        '[region]\ntype = "points"\npoints = [[0.2, 0.0, 0.0]]\n'
+    )
     assert main(["gri", "--study", str(study), "--samples", "2000", "--json", "--quiet"]) == 0
     from_study = json.loads(capsys.readouterr().out)
     assert from_study["e_max"] == 5e-5
-    assert main(["gri", "--study", str(study), "--samples", "2000", "--e-max", "1e-3",
-                 "--component", "translation", "--json", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "gri",
+                "--study",
+                str(study),
+                "--samples",
+                "2000",
+                "--e-max",
+                "1e-3",
+                "--component",
+                "translation",
+                "--json",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     from_cli = json.loads(capsys.readouterr().out)
     assert from_cli["e_max"] == 1e-3 and from_cli["component"] == "translation"

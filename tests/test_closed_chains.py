@@ -10,6 +10,8 @@ import pinocchio as pin
 import pytest
 
 from pinclear.clearance import ClearanceSpec
+from pinclear.errors import ClosedChainError, ReliabilityError, UnknownJointError
+from pinclear.mechanisms import is_closed_chain, load_mechanism
 from pinclear.mechanisms.closed import (
     ClosedChain,
     Closure,
@@ -25,10 +27,8 @@ from pinclear.mechanisms.closed import (
     paper_rule_limit_state,
     pinocchio_residuals,
 )
-from pinclear.mechanisms import is_closed_chain, load_mechanism
-from pinclear.paper.mechanisms import paper_5r, paper_5r_ik, paper_cpm, write_paper_files
-from pinclear.errors import ClosedChainError, ReliabilityError, UnknownJointError
 from pinclear.mechanisms.serial.propagation import error_map
+from pinclear.paper.mechanisms import paper_5r, paper_5r_ik, paper_cpm, write_paper_files
 from pinclear.reliability.mc import monte_carlo
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -107,7 +107,7 @@ def test_pinocchio_constraint_models_agree(mech):
         cm.calc(mech.model, data, cd)
         theirs = cm.jacobian(mech.model, data, cd)  # rows in the c1 frame
         rot = cd.oMc1.rotation
-        blk = ours[row:row + len(c.rows)]
+        blk = ours[row : row + len(c.rows)]
         row += len(c.rows)
         mine = np.vstack([rot.T @ blk[:3]] + ([rot.T @ blk[3:]] if c.kind == "frame" else []))
         np.testing.assert_allclose(mine, theirs, atol=1e-10)
@@ -182,15 +182,15 @@ def test_unassemblable_configuration_says_how_far():
 def test_closure_between_missing_frames_is_refused():
     mech = paper_5r()
     with pytest.raises(ClosedChainError, match='"nope".*valid frames'):
-        from_pinocchio(mech.model, closures=[("chain1_P", "nope")], active=mech.active,
-                       ee_frame="chain2_P")
+        from_pinocchio(mech.model, closures=[("chain1_P", "nope")], active=mech.active, ee_frame="chain2_P")
 
 
 def test_sidecar_naming_unknown_joint_is_refused(tmp_path):
     write_paper_files(tmp_path)
     side = tmp_path / "paper_5r.mechanism.toml"
-    side.write_text(side.read_text().replace('"chain1_active", "chain2_active"',
-                                             '"chain1_active", "chain9_active"'))
+    side.write_text(
+        side.read_text().replace('"chain1_active", "chain2_active"', '"chain1_active", "chain9_active"')
+    )
     with pytest.raises(UnknownJointError, match="chain9_active"):
         load_closed_chain(tmp_path / "paper_5r.urdf")
     (tmp_path / "paper_cpm.mechanism.toml").unlink()
@@ -201,8 +201,7 @@ def test_sidecar_naming_unknown_joint_is_refused(tmp_path):
 
 def test_generated_files_match_the_repository(tmp_path):
     write_paper_files(tmp_path)
-    for name in ("paper_5r.urdf", "paper_5r.mechanism.toml", "paper_cpm.urdf",
-                 "paper_cpm.mechanism.toml"):
+    for name in ("paper_5r.urdf", "paper_5r.mechanism.toml", "paper_cpm.urdf", "paper_cpm.mechanism.toml"):
         assert (tmp_path / name).read_text() == (ROOT / "urdf" / name).read_text(), name
     m = load_closed_chain(ROOT / "urdf" / "paper_5r.urdf")
     assert isinstance(m, ClosedChain) and m.closures[0] == Closure("chain1_P", "chain2_P", "frame", "loop_P")

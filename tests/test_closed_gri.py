@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from pinclear.cli import main
+from pinclear.errors import BadRegionError
 from pinclear.mechanisms import load_mechanism
 from pinclear.mechanisms.closed import load_closed_chain
 from pinclear.mechanisms.closed.mechanism import ClosedChainMechanism
-from pinclear.errors import BadRegionError
-from pinclear.workspace.indices import workspace_gri
 from pinclear.reliability.mc import monte_carlo
 from pinclear.workspace import Box, Sphere
+from pinclear.workspace.indices import workspace_gri
 
 BOX_5R = Box((-0.02, 0.14, 0.0), (0.02, 0.17, 1e-3), n=(3, 3, 1))
 
@@ -44,8 +44,7 @@ def test_5r_gri_is_the_weighted_mean_of_pointwise_pf():
 
 def test_cpm_gci_is_one():
     mech = ClosedChainMechanism(load_closed_chain("paper_cpm"), e_max=2e-4)
-    res = workspace_gri(mech, Box((0.07, 0.07, 0.07), (0.09, 0.09, 0.09), n=2), method="mc",
-                        n_samples=2000)
+    res = workspace_gri(mech, Box((0.07, 0.07, 0.07), (0.09, 0.09, 0.09), n=2), method="mc", n_samples=2000)
     assert res.gci == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(res.dexterity, 1.0, atol=1e-12)
 
@@ -58,15 +57,62 @@ def test_planar_mechanism_refuses_a_3d_region():
 
 def test_cli_gri_on_closed_chains(capsys):
     box = "--box=-0.02,0.14,0,0.02,0.17,0.001"
-    assert main(["gri", "paper_5r", box, "--n", "3,3,1", "--samples", "3000", "--e-max", "2e-4",
-                 "--json", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "gri",
+                "paper_5r",
+                box,
+                "--n",
+                "3,3,1",
+                "--samples",
+                "3000",
+                "--e-max",
+                "2e-4",
+                "--json",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     closure = json.loads(capsys.readouterr().out)
     assert 0.0 < closure["gri"] < 1.0 and closure["robot"] == "paper_5r"
-    assert main(["gri", "paper_5r", box, "--n", "3,3,1", "--samples", "3000", "--e-max", "2e-4",
-                 "--rule", "paper", "--json", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "gri",
+                "paper_5r",
+                box,
+                "--n",
+                "3,3,1",
+                "--samples",
+                "3000",
+                "--e-max",
+                "2e-4",
+                "--rule",
+                "paper",
+                "--json",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     paper = json.loads(capsys.readouterr().out)
     assert 0.0 <= paper["gri"] <= 1.0
     # unreachable region: a clear error that says how many points failed
-    assert main(["gri", "paper_5r", "--box=0.5,0.5,0,0.6,0.6,0.001", "--n", "2,2,1",
-                 "--samples", "100", "--quiet"]) == 2
+    assert (
+        main(
+            [
+                "gri",
+                "paper_5r",
+                "--box=0.5,0.5,0,0.6,0.6,0.001",
+                "--n",
+                "2,2,1",
+                "--samples",
+                "100",
+                "--quiet",
+            ]
+        )
+        == 2
+    )
     assert "no inverse-kinematics solution" in capsys.readouterr().err

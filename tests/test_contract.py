@@ -55,8 +55,7 @@ class _Runs:
 
     def __getitem__(self, method: str) -> list[ReliabilityResult]:
         if method not in self.done:
-            self.done[method] = [estimate(self.ls, method, seed=s, **_options(method))
-                                 for s in (1, 1, 2)]
+            self.done[method] = [estimate(self.ls, method, seed=s, **_options(method)) for s in (1, 1, 2)]
         return self.done[method]
 
 
@@ -146,8 +145,14 @@ def test_unknown_method_lists_the_methods(ls3r):
 
 
 def test_clearance_limit_state_follows_every_protocol(ls3r):
-    for proto in (LimitState, ErrorLimitState, LinearLimitState, DifferentiableLimitState,
-                  SmoothLimitState, ConditionallyGaussian):
+    for proto in (
+        LimitState,
+        ErrorLimitState,
+        LinearLimitState,
+        DifferentiableLimitState,
+        SmoothLimitState,
+        ConditionallyGaussian,
+    ):
         assert isinstance(ls3r, proto)
         assert require(ls3r, proto, "any") is ls3r
 
@@ -183,8 +188,9 @@ def test_estimate_refuses_a_limit_state_without_the_base_protocol():
 # -- the one-call API -----------------------------------------------------------------
 @pytest.mark.parametrize("method", ["mc", "is", "exact"])
 def test_failure_probability_takes_n_samples_for_sampling_methods(robot_3r, method):
-    res = pinclear.failure_probability(robot_3r.model, robot_3r.data, Q, "ee", method=method,
-                                       n_samples=2000, seed=1)
+    res = pinclear.failure_probability(
+        robot_3r.model, robot_3r.data, Q, "ee", method=method, n_samples=2000, seed=1
+    )
     step = 32 if method == "exact" else 1  # exact: whole RQMC replicates
     assert res.method == method and 2000 <= res.n_samples < 2000 + step and res.seed == 1
     assert 0.0 < res.p_f < 0.5
@@ -194,14 +200,14 @@ def test_failure_probability_takes_n_samples_for_sampling_methods(robot_3r, meth
 @pytest.mark.parametrize("method", ["form", "sorm"])
 def test_failure_probability_refuses_n_samples_for_approximations(robot_3r, method):
     with pytest.raises(PinclearError, match="not a sampling method"):
-        pinclear.failure_probability(robot_3r.model, robot_3r.data, Q, "ee", method=method,
-                                     n_samples=2000, seed=1)
+        pinclear.failure_probability(
+            robot_3r.model, robot_3r.data, Q, "ee", method=method, n_samples=2000, seed=1
+        )
 
 
 def test_failure_probability_unknown_option(robot_3r):
     with pytest.raises(PinclearError) as err:
-        pinclear.failure_probability(robot_3r.model, robot_3r.data, Q, "ee", method="mc",
-                                     bogus=1)
+        pinclear.failure_probability(robot_3r.model, robot_3r.data, Q, "ee", method="mc", bogus=1)
     text = str(err.value)
     assert "bogus" in text
     for name in ("n_samples", "target_cov", "max_samples", "seed", "rng"):
@@ -210,6 +216,7 @@ def test_failure_probability_unknown_option(robot_3r):
 
 def test_failure_probability_records_a_given_spec(robot_3r):
     spec = ClearanceSpec().with_cov(0.2)
-    res = pinclear.failure_probability(robot_3r.model, robot_3r.data, Q, "ee", clearance=spec,
-                                       n_samples=500, seed=0)
+    res = pinclear.failure_probability(
+        robot_3r.model, robot_3r.data, Q, "ee", clearance=spec, n_samples=500, seed=0
+    )
     assert res.clearance is spec

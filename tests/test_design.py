@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pinclear.design import sweep
-from pinclear.paper.family import paper_3r_family, paper_3r_lengths
 from pinclear.errors import InvalidParameterError
+from pinclear.paper.family import paper_3r_family, paper_3r_lengths
 
 
 def test_lengths_follow_constraint():

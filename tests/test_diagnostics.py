@@ -72,8 +72,7 @@ def _log_sigmas(probe, truth) -> float:
 CASES = {
     "half-space beta 3": (Linear(3.0, [1.0, 2.0, -1.0, 0.5]), norm.sf(3.0)),
     "half-space beta 4.5": (Linear(4.5, [0.3, -0.2, 0.9, 0.1, 0.4, -0.6]), norm.sf(4.5)),
-    "orthogonal union": (TwoHalfSpaces(2.5, 3.0, [1, 0, 0], [0, 1, 0]),
-                         1.0 - norm.cdf(2.5) * norm.cdf(3.0)),
+    "orthogonal union": (TwoHalfSpaces(2.5, 3.0, [1, 0, 0], [0, 1, 0]), 1.0 - norm.cdf(2.5) * norm.cdf(3.0)),
     "opposite union": (TwoHalfSpaces(2.5, 2.5, [1, 0, 0], [-1, 0, 0]), 2.0 * norm.sf(2.5)),
 }
 
@@ -135,8 +134,7 @@ def test_probe_counts_its_evaluations():
 
 
 def test_probe_that_finds_no_failure_says_so_and_does_not_flag():
-    probe = subset_probe(wrap(Linear(40.0, [1.0, 0.0])), np.random.default_rng(0),
-                         n_per_level=200)
+    probe = subset_probe(wrap(Linear(40.0, [1.0, 0.0])), np.random.default_rng(0), n_per_level=200)
     assert probe.p_f == 0.0 and probe.failure_samples.shape[0] == 0
     msgs, det, ok = probe_check(norm.sf(40.0), probe, "X")
     assert ok and det["probe_p_f"] == 0.0

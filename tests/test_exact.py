@@ -168,8 +168,12 @@ def test_mirror_image_mode_on_ur5(robot_ur5):
     ref = conditional_exact(ls, seed=4242, n_samples=262_144)
     runs = [conditional_exact(ls, seed=seed) for seed in range(10)]
     for ex in runs:
-        assert abs(ex.p_f - ref.p_f) < 4.0 * math.hypot(ex.std_error, ref.std_error), \
-            (ex.seed, ex.p_f, ref.p_f, ex.std_error)
+        assert abs(ex.p_f - ref.p_f) < 4.0 * math.hypot(ex.std_error, ref.std_error), (
+            ex.seed,
+            ex.p_f,
+            ref.p_f,
+            ex.std_error,
+        )
     mean = np.mean([ex.p_f for ex in runs])
     se_mean = math.hypot(math.sqrt(sum(ex.std_error**2 for ex in runs)) / len(runs), ref.std_error)
     assert abs(mean - ref.p_f) < 4.0 * se_mean, (mean, ref.p_f, se_mean)
@@ -193,16 +197,30 @@ def test_symmetry_images_add_the_mirror_and_the_periodic_image():
     mode = minimize(lambda a: -h(a), np.array([1.2, 2.0])).x
     eps = 1e-4
     e = np.eye(2) * eps
-    hess = np.array([[(h(mode + e[i] + e[j]) - h(mode + e[i] - e[j]) - h(mode - e[i] + e[j])
-                       + h(mode - e[i] - e[j])) / (4 * eps**2) for j in range(2)] for i in range(2)])
+    hess = np.array(
+        [
+            [
+                (
+                    h(mode + e[i] + e[j])
+                    - h(mode + e[i] - e[j])
+                    - h(mode - e[i] + e[j])
+                    + h(mode - e[i] - e[j])
+                )
+                / (4 * eps**2)
+                for j in range(2)
+            ]
+            for i in range(2)
+        ]
+    )
     rows = []  # rows of every log_p call
 
     def counted(a):
         rows.append(a.shape[0])
         return log_p(a)
 
-    modes, hvals, _ = symmetry_images(counted, mode[None], np.array([h(mode)]), -hess[None],
-                                      np.array([np.inf, 6.0]))
+    modes, hvals, _ = symmetry_images(
+        counted, mode[None], np.array([h(mode)]), -hess[None], np.array([np.inf, 6.0])
+    )
     added = modes[1:]
     assert sum(rows) >= added.shape[0] >= 2
     mirror = mode * np.array([-1.0, 1.0])
@@ -296,8 +314,7 @@ def test_fixed_angles_isotropic_closed_form():
 
         def conditional_gaussian(self, angle_u):
             n = np.atleast_2d(angle_u).shape[0]
-            return (np.broadcast_to(self.mean, (n, 3)),
-                    np.broadcast_to(self.sigma**2 * np.eye(3), (n, 3, 3)))
+            return (np.broadcast_to(self.mean, (n, 3)), np.broadcast_to(self.sigma**2 * np.eye(3), (n, 3, 3)))
 
     stub = Stub()
     ref = ncx2.sf((stub.e_max / stub.sigma) ** 2, 3, (0.3 / stub.sigma) ** 2)
@@ -305,8 +322,7 @@ def test_fixed_angles_isotropic_closed_form():
     ex = conditional_exact(stub, n_samples=64, importance="off")
     assert ex.p_f == pytest.approx(ref, rel=1e-6)
     assert ex.std_error <= 1e-12 * ex.p_f
-    assert float(ball_exceedance(stub.mean, stub.sigma**2 * np.eye(3), 1.0)) == pytest.approx(
-        ref, rel=1e-6)
+    assert float(ball_exceedance(stub.mean, stub.sigma**2 * np.eye(3), 1.0)) == pytest.approx(ref, rel=1e-6)
 
 
 def test_same_seed_same_answer(robot_3r):
@@ -390,8 +406,9 @@ def test_strata_store_finds_every_point_by_replicate_component_and_rank():
         for k in range(n_comp):
             i = np.arange(ranks[k])
             pos = store.positions(np.full(i.size, r), np.full(i.size, k), i)
-            np.testing.assert_array_equal(store.a[pos], np.column_stack([np.full(i.size, r),
-                                                                          np.full(i.size, k), i]))
+            np.testing.assert_array_equal(
+                store.a[pos], np.column_stack([np.full(i.size, r), np.full(i.size, k), i])
+            )
     values = np.random.default_rng(0).random(store.a.shape[0])
     means = store.means(values)
     for r in range(n_rep):

@@ -81,8 +81,12 @@ def test_form_rejects_bad_input():
     with pytest.raises(InvalidParameterError, match="n_starts"):
         find_design_points(Linear(2.0, [1.0, 0.0]), n_starts=-1)
     for variant in ("multi", "single"):
-        for bad, match in (({"tol": 2.0}, "tol"), ({"max_iter": 0}, "max_iter"),
-                           ({"check": -1}, "check"), ({"n_starts": 1.5}, "n_starts")):
+        for bad, match in (
+            ({"tol": 2.0}, "tol"),
+            ({"max_iter": 0}, "max_iter"),
+            ({"check": -1}, "check"),
+            ({"n_starts": 1.5}, "n_starts"),
+        ):
             with pytest.raises(InvalidParameterError, match=match):
                 form(Linear(2.0, [1.0, 0.0]), variant=variant, **bad)
 
@@ -146,8 +150,7 @@ def test_multi_point_form_and_sorm_on_3r(ls_3r, mc_3r):
 def test_series_system_is_a_function_of_its_inputs():
     # Genz's integration is randomised: the answer must not depend on numpy's global state
     betas = [2.0, 2.3, 2.6, 3.0]
-    alphas = np.linalg.qr(np.random.default_rng(4).standard_normal((4, 4)))[0] @ np.diag(
-        [1.0, 0.8, 0.6, 0.4])
+    alphas = np.linalg.qr(np.random.default_rng(4).standard_normal((4, 4)))[0] @ np.diag([1.0, 0.8, 0.6, 0.4])
     alphas = alphas / np.linalg.norm(alphas, axis=1, keepdims=True)
     np.random.seed(1)  # noqa: NPY002 (the legacy global state is what scipy used)
     first, _ = series_system(betas, alphas)

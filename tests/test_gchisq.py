@@ -31,8 +31,7 @@ def _log_sf_3d_isotropic(a: float, b: float) -> float:
     """
     t1 = log_ndtr(-(b - a))
     t2 = log_ndtr(-(b + a))
-    t3 = -0.5 * math.log(2 * math.pi) - 0.5 * (b - a) ** 2 + math.log(-math.expm1(-2 * a * b)) \
-        - math.log(a)
+    t3 = -0.5 * math.log(2 * math.pi) - 0.5 * (b - a) ** 2 + math.log(-math.expm1(-2 * a * b)) - math.log(a)
     return float(np.logaddexp(np.logaddexp(t1, t2), t3))
 
 
@@ -70,8 +69,7 @@ def test_noncentral_isotropic_matches_ncx2_and_closed_form():
         direction = rng.standard_normal(3)
         direction /= np.linalg.norm(direction)
         rot = _random_rotation(rng, 3)
-        got = float(log_ball_exceedance(a * sigma * direction,
-                                        sigma**2 * rot @ np.eye(3) @ rot.T, b * sigma))
+        got = float(log_ball_exceedance(a * sigma * direction, sigma**2 * rot @ np.eye(3) @ rot.T, b * sigma))
         closed = _log_sf_3d_isotropic(a, b)
         assert abs(math.expm1(got - closed)) < 1e-11 * max(1.0, b * b)
         assert abs(math.expm1(got - stats.ncx2.logsf(b * b, 3, a * a))) < 1e-6
@@ -86,8 +84,7 @@ def test_many_random_isotropic_cases():
     sigma = 10 ** rng.uniform(-6, 1, n)
     d = rng.standard_normal((n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    lu, ll = log_ball_tails(a[:, None] * sigma[:, None] * d,
-                            sigma[:, None, None] ** 2 * np.eye(3), b * sigma)
+    lu, ll = log_ball_tails(a[:, None] * sigma[:, None] * d, sigma[:, None, None] ** 2 * np.eye(3), b * sigma)
     for i in range(n):
         ref = _log_sf_3d_isotropic(a[i], b[i])
         if ref < -575.0:  # below 1e-250
@@ -134,8 +131,9 @@ def _log_sf_2d_quadrature(m1, m2, s1, s2, r):
     total = 0.0
     for lo, hi in zip(pts[:-1], pts[1:], strict=False):
         if hi > lo:
-            total += integrate.quad(lambda x: math.exp(inner_log(x) - shift), lo, hi,
-                                    epsabs=0.0, epsrel=1e-13, limit=400)[0]
+            total += integrate.quad(
+                lambda x: math.exp(inner_log(x) - shift), lo, hi, epsabs=0.0, epsrel=1e-13, limit=400
+            )[0]
     return float(np.logaddexp(outside, math.log(total) + shift))
 
 
@@ -215,8 +213,7 @@ def test_rtol_option_controls_accuracy():
     x = 30.0
     ref = stats.chi2.sf(x, 3)
     for rtol in (1e-3, 1e-6, 1e-10):
-        got = float(ball_exceedance(np.zeros(3), np.diag([1.0, 0.3, 0.01]), math.sqrt(x),
-                                    rtol=rtol))
+        got = float(ball_exceedance(np.zeros(3), np.diag([1.0, 0.3, 0.01]), math.sqrt(x), rtol=rtol))
         fine = float(ball_exceedance(np.zeros(3), np.diag([1.0, 0.3, 0.01]), math.sqrt(x)))
         assert abs(got / fine - 1.0) < rtol
     assert ref > 0  # sanity of the reference call itself

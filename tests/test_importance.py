@@ -40,8 +40,9 @@ def test_missed_design_point_is_flagged():
     ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
     points = find_design_points(ls)
     # no defensive component: the missed half is then (almost) never sampled
-    res = importance_sampling(ls, design_points=points[:1], refine=False, n_samples=40_000,
-                              defensive=0.0, seed=3)
+    res = importance_sampling(
+        ls, design_points=points[:1], refine=False, n_samples=40_000, defensive=0.0, seed=3
+    )
     # centred on one of the two design points, the sampler sees half the failure set
     # and its own CoV looks fine...
     assert res.p_f < 0.7 * ls.exact()
@@ -55,8 +56,7 @@ def test_missed_design_point_is_flagged():
 def test_refinement_recovers_the_missed_point():
     ls = EllipticCylinder(1 / 3.5, 0.5 / 3.5)
     points = find_design_points(ls)
-    res = importance_sampling(ls, design_points=points[:1], refine=True, target_cov=0.03,
-                              seed=4)
+    res = importance_sampling(ls, design_points=points[:1], refine=True, target_cov=0.03, seed=4)
     assert res.diagnostics.n_design_points == 2
     assert abs(res.p_f - ls.exact()) < 4.5 * res.std_error
 
@@ -72,8 +72,7 @@ def test_bad_options():
 def test_3r_against_large_monte_carlo(robot_3r):
     from pinclear.mechanisms.serial import clearance_limit_state
 
-    ls = clearance_limit_state(robot_3r.model, robot_3r.model.createData(),
-                               np.array([0.0, 0.3, -1.2]), "ee")
+    ls = clearance_limit_state(robot_3r.model, robot_3r.model.createData(), np.array([0.0, 0.3, -1.2]), "ee")
     mc = estimate(ls, "mc", n_samples=1_000_000, seed=11)
     res = estimate(ls, "is", target_cov=0.02, seed=12)
     assert abs(res.p_f - mc.p_f) < 4.5 * np.hypot(res.std_error, mc.std_error)
@@ -88,14 +87,14 @@ def test_single_angle_mirrors_complete_the_design_points(robot_3r):
     conditional method (an independent estimator of the same p_f)."""
     from pinclear.mechanisms.serial import clearance_limit_state
 
-    ls = clearance_limit_state(robot_3r.model, robot_3r.model.createData(),
-                               np.radians([0.0, 45.0, 30.0]), "ee")
+    ls = clearance_limit_state(
+        robot_3r.model, robot_3r.model.createData(), np.radians([0.0, 45.0, 30.0]), "ee"
+    )
     exact = estimate(ls, "exact", target_cov=0.005, seed=3)
     res = estimate(ls, "is", target_cov=0.01, seed=0)
     betas = sorted(p.beta for p in res.design_points)
     assert sum(b < betas[0] + 1.5 for b in betas) >= 5, betas  # 2 without the mirror starts
-    assert abs(res.p_f - exact.p_f) < 3.5 * np.hypot(res.std_error, exact.std_error), \
-        (res.p_f, exact.p_f)
+    assert abs(res.p_f - exact.p_f) < 3.5 * np.hypot(res.std_error, exact.std_error), (res.p_f, exact.p_f)
 
 
 @pytest.mark.parametrize("stacked", [False, True])
@@ -113,15 +112,21 @@ def test_mixture_log_weight_against_scipy_densities(stacked):
     axes = np.linalg.qr(gen.standard_normal((2, 3, 3)))[0]
     stds = np.array([[0.5, 1.0, 2.0], [1.5, 0.8, 0.7]])
     u = 2.0 * gen.standard_normal((50, 3))
-    built = [(DefensiveMixture.from_covariances([0.2, 0.5, 0.3], means, covs), covs, 0.2, [0.5, 0.3]),
-             (DefensiveMixture.from_principal_axes(0.1, [0.6, 0.3], means, axes, stds),
-              axes * stds[:, None, :] ** 2 @ np.swapaxes(axes, -1, -2), 0.1, [0.6, 0.3])]
+    built = [
+        (DefensiveMixture.from_covariances([0.2, 0.5, 0.3], means, covs), covs, 0.2, [0.5, 0.3]),
+        (
+            DefensiveMixture.from_principal_axes(0.1, [0.6, 0.3], means, axes, stds),
+            axes * stds[:, None, :] ** 2 @ np.swapaxes(axes, -1, -2),
+            0.1,
+            [0.6, 0.3],
+        ),
+    ]
     for mixture, c, w0, w in built:
         q = w0 * multivariate_normal(np.zeros(3)).pdf(u) + sum(
-            wk * multivariate_normal(m, ck).pdf(u) for wk, m, ck in zip(w, means, c, strict=True))
+            wk * multivariate_normal(m, ck).pdf(u) for wk, m, ck in zip(w, means, c, strict=True)
+        )
         expected = multivariate_normal(np.zeros(3)).logpdf(u) - np.log(q)
-        np.testing.assert_allclose(mixture.log_weight(u, stacked=stacked), expected, rtol=1e-10,
-                                   atol=1e-10)
+        np.testing.assert_allclose(mixture.log_weight(u, stacked=stacked), expected, rtol=1e-10, atol=1e-10)
 
 
 def test_mixture_draws_have_the_component_moments():

@@ -7,12 +7,12 @@ import pinocchio as pin
 import pytest
 
 from pinclear.errors import BadRegionError, ReliabilityError
-from pinclear.workspace.indices import dexterity, gci, gri, local_dexterity, workspace_gri
-from pinclear.paper.models import paper_3r_urdf
-from pinclear.reliability.mc import monte_carlo
 from pinclear.mechanisms.serial import SerialMechanism
 from pinclear.paper import paper_3r_torus
+from pinclear.paper.models import paper_3r_urdf
+from pinclear.reliability.mc import monte_carlo
 from pinclear.workspace import JointBox, PointSet
+from pinclear.workspace.indices import dexterity, gci, gri, local_dexterity, workspace_gri
 
 
 @pytest.fixture(scope="module")

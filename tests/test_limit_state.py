@@ -19,8 +19,7 @@ def limit_states(request, arms):
     out = []
     for robot, frame in arms:
         q = random_q(robot.model, rng)
-        out.append(clearance_limit_state(robot.model, robot.data, q, frame,
-                                         component=request.param))
+        out.append(clearance_limit_state(robot.model, robot.data, q, frame, component=request.param))
     return out
 
 
@@ -29,8 +28,12 @@ def test_gradient_matches_central_differences(limit_states):
     h = 1e-6
     for ls in limit_states:
         u = rng.standard_normal(ls.dim)
-        fd = np.array([(ls.value((u + h * e)[None])[0] - ls.value((u - h * e)[None])[0]) / (2 * h)
-                       for e in np.eye(ls.dim)])
+        fd = np.array(
+            [
+                (ls.value((u + h * e)[None])[0] - ls.value((u - h * e)[None])[0]) / (2 * h)
+                for e in np.eye(ls.dim)
+            ]
+        )
         g = ls.gradient(u)
         np.testing.assert_allclose(g, fd, atol=1e-7 * np.abs(g).max())
 
@@ -40,8 +43,7 @@ def test_hessian_matches_differences_of_the_gradient(limit_states):
     h = 1e-6
     for ls in limit_states:
         u = rng.standard_normal(ls.dim)
-        fd = np.array([(ls.gradient(u + h * e) - ls.gradient(u - h * e)) / (2 * h)
-                       for e in np.eye(ls.dim)])
+        fd = np.array([(ls.gradient(u + h * e) - ls.gradient(u - h * e)) / (2 * h) for e in np.eye(ls.dim)])
         hess = ls.hessian(u)
         np.testing.assert_allclose(hess, hess.T, atol=1e-14)
         np.testing.assert_allclose(hess, fd, atol=1e-6 * np.abs(hess).max())

@@ -50,8 +50,9 @@ def test_counts_failures_by_the_definition(ls3r):
     cl = ls3r.clearances
     p = cl.means * (1 + cl.cov[:, None] * u.reshape(-1, 3, 5))
     c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
-    de = np.stack([p[..., 1] * c, p[..., 1] * s, p[..., 0], p[..., 3] * c, p[..., 3] * s,
-                   p[..., 4]], -1).reshape(len(u), -1)
+    de = np.stack(
+        [p[..., 1] * c, p[..., 1] * s, p[..., 0], p[..., 3] * c, p[..., 3] * s, p[..., 4]], -1
+    ).reshape(len(u), -1)
     dp_t = de @ ls3r.error_model.matrix[3:].T
     assert res.extras["failures"] == int(np.sum(np.linalg.norm(dp_t, axis=1) > 1e-3))
 
@@ -134,9 +135,18 @@ def test_batch_rejects_mixed_models(robot_3r):
         monte_carlo_batch([])
 
 
-@pytest.mark.parametrize("kw", [{"n_samples": 0}, {"n_samples": 10, "target_cov": 0.1},
-                                {"target_cov": 2.0}, {"target_cov": float("nan")},
-                                {"max_samples": 0}, {"seed": -1}, {"chunk_size": 0}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"n_samples": 0},
+        {"n_samples": 10, "target_cov": 0.1},
+        {"target_cov": 2.0},
+        {"target_cov": float("nan")},
+        {"max_samples": 0},
+        {"seed": -1},
+        {"chunk_size": 0},
+    ],
+)
 def test_bad_options(ls3r, kw):
     with pytest.raises(InvalidParameterError):
         monte_carlo(ls3r, **kw)

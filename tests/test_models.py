@@ -25,8 +25,9 @@ def _craig_fk(a2, d3, d4, q):
 
     def t(alpha, a, d, theta):
         ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
-        return np.array([[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d],
-                         [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]])
+        return np.array(
+            [[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]]
+        )
 
     h = -math.pi / 2
     return t(0, 0, 0, q[0]) @ t(h, 0, 0, q[1]) @ t(0, a2, d3, q[2]) @ t(h, 0, d4, 0.0)

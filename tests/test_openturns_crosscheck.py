@@ -13,10 +13,10 @@ import pytest
 
 ot = pytest.importorskip("openturns")
 
+from pinclear.mechanisms.robots import load_robot  # noqa: E402
 from pinclear.mechanisms.serial import clearance_limit_state  # noqa: E402
 from pinclear.reliability.form import find_design_points, form  # noqa: E402
 from pinclear.reliability.sorm import sorm  # noqa: E402
-from pinclear.mechanisms.robots import load_robot  # noqa: E402
 
 
 class Paraboloid:
@@ -47,7 +47,8 @@ class Paraboloid:
 def _ot_sorm(ls, start):
     dim = ls.dim
     f = ot.PythonFunction(
-        dim, 1,
+        dim,
+        1,
         func=lambda x: [float(ls.value(np.array(x)[None])[0])],
         gradient=lambda x: [[v] for v in ls.gradient(np.array(x))],
         hessian=lambda x: [[[v] for v in row] for row in ls.hessian(np.array(x))],

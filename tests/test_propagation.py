@@ -68,8 +68,9 @@ def test_error_map_is_the_derivative_of_the_exact_error(arms):
 
 def _dh(alpha, a, d, theta):
     ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
-    return np.array([[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d],
-                     [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]])
+    return np.array(
+        [[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]]
+    )
 
 
 def _adjoint_paper(t):

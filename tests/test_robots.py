@@ -31,8 +31,10 @@ def test_missing_and_malformed_urdf(tmp_path):
         load_robot(bad)
     # well-formed XML that is not a valid URDF (a joint without its links)
     invalid = tmp_path / "invalid.urdf"
-    invalid.write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
-                       "<parent link='a'/><child link='b'/></joint></robot>")
+    invalid.write_text(
+        "<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
+        "<parent link='a'/><child link='b'/></joint></robot>"
+    )
     with pytest.raises(UrdfError, match="does not parse"):
         load_robot(invalid)
     notrobot = tmp_path / "other.urdf"

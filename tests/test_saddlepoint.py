@@ -10,10 +10,10 @@ from scipy import stats
 from scipy.special import log_ndtr
 
 from pinclear.errors import InvalidParameterError
+from pinclear.mechanisms.robots import load_robot
 from pinclear.mechanisms.serial import clearance_limit_state
 from pinclear.reliability.gchisq import log_ball_exceedance
 from pinclear.reliability.saddlepoint import log_ball_exceedance_spa
-from pinclear.mechanisms.robots import load_robot
 
 
 def _rel(log_a, log_b):
@@ -92,9 +92,12 @@ def test_closed_form_reduction_matches_lapack():
     mean, cov, lam = _random_cases(rng, 1024, 3)
     radius = np.sqrt((np.sum(mean**2, axis=1) + lam.sum(axis=1)) * 3.0)
     whole = log_ball_exceedance_spa(mean, cov, radius)
-    parts = np.concatenate([log_ball_exceedance_spa(mean[i : i + 16], cov[i : i + 16],
-                                                    radius[i : i + 16])
-                            for i in range(0, 1024, 16)])
+    parts = np.concatenate(
+        [
+            log_ball_exceedance_spa(mean[i : i + 16], cov[i : i + 16], radius[i : i + 16])
+            for i in range(0, 1024, 16)
+        ]
+    )
     np.testing.assert_allclose(whole, parts, rtol=1e-9, atol=1e-12)
 
 
@@ -117,8 +120,9 @@ def test_near_the_mean_is_finite_and_close():
 def test_end_effector_conditional_laws():
     """The paper 3R's conditional laws: tiny error where the failure mass is."""
     robot = load_robot("paper_3r")
-    ls = clearance_limit_state(robot.model, robot.model.createData(),
-                               np.array([0.3, -1.0, -1.2]), "ee", e_max=1.4e-3)
+    ls = clearance_limit_state(
+        robot.model, robot.model.createData(), np.array([0.3, -1.0, -1.2]), "ee", e_max=1.4e-3
+    )
     a = np.random.default_rng(5).standard_normal((4000, 3)) * 1.5
     mean, cov = ls.conditional_gaussian(a)
     got = log_ball_exceedance_spa(mean, cov, ls.e_max)

@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 
 from pinclear.errors import BadRegionError
-from pinclear.paper.models import paper_3r_urdf
 from pinclear.mechanisms.serial import SerialMechanism, solve_positions
 from pinclear.paper import paper_3r_torus, paper_3r_torus_parameters
+from pinclear.paper.models import paper_3r_urdf
 from pinclear.workspace import (
     Box,
     JointBox,
@@ -83,18 +83,21 @@ def test_trajectory_weights_are_arc_length():
     assert q.weights_low.sum() == pytest.approx(0.1 + np.hypot(0.2, 0.0) + 0.2, rel=0.5)
 
 
-@pytest.mark.parametrize("bad", [
-    lambda: Box([0, 0, 0], [0.1, 0.0, 0.1]),
-    lambda: Sphere((0, 0, 0), 0.0),
-    lambda: TorusPart(0.1, 0.2, 1.0),
-    lambda: TorusPart(0.1, 0.02, 7.0),
-    lambda: PointSet(np.zeros((0, 3))),
-    lambda: PointSet(np.zeros((2, 3)), weights=[1.0]),
-    lambda: PointSet(np.zeros((2, 3)), weights=[0.0, 0.0]).quadrature(),
-    lambda: Trajectory(np.zeros((3, 3))).quadrature(),
-    lambda: rule_1d("simpson", 3, 0, 1),
-    lambda: paper_3r_torus(0.0, 0.25),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        lambda: Box([0, 0, 0], [0.1, 0.0, 0.1]),
+        lambda: Sphere((0, 0, 0), 0.0),
+        lambda: TorusPart(0.1, 0.2, 1.0),
+        lambda: TorusPart(0.1, 0.02, 7.0),
+        lambda: PointSet(np.zeros((0, 3))),
+        lambda: PointSet(np.zeros((2, 3)), weights=[1.0]),
+        lambda: PointSet(np.zeros((2, 3)), weights=[0.0, 0.0]).quadrature(),
+        lambda: Trajectory(np.zeros((3, 3))).quadrature(),
+        lambda: rule_1d("simpson", 3, 0, 1),
+        lambda: paper_3r_torus(0.0, 0.25),
+    ],
+)
 def test_bad_regions_raise(bad):
     with pytest.raises(BadRegionError):
         bad()
@@ -131,8 +134,10 @@ def test_joint_box_weights_give_task_volume(arm):
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     qs = lo + rng.random((4000, 3)) * (hi - lo)
     fid = model.getFrameId("ee")
-    dets = [abs(np.linalg.det(pin.computeFrameJacobian(model, data, x, fid,
-                                                       pin.LOCAL_WORLD_ALIGNED)[:3])) for x in qs]
+    dets = [
+        abs(np.linalg.det(pin.computeFrameJacobian(model, data, x, fid, pin.LOCAL_WORLD_ALIGNED)[:3]))
+        for x in qs
+    ]
     vol = np.prod(hi - lo)
     mc, se = vol * np.mean(dets), vol * np.std(dets) / math.sqrt(len(dets))
     assert abs(q.weight_sum - mc) < 4.5 * se + 1e-3 * mc

@@ -49,8 +49,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 failure found by a check, 2 error)."""
     parser = build_parser()
@@ -61,13 +59,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"pinclear {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except UnicodeDecodeError as exc:  # a binary file where text was expected
-        print(f"pinclear {args.command}: error: an input file is not UTF-8 text ({exc.reason} at "
-              f"byte {exc.start})", file=sys.stderr)
+        print(
+            f"pinclear {args.command}: error: an input file is not UTF-8 text ({exc.reason} at "
+            f"byte {exc.start})",
+            file=sys.stderr,
+        )
         return 2
     except OSError as exc:  # unreadable input, unwritable output
         where = f' "{exc.filename}"' if exc.filename else ""
-        print(f"pinclear {args.command}: error: cannot use{where}: {exc.strerror or exc}",
-              file=sys.stderr)
+        print(f"pinclear {args.command}: error: cannot use{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into e.g. `head`
         sys.stderr.close()

@@ -44,14 +44,24 @@ def parse_floats(text: str, what: str = "q") -> list[float]:
 
 def add_clearance_args(p: argparse.ArgumentParser) -> None:
     """``--clearances FILE.toml``, ``--cov C``, ``--e-max E``, ``--component``."""
-    p.add_argument("--clearances", metavar="FILE.toml",
-                   help="clearance spec (TOML); default: the paper's values")
-    p.add_argument("--cov", type=float, default=None,
-                   help=f"coefficient of variation of every clearance parameter (default {DEFAULT_COV:.4g})")
-    p.add_argument("--e-max", type=float, default=None,
-                   help="admissible error [m] (rotation: [rad]); default 1e-3")
-    p.add_argument("--component", choices=["translation", "rotation"], default=None,
-                   help="e_T = ||dp_t|| (default) or ||dp_r||")
+    p.add_argument(
+        "--clearances", metavar="FILE.toml", help="clearance spec (TOML); default: the paper's values"
+    )
+    p.add_argument(
+        "--cov",
+        type=float,
+        default=None,
+        help=f"coefficient of variation of every clearance parameter (default {DEFAULT_COV:.4g})",
+    )
+    p.add_argument(
+        "--e-max", type=float, default=None, help="admissible error [m] (rotation: [rad]); default 1e-3"
+    )
+    p.add_argument(
+        "--component",
+        choices=["translation", "rotation"],
+        default=None,
+        help="e_T = ||dp_t|| (default) or ||dp_r||",
+    )
 
 
 #: Defaults of the options that a study file may also set (the command line wins).
@@ -83,8 +93,9 @@ def clearance_from_study(args: argparse.Namespace, study: dict | None) -> Cleara
     ``clearances`` (a TOML path relative to the study file) and ``cov``."""
     study = study or {}
     cov = args.cov if args.cov is not None else study.get("cov")
-    if cov is not None and (isinstance(cov, bool) or not isinstance(cov, (int, float))
-                            or not (math.isfinite(cov) and cov >= 0)):
+    if cov is not None and (
+        isinstance(cov, bool) or not isinstance(cov, (int, float)) or not (math.isfinite(cov) and cov >= 0)
+    ):
         raise InvalidParameterError(f"cov={cov!r} must be a finite number >= 0")
     if args.clearances is None and study.get("clearances") is not None:
         name = study["clearances"]

@@ -54,7 +54,8 @@ def _floats(value, what: str, count: int | None = None) -> list[float]:
     if isinstance(value, str):
         vals = parse_floats(value, what)
     elif isinstance(value, (list, tuple)) and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+    ):
         vals = [float(v) for v in value]
     elif isinstance(value, (int, float)) and not isinstance(value, bool):
         vals = [float(value)]
@@ -92,8 +93,9 @@ def region_from_table(table: dict, *, source: str = "[region]"):
     }[kind] | {"type"}
     unknown = sorted(set(table) - allowed)
     if unknown:
-        raise BadRegionError(f"{source}: unknown key {unknown[0]!r} for type {kind!r}; valid keys: "
-                             f"{sorted(allowed)}")
+        raise BadRegionError(
+            f"{source}: unknown key {unknown[0]!r} for type {kind!r}; valid keys: {sorted(allowed)}"
+        )
     n = _counts(table.get("n"), f"{source} n")
 
     def need(key):
@@ -111,16 +113,23 @@ def region_from_table(table: dict, *, source: str = "[region]"):
 
     extra = {} if n is None else {"n": n}
     if kind == "box":
-        return Box(_floats(need("lower"), "lower", 3), _floats(need("upper"), "upper", 3),
-                   rule=table.get("rule", "gauss"), **extra)
+        return Box(
+            _floats(need("lower"), "lower", 3),
+            _floats(need("upper"), "upper", 3),
+            rule=table.get("rule", "gauss"),
+            **extra,
+        )
     if kind == "sphere":
         return Sphere(_floats(need("center"), "center", 3), number("radius"), **extra)
     if kind == "torus":
-        return TorusPart(c_w=number("c_w"), r_w=number("r_w"),
-                         theta_w=math.radians(number("theta_w_deg")),
-                         phi_start=(math.radians(number("phi_start_deg"))
-                                    if "phi_start_deg" in table else None),
-                         center=_floats(table.get("center", [0, 0, 0]), "center", 3), **extra)
+        return TorusPart(
+            c_w=number("c_w"),
+            r_w=number("r_w"),
+            theta_w=math.radians(number("theta_w_deg")),
+            phi_start=(math.radians(number("phi_start_deg")) if "phi_start_deg" in table else None),
+            center=_floats(table.get("center", [0, 0, 0]), "center", 3),
+            **extra,
+        )
     if kind == "paper_3r_torus":
         kw = {}
         if "theta_w_deg" in table:
@@ -134,8 +143,9 @@ def region_from_table(table: dict, *, source: str = "[region]"):
             try:
                 pts = np.loadtxt(path, delimiter=",", ndmin=2)
             except (OSError, ValueError) as exc:
-                raise BadRegionError(f'points file "{path}" cannot be read as CSV x,y,z rows: '
-                                     f"{exc}") from None
+                raise BadRegionError(
+                    f'points file "{path}" cannot be read as CSV x,y,z rows: {exc}'
+                ) from None
         else:
             raw = need("points")
             try:
@@ -143,22 +153,39 @@ def region_from_table(table: dict, *, source: str = "[region]"):
             except (TypeError, ValueError):
                 pts = None
             if pts is None or pts.ndim != 2 or pts.shape[1] not in (3, 4):
-                raise BadRegionError(f"{source} points={raw!r} must be a list of [x, y, z] "
-                                     "(or [x, y, z, weight]) rows of numbers [m]")
+                raise BadRegionError(
+                    f"{source} points={raw!r} must be a list of [x, y, z] "
+                    "(or [x, y, z, weight]) rows of numbers [m]"
+                )
         weights = table.get("weights")
         if pts.ndim == 2 and pts.shape[1] == 4 and weights is None:
             pts, weights = pts[:, :3], pts[:, 3]
         return PointSet(pts, None if weights is None else np.asarray(weights, float))
     lo = table.get("lower_deg")
     hi = table.get("upper_deg")
-    return JointBox(n=n if n is not None else 8,
-                    lower=None if lo is None else np.radians(_floats(lo, "lower_deg")),
-                    upper=None if hi is None else np.radians(_floats(hi, "upper_deg")),
-                    rule=table.get("rule", "midpoint"))
+    return JointBox(
+        n=n if n is not None else 8,
+        lower=None if lo is None else np.radians(_floats(lo, "lower_deg")),
+        upper=None if hi is None else np.radians(_floats(hi, "upper_deg")),
+        rule=table.get("rule", "midpoint"),
+    )
 
 
-STUDY_KEYS = {"robot", "frame", "method", "samples", "seed", "e_max", "component", "cov",
-              "clearances", "region", "sweep", "on_unreachable", "rule"}
+STUDY_KEYS = {
+    "robot",
+    "frame",
+    "method",
+    "samples",
+    "seed",
+    "e_max",
+    "component",
+    "cov",
+    "clearances",
+    "region",
+    "sweep",
+    "on_unreachable",
+    "rule",
+}
 
 
 def load_study(path: str | Path) -> dict:
@@ -175,10 +202,21 @@ def load_study(path: str | Path) -> dict:
     unknown = sorted(set(doc) - STUDY_KEYS)
     if unknown:
         raise InvalidParameterError(
-            f'study file "{path}": unknown key {unknown[0]!r}; valid keys: {sorted(STUDY_KEYS)}')
-    types = {"robot": str, "frame": str, "method": str, "component": str, "rule": str,
-             "on_unreachable": str, "clearances": str, "region": dict, "sweep": dict,
-             "samples": int, "seed": int}
+            f'study file "{path}": unknown key {unknown[0]!r}; valid keys: {sorted(STUDY_KEYS)}'
+        )
+    types = {
+        "robot": str,
+        "frame": str,
+        "method": str,
+        "component": str,
+        "rule": str,
+        "on_unreachable": str,
+        "clearances": str,
+        "region": dict,
+        "sweep": dict,
+        "samples": int,
+        "seed": int,
+    }
     for key, kind in types.items():
         if key in doc and (not isinstance(doc[key], kind) or isinstance(doc[key], bool)):
             what = {str: "a string", dict: "a table ([" + key + "])", int: "an integer"}[kind]
@@ -188,31 +226,52 @@ def load_study(path: str | Path) -> dict:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("gri", help="global reliability index (and GCI) over a workspace region",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("robot", nargs="?", default=None,
-                   help="robot short name or URDF path (or set robot in --study)")
+    p = sub.add_parser(
+        "gri",
+        help="global reliability index (and GCI) over a workspace region",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "robot", nargs="?", default=None, help="robot short name or URDF path (or set robot in --study)"
+    )
     p.add_argument("--frame", default=None, help="end-effector frame (default: the robot's)")
     p.add_argument("--study", type=Path, default=None, help="TOML study file with [region]")
     g = p.add_argument_group("region (one of)")
-    g.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1",
-                   help="task-space box corners [m] (write --box=-0.1,... if the first is negative)")
+    g.add_argument(
+        "--box",
+        metavar="X0,Y0,Z0,X1,Y1,Z1",
+        help="task-space box corners [m] (write --box=-0.1,... if the first is negative)",
+    )
     g.add_argument("--sphere", metavar="CX,CY,CZ,R", help="ball centre and radius [m]")
-    g.add_argument("--torus", metavar="C_W,R_W,THETA_W_DEG[,PHI_START_DEG]",
-                   help="torus part about base z (paper Eq. 18)")
+    g.add_argument(
+        "--torus",
+        metavar="C_W,R_W,THETA_W_DEG[,PHI_START_DEG]",
+        help="torus part about base z (paper Eq. 18)",
+    )
     g.add_argument("--paper-torus", metavar="A2,D4", help="the 3R torus part of Eq. 18")
-    g.add_argument("--joint-grid", type=int, metavar="N",
-                   help="joint-space grid of N points per joint within the URDF limits")
-    g.add_argument("--points", type=Path, metavar="FILE.csv",
-                   help="CSV rows x,y,z[,weight] [m]")
+    g.add_argument(
+        "--joint-grid",
+        type=int,
+        metavar="N",
+        help="joint-space grid of N points per joint within the URDF limits",
+    )
+    g.add_argument("--points", type=Path, metavar="FILE.csv", help="CSV rows x,y,z[,weight] [m]")
     p.add_argument("--n", default=None, help="points per axis of the region, e.g. 3,8,12")
     p.add_argument("--method", default=None, help="reliability method (default mc)")
     p.add_argument("--samples", type=int, default=None, help="samples per pose (default 100000)")
     p.add_argument("--seed", type=int, default=None, help="seed shared by all poses (default 0)")
-    p.add_argument("--rule", choices=["closure", "paper"], default=None,
-                   help="closed chains only: error propagation rule (CONVENTIONS 6)")
-    p.add_argument("--skip-unreachable", action="store_true",
-                   help="average over reachable points instead of failing on IK failures")
+    p.add_argument(
+        "--rule",
+        choices=["closure", "paper"],
+        default=None,
+        help="closed chains only: error propagation rule (CONVENTIONS 6)",
+    )
+    p.add_argument(
+        "--skip-unreachable",
+        action="store_true",
+        help="average over reachable points instead of failing on IK failures",
+    )
     p.add_argument("--float64", action="store_true", help="batched Monte Carlo in float64")
     p.add_argument("--arrays", action="store_true", help="with --json: per-point p_f, weights")
     add_clearance_args(p)
@@ -221,8 +280,11 @@ def add_parser(sub) -> None:
 
 
 def _cli_region(args):
-    given = [k for k in ("box", "sphere", "torus", "paper_torus", "joint_grid", "points")
-             if getattr(args, k) is not None]
+    given = [
+        k
+        for k in ("box", "sphere", "torus", "paper_torus", "joint_grid", "points")
+        if getattr(args, k) is not None
+    ]
     if len(given) > 1:
         flags = ["--" + g.replace("_", "-") for g in given]
         raise BadRegionError(f"give one region, not {len(given)}: {flags}")
@@ -235,8 +297,7 @@ def _cli_region(args):
         return region_from_table({"type": "box", "lower": v[:3], "upper": v[3:], **n}, source="--box")
     if kind == "sphere":
         v = _floats(args.sphere, "--sphere", 4)
-        return region_from_table({"type": "sphere", "center": v[:3], "radius": v[3], **n},
-                                 source="--sphere")
+        return region_from_table({"type": "sphere", "center": v[:3], "radius": v[3], **n}, source="--sphere")
     if kind == "torus":
         v = _floats(args.torus, "--torus")
         if len(v) not in (3, 4):
@@ -247,8 +308,9 @@ def _cli_region(args):
         return region_from_table(t, source="--torus")
     if kind == "paper_torus":
         v = _floats(args.paper_torus, "--paper-torus", 2)
-        return region_from_table({"type": "paper_3r_torus", "a2": v[0], "d4": v[1], **n},
-                                 source="--paper-torus")
+        return region_from_table(
+            {"type": "paper_3r_torus", "a2": v[0], "d4": v[1], **n}, source="--paper-torus"
+        )
     if kind == "joint_grid":
         return region_from_table({"type": "joint_box", "n": args.joint_grid}, source="--joint-grid")
     return region_from_table({"type": "points", "file": str(args.points)}, source="--points")
@@ -262,16 +324,22 @@ def settings(args, study: dict | None) -> dict:
         v = getattr(args, name, None)
         return v if v is not None else study.get(name, default)
 
-    out = {"robot": args.robot or study.get("robot"), "frame": args.frame or study.get("frame"),
-           "method": pick("method", "mc"), "samples": pick("samples", None),
-           "seed": pick("seed", 0),
-           "on_unreachable": "skip" if args.skip_unreachable else study.get("on_unreachable", "error")}
+    out = {
+        "robot": args.robot or study.get("robot"),
+        "frame": args.frame or study.get("frame"),
+        "method": pick("method", "mc"),
+        "samples": pick("samples", None),
+        "seed": pick("seed", 0),
+        "on_unreachable": "skip" if args.skip_unreachable else study.get("on_unreachable", "error"),
+    }
     if out["samples"] is not None and out["samples"] < 1:
         raise InvalidParameterError(
-            f"samples={out['samples']} (--samples or the study's samples) must be a positive integer")
+            f"samples={out['samples']} (--samples or the study's samples) must be a positive integer"
+        )
     if out["seed"] < 0:
         raise InvalidParameterError(
-            f"seed={out['seed']} (--seed or the study's seed) must be a non-negative integer")
+            f"seed={out['seed']} (--seed or the study's seed) must be a non-negative integer"
+        )
     return out
 
 
@@ -282,9 +350,14 @@ def mechanism_from(settings_: dict, args, study: dict | None):
     study = study or {}
     spec = clearance_from_study(args, study)
     rule = getattr(args, "rule", None) or study.get("rule")
-    mech = load_mechanism(settings_["robot"], frame=settings_["frame"], clearance=spec,
-                          e_max=option(args, "e_max", study),
-                          component=option(args, "component", study), rule=rule)
+    mech = load_mechanism(
+        settings_["robot"],
+        frame=settings_["frame"],
+        clearance=spec,
+        e_max=option(args, "e_max", study),
+        component=option(args, "component", study),
+        rule=rule,
+    )
     return mech, spec
 
 
@@ -295,8 +368,10 @@ def run(args: argparse.Namespace) -> int:
     region = _cli_region(args)
     if region is None:
         if not study or "region" not in study:
-            raise BadRegionError("no region given: use --box, --sphere, --torus, --paper-torus, "
-                                 "--joint-grid, --points or a study file with [region]")
+            raise BadRegionError(
+                "no region given: use --box, --sphere, --torus, --paper-torus, "
+                "--joint-grid, --points or a study file with [region]"
+            )
         table = dict(study["region"])
         if args.n is not None:  # the command line wins over the study file
             table["n"] = args.n
@@ -314,22 +389,37 @@ def run(args: argparse.Namespace) -> int:
             bar.n = k
             bar.refresh()
 
-    result = workspace_gri(mech, region, method=s["method"], n_samples=s["samples"], seed=s["seed"],
-                           on_unreachable=s["on_unreachable"],
-                           dtype=np.float64 if args.float64 else np.float32, progress=progress)
+    result = workspace_gri(
+        mech,
+        region,
+        method=s["method"],
+        n_samples=s["samples"],
+        seed=s["seed"],
+        on_unreachable=s["on_unreachable"],
+        dtype=np.float64 if args.float64 else np.float32,
+        progress=progress,
+    )
     if bar is not None:
         bar.close()
     if args.json:
-        out = {"robot": mech.name, "frame": mech.frame, **result.to_dict(arrays=args.arrays),
-               "clearance": spec.to_dict()}
+        out = {
+            "robot": mech.name,
+            "frame": mech.frame,
+            **result.to_dict(arrays=args.arrays),
+            "clearance": spec.to_dict(),
+        }
         print_json(out)
         return 0
     se = "n/a" if result.std_error is None else f"{result.std_error:.3g}"
     print(f"robot {mech.name}, frame {mech.frame}, region: {result.label}")
-    print(f"GRI = {result.gri:.6g} +- {se} ({result.method}, {result.n_points} points, "
-          f"{result.n_samples} samples/pose, e_max = {result.e_max:g})")
-    print(f"  sampling error {result.sampling_std_error} ({result.sampling_error_kind}), "
-          f"quadrature error {result.quadrature_error}")
+    print(
+        f"GRI = {result.gri:.6g} +- {se} ({result.method}, {result.n_points} points, "
+        f"{result.n_samples} samples/pose, e_max = {result.e_max:g})"
+    )
+    print(
+        f"  sampling error {result.sampling_std_error} ({result.sampling_error_kind}), "
+        f"quadrature error {result.quadrature_error}"
+    )
     if result.gci is not None:
         print(f"GCI = {result.gci:.6g}")
     if result.volume is not None:

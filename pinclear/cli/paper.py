@@ -32,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"--samples {args.samples} must be a positive integer")
     if args.method is not None and args.method not in METHODS:
         raise InvalidParameterError(
-            f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}')
+            f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}'
+        )
     name = STUDIES[args.study]
     try:
         mod = importlib.import_module(f"pinclear.paper.studies.{name}")

@@ -33,19 +33,34 @@ def add_parser(sub) -> None:
     )
     p.add_argument("target", metavar="URDF_OR_NAME")
     p.add_argument("--frame", help="end-effector frame name (default: the robot's usual one)")
-    p.add_argument("--q", required=True, help="configuration, comma-separated [rad, m]; for "
-                   "closed chains the active joint values")
+    p.add_argument(
+        "--q",
+        required=True,
+        help="configuration, comma-separated [rad, m]; for closed chains the active joint values",
+    )
     add_clearance_args(p)
-    p.add_argument("--method", default="mc", choices=list(METHODS),
-                   help="mc (default), form, sorm, is (importance sampling), exact (conditional)")
+    p.add_argument(
+        "--method",
+        default="mc",
+        choices=list(METHODS),
+        help="mc (default), form, sorm, is (importance sampling), exact (conditional)",
+    )
     group = p.add_mutually_exclusive_group()
     group.add_argument("--samples", type=int, default=None, help="fixed sample count")
-    group.add_argument("--target-cov", type=float, default=None,
-                       help="sample until the estimate's coefficient of variation is at most this")
+    group.add_argument(
+        "--target-cov",
+        type=float,
+        default=None,
+        help="sample until the estimate's coefficient of variation is at most this",
+    )
     p.add_argument("--max-samples", type=int, default=None, help="cap for --target-cov runs")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--rule", choices=["closure", "paper"], default=None,
-                   help="closed chains only: error propagation rule (CONVENTIONS 6; default closure)")
+    p.add_argument(
+        "--rule",
+        choices=["closure", "paper"],
+        default=None,
+        help="closed chains only: error propagation rule (CONVENTIONS 6; default closure)",
+    )
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -53,9 +68,14 @@ def add_parser(sub) -> None:
 def _limit_state(args: argparse.Namespace, spec):
     """The limit state at the pose the options describe (serial arm or closed chain)."""
     q = parse_floats(args.q, "--q")
-    mech = load_mechanism(args.target, frame=args.frame, clearance=spec,
-                          e_max=option(args, "e_max"), component=option(args, "component"),
-                          rule=args.rule)
+    mech = load_mechanism(
+        args.target,
+        frame=args.frame,
+        clearance=spec,
+        e_max=option(args, "e_max"),
+        component=option(args, "component"),
+        rule=args.rule,
+    )
     pose = mech.pose(q)
     return mech.limit_state_at(pose.q), dict(pose.info), q
 
@@ -70,8 +90,7 @@ _FLAG_OPTIONS = {
 
 def _method_options(args: argparse.Namespace, func) -> dict:
     accepted = inspect.signature(func).parameters
-    given = {"--samples": args.samples, "--target-cov": args.target_cov,
-             "--max-samples": args.max_samples}
+    given = {"--samples": args.samples, "--target-cov": args.target_cov, "--max-samples": args.max_samples}
     for flag in ("--samples", "--max-samples"):
         value = given[flag]
         if value is not None and value < 1:
@@ -82,7 +101,8 @@ def _method_options(args: argparse.Namespace, func) -> dict:
         raise InvalidParameterError(f"--seed {args.seed} must be a non-negative integer")
     if args.max_samples is not None and args.target_cov is None:
         raise InvalidParameterError(
-            "--max-samples caps a --target-cov run; give --target-cov too, or --samples alone")
+            "--max-samples caps a --target-cov run; give --target-cov too, or --samples alone"
+        )
     options = {}
     for flag, value in given.items():
         if value is None:
@@ -156,12 +176,17 @@ def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
     if res.beta is not None:
         lines.append(f"  beta        {_fmt(res.beta)}")
     if res.design_points:
-        lines.append(f"  design pts  {len(res.design_points)} (betas "
-                     + ", ".join(_fmt(d.beta) for d in res.design_points[:6]) + ")")
+        lines.append(
+            f"  design pts  {len(res.design_points)} (betas "
+            + ", ".join(_fmt(d.beta) for d in res.design_points[:6])
+            + ")"
+        )
     unit = "m" if res.component == "translation" else "rad"
     covs = sorted({spec.default.cov, *(j.cov for j in spec.joints.values())})
-    lines.append(f"  e_max       {res.e_max:g} {unit} ({res.component} error), cov "
-                 + ", ".join(f"{c:.4g}" for c in covs))
+    lines.append(
+        f"  e_max       {res.e_max:g} {unit} ({res.component} error), cov "
+        + ", ".join(f"{c:.4g}" for c in covs)
+    )
     if info.get("near_singular"):
         lines.append("  WARNING     the pose is near a singularity: errors grow without bound there")
     for w in (*info.get("warnings", ()), *res.diagnostics.warnings):

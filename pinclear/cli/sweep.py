@@ -42,8 +42,12 @@ SWEEP_KEYS = {"family", "parameter", "linspace", "values", "total", "d3", "regio
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("sweep", help="GRI and GCI along a family of designs (TOML study)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "sweep",
+        help="GRI and GCI along a family of designs (TOML study)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("study", type=Path, help="TOML study file with a [sweep] table")
     p.add_argument("--out", type=Path, default=None, help="directory for the CSV and plot")
     p.add_argument("--method", default=None)
@@ -56,17 +60,26 @@ def add_parser(sub) -> None:
 
 def _values(table: dict) -> np.ndarray:
     if ("linspace" in table) == ("values" in table):
-        raise InvalidParameterError("[sweep] needs exactly one of linspace = [start, stop, num] "
-                                    "or values = [...]")
+        raise InvalidParameterError(
+            "[sweep] needs exactly one of linspace = [start, stop, num] or values = [...]"
+        )
     if "values" in table:
         vals = table["values"]
-        if not isinstance(vals, list) or not vals or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        if (
+            not isinstance(vals, list)
+            or not vals
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
+        ):
             raise InvalidParameterError(f"[sweep] values={vals!r} must be a non-empty list of numbers")
         return np.array(vals, dtype=float)
     ls = table["linspace"]
-    if not (isinstance(ls, list) and len(ls) == 3 and all(isinstance(v, (int, float)) for v in ls)
-            and int(ls[2]) == ls[2] and ls[2] >= 1):
+    if not (
+        isinstance(ls, list)
+        and len(ls) == 3
+        and all(isinstance(v, (int, float)) for v in ls)
+        and int(ls[2]) == ls[2]
+        and ls[2] >= 1
+    ):
         raise InvalidParameterError(f"[sweep] linspace={ls!r} must be [start, stop, num] with num >= 1")
     return np.linspace(float(ls[0]), float(ls[1]), int(ls[2]))
 
@@ -90,8 +103,11 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"[sweep] parameter={parameter!r} is not valid; valid: ['t', 'a2']")
     values = _values(table)
     total = table.get("total", 0.25)
-    if isinstance(total, bool) or not isinstance(total, (int, float)) or not (
-            math.isfinite(total) and total > 0):
+    if (
+        isinstance(total, bool)
+        or not isinstance(total, (int, float))
+        or not (math.isfinite(total) and total > 0)
+    ):
         raise InvalidParameterError(f"[sweep] total={total!r} must be a positive length [m]")
     ts = values if parameter == "t" else values * math.sqrt(2.0)
     spec = clearance_from_study(args, study)
@@ -99,9 +115,14 @@ def run(args: argparse.Namespace) -> int:
     d3 = table.get("d3", 0.01)
     if isinstance(d3, bool) or not isinstance(d3, (int, float)) or not math.isfinite(d3):
         raise InvalidParameterError(f"[sweep] d3={d3!r} must be a length [m]")
-    family = paper_3r_family(d3=float(d3), total=total, region_n=region_n, clearance=spec,
-                             e_max=option(args, "e_max", study),
-                             component=option(args, "component", study))
+    family = paper_3r_family(
+        d3=float(d3),
+        total=total,
+        region_n=region_n,
+        clearance=spec,
+        e_max=option(args, "e_max", study),
+        component=option(args, "component", study),
+    )
     method = args.method or study.get("method", "mc")
     samples = args.samples if args.samples is not None else study.get("samples")
     seed = args.seed if args.seed is not None else study.get("seed", 0)
@@ -110,30 +131,49 @@ def run(args: argparse.Namespace) -> int:
         from tqdm import tqdm
 
         bar = tqdm(total=len(ts), desc="designs", unit="design", file=sys.stderr)
-    result = sweep("t", ts, family, method=method, n_samples=samples, seed=seed,
-                   on_unreachable=study.get("on_unreachable", "error"),
-                   progress=(lambda k: bar.update(1)) if bar else None)
+    result = sweep(
+        "t",
+        ts,
+        family,
+        method=method,
+        n_samples=samples,
+        seed=seed,
+        on_unreachable=study.get("on_unreachable", "error"),
+        progress=(lambda k: bar.update(1)) if bar else None,
+    )
     if bar:
         bar.close()
     out_dir = args.out
     written = []
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-        written.append(result.write_csv(out_dir / table.get("csv", "sweep.csv"),
-                                        ["t", "a2", "d4", "gri", "gri_std_error", "gci"]))
+        written.append(
+            result.write_csv(
+                out_dir / table.get("csv", "sweep.csv"), ["t", "a2", "d4", "gri", "gri_std_error", "gci"]
+            )
+        )
         from ..plots import plot_design_sweep
 
-        written.append(plot_design_sweep(out_dir / table.get("plot", "sweep.png"), result.values,
-                                         result.gri, result.gci, gri_std_error=result.gri_std_error,
-                                         xlabel="t = sqrt(2) a2 [m]"))
+        written.append(
+            plot_design_sweep(
+                out_dir / table.get("plot", "sweep.png"),
+                result.values,
+                result.gri,
+                result.gci,
+                gri_std_error=result.gri_std_error,
+                xlabel="t = sqrt(2) a2 [m]",
+            )
+        )
     if args.json:
         print_json({**result.to_dict(), "method": method, "files": [str(p) for p in written]})
         return 0
     print(f"{'t':>8} {'a2':>8} {'d4':>8} {'GRI':>11} {'+-':>9} {'GCI':>8}")
     for row in result.rows():
         se = row["gri_std_error"]
-        print(f"{row['t']:8.4f} {row['a2']:8.4f} {row['d4']:8.4f} {row['gri']:11.4e} "
-              f"{(se if se is not None else float('nan')):9.2e} {row['gci']:8.4f}")
+        print(
+            f"{row['t']:8.4f} {row['a2']:8.4f} {row['d4']:8.4f} {row['gri']:11.4e} "
+            f"{(se if se is not None else float('nan')):9.2e} {row['gci']:8.4f}"
+        )
     for p in written:
         print(f"wrote {p}")
     return 0

@@ -60,8 +60,13 @@ class SweepResult:
         """One dictionary per design: parameter, lengths, gri, gri_std_error, gci."""
         out = []
         for v, d, r in zip(self.values, self.designs, self.results, strict=True):
-            row = {self.parameter: float(v), **{k: float(x) for k, x in d.items()},
-                   "gri": r.gri, "gri_std_error": r.std_error, "gci": r.gci}
+            row = {
+                self.parameter: float(v),
+                **{k: float(x) for k, x in d.items()},
+                "gri": r.gri,
+                "gri_std_error": r.std_error,
+                "gci": r.gci,
+            }
             out.append(row)
         return out
 
@@ -74,8 +79,7 @@ class SweepResult:
             writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
             writer.writeheader()
             for row in rows:
-                writer.writerow({k: ("" if row.get(k) is None else repr(float(row[k])))
-                                 for k in columns})
+                writer.writerow({k: ("" if row.get(k) is None else repr(float(row[k]))) for k in columns})
         return path
 
     def to_dict(self) -> dict:
@@ -116,12 +120,24 @@ def sweep(
     built = [family(float(v)) for v in vals]  # validate every design before any work
     results, designs = [], []
     for k, (mech, region, lengths) in enumerate(built):
-        results.append(workspace_gri(mech, region, method=method, n_samples=n_samples, seed=seed,
-                                     on_unreachable=on_unreachable, **options))
+        results.append(
+            workspace_gri(
+                mech,
+                region,
+                method=method,
+                n_samples=n_samples,
+                seed=seed,
+                on_unreachable=on_unreachable,
+                **options,
+            )
+        )
         designs.append(dict(lengths))
         if progress is not None:
             progress(k + 1)
-    return SweepResult(parameter=parameter, values=vals, designs=tuple(designs),
-                       results=tuple(results), seconds=time.perf_counter() - start)
-
-
+    return SweepResult(
+        parameter=parameter,
+        values=vals,
+        designs=tuple(designs),
+        results=tuple(results),
+        seconds=time.perf_counter() - start,
+    )

@@ -31,6 +31,7 @@ __all__ = [
 
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
+
 @dataclass(frozen=True)
 class DHRow:
     """One row of a modified D-H table.
@@ -120,8 +121,13 @@ def dh_chain_joints(
         axis = None if row.joint == "fixed" else np.array([0.0, 0.0, 1.0])
         joints.append(
             yourdfpy.Joint(
-                name=jname, type=row.joint, parent=current, child=child, origin=origin,
-                axis=axis, limit=limit,
+                name=jname,
+                type=row.joint,
+                parent=current,
+                child=child,
+                origin=origin,
+                axis=axis,
+                limit=limit,
             )
         )
         links.append(yourdfpy.Link(name=child))
@@ -156,5 +162,3 @@ def write_urdf(text: str, path: str | Path) -> Path:
     from .._io import write_text_atomic
 
     return write_text_atomic(path, text)
-
-

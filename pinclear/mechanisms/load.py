@@ -56,37 +56,48 @@ def load_mechanism(
     from .closed import ClosedChain, ClosedChainMechanism, load_closed_chain
     from .serial import SerialMechanism
 
-    if isinstance(source, ClosedChain) or (
-        isinstance(source, (str, Path)) and is_closed_chain(source)
-    ):
+    if isinstance(source, ClosedChain) or (isinstance(source, (str, Path)) and is_closed_chain(source)):
         chain = source if isinstance(source, ClosedChain) else load_closed_chain(source)
-        mech = ClosedChainMechanism(chain, clearance=clearance, e_max=e_max, component=component,
-                                    rule=rule or "closure", name=name or chain.name)
+        mech = ClosedChainMechanism(
+            chain,
+            clearance=clearance,
+            e_max=e_max,
+            component=component,
+            rule=rule or "closure",
+            name=name or chain.name,
+        )
         return mech.with_frame(frame)
     if rule is not None:
         raise InvalidParameterError(
-            f'rule="{rule}" applies to closed chains only; {_describe(source)} is a serial arm')
+            f'rule="{rule}" applies to closed chains only; {_describe(source)} is a serial arm'
+        )
     robot = _as_robot(source)
     frame = frame or robot.default_frame
     if frame is None:
         raise UnknownFrameError("(none given)", [f.name for f in robot.model.frames])
-    return SerialMechanism(robot.model, frame, clearance=clearance, e_max=e_max,
-                           component=component, name=name or robot.name)
+    return SerialMechanism(
+        robot.model, frame, clearance=clearance, e_max=e_max, component=component, name=name or robot.name
+    )
 
 
 def _as_robot(source) -> Robot:
     if isinstance(source, Robot):
         return source
     if isinstance(source, pin.Model):
-        return Robot(name=source.name or "model", model=source, urdf_path=None,
-                     default_frame="ee" if source.existFrame("ee") else None)
+        return Robot(
+            name=source.name or "model",
+            model=source,
+            urdf_path=None,
+            default_frame="ee" if source.existFrame("ee") else None,
+        )
     if isinstance(source, pin.RobotWrapper):
         return _as_robot(source.model)
     if isinstance(source, (str, Path)):
         return load_robot(source)
     raise InvalidParameterError(
         f"cannot make a mechanism of {type(source).__name__}; give a robot name, a URDF path, a "
-        "pin.Model, a pin.RobotWrapper, a pinclear Robot or a ClosedChain")
+        "pin.Model, a pin.RobotWrapper, a pinclear Robot or a ClosedChain"
+    )
 
 
 def _describe(source) -> str:

@@ -46,13 +46,12 @@ class IkResult:
     def failure_message(self, limit: int = 3) -> str:
         """Plain-language summary of the unreachable points."""
         bad = np.flatnonzero(~self.success)
-        shown = ", ".join(
-            "(" + ", ".join(f"{v:.4g}" for v in self.points[k]) + ")" for k in bad[:limit]
-        )
+        shown = ", ".join("(" + ", ".join(f"{v:.4g}" for v in self.points[k]) + ")" for k in bad[:limit])
         more = f" and {bad.size - limit} more" if bad.size > limit else ""
-        return (f"{bad.size} of {self.success.size} workspace points have no inverse-kinematics "
-                f"solution within the joint limits: {shown}{more} [m]")
-
+        return (
+            f"{bad.size} of {self.success.size} workspace points have no inverse-kinematics "
+            f"solution within the joint limits: {shown}{more} [m]"
+        )
 
 
 @dataclass(frozen=True)

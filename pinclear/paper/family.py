@@ -14,6 +14,7 @@ __all__ = ["PAPER_3R_TOTAL", "paper_3r_family", "paper_3r_lengths"]
 #: The paper's constraint ``a2 + d4 = 0.25 m`` (Eq. 19).
 PAPER_3R_TOTAL = 0.25
 
+
 def paper_3r_lengths(t: float, total: float = PAPER_3R_TOTAL) -> tuple[float, float]:
     """``(a2, d4)`` of the 3R design at auxiliary coordinate ``t`` (section 4.1).
 
@@ -50,8 +51,14 @@ def paper_3r_family(
     def build(t: float):
         a2, d4 = paper_3r_lengths(t, total)
         model = pin.buildModelFromXML(paper_3r_urdf(a2, d3, d4))
-        mech = SerialMechanism(model, "ee", clearance=clearance, e_max=e_max, component=component,
-                               name=f"paper_3r(a2={a2:.4g}, d4={d4:.4g})")
+        mech = SerialMechanism(
+            model,
+            "ee",
+            clearance=clearance,
+            e_max=e_max,
+            component=component,
+            name=f"paper_3r(a2={a2:.4g}, d4={d4:.4g})",
+        )
         return mech, paper_3r_torus(a2, d4, n=region_n), {"a2": a2, "d4": d4}
 
     return build

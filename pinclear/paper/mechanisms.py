@@ -39,8 +39,8 @@ import yourdfpy
 
 from .._io import write_text_atomic
 from ..errors import ClosedChainError, InvalidParameterError
-from ..mechanisms.dh import DHRow, dh_chain_joints
 from ..mechanisms.closed.chain import ClosedChain, Closure, parse_sidecar, sidecar_path, sidecar_text
+from ..mechanisms.dh import DHRow, dh_chain_joints
 
 __all__ = [
     "PAPER_MECHANISMS",
@@ -65,8 +65,12 @@ _TWO_PI = 2.0 * math.pi
 
 def _check_lengths(**lengths: float) -> None:
     for key, value in lengths.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) \
-                or not math.isfinite(value) or value <= 0.0:
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float, np.floating))
+            or not math.isfinite(value)
+            or value <= 0.0
+        ):
             raise InvalidParameterError(f"link length {key}={value!r} must be a finite number > 0 [m]")
 
 
@@ -74,8 +78,9 @@ def _xml(robot: yourdfpy.Robot) -> str:
     from lxml import etree
 
     urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
-    return etree.tostring(urdf.write_xml(), pretty_print=True, xml_declaration=True,
-                          encoding="utf-8").decode()
+    return etree.tostring(
+        urdf.write_xml(), pretty_print=True, xml_declaration=True, encoding="utf-8"
+    ).decode()
 
 
 def _rev(a: float, name: str, joint: str = "revolute") -> DHRow:
@@ -97,8 +102,9 @@ def paper_5r_urdf(L1: float = 0.12, L2: float = 0.10, L3: float = 0.08) -> str:
     return _xml(yourdfpy.Robot(name="paper_5r", links=links, joints=joints))
 
 
-def paper_5r_ik(point: Sequence[float], L1: float, L2: float, L3: float,
-                mode: tuple[int, int] = (-1, 1)) -> np.ndarray | None:
+def paper_5r_ik(
+    point: Sequence[float], L1: float, L2: float, L3: float, mode: tuple[int, int] = (-1, 1)
+) -> np.ndarray | None:
     """Closed-form inverse kinematics of the 5R: configuration ``(nq,)`` or None.
 
     Independent of the numerical machinery (used for reference configurations and as
@@ -182,8 +188,7 @@ _CPM_CHAINS = (
 )
 
 
-def paper_cpm_urdf(l1: float = 0.075, l2: float = 0.075, lp: float = 0.018,
-                   travel: float = 0.5) -> str:
+def paper_cpm_urdf(l1: float = 0.075, l2: float = 0.075, lp: float = 0.018, travel: float = 0.5) -> str:
     """URDF text of the CPM tree (Table 4 per chain, sliders along X, Y, Z)."""
     _check_lengths(l1=l1, l2=l2, lp=lp, travel=travel)
     links = [yourdfpy.Link(name="base")]
@@ -192,24 +197,34 @@ def paper_cpm_urdf(l1: float = 0.075, l2: float = 0.075, lp: float = 0.018,
         prefix = f"chain{k}_"
         carriage = prefix + "carriage"
         links.append(yourdfpy.Link(name=carriage))
-        joints.append(yourdfpy.Joint(
-            name=prefix + "slider", type="prismatic", parent="base", child=carriage,
-            origin=np.eye(4), axis=axis,
-            limit=yourdfpy.Limit(effort=100.0, velocity=1.0, lower=-travel, upper=travel)))
+        joints.append(
+            yourdfpy.Joint(
+                name=prefix + "slider",
+                type="prismatic",
+                parent="base",
+                child=carriage,
+                origin=np.eye(4),
+                axis=axis,
+                limit=yourdfpy.Limit(effort=100.0, velocity=1.0, lower=-travel, upper=travel),
+            )
+        )
         base = np.eye(4)
         base[:3, :3] = rot
         rows = [_rev(0.0, "r1"), _rev(l1, "r2"), _rev(l2, "r3"), _rev(lp, "P_joint", "fixed")]
-        lk, jt = dh_chain_joints(rows, parent=carriage, prefix=prefix, ee_link=prefix + "P",
-                                 base_origin=base)
+        lk, jt = dh_chain_joints(rows, parent=carriage, prefix=prefix, ee_link=prefix + "P", base_origin=base)
         links += lk
         joints += jt
-    for name, rot in (("platform", np.eye(3)), ("platform_1", _CPM_CHAINS[0][1]),
-                      ("platform_2", _CPM_CHAINS[1][1])):
+    for name, rot in (
+        ("platform", np.eye(3)),
+        ("platform_1", _CPM_CHAINS[0][1]),
+        ("platform_2", _CPM_CHAINS[1][1]),
+    ):
         origin = np.eye(4)
         origin[:3, :3] = rot
         links.append(yourdfpy.Link(name=name))
-        joints.append(yourdfpy.Joint(name=name + "_joint", type="fixed", parent="chain3_P",
-                                     child=name, origin=origin))
+        joints.append(
+            yourdfpy.Joint(name=name + "_joint", type="fixed", parent="chain3_P", child=name, origin=origin)
+        )
     return _xml(yourdfpy.Robot(name="paper_cpm", links=links, joints=joints))
 
 
@@ -230,8 +245,9 @@ def _rrr_ik(u: float, v: float, l1: float, l2: float, lp: float, elbow: int = 1)
     return t1, t2, -t1 - t2
 
 
-def _cpm_kwargs(model: pin.Model, l1: float, l2: float, lp: float,
-                point: Sequence[float] | None = None) -> dict:
+def _cpm_kwargs(
+    model: pin.Model, l1: float, l2: float, lp: float, point: Sequence[float] | None = None
+) -> dict:
     p = cpm_home(l1, l2) + 0.25 * min(l1, l2) / 2.0 if point is None else np.asarray(point, float)
     qref = pin.neutral(model)
     for k, (axis, rot) in enumerate(_CPM_CHAINS, start=1):
@@ -248,8 +264,10 @@ def _cpm_kwargs(model: pin.Model, l1: float, l2: float, lp: float,
             qref[model.joints[model.getJointId(f"chain{k}_{name}")].idx_q] = v
     return dict(
         name="paper_cpm",
-        closures=(Closure("chain1_P", "platform_1", "frame", "loop_1"),
-                  Closure("chain2_P", "platform_2", "frame", "loop_2")),
+        closures=(
+            Closure("chain1_P", "platform_1", "frame", "loop_1"),
+            Closure("chain2_P", "platform_2", "frame", "loop_2"),
+        ),
         active=("chain1_slider", "chain2_slider", "chain3_slider"),
         ee_frame="platform",
         task=(0, 1, 2),
@@ -288,10 +306,14 @@ def write_paper_files(directory: str | Path) -> list[Path]:
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     out = []
-    for stem, urdf, side in (("paper_5r", paper_5r_urdf(), paper_5r_sidecar()),
-                             ("paper_cpm", paper_cpm_urdf(), paper_cpm_sidecar())):
-        for path, text in ((directory / f"{stem}.urdf", urdf),
-                           (sidecar_path(directory / f"{stem}.urdf"), side)):
+    for stem, urdf, side in (
+        ("paper_5r", paper_5r_urdf(), paper_5r_sidecar()),
+        ("paper_cpm", paper_cpm_urdf(), paper_cpm_sidecar()),
+    ):
+        for path, text in (
+            (directory / f"{stem}.urdf", urdf),
+            (sidecar_path(directory / f"{stem}.urdf"), side),
+        ):
             write_text_atomic(path, text)
             out.append(path)
     # make sure what was written loads back

@@ -14,7 +14,6 @@ __all__ = ["PAPER_3R_LIMITS_DEG", "PAPER_SERIAL_MODELS", "paper_3r_rows", "paper
 PAPER_3R_LIMITS_DEG: tuple[tuple[float, float], ...] = ((-100.0, 90.0), (-90.0, 45.0), (-90.0, 90.0))
 
 
-
 def paper_3r_rows(
     a2: float = 0.15,
     d3: float = 0.01,

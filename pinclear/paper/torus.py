@@ -30,9 +30,14 @@ def paper_3r_torus_parameters(a2: float, d4: float) -> tuple[float, float]:
     return a2 / 4.0, d4 + a2 / 2.0
 
 
-def paper_3r_torus(a2: float, d4: float, *, theta_w: float = math.pi,
-                   phi_start: float = -math.pi / 2, n: int | Sequence[int] = (3, 8, 12)
-                   ) -> TorusPart:
+def paper_3r_torus(
+    a2: float,
+    d4: float,
+    *,
+    theta_w: float = math.pi,
+    phi_start: float = -math.pi / 2,
+    n: int | Sequence[int] = (3, 8, 12),
+) -> TorusPart:
     """The paper's torus-part workspace of the 3R (Eq. 18) for link lengths ``a2, d4``.
 
     Axis: base ``z`` (joint 1); tube centred in the plane ``z = 0`` (the plane of
@@ -44,5 +49,3 @@ def paper_3r_torus(a2: float, d4: float, *, theta_w: float = math.pi,
     """
     r_w, c_w = paper_3r_torus_parameters(a2, d4)
     return TorusPart(c_w=c_w, r_w=r_w, theta_w=theta_w, phi_start=phi_start, n=n)
-
-

@@ -73,19 +73,27 @@ class MethodInfo:
 
 
 #: Method name -> :class:`MethodInfo`.
-METHODS: Mapping[str, MethodInfo] = MappingProxyType({
-    info.name: info for info in (
-        MethodInfo("mc", "mc:monte_carlo", True, "plain Monte Carlo (paper Eq. 20)"),
-        MethodInfo("form", "form:form", False,
-                   "first-order reliability, multiple design points (series system)"),
-        MethodInfo("sorm", "sorm:sorm", False,
-                   "second-order reliability: curvature corrections of FORM"),
-        MethodInfo("is", "importance:importance_sampling", True,
-                   "importance sampling around the design points"),
-        MethodInfo("exact", "exact:conditional_exact", True,
-                   "conditional Gaussian tails averaged over the clearance angles"),
-    )
-})
+METHODS: Mapping[str, MethodInfo] = MappingProxyType(
+    {
+        info.name: info
+        for info in (
+            MethodInfo("mc", "mc:monte_carlo", True, "plain Monte Carlo (paper Eq. 20)"),
+            MethodInfo(
+                "form", "form:form", False, "first-order reliability, multiple design points (series system)"
+            ),
+            MethodInfo("sorm", "sorm:sorm", False, "second-order reliability: curvature corrections of FORM"),
+            MethodInfo(
+                "is", "importance:importance_sampling", True, "importance sampling around the design points"
+            ),
+            MethodInfo(
+                "exact",
+                "exact:conditional_exact",
+                True,
+                "conditional Gaussian tails averaged over the clearance angles",
+            ),
+        )
+    }
+)
 
 
 def _info(name: str) -> MethodInfo:
@@ -93,7 +101,8 @@ def _info(name: str) -> MethodInfo:
         return METHODS[name]
     except (KeyError, TypeError):
         raise ReliabilityError(
-            f'method "{name}" is not a reliability method; valid: {sorted(METHODS)}') from None
+            f'method "{name}" is not a reliability method; valid: {sorted(METHODS)}'
+        ) from None
 
 
 def get_method(name: str) -> Callable[..., ReliabilityResult]:
@@ -139,8 +148,7 @@ def _check_options(info: MethodInfo, options: Mapping[str, Any]) -> None:
     counts = [key for key in unknown if key in SAMPLE_COUNT_OPTIONS]
     why = " (it is not a sampling method)" if counts and not info.sampling else ""
     raise InvalidParameterError(
-        f"method {info.name!r} does not take {', '.join(unknown)}{why}; "
-        f"valid options: {list(valid)}"
+        f"method {info.name!r} does not take {', '.join(unknown)}{why}; valid options: {list(valid)}"
     )
 
 

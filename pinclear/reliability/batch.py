@@ -61,10 +61,14 @@ def check_common_model(limit_states: Sequence[LinearLimitState], method_name: st
     res = first.clearances
     for k, ls in enumerate(limit_states[1:], start=1):
         require(ls, LinearLimitState, method_name)
-        if (ls.dim != first.dim or ls.e_max != first.e_max or ls.component != first.component
-                or not np.array_equal(ls.clearances.means, res.means)
-                or not np.array_equal(ls.clearances.cov, res.cov)
-                or not np.array_equal(ls.clearances.sigma_q, res.sigma_q)):
+        if (
+            ls.dim != first.dim
+            or ls.e_max != first.e_max
+            or ls.component != first.component
+            or not np.array_equal(ls.clearances.means, res.means)
+            or not np.array_equal(ls.clearances.cov, res.cov)
+            or not np.array_equal(ls.clearances.sigma_q, res.sigma_q)
+        ):
             raise ReliabilityError(
                 f"limit state {k} differs from limit state 0 in its clearance model, e_max or "
                 f"component; {method_name} runs on common random numbers and needs one "
@@ -166,15 +170,28 @@ class BatchCounts:
                 warnings.append(f"no failure in {n} samples: p_f is below about {3.0 / n:.1e}")
             elif f < 10:
                 warnings.append(f"only {f} failures: the normal error bar is unreliable, use ci95")
-            out.append(ReliabilityResult(
-                method="mc", p_f=p, std_error=math.sqrt(p * (1.0 - p) / n),
-                ci95=wilson_interval(f, n), n_samples=n, n_evaluations=n, seconds=per_pose,
-                seed=self.seed, e_max=self.e_max, component=self.component,
-                beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
-                diagnostics=Diagnostics(trusted=f >= 10, warnings=tuple(warnings),
-                                        details={"failures": f, "batched": True,
-                                                 "dtype": self.dtype}),
-                clearance=clearance, extras={"failures": f, "kernel": self.kernel}))
+            out.append(
+                ReliabilityResult(
+                    method="mc",
+                    p_f=p,
+                    std_error=math.sqrt(p * (1.0 - p) / n),
+                    ci95=wilson_interval(f, n),
+                    n_samples=n,
+                    n_evaluations=n,
+                    seconds=per_pose,
+                    seed=self.seed,
+                    e_max=self.e_max,
+                    component=self.component,
+                    beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
+                    diagnostics=Diagnostics(
+                        trusted=f >= 10,
+                        warnings=tuple(warnings),
+                        details={"failures": f, "batched": True, "dtype": self.dtype},
+                    ),
+                    clearance=clearance,
+                    extras={"failures": f, "kernel": self.kernel},
+                )
+            )
         return out
 
 
@@ -231,8 +248,9 @@ class _Kernel:
     block_poses: int
 
 
-def _build_kernel(limit_states: Sequence[LinearLimitState], kernel: str, dt: np.dtype,
-                  block_poses: int) -> _Kernel:
+def _build_kernel(
+    limit_states: Sequence[LinearLimitState], kernel: str, dt: np.dtype, block_poses: int
+) -> _Kernel:
     rows, live = feature_rows(limit_states)
     rows = rows[:, :, live]  # (P, 3, D)
     npose, _, d = rows.shape
@@ -247,8 +265,16 @@ def _build_kernel(limit_states: Sequence[LinearLimitState], kernel: str, dt: np.
         offsets = np.r_[0, np.cumsum(np.arange(d, 0, -1))]
     else:
         coef = np.ascontiguousarray(rows.transpose(2, 0, 1).reshape(d, 3 * npose), dtype=dt)
-    return _Kernel(name=kernel, coef=coef, live=live, offsets=offsets, dtype=dt, n_poses=npose,
-                   e2=limit_states[0].e_max**2, block_poses=block_poses)
+    return _Kernel(
+        name=kernel,
+        coef=coef,
+        live=live,
+        offsets=offsets,
+        dtype=dt,
+        n_poses=npose,
+        e2=limit_states[0].e_max ** 2,
+        block_poses=block_poses,
+    )
 
 
 def _block_inputs(kern: _Kernel, res, dim: int, gen: np.random.Generator, k: int) -> np.ndarray:
@@ -279,8 +305,9 @@ FEATURE_CACHE_BYTES = 256 * 2**20
 _FEATURE_CACHE: dict = {}
 
 
-def _cache_key(kern: _Kernel, first: LinearLimitState, seed_used: int | None, seeded: bool,
-               n_samples: int, block: int) -> tuple | None:
+def _cache_key(
+    kern: _Kernel, first: LinearLimitState, seed_used: int | None, seeded: bool, n_samples: int, block: int
+) -> tuple | None:
     """Key of the feature cache, or None when this run's features are not kept.
 
     The features depend on the samples only: they are kept for the next call with the
@@ -291,13 +318,29 @@ def _cache_key(kern: _Kernel, first: LinearLimitState, seed_used: int | None, se
     if n_samples * kern.coef.shape[0] * kern.dtype.itemsize > FEATURE_CACHE_BYTES:
         return None
     res = first.clearances
-    return (seed_used, n_samples, block, kern.dtype.name, first.dim, kern.live.tobytes(),
-            res.means.tobytes(), res.cov.tobytes(), res.sigma_q.tobytes())
+    return (
+        seed_used,
+        n_samples,
+        block,
+        kern.dtype.name,
+        first.dim,
+        kern.live.tobytes(),
+        res.means.tobytes(),
+        res.cov.tobytes(),
+        res.sigma_q.tobytes(),
+    )
 
 
-def _run_blocks(kern: _Kernel, first: LinearLimitState, gen: np.random.Generator,
-                n_samples: int, block: int, cached: list | None, keep: bool,
-                progress: Callable[[int], None] | None) -> tuple[np.ndarray, np.ndarray, list]:
+def _run_blocks(
+    kern: _Kernel,
+    first: LinearLimitState,
+    gen: np.random.Generator,
+    n_samples: int,
+    block: int,
+    cached: list | None,
+    keep: bool,
+    progress: Callable[[int], None] | None,
+) -> tuple[np.ndarray, np.ndarray, list]:
     """Failures ``(B, P)`` and sizes ``(B,)`` per block, and the fresh inputs if ``keep``.
 
     Blocks come from ``cached`` when given (no draws), else from ``gen`` in order.
@@ -362,13 +405,19 @@ def batch_failure_counts(
     block = _block_samples(n_samples, block_samples)
     key = _cache_key(kern, first, seed_used, rng is None, n_samples, block)
     cached = _FEATURE_CACHE.get(key) if key is not None else None
-    batch, sizes, fresh = _run_blocks(kern, first, gen, n_samples, block, cached,
-                                      key is not None, progress)
+    batch, sizes, fresh = _run_blocks(kern, first, gen, n_samples, block, cached, key is not None, progress)
     if key is not None and cached is None:
         _FEATURE_CACHE.clear()
         _FEATURE_CACHE[key] = fresh
     return BatchCounts(
-        failures=batch.sum(axis=0), n_samples=n_samples, batch_failures=batch,
-        batch_sizes=sizes, seed=seed_used, dtype=dt.name, kernel=kern.name,
-        seconds=time.perf_counter() - start, e_max=first.e_max, component=first.component,
+        failures=batch.sum(axis=0),
+        n_samples=n_samples,
+        batch_failures=batch,
+        batch_sizes=sizes,
+        seed=seed_used,
+        dtype=dt.name,
+        kernel=kern.name,
+        seconds=time.perf_counter() - start,
+        e_max=first.e_max,
+        component=first.component,
     )

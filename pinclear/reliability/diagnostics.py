@@ -75,7 +75,8 @@ def check_limit_state(limit_state, *, hessian: bool = False) -> None:
         raise ReliabilityError(
             f"limit state {type(limit_state).__name__} lacks {missing}; the approximate "
             "methods need dim, e_max, value(u), gradient(u)"
-            + (" and hessian(u)" if hessian else "") + " (exact derivatives)"
+            + (" and hessian(u)" if hessian else "")
+            + " (exact derivatives)"
         )
     dim = limit_state.dim
     if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
@@ -123,8 +124,7 @@ class CountingLimitState:
 
     def counts(self) -> dict:
         """The breakdown, for a result's extras."""
-        return {"values": self.n_values, "gradients": self.n_gradients,
-                "hessians": self.n_hessians}
+        return {"values": self.n_values, "gradients": self.n_gradients, "hessians": self.n_hessians}
 
     def value(self, u: np.ndarray) -> np.ndarray:
         """``g`` at the rows of ``u`` ``(N, dim)`` -> ``(N,)``."""
@@ -133,7 +133,8 @@ class CountingLimitState:
         self.n_values += u.shape[0]
         if out.shape[0] != u.shape[0]:
             raise ReliabilityError(
-                f"limit state value() returned {out.shape[0]} values for {u.shape[0]} points")
+                f"limit state value() returned {out.shape[0]} values for {u.shape[0]} points"
+            )
         if not np.all(np.isfinite(out)):
             raise ReliabilityError("limit state value() returned a non-finite number")
         return out
@@ -149,7 +150,8 @@ class CountingLimitState:
         if out.shape != (self.dim,) or not np.all(np.isfinite(out)):
             raise ReliabilityError(
                 f"limit state gradient() returned shape {out.shape} or non-finite entries; "
-                f"expected ({self.dim},) finite")
+                f"expected ({self.dim},) finite"
+            )
         return out
 
     def hessian(self, u: np.ndarray) -> np.ndarray:
@@ -157,13 +159,15 @@ class CountingLimitState:
         if not self.has_hessian:
             raise ReliabilityError(
                 f"limit state {type(self.inner).__name__} has no hessian(u); SORM needs exact "
-                "second derivatives")
+                "second derivatives"
+            )
         out = np.asarray(self.inner.hessian(np.asarray(u, dtype=float)), dtype=float)
         self.n_hessians += 1
         if out.shape != (self.dim, self.dim) or not np.all(np.isfinite(out)):
             raise ReliabilityError(
                 f"limit state hessian() returned shape {out.shape} or non-finite entries; "
-                f"expected ({self.dim}, {self.dim}) finite")
+                f"expected ({self.dim}, {self.dim}) finite"
+            )
         return 0.5 * (out + out.T)
 
 
@@ -205,8 +209,9 @@ class RayScan:
         return np.array([c[0] if c.size else np.inf for c in self.crossings])
 
 
-def ray_scan(ls: CountingLimitState, directions: np.ndarray, *, r_max: float | None = None,
-             step: float = RAY_STEP) -> RayScan:
+def ray_scan(
+    ls: CountingLimitState, directions: np.ndarray, *, r_max: float | None = None, step: float = RAY_STEP
+) -> RayScan:
     """Scan rays ``u = r d`` on a radius grid and refine each sign change by bisection.
 
     Sign changes between grid points closer than ``step`` are missed (documented
@@ -225,9 +230,9 @@ def ray_scan(ls: CountingLimitState, directions: np.ndarray, *, r_max: float | N
     vals = np.empty((k, nr))
     per = max(1, SCAN_CHUNK // nr)
     for i in range(0, k, per):
-        block = d[i:i + per]
+        block = d[i : i + per]
         pts = (block[:, None, :] * radii[None, :, None]).reshape(-1, dim)
-        vals[i:i + per] = ls.value(pts).reshape(block.shape[0], nr)
+        vals[i : i + per] = ls.value(pts).reshape(block.shape[0], nr)
     fail = np.concatenate([np.full((k, 1), g0 < 0.0), vals < 0.0], axis=1)
     rgrid = np.concatenate([[0.0], radii])
     di, ji = np.nonzero(fail[:, 1:] != fail[:, :-1])
@@ -241,8 +246,13 @@ def ray_scan(ls: CountingLimitState, directions: np.ndarray, *, r_max: float | N
         hi = np.where(same, hi, mid)
     roots = 0.5 * (lo + hi)
     crossings = [np.sort(roots[di == i]) for i in range(k)]
-    return RayScan(directions=d, failed_at_origin=bool(g0 < 0.0), crossings=tuple(crossings),
-                   r_max=r_max, n_evaluations=ls.total - start)
+    return RayScan(
+        directions=d,
+        failed_at_origin=bool(g0 < 0.0),
+        crossings=tuple(crossings),
+        r_max=r_max,
+        n_evaluations=ls.total - start,
+    )
 
 
 @dataclass(frozen=True)
@@ -302,9 +312,15 @@ def _gamma(ind: np.ndarray) -> float:
     return max(gam, 0.0)
 
 
-def _grow_chains(ls: CountingLimitState, rng: np.random.Generator, seeds: np.ndarray,
-                 gs: np.ndarray, level: float, length: int, rho: float
-                 ) -> tuple[np.ndarray, np.ndarray, float]:
+def _grow_chains(
+    ls: CountingLimitState,
+    rng: np.random.Generator,
+    seeds: np.ndarray,
+    gs: np.ndarray,
+    level: float,
+    length: int,
+    rho: float,
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Grow ``length`` pCN steps from each seed, staying below ``level``.
 
     Returns:
@@ -326,8 +342,15 @@ def _grow_chains(ls: CountingLimitState, rng: np.random.Generator, seeds: np.nda
     return chains, gch, accepted / (n_seed * length)
 
 
-def subset_probe(ls: CountingLimitState, rng: np.random.Generator, *, n_per_level: int = 1000,
-                 p0: float = 0.1, max_levels: int = 20, rho: float = 0.8) -> SubsetProbe:
+def subset_probe(
+    ls: CountingLimitState,
+    rng: np.random.Generator,
+    *,
+    n_per_level: int = 1000,
+    p0: float = 0.1,
+    max_levels: int = 20,
+    rho: float = 0.8,
+) -> SubsetProbe:
     """Subset simulation (Au and Beck 2001) with vectorised pCN chains.
 
     Each level keeps the ``p0`` fraction of samples with the smallest ``g`` as seeds
@@ -370,16 +393,19 @@ def subset_probe(ls: CountingLimitState, rng: np.random.Generator, *, n_per_leve
         p *= n_seed / n
         cov2 += (1.0 - p0) / (p0 * n) * (1.0 + gam)
         levels.append(b)
-        chains, gch, rate = _grow_chains(ls, rng, u[order[:n_seed]], g[order[:n_seed]], b,
-                                         length, rho)
-        rho = float(np.clip(rho + (0.05 if rate < 0.3 else -0.05 if rate > 0.5 else 0.0),
-                            0.3, 0.98))
+        chains, gch, rate = _grow_chains(ls, rng, u[order[:n_seed]], g[order[:n_seed]], b, length, rho)
+        rho = float(np.clip(rho + (0.05 if rate < 0.3 else -0.05 if rate > 0.5 else 0.0), 0.3, 0.98))
         u = chains.reshape(-1, ls.dim)[:n]
         g = gch.reshape(-1)[:n]
         b_next = float(np.sort(g)[n_seed - 1])
         gam = _gamma(gch < 0.0 if b_next <= 0.0 else gch <= b_next)
-    return SubsetProbe(p_f=float(p), cov=float(math.sqrt(cov2)), levels=tuple(levels),
-                       n_evaluations=ls.total - start, failure_samples=samples)
+    return SubsetProbe(
+        p_f=float(p),
+        cov=float(math.sqrt(cov2)),
+        levels=tuple(levels),
+        n_evaluations=ls.total - start,
+        failure_samples=samples,
+    )
 
 
 def predicted_is_cov(samples: np.ndarray, log_weight, n: int, p_ref: float) -> float:

@@ -64,8 +64,14 @@ import numpy as np
 from .._validate import real
 from ..errors import InvalidParameterError
 
-__all__ = ["ball_exceedance", "ball_probability", "batch_rows", "eigen_reduce", "log_ball_exceedance",
-           "log_ball_tails"]
+__all__ = [
+    "ball_exceedance",
+    "ball_probability",
+    "batch_rows",
+    "eigen_reduce",
+    "log_ball_exceedance",
+    "log_ball_tails",
+]
 
 _EPS = np.finfo(float).eps
 #: Eigenvalues below this fraction of the largest are treated as exactly zero.
@@ -91,7 +97,8 @@ def batch_rows(mean, cov, radius):
     k = mean.shape[-1]
     if cov.shape[-2:] != (k, k):
         raise InvalidParameterError(
-            f"cov has shape {cov.shape}; expected (..., {k}, {k}) to match mean {mean.shape}")
+            f"cov has shape {cov.shape}; expected (..., {k}, {k}) to match mean {mean.shape}"
+        )
     try:
         batch = np.broadcast_shapes(mean.shape[:-1], cov.shape[:-2], np.shape(radius))
     except ValueError:
@@ -123,7 +130,8 @@ def eigen_reduce(mean, cov, r):
         bad = int(np.argmax(lam[:, 0] < -1e-8 * spread))
         raise InvalidParameterError(
             f"cov must be positive semi-definite; batch item {bad} has eigenvalue "
-            f"{lam[bad, 0]:.3e} (largest {top[bad]:.3e})")
+            f"{lam[bad, 0]:.3e} (largest {top[bad]:.3e})"
+        )
     m = np.einsum("bji,bj->bi", vec, mean)
     degenerate = top <= 0.0
     scale = np.where(degenerate, 1.0, top)
@@ -185,8 +193,7 @@ def _saddle(lam, omega, x, upper):
     return s
 
 
-def log_ball_tails(mean, cov, radius, *, rtol: float = DEFAULT_RTOL
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def log_ball_tails(mean, cov, radius, *, rtol: float = DEFAULT_RTOL) -> tuple[np.ndarray, np.ndarray]:
     """Natural logs of ``P(||X|| > r)`` and ``P(||X|| <= r)`` for ``X ~ N(mean, cov)``.
 
     Args:
@@ -268,10 +275,13 @@ def _d01(coef, t):
     bg = b * g
     re, im = 1.0 - bt.real, bt.imag  # 1 - 2 a t = re - i im
     u = 1.0 + t / c
-    d0 = (-0.25 * np.log(np.prod(re * re + im * im, axis=1)) - 0.5 * np.log(u.real * u.real
-          + u.imag * u.imag) + 1j * (0.5 * np.arctan2(im, re).sum(axis=1)
-                                     - np.arctan2(u.imag, u.real))
-          + (bg * t[:, None]).sum(axis=1) - t * x)
+    d0 = (
+        -0.25 * np.log(np.prod(re * re + im * im, axis=1))
+        - 0.5 * np.log(u.real * u.real + u.imag * u.imag)
+        + 1j * (0.5 * np.arctan2(im, re).sum(axis=1) - np.arctan2(u.imag, u.real))
+        + (bg * t[:, None]).sum(axis=1)
+        - t * x
+    )
     inv_s = 1.0 / (c + t)
     d1 = (g * (a + bg)).sum(axis=1) - x - inv_s
     return d0, d1, g, inv_s
@@ -328,15 +338,17 @@ def _contour(lam, omega, x, c, upper, rtol):
             break
         rows, nodes, slopes, coarse = rows[redo], nodes[redo], slopes[redo], fine[redo]
         mid_sum, mid_ok, mid_z, mid_slope = _midpoints(
-            lam[rows], omega[rows], x[rows], c[rows], wc[rows], nodes, slopes, h, rtol)
+            lam[rows], omega[rows], x[rows], c[rows], wc[rows], nodes, slopes, h, rtol
+        )
         h *= 0.5
         fine = 0.5 * coarse + h * mid_sum
         ok = ok[redo] & mid_ok
         nodes = _interleave(nodes, mid_z)
         slopes = _interleave(slopes, mid_slope)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(total > 0.0, np.log(total / math.pi), np.where(np.isnan(total), np.nan,
-                                                                         -np.inf)) + phi_c
+        return (
+            np.where(total > 0.0, np.log(total / math.pi), np.where(np.isnan(total), np.nan, -np.inf)) + phi_c
+        )
 
 
 def _interleave(nodes, mids):
@@ -391,8 +403,7 @@ def _trapezoid_path(lam, omega, x, c, wc, d2_c, h, v_max, rtol):
         target = -0.5 * v * v
         tol = max(1e-13, 0.1 * rtol) * max(1.0, -target)
         z = z + h * slope + 0.5 * h * h * curv  # second-order predictor
-        z, d0, d1, d2 = _newton_on_path(coef, z, np.full(b, target), np.full(b, tol),
-                                        polish=rtol < 1e-8)
+        z, d0, d1, d2 = _newton_on_path(coef, z, np.full(b, target), np.full(b, tol), polish=rtol < 1e-8)
         ok &= (np.abs(d0 - target) <= 100.0 * tol) & (z.imag >= 0.0)
         # derivatives of the path z(v), from D(z(v)) = -v^2 / 2
         slope = -v / d1

@@ -60,8 +60,9 @@ MIN_FAILURES = 30
 VAR_BOUNDS = (0.7, 4.0)
 
 
-def _design_point_mixture(ls: CountingLimitState, points: tuple[DesignPoint, ...], defensive: float,
-                          scale: float, shape: str) -> tuple[DefensiveMixture, float]:
+def _design_point_mixture(
+    ls: CountingLimitState, points: tuple[DesignPoint, ...], defensive: float, scale: float, shape: str
+) -> tuple[DefensiveMixture, float]:
     """The proposal: defensive standard normal plus one Gaussian per design point.
 
     ``shape="sorm"``: each component's covariance follows the failure set's curvature
@@ -95,13 +96,24 @@ def _design_point_mixture(ls: CountingLimitState, points: tuple[DesignPoint, ...
         stds.append(std * scale)
     probs = np.maximum(np.array(probs), 1e-300)
     mixture = DefensiveMixture.from_principal_axes(
-        defensive, (1.0 - defensive) * probs / probs.sum(), np.array([p.u for p in points]),
-        np.array(bases), np.array(stds))
+        defensive,
+        (1.0 - defensive) * probs / probs.sum(),
+        np.array([p.u for p in points]),
+        np.array(bases),
+        np.array(stds),
+    )
     return mixture, float(probs.sum())
 
 
-def _refine(ls: CountingLimitState, points, mixture: DefensiveMixture, implied_p: float,
-            samples: np.ndarray, tol: float, max_iter: int) -> tuple[DesignPoint, ...]:
+def _refine(
+    ls: CountingLimitState,
+    points,
+    mixture: DefensiveMixture,
+    implied_p: float,
+    samples: np.ndarray,
+    tol: float,
+    max_iter: int,
+) -> tuple[DesignPoint, ...]:
     """Search again from the probe's failure samples the mixture does not cover."""
     if samples.shape[0] == 0:
         return points
@@ -129,14 +141,27 @@ def _with_curvatures(ls, points):
     return add(ls, points)
 
 
-def _proposal(ls: CountingLimitState, design_points, gen, *, defensive, scale, shape, refine,
-              n_starts, tol, max_iter, check):
+def _proposal(
+    ls: CountingLimitState,
+    design_points,
+    gen,
+    *,
+    defensive,
+    scale,
+    shape,
+    refine,
+    n_starts,
+    tol,
+    max_iter,
+    check,
+):
     """Design points (given or searched, refined from the probe) and their mixture.
 
     Returns ``(points, probe, mixture, n_refined)``.
     """
-    points, probe = search_with_probe(ls, design_points, multi=True, n_starts=n_starts, gen=gen,
-                                      tol=tol, max_iter=max_iter, check=check)
+    points, probe = search_with_probe(
+        ls, design_points, multi=True, n_starts=n_starts, gen=gen, tol=tol, max_iter=max_iter, check=check
+    )
     if ls.has_hessian:
         points = _with_curvatures(ls, points)
     mixture, implied_p = _design_point_mixture(ls, points, defensive, scale, shape)
@@ -175,8 +200,7 @@ class _Tally:
         return math.sqrt(max(self.s2 / self.done - p * p, 0.0) / self.done)
 
 
-def _sample(ls, mixture: DefensiveMixture, gen, *, limit, chunk_size, target_cov,
-            min_samples) -> _Tally:
+def _sample(ls, mixture: DefensiveMixture, gen, *, limit, chunk_size, target_cov, min_samples) -> _Tally:
     """Draw chunks from the mixture until ``limit`` samples or ``target_cov`` is met."""
     tally = _Tally()
     while tally.done < limit:
@@ -187,8 +211,7 @@ def _sample(ls, mixture: DefensiveMixture, gen, *, limit, chunk_size, target_cov
         if fail.any():
             w[fail] = np.exp(mixture.log_weight(u[fail]))
         tally.add(w, fail)
-        if (target_cov is not None and tally.done >= min_samples
-                and tally.failures >= MIN_FAILURES):
+        if target_cov is not None and tally.done >= min_samples and tally.failures >= MIN_FAILURES:
             p = tally.s1 / tally.done
             var = max(tally.s2 / tally.done - p * p, 0.0) / tally.done
             if p > 0 and math.sqrt(var) / p <= target_cov:
@@ -204,22 +227,27 @@ def _sampling_warnings(tally: _Tally, target_cov, cov) -> list[str]:
     elif tally.failures < MIN_FAILURES:
         out.append(f"only {tally.failures} failures among the importance samples")
     if target_cov is not None and not cov <= target_cov:
-        out.append(f"target CoV {target_cov} not reached within {tally.done} samples "
-                   f"(CoV {cov:.3g})")
+        out.append(f"target CoV {target_cov} not reached within {tally.done} samples (CoV {cov:.3g})")
     return out
 
 
-def _coverage(probe, mixture: DefensiveMixture, p: float, cov: float, done: int, details: dict,
-              warnings: list[str]) -> tuple[bool | None, float | None]:
+def _coverage(
+    probe, mixture: DefensiveMixture, p: float, cov: float, done: int, details: dict, warnings: list[str]
+) -> tuple[bool | None, float | None]:
     """Does the proposal cover the failure set, judged by the independent probe?
 
     Returns ``(covers, predicted_cov)``; adds to ``details`` and ``warnings``.
     """
     covers: bool | None = None
     predicted = None
-    details.update({"probe_p_f": probe.p_f, "probe_cov": probe.cov,
-                    "probe_evaluations": probe.n_evaluations,
-                    "probe_failure_samples": int(probe.failure_samples.shape[0])})
+    details.update(
+        {
+            "probe_p_f": probe.p_f,
+            "probe_cov": probe.cov,
+            "probe_evaluations": probe.n_evaluations,
+            "probe_failure_samples": int(probe.failure_samples.shape[0]),
+        }
+    )
     if probe.failure_samples.shape[0] and p > 0:
         predicted = predicted_is_cov(probe.failure_samples, mixture.log_weight, done, p)
         details["predicted_cov"] = predicted
@@ -229,7 +257,8 @@ def _coverage(probe, mixture: DefensiveMixture, p: float, cov: float, done: int,
                 f"the proposal misses part of the failure set: failure samples drawn "
                 f"independently of it imply a CoV of {predicted:.3g}, not the "
                 f"{cov:.3g} the importance samples show; p_f is probably too low. Use "
-                "method 'exact' or more design-point starts")
+                "method 'exact' or more design-point starts"
+            )
     if probe.p_f > 0 and p > 0:
         ratio = p / probe.p_f
         details["ratio_to_probe"] = ratio
@@ -238,7 +267,8 @@ def _coverage(probe, mixture: DefensiveMixture, p: float, cov: float, done: int,
             covers = False
             warnings.append(
                 f"importance sampling p_f = {p:.3g} disagrees with an independent "
-                f"subset-simulation check, p_f = {probe.p_f:.3g} (CoV {probe.cov:.2f})")
+                f"subset-simulation check, p_f = {probe.p_f:.3g} (CoV {probe.cov:.2f})"
+            )
     return covers, predicted
 
 
@@ -251,9 +281,20 @@ def _sample_count(n_samples, target_cov) -> tuple[int | None, float | None]:
     return None, real("target_cov", target_cov, low=1e-9, high=1.0, high_open=True)
 
 
-def _result(limit_state, ls: CountingLimitState, points, probe, mixture: DefensiveMixture,
-            tally: _Tally, *, target_cov, n_refined: int, n_search: int, seed,
-            seconds: float) -> ReliabilityResult:
+def _result(
+    limit_state,
+    ls: CountingLimitState,
+    points,
+    probe,
+    mixture: DefensiveMixture,
+    tally: _Tally,
+    *,
+    target_cov,
+    n_refined: int,
+    n_search: int,
+    seed,
+    seconds: float,
+) -> ReliabilityResult:
     """The result: the estimate, its warnings and the coverage verdict of the probe."""
     p, se, done = tally.p, tally.std_error, tally.done
     cov = se / p if p > 0 else math.inf
@@ -261,9 +302,13 @@ def _result(limit_state, ls: CountingLimitState, points, probe, mixture: Defensi
     trusted = not warnings
     covers: bool | None = None
     predicted = None
-    details: dict = {"failures": tally.failures, "mixture_weights": mixture.weights[1:].tolist(),
-                     "defensive": float(mixture.weights[0]), "n_refined_points": n_refined,
-                     "n_evaluations_search": n_search}
+    details: dict = {
+        "failures": tally.failures,
+        "mixture_weights": mixture.weights[1:].tolist(),
+        "defensive": float(mixture.weights[0]),
+        "n_refined_points": n_refined,
+        "n_evaluations_search": n_search,
+    }
     if probe is None:
         warnings.append("coverage of the failure set was not checked (check=0)")
     else:
@@ -271,18 +316,35 @@ def _result(limit_state, ls: CountingLimitState, points, probe, mixture: Defensi
         trusted = trusted and covers is not False
     half = 1.959963984540054 * se
     return ReliabilityResult(
-        method="is", p_f=p, std_error=se, ci95=(max(0.0, p - half), min(1.0, p + half)),
-        n_samples=done, n_evaluations=ls.total, seconds=seconds,
-        seed=seed, e_max=ls.e_max, component=getattr(limit_state, "component", "translation"),
-        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None, design_points=points,
+        method="is",
+        p_f=p,
+        std_error=se,
+        ci95=(max(0.0, p - half), min(1.0, p + half)),
+        n_samples=done,
+        n_evaluations=ls.total,
+        seconds=seconds,
+        seed=seed,
+        e_max=ls.e_max,
+        component=getattr(limit_state, "component", "translation"),
+        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
+        design_points=points,
         diagnostics=Diagnostics(
             n_design_points=len(points),
-            curvatures=tuple(tuple(map(float, q.curvatures)) if q.curvatures is not None
-                             else () for q in points),
-            proposal_covers_failure_set=covers, trusted=trusted, warnings=tuple(warnings),
-            details=details),
-        extras={"target_cov": target_cov, "failures": tally.failures, "predicted_cov": predicted,
-                "evaluations": ls.counts(), "n_evaluations_search": n_search},
+            curvatures=tuple(
+                tuple(map(float, q.curvatures)) if q.curvatures is not None else () for q in points
+            ),
+            proposal_covers_failure_set=covers,
+            trusted=trusted,
+            warnings=tuple(warnings),
+            details=details,
+        ),
+        extras={
+            "target_cov": target_cov,
+            "failures": tally.failures,
+            "predicted_cov": predicted,
+            "evaluations": ls.counts(),
+            "n_evaluations_search": n_search,
+        },
     )
 
 
@@ -349,11 +411,38 @@ def importance_sampling(
     ls = wrap(limit_state)
     gen, seed_used = resolve_seed(seed, rng)
     points, probe, mixture, n_refined = _proposal(
-        ls, design_points, gen, defensive=defensive, scale=scale, shape=shape, refine=refine,
-        n_starts=n_starts, tol=tol, max_iter=max_iter, check=check)
+        ls,
+        design_points,
+        gen,
+        defensive=defensive,
+        scale=scale,
+        shape=shape,
+        refine=refine,
+        n_starts=n_starts,
+        tol=tol,
+        max_iter=max_iter,
+        check=check,
+    )
     n_search = ls.total
-    tally = _sample(ls, mixture, gen, limit=n_samples if n_samples is not None else max_samples,
-                    chunk_size=chunk_size, target_cov=target_cov, min_samples=min_samples)
-    return _result(limit_state, ls, points, probe, mixture, tally, target_cov=target_cov,
-                   n_refined=n_refined, n_search=n_search, seed=seed_used,
-                   seconds=time.perf_counter() - start)
+    tally = _sample(
+        ls,
+        mixture,
+        gen,
+        limit=n_samples if n_samples is not None else max_samples,
+        chunk_size=chunk_size,
+        target_cov=target_cov,
+        min_samples=min_samples,
+    )
+    return _result(
+        limit_state,
+        ls,
+        points,
+        probe,
+        mixture,
+        tally,
+        target_cov=target_cov,
+        n_refined=n_refined,
+        n_search=n_search,
+        seed=seed_used,
+        seconds=time.perf_counter() - start,
+    )

@@ -35,7 +35,8 @@ def _check_counts(
     if n_samples is not None and target_cov is not None:
         raise InvalidParameterError(
             f"give either n_samples or target_cov, not both (got n_samples={n_samples!r}, "
-            f"target_cov={target_cov!r})")
+            f"target_cov={target_cov!r})"
+        )
     if n_samples is None and target_cov is None:
         n_samples = DEFAULT_SAMPLES
     if n_samples is not None:
@@ -45,8 +46,9 @@ def _check_counts(
     return n_samples, target_cov, integer("max_samples", max_samples), integer("chunk_size", chunk_size)
 
 
-def _result(ls: ErrorLimitState, failures: int, n: int, seconds: float, seed,
-            target_cov) -> ReliabilityResult:
+def _result(
+    ls: ErrorLimitState, failures: int, n: int, seconds: float, seed, target_cov
+) -> ReliabilityResult:
     p = failures / n
     se = math.sqrt(p * (1.0 - p) / n)
     warnings = []
@@ -63,11 +65,20 @@ def _result(ls: ErrorLimitState, failures: int, n: int, seconds: float, seed,
     from scipy.stats import norm
 
     return ReliabilityResult(
-        method="mc", p_f=p, std_error=se, ci95=wilson_interval(failures, n), n_samples=n,
-        n_evaluations=n, seconds=seconds, seed=seed, e_max=ls.e_max, component=ls.component,
+        method="mc",
+        p_f=p,
+        std_error=se,
+        ci95=wilson_interval(failures, n),
+        n_samples=n,
+        n_evaluations=n,
+        seconds=seconds,
+        seed=seed,
+        e_max=ls.e_max,
+        component=ls.component,
         beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
-        diagnostics=Diagnostics(trusted=failures >= 10 and reached, warnings=tuple(warnings),
-                                details={"failures": failures}),
+        diagnostics=Diagnostics(
+            trusted=failures >= 10 and reached, warnings=tuple(warnings), details={"failures": failures}
+        ),
         extras={"failures": failures, "target_cov": target_cov},
     )
 
@@ -100,7 +111,8 @@ def monte_carlo(
     """
     require(limit_state, ErrorLimitState, "mc")
     n_samples, target_cov, max_samples, chunk_size = _check_counts(
-        n_samples, target_cov, max_samples, chunk_size)
+        n_samples, target_cov, max_samples, chunk_size
+    )
     gen, seed_used = resolve_seed(seed, rng)
     start = time.perf_counter()
     limit = n_samples if n_samples is not None else max_samples
@@ -117,8 +129,7 @@ def monte_carlo(
             p = failures / done
             if math.sqrt((1.0 - p) / (done * p)) <= target_cov:
                 break
-    return _result(limit_state, failures, done, time.perf_counter() - start, seed_used,
-                   target_cov)
+    return _result(limit_state, failures, done, time.perf_counter() - start, seed_used, target_cov)
 
 
 def monte_carlo_batch(
@@ -170,5 +181,7 @@ def monte_carlo_batch(
             progress(done)
     seconds = (time.perf_counter() - start) / npose
     # not a registered method (estimate() does not see it): record each pose's spec here
-    return [replace(_result(ls, int(f), done, seconds, seed_used, None), clearance=ls.clearance)
-            for ls, f in zip(limit_states, failures, strict=True)]
+    return [
+        replace(_result(ls, int(f), done, seconds, seed_used, None), clearance=ls.clearance)
+        for ls, f in zip(limit_states, failures, strict=True)
+    ]

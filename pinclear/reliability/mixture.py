@@ -77,8 +77,9 @@ class DefensiveMixture:
         stds = np.asarray(stds, float)
         half_log_dets = np.array([np.log(sd).sum() for sd in stds])
         bases = np.asarray(bases, float)
-        return cls(np.concatenate([[float(defensive)], weights]), means, bases, stds, bases,
-                   2.0 * half_log_dets)
+        return cls(
+            np.concatenate([[float(defensive)], weights]), means, bases, stds, bases, 2.0 * half_log_dets
+        )
 
     @property
     def n_components(self) -> int:
@@ -100,8 +101,9 @@ class DefensiveMixture:
     def stratified(self, gen: np.random.Generator, sizes) -> np.ndarray:
         """``sizes[k]`` pseudo-random points of each component ``k``, concatenated in order."""
         dim = self.means.shape[1]
-        return np.concatenate([self.component_points(k, gen.standard_normal((m, dim)))
-                               for k, m in enumerate(sizes)])
+        return np.concatenate(
+            [self.component_points(k, gen.standard_normal((m, dim))) for k, m in enumerate(sizes)]
+        )
 
     def sample(self, gen: np.random.Generator, k: int) -> np.ndarray:
         """``(k, n)`` i.i.d. draws: a component label per point, then its standard normals."""
@@ -145,7 +147,10 @@ class DefensiveMixture:
         terms = np.empty((a.shape[0], self.n_components))
         w0 = self.weights[0]
         terms[:, 0] = math.log(w0) + log_phi(a) if w0 > 0 else -np.inf
-        terms[:, 1:] = (np.log(self.weights[1:]) - 0.5 * (n * _LOG_2PI + self.log_dets)
-                        - 0.5 * (y * y).reshape(a.shape[0], -1, n).sum(axis=2))
+        terms[:, 1:] = (
+            np.log(self.weights[1:])
+            - 0.5 * (n * _LOG_2PI + self.log_dets)
+            - 0.5 * (y * y).reshape(a.shape[0], -1, n).sum(axis=2)
+        )
         top = terms.max(axis=1)
         return top + np.log(np.exp(terms - top[:, None]).sum(axis=1))

@@ -157,8 +157,11 @@ def require(limit_state: Any, protocol: type, method_name: str, hint: str = "") 
         return limit_state
     members = protocol_members(protocol)
     methods = {name for name in members if _is_method(protocol, name)}
-    missing = [name for name in members if not hasattr(limit_state, name)
-               or (name in methods and not callable(getattr(limit_state, name)))]
+    missing = [
+        name
+        for name in members
+        if not hasattr(limit_state, name) or (name in methods and not callable(getattr(limit_state, name)))
+    ]
     needs = ", ".join(f"{name}(u)" if name in methods else name for name in members)
     raise ReliabilityError(
         f"method {method_name!r} needs a limit state with {needs} ({protocol.__name__}); "

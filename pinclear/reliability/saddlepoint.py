@@ -66,11 +66,9 @@ def _reduce_3d(mean, cov, r):
     a01, a02, a12 = a[:, 0, 1], a[:, 0, 2], a[:, 1, 2]
     q = (a00 + a11 + a22) / 3.0
     b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12))
-                / 6.0)
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        det_b = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
-                 + a02 * (a01 * a12 - b11 * a02))
+        det_b = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
         phi = np.arccos(np.clip(det_b / (2.0 * p**3), -1.0, 1.0)) / 3.0
     l1 = q + 2.0 * p * np.cos(phi)
     l3 = q + 2.0 * p * np.cos(phi + 2.0 * math.pi / 3.0)
@@ -83,8 +81,13 @@ def _reduce_3d(mean, cov, r):
         m1 = np.einsum("bi,bi->b", y1, y1) / ((l1 - l2) * (l1 - l3)) ** 2
         m3 = np.einsum("bi,bi->b", y3, y3) / ((l3 - l1) * (l3 - l2)) ** 2
         norm2 = np.einsum("bi,bi->b", mean, mean)
-        ok = ((l1 - l2 > 1e-3 * l1) & (l2 - l3 > 1e-3 * l1) & (l3 > 1e-6 * l1)
-              & np.isfinite(l1 + l3 + m1 + m3) & (m1 + m3 <= norm2 * (1.0 + 1e-9) + 1e-300))
+        ok = (
+            (l1 - l2 > 1e-3 * l1)
+            & (l2 - l3 > 1e-3 * l1)
+            & (l3 > 1e-6 * l1)
+            & np.isfinite(l1 + l3 + m1 + m3)
+            & (m1 + m3 <= norm2 * (1.0 + 1e-9) + 1e-300)
+        )
     lam = np.stack([l3, l2, l1], axis=1)
     scale = np.where(ok, l1, 1.0)
     omega = np.stack([m3, np.maximum(norm2 - m1 - m3, 0.0), m1], axis=1) / scale[:, None]
@@ -107,9 +110,13 @@ def _cumulants(s, lam, omega):
     k0 = (-0.5 * np.log(w) + omega * inv * s[:, None]).sum(axis=1)
     li2 = li * li
     # K' = sum l + o, K'' = sum 2 l (l + 2 o), K''' = sum 8 l^2 (l + 3 o), K'''' = 48 l^3 (l + 4 o)
-    return (k0, (li + oi).sum(axis=1), (2.0 * li * (li + 2.0 * oi)).sum(axis=1),
-            (8.0 * li2 * (li + 3.0 * oi)).sum(axis=1),
-            (48.0 * li2 * li * (li + 4.0 * oi)).sum(axis=1))
+    return (
+        k0,
+        (li + oi).sum(axis=1),
+        (2.0 * li * (li + 2.0 * oi)).sum(axis=1),
+        (8.0 * li2 * (li + 3.0 * oi)).sum(axis=1),
+        (48.0 * li2 * li * (li + 4.0 * oi)).sum(axis=1),
+    )
 
 
 def _k12(s, lam, omega):
@@ -176,8 +183,7 @@ def _log_lr(lam, omega, x):
     out = np.empty_like(x)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         first = 1.0 / u - 1.0 / w
-        second = ((l4 / 8.0 - 5.0 * l3 * l3 / 24.0) / u - l3 / (2.0 * u * u) - 1.0 / u**3
-                  + 1.0 / w**3)
+        second = (l4 / 8.0 - 5.0 * l3 * l3 / 24.0) / u - l3 / (2.0 * u * u) - 1.0 / u**3 + 1.0 / w**3
         bracket = first + np.where(np.abs(w) >= 1.0, second, 0.0)
         log_pdf = -0.5 * w * w - _HALF_LOG_2PI
         # far upper tail: log phi(w) + log(Mills(w) + bracket)

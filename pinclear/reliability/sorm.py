@@ -56,8 +56,7 @@ from .form import (
 )
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
-__all__ = ["FORMULAS", "breitung", "combine_all", "hohenbichler", "sorm", "tvedt",
-           "with_curvatures"]
+__all__ = ["FORMULAS", "breitung", "combine_all", "hohenbichler", "sorm", "tvedt", "with_curvatures"]
 
 #: The asymptotic formulas, in order of preference for ``formula="all"``.
 FORMULAS = ("tvedt", "hohenbichler", "breitung")
@@ -84,7 +83,7 @@ def breitung(beta: float, kappa) -> float | None:
         fac = 1.0 + b * k
         if np.any(fac <= 0.0):
             return None
-        return float(norm.sf(b) * np.prod(fac ** -0.5))
+        return float(norm.sf(b) * np.prod(fac**-0.5))
 
     return _flip(float(beta), kappa, f)
 
@@ -97,7 +96,7 @@ def hohenbichler(beta: float, kappa) -> float | None:
         fac = 1.0 + psi * k
         if np.any(fac <= 0.0):
             return None
-        return float(norm.sf(b) * np.prod(fac ** -0.5))
+        return float(norm.sf(b) * np.prod(fac**-0.5))
 
     return _flip(float(beta), kappa, f)
 
@@ -115,8 +114,8 @@ def tvedt(beta: float, kappa) -> float | None:
         f2 = 1.0 + (b + 1.0) * k
         if np.any(f1 <= 0.0) or np.any(f2 <= 0.0):
             return None
-        p1 = float(np.prod(f1 ** -0.5))
-        p2 = float(np.prod(f2 ** -0.5))
+        p1 = float(np.prod(f1**-0.5))
+        p2 = float(np.prod(f2**-0.5))
         p3 = complex(np.prod(1.0 / np.sqrt(1.0 + (b + 1j) * k.astype(complex)))).real
         phi = float(norm.pdf(b))
         term = phi * (b * _mills(b) - 1.0)  # b Phi(-b) - phi(b), without cancellation
@@ -137,8 +136,9 @@ def with_curvatures(ls: CountingLimitState, points) -> tuple[DesignPoint, ...]:
     for p in points:
         if p.curvatures is None:
             kappa, _ = principal_curvatures(ls, p.u)
-            p = DesignPoint(u=p.u, beta=p.beta, importance=p.importance, curvatures=kappa,
-                            converged=p.converged)
+            p = DesignPoint(
+                u=p.u, beta=p.beta, importance=p.importance, curvatures=kappa, converged=p.converged
+            )
         out.append(p)
     return tuple(out)
 
@@ -158,9 +158,11 @@ def _per_point(points) -> list[dict]:
     """Per design point: ``beta``, FORM's value, ``min(1 + beta kappa)`` and each formula."""
     rows = []
     for p in points:
-        row = {"beta": p.beta, "form": float(norm.sf(p.beta)),
-               "min_1_plus_beta_kappa": float(np.min(1.0 + p.beta * p.curvatures))
-               if p.curvatures.size else 1.0}
+        row = {
+            "beta": p.beta,
+            "form": float(norm.sf(p.beta)),
+            "min_1_plus_beta_kappa": float(np.min(1.0 + p.beta * p.curvatures)) if p.curvatures.size else 1.0,
+        }
         for name, fn in _FUNCS.items():
             row[name] = fn(p.beta, p.curvatures)
         rows.append(row)
@@ -183,31 +185,41 @@ def combine_all(points, name: str) -> float | None:
     return _series(vals, alphas(points))
 
 
-def _chosen_value(per_point: list[dict], p_by: dict, chosen: str, normals: np.ndarray
-                  ) -> tuple[float, bool, list[str]]:
+def _chosen_value(
+    per_point: list[dict], p_by: dict, chosen: str, normals: np.ndarray
+) -> tuple[float, bool, list[str]]:
     """``(p, fallback, warnings)``: formula ``chosen``, FORM where it is undefined."""
     if p_by[chosen] is not None:
         return float(p_by[chosen]), False, []
     # FORM stands in at the points where the formula is undefined: said, not hidden
     vals = [r[chosen] if r[chosen] is not None else r["form"] for r in per_point]
     bad = [i for i, r in enumerate(per_point) if r[chosen] is None]
-    return float(_series(vals, normals)), True, [
-        f"the {chosen} formula is undefined at design point(s) {bad} (1 + c kappa <= 0: "
-        "the failure surface curves around the origin faster than the formula allows); "
-        "FORM's Phi(-beta) was used there instead, so p_f is a first-order value at those "
-        "points: do not trust it"]
+    return (
+        float(_series(vals, normals)),
+        True,
+        [
+            f"the {chosen} formula is undefined at design point(s) {bad} (1 + c kappa <= 0: "
+            "the failure surface curves around the origin faster than the formula allows); "
+            "FORM's Phi(-beta) was used there instead, so p_f is a first-order value at those "
+            "points: do not trust it"
+        ],
+    )
 
 
 def _formula_checks(p_by: dict, chosen: str) -> tuple[list[str], bool]:
     """Warnings on the other undefined formulas, and whether the defined ones agree."""
-    warnings = [f"the {name} formula is undefined at some design point"
-                for name in FORMULAS if p_by[name] is None and name != chosen]
+    warnings = [
+        f"the {name} formula is undefined at some design point"
+        for name in FORMULAS
+        if p_by[name] is None and name != chosen
+    ]
     defined = [v for v in p_by.values() if v is not None]
     if len(defined) >= 2 and ratio_off(max(defined), min(defined)) > TRUST_RATIO:
         warnings.append(
             "the second-order formulas disagree ("
             + ", ".join(f"{n} {p_by[n]:.3g}" for n in FORMULAS if p_by[n] is not None)
-            + "): the curvature is too strong for an asymptotic formula; use 'exact' or 'is'")
+            + "): the curvature is too strong for an asymptotic formula; use 'exact' or 'is'"
+        )
         return warnings, False
     return warnings, True
 
@@ -218,9 +230,11 @@ def _left_out_check(points, variant: str, chosen: str, p: float) -> tuple[list[s
         return [], True
     p_all = combine_all(points, chosen)
     if p_all is not None and ratio_off(p_all, p) > TRUST_RATIO:
-        return [f"SORM found {len(points)} design points; the single-point value keeps only "
-                f"the nearest and the series system of all of them is {p_all / p:.3g} times "
-                "larger: use variant='multi' or a sampling method"], False
+        return [
+            f"SORM found {len(points)} design points; the single-point value keeps only "
+            f"the nearest and the series system of all of them is {p_all / p:.3g} times "
+            "larger: use variant='multi' or a sampling method"
+        ], False
     return [], True
 
 
@@ -245,17 +259,23 @@ def _second_order(points, variant: str, formula: str) -> _SecondOrder:
     per_point = _per_point(used)
     p_by = {name: _combine(per_point, name, normals) for name in FORMULAS}
     undefined = tuple(name for name in FORMULAS if p_by[name] is None)
-    chosen = (next((n for n in FORMULAS if p_by[n] is not None), "tvedt")
-              if formula == "all" else formula)
+    chosen = next((n for n in FORMULAS if p_by[n] is not None), "tvedt") if formula == "all" else formula
     p, fallback, warnings = _chosen_value(per_point, p_by, chosen, normals)
     more, formulas_ok = _formula_checks(p_by, chosen)
     warnings += more
     converged = all(pt.converged for pt in points)
     if not converged:
         warnings.append("a design-point search did not converge")
-    return _SecondOrder(p=p, chosen=chosen, p_by=p_by, per_point=per_point, undefined=undefined,
-                        fallback=fallback, warnings=tuple(warnings),
-                        trusted=not fallback and formulas_ok and converged)
+    return _SecondOrder(
+        p=p,
+        chosen=chosen,
+        p_by=p_by,
+        per_point=per_point,
+        undefined=undefined,
+        fallback=fallback,
+        warnings=tuple(warnings),
+        trusted=not fallback and formulas_ok and converged,
+    )
 
 
 def _diagnostics(points, so: _SecondOrder, variant: str, probe) -> Diagnostics:
@@ -268,10 +288,13 @@ def _diagnostics(points, so: _SecondOrder, variant: str, probe) -> Diagnostics:
         undefined=so.undefined,
         trusted=so.trusted and all_ok and probe_ok,
         warnings=so.warnings + tuple(more + msgs),
-        details={"betas": [pt.beta for pt in points], "formula": so.chosen,
-                 "fallback": so.fallback,
-                 "min_1_plus_beta_kappa": [r["min_1_plus_beta_kappa"] for r in so.per_point],
-                 **det},
+        details={
+            "betas": [pt.beta for pt in points],
+            "formula": so.chosen,
+            "fallback": so.fallback,
+            "min_1_plus_beta_kappa": [r["min_1_plus_beta_kappa"] for r in so.per_point],
+            **det,
+        },
     )
 
 
@@ -319,22 +342,43 @@ def sorm(
     start = time.perf_counter()
     ls = wrap(limit_state, hessian=True)
     gen, seed_used = resolve_seed(seed, rng)
-    points, probe = search_with_probe(ls, design_points, multi=variant != "single",
-                                      n_starts=n_starts, gen=gen, tol=tol, max_iter=max_iter,
-                                      check=check)
+    points, probe = search_with_probe(
+        ls,
+        design_points,
+        multi=variant != "single",
+        n_starts=n_starts,
+        gen=gen,
+        tol=tol,
+        max_iter=max_iter,
+        check=check,
+    )
     points = with_curvatures(ls, points)
     so = _second_order(points, variant, formula)
     p_multi_form, _ = union_of_points(points)
     diag = _diagnostics(points, so, variant, probe)
     p = so.p
     return ReliabilityResult(
-        method="sorm", p_f=p, std_error=None, ci95=None, n_samples=0,
-        n_evaluations=ls.total, seconds=time.perf_counter() - start, seed=seed_used,
-        e_max=ls.e_max, component=ls.component,
-        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None, design_points=points,
+        method="sorm",
+        p_f=p,
+        std_error=None,
+        ci95=None,
+        n_samples=0,
+        n_evaluations=ls.total,
+        seconds=time.perf_counter() - start,
+        seed=seed_used,
+        e_max=ls.e_max,
+        component=ls.component,
+        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
+        design_points=points,
         diagnostics=diag,
-        extras={"formula": so.chosen, "variant": variant, "p_by_formula": so.p_by,
-                "per_point": so.per_point, "p_form_single": float(norm.sf(points[0].beta)),
-                "p_form_multi": p_multi_form, "evaluations": ls.counts(),
-                "derivatives": "exact"},
+        extras={
+            "formula": so.chosen,
+            "variant": variant,
+            "p_by_formula": so.p_by,
+            "per_point": so.per_point,
+            "p_form_single": float(norm.sf(points[0].beta)),
+            "p_form_multi": p_multi_form,
+            "evaluations": ls.counts(),
+            "derivatives": "exact",
+        },
     )

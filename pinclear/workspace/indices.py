@@ -72,9 +72,7 @@ def _normalised_weights(weights, n: int) -> np.ndarray:
         raise BadRegionError("weights must be finite and >= 0")
     total = w.sum()
     if not total > 0.0:
-        raise BadRegionError(
-            f"the weights sum to {total!r}: a volume average needs a positive total weight"
-        )
+        raise BadRegionError(f"the weights sum to {total!r}: a volume average needs a positive total weight")
     return w / total
 
 
@@ -178,13 +176,11 @@ class GriResult:
             "seconds": self.seconds,
             "region": self.label,
             "warnings": list(self.warnings),
-            "details": {k: (v.item() if isinstance(v, np.generic) else v)
-                        for k, v in self.details.items()},
+            "details": {k: (v.item() if isinstance(v, np.generic) else v) for k, v in self.details.items()},
         }
         if arrays:
             out["p_f"] = self.p_f.tolist()
-            out["p_f_std_error"] = [None if not math.isfinite(v) else v
-                                    for v in self.p_f_std_error.tolist()]
+            out["p_f_std_error"] = [None if not math.isfinite(v) else v for v in self.p_f_std_error.tolist()]
             out["weights"] = self.weights.tolist()
             if self.points is not None:
                 out["points"] = self.points.tolist()
@@ -222,8 +218,9 @@ def _batched_estimates(states, w, *, n_samples, seed, dtype, progress) -> _PoseE
     """All poses at once on common random numbers (:mod:`pinclear.reliability.batch`)."""
     from ..reliability.batch import batch_failure_counts
 
-    counts = batch_failure_counts(states, n_samples=n_samples or 100_000, seed=seed,
-                                  dtype=dtype, progress=progress)
+    counts = batch_failure_counts(
+        states, n_samples=n_samples or 100_000, seed=seed, dtype=dtype, progress=progress
+    )
     value, sampling = counts.weighted_mean(w)
     warnings = []
     if np.any(counts.failures == 0):
@@ -233,15 +230,24 @@ def _batched_estimates(states, w, *, n_samples, seed, dtype, progress) -> _PoseE
             f"~{3.0 / counts.n_samples:.1e} there); use method 'exact' for small p_f"
         )
     return _PoseEstimates(
-        p_f=counts.p_f, std_error=counts.std_error, value=value, sampling=sampling,
-        kind="batch-means" if sampling is not None else "none", n_samples=counts.n_samples,
-        seed=counts.seed, warnings=tuple(warnings),
-        details={"kernel": counts.kernel, "dtype": counts.dtype, "batch_seconds": counts.seconds,
-                 "n_batches": int(counts.batch_sizes.size)})
+        p_f=counts.p_f,
+        std_error=counts.std_error,
+        value=value,
+        sampling=sampling,
+        kind="batch-means" if sampling is not None else "none",
+        n_samples=counts.n_samples,
+        seed=counts.seed,
+        warnings=tuple(warnings),
+        details={
+            "kernel": counts.kernel,
+            "dtype": counts.dtype,
+            "batch_seconds": counts.seconds,
+            "n_batches": int(counts.batch_sizes.size),
+        },
+    )
 
 
-def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, options
-                            ) -> _PoseEstimates:
+def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, options) -> _PoseEstimates:
     """One reliability estimate per pose, all with the same seed."""
     opts = dict(options)
     if n_samples is not None:
@@ -260,11 +266,21 @@ def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, opt
     else:
         sampling, kind = None, "none"
     untrusted = sum(1 for r in results if not r.diagnostics.trusted)
-    warnings = ((f"{untrusted} of {len(states)} p_f estimates are flagged untrusted by method "
-                 f"{method!r}",) if untrusted else ())
-    return _PoseEstimates(p_f=p, std_error=se, value=float(w @ p), sampling=sampling, kind=kind,
-                          n_samples=int(max(r.n_samples for r in results)),
-                          seed=results[0].seed, warnings=warnings)
+    warnings = (
+        (f"{untrusted} of {len(states)} p_f estimates are flagged untrusted by method {method!r}",)
+        if untrusted
+        else ()
+    )
+    return _PoseEstimates(
+        p_f=p,
+        std_error=se,
+        value=float(w @ p),
+        sampling=sampling,
+        kind=kind,
+        n_samples=int(max(r.n_samples for r in results)),
+        seed=results[0].seed,
+        warnings=warnings,
+    )
 
 
 def gri(
@@ -315,16 +331,15 @@ def gri(
     get_method(method)  # validates the name early
     if batched is None:
         # the batched kernel needs the linear structure; other limit states go pose by pose
-        batched = method == "mc" and not options and all(
-            isinstance(ls, ClearanceLimitState) for ls in states)
+        batched = method == "mc" and not options and all(isinstance(ls, ClearanceLimitState) for ls in states)
     if batched and method != "mc":
         raise InvalidParameterError(f"batched evaluation exists for method 'mc' only, not {method!r}")
     if batched:
-        est = _batched_estimates(states, w, n_samples=n_samples, seed=seed, dtype=dtype,
-                                 progress=progress)
+        est = _batched_estimates(states, w, n_samples=n_samples, seed=seed, dtype=dtype, progress=progress)
     else:
-        est = _pose_by_pose_estimates(states, w, method=method, n_samples=n_samples, seed=seed,
-                                      progress=progress, options=options)
+        est = _pose_by_pose_estimates(
+            states, w, method=method, n_samples=n_samples, seed=seed, progress=progress, options=options
+        )
     quad = None
     if weights_low is not None:
         wl = np.asarray(weights_low, dtype=float).ravel()
@@ -333,13 +348,24 @@ def gri(
     parts = [x for x in (est.sampling, quad) if x is not None]
     first = states[0]
     return GriResult(
-        gri=est.value, std_error=math.sqrt(sum(x * x for x in parts)) if parts else None,
-        sampling_std_error=est.sampling, sampling_error_kind=est.kind,
-        quadrature_error=quad, method=method, n_points=len(states), n_samples=est.n_samples,
-        seed=est.seed, e_max=float(first.e_max), component=str(first.component),
-        p_f=np.asarray(est.p_f, dtype=float), p_f_std_error=np.asarray(est.std_error, dtype=float),
-        weights=np.asarray(weights, dtype=float).ravel(), volume=volume,
-        seconds=time.perf_counter() - start, label=label, warnings=est.warnings,
+        gri=est.value,
+        std_error=math.sqrt(sum(x * x for x in parts)) if parts else None,
+        sampling_std_error=est.sampling,
+        sampling_error_kind=est.kind,
+        quadrature_error=quad,
+        method=method,
+        n_points=len(states),
+        n_samples=est.n_samples,
+        seed=est.seed,
+        e_max=float(first.e_max),
+        component=str(first.component),
+        p_f=np.asarray(est.p_f, dtype=float),
+        p_f_std_error=np.asarray(est.std_error, dtype=float),
+        weights=np.asarray(weights, dtype=float).ravel(),
+        volume=volume,
+        seconds=time.perf_counter() - start,
+        label=label,
+        warnings=est.warnings,
         details=dict(est.details),
     )
 
@@ -383,7 +409,8 @@ def workspace_gri(
     """
     if on_unreachable not in ("error", "skip"):
         raise InvalidParameterError(
-            f"on_unreachable={on_unreachable!r} is not valid; valid: ['error', 'skip']")
+            f"on_unreachable={on_unreachable!r} is not valid; valid: ['error', 'skip']"
+        )
     start = time.perf_counter()
     t0 = time.perf_counter()
     quad, unreachable = _solved_quadrature(mechanism, region, on_unreachable, q_seed)
@@ -397,26 +424,47 @@ def workspace_gri(
     if with_gci:
         dex = np.array([local_dexterity(mechanism.positioning_jacobian(q)) for q in qs])
         gci_value = gci(dex, quad.weights)
-    result = gri(states, quad.weights, weights_low=quad.weights_low, method=method,
-                 n_samples=n_samples, seed=seed, dtype=dtype, progress=progress,
-                 volume=quad.volume, label=quad.label, **options)
+    result = gri(
+        states,
+        quad.weights,
+        weights_low=quad.weights_low,
+        method=method,
+        n_samples=n_samples,
+        seed=seed,
+        dtype=dtype,
+        progress=progress,
+        volume=quad.volume,
+        label=quad.label,
+        **options,
+    )
     points = quad.points
     if points is None:
         points = np.array([mechanism.position(q) for q in qs])
     n_unreach = 0 if unreachable is None else len(unreachable)
     warnings = list(result.warnings)
     if n_unreach:
-        warnings.insert(0, f"{n_unreach} region points had no IK solution and were left out; "
-                           "the average is over the reachable part only")
+        warnings.insert(
+            0,
+            f"{n_unreach} region points had no IK solution and were left out; "
+            "the average is over the reachable part only",
+        )
     n_singular = sum(mechanism.near_singular(q) for q in qs)
     if n_singular:
-        warnings.append(f"{n_singular} points are near a type II singularity "
-                        "(errors amplified without bound there)")
-    return replace(result, gci=gci_value, dexterity=dex, points=points, configurations=qs,
-                   n_unreachable=n_unreach,
-                   unreachable_points=unreachable if n_unreach else None,
-                   seconds=time.perf_counter() - start, warnings=tuple(warnings),
-                   details={**result.details, **timings})
+        warnings.append(
+            f"{n_singular} points are near a type II singularity (errors amplified without bound there)"
+        )
+    return replace(
+        result,
+        gci=gci_value,
+        dexterity=dex,
+        points=points,
+        configurations=qs,
+        n_unreachable=n_unreach,
+        unreachable_points=unreachable if n_unreach else None,
+        seconds=time.perf_counter() - start,
+        warnings=tuple(warnings),
+        details={**result.details, **timings},
+    )
 
 
 def _solved_quadrature(mechanism, region, on_unreachable: str, q_seed):
@@ -435,7 +483,8 @@ def _solved_quadrature(mechanism, region, on_unreachable: str, q_seed):
         frame = getattr(mechanism, "frame", None)
         if model is None or frame is None:
             raise BadRegionError(
-                "a joint-space region needs a mechanism with .model and .frame (a serial arm)")
+                "a joint-space region needs a mechanism with .model and .frame (a serial arm)"
+            )
         quad = region.quadrature(model=model, data=model.createData(), frame=frame)
     else:
         quad = region.quadrature()
@@ -447,12 +496,17 @@ def _solved_quadrature(mechanism, region, on_unreachable: str, q_seed):
     if on_unreachable == "error":
         raise BadRegionError(
             ik.failure_message() + "; shrink the region, or pass on_unreachable='skip' "
-            "(CLI: --skip-unreachable) to average over the reachable points")
+            "(CLI: --skip-unreachable) to average over the reachable points"
+        )
     if not np.any(ik.success):
         raise BadRegionError(ik.failure_message() + "; no point of the region is reachable")
     ok = ik.success
-    kept = Quadrature(weights=quad.weights[ok], points=quad.points[ok],
-                      configurations=ik.configurations[ok],
-                      weights_low=None if quad.weights_low is None else quad.weights_low[ok],
-                      volume=None, label=quad.label)
+    kept = Quadrature(
+        weights=quad.weights[ok],
+        points=quad.points[ok],
+        configurations=ik.configurations[ok],
+        weights_low=None if quad.weights_low is None else quad.weights_low[ok],
+        volume=None,
+        label=quad.label,
+    )
     return kept, quad.points[~ok]

@@ -137,8 +137,7 @@ def _counts(n, k: int, what: str) -> tuple[int, ...]:
     if isinstance(n, (int, np.integer)) and not isinstance(n, bool):
         n = (int(n),) * k
     n = tuple(n)
-    if len(n) != k or any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1
-                          for v in n):
+    if len(n) != k or any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1 for v in n):
         raise BadRegionError(f"{what} n={n!r} must be {k} positive integers (points per axis)")
     return tuple(int(v) for v in n)
 
@@ -197,11 +196,15 @@ class Box(Region):
 
     def quadrature(self, **kwargs) -> Quadrature:
         """Tensor-product rule over the box."""
-        rules = [rule_1d(self.rule, k, a, b) for k, a, b in zip(self.n, self.lower, self.upper,
-                                                               strict=True)]
+        rules = [rule_1d(self.rule, k, a, b) for k, a, b in zip(self.n, self.lower, self.upper, strict=True)]
         (x, y, z), w, wl = _tensor(rules)
-        return Quadrature(weights=w, points=np.column_stack([x, y, z]), weights_low=wl,
-                          volume=self.volume, label=f"box {self.lower}..{self.upper}")
+        return Quadrature(
+            weights=w,
+            points=np.column_stack([x, y, z]),
+            weights_low=wl,
+            volume=self.volume,
+            label=f"box {self.lower}..{self.upper}",
+        )
 
 
 @dataclass(frozen=True)
@@ -231,14 +234,21 @@ class Sphere(Region):
 
     def quadrature(self, **kwargs) -> Quadrature:
         """Gauss in ``r`` and ``cos(polar)``, periodic in azimuth; weight ``r^2``."""
-        rules = [rule_1d("gauss", self.n[0], 0.0, self.radius),
-                 rule_1d("gauss", self.n[1], -1.0, 1.0),
-                 rule_1d("periodic", self.n[2], 0.0, 2.0 * math.pi)]
+        rules = [
+            rule_1d("gauss", self.n[0], 0.0, self.radius),
+            rule_1d("gauss", self.n[1], -1.0, 1.0),
+            rule_1d("periodic", self.n[2], 0.0, 2.0 * math.pi),
+        ]
         (r, c, ph), w, wl = _tensor(rules)
         s = np.sqrt(np.clip(1.0 - c * c, 0.0, None))
         pts = np.column_stack([r * s * np.cos(ph), r * s * np.sin(ph), r * c]) + self.center
-        return Quadrature(weights=w * r**2, points=pts, weights_low=wl * r**2, volume=self.volume,
-                          label=f"sphere c={self.center} r={self.radius:g}")
+        return Quadrature(
+            weights=w * r**2,
+            points=pts,
+            weights_low=wl * r**2,
+            volume=self.volume,
+            label=f"sphere c={self.center} r={self.radius:g}",
+        )
 
 
 @dataclass(frozen=True)
@@ -298,17 +308,25 @@ class TorusPart(Region):
         periodic rule integrates the ``cos(a)`` term exactly, so the weights sum to
         Eq. 18 to rounding.
         """
-        rules = [rule_1d("gauss", self.n[0], 0.0, self.r_w),
-                 rule_1d("periodic", self.n[1], 0.0, 2.0 * math.pi),
-                 rule_1d("gauss", self.n[2], self.phi_start, self.phi_start + self.theta_w)]
+        rules = [
+            rule_1d("gauss", self.n[0], 0.0, self.r_w),
+            rule_1d("periodic", self.n[1], 0.0, 2.0 * math.pi),
+            rule_1d("gauss", self.n[2], self.phi_start, self.phi_start + self.theta_w),
+        ]
         (s, a, ph), w, wl = _tensor(rules)
         radius = self.c_w + s * np.cos(a)
         pts = np.column_stack([radius * np.cos(ph), radius * np.sin(ph), s * np.sin(a)])
         jac = s * radius
-        return Quadrature(weights=w * jac, points=pts + self.center, weights_low=wl * jac,
-                          volume=self.volume,
-                          label=(f"torus part c_w={self.c_w:.4g} r_w={self.r_w:.4g} "
-                                 f"theta_w={math.degrees(self.theta_w):.4g} deg"))
+        return Quadrature(
+            weights=w * jac,
+            points=pts + self.center,
+            weights_low=wl * jac,
+            volume=self.volume,
+            label=(
+                f"torus part c_w={self.c_w:.4g} r_w={self.r_w:.4g} "
+                f"theta_w={math.degrees(self.theta_w):.4g} deg"
+            ),
+        )
 
 
 @dataclass(frozen=True)
@@ -359,9 +377,7 @@ class Trajectory(Region):
     def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
-            raise BadRegionError(
-                f"Trajectory points have shape {pts.shape}; expected (P >= 2, 3) [m]"
-            )
+            raise BadRegionError(f"Trajectory points have shape {pts.shape}; expected (P >= 2, 3) [m]")
         if not np.all(np.isfinite(pts)):
             raise BadRegionError("Trajectory points must be finite")
         object.__setattr__(self, "points", pts)
@@ -384,8 +400,13 @@ class Trajectory(Region):
         low = np.zeros_like(w)
         low[keep[:-1]] += seg2 / 2.0
         low[keep[1:]] += seg2 / 2.0
-        return Quadrature(weights=w, points=self.points, weights_low=low, volume=self.volume,
-                          label=f"trajectory of {len(w)} points")
+        return Quadrature(
+            weights=w,
+            points=self.points,
+            weights_low=low,
+            volume=self.volume,
+            label=f"trajectory of {len(w)} points",
+        )
 
 
 @dataclass(frozen=True)
@@ -428,8 +449,7 @@ class JointBox(Region):
             )
         names = list(model.names)[1:]
         for k in range(model.nq):
-            if not (np.isfinite(lo[k]) and np.isfinite(hi[k]) and abs(lo[k]) < 1e6
-                    and abs(hi[k]) < 1e6):
+            if not (np.isfinite(lo[k]) and np.isfinite(hi[k]) and abs(lo[k]) < 1e6 and abs(hi[k]) < 1e6):
                 raise BadRegionError(
                     f"joint {names[k] if k < len(names) else k!r} has no finite limits "
                     f"({lo[k]!r}, {hi[k]!r}); give JointBox lower/upper explicitly"
@@ -468,8 +488,11 @@ class JointBox(Region):
         grids, w, wl = _tensor(rules)
         qs = np.column_stack(grids)
         factor, points = joint_space_weights(model, data, frame, qs)
-        return Quadrature(weights=w * factor, points=points, configurations=qs,
-                          weights_low=wl * factor, volume=None,
-                          label=f"joint box {counts} ({self.rule})")
-
-
+        return Quadrature(
+            weights=w * factor,
+            points=points,
+            configurations=qs,
+            weights_low=wl * factor,
+            volume=None,
+            label=f"joint box {counts} ({self.rule})",
+        )

@@ -22,8 +22,9 @@ def volume_factor(jacobian: np.ndarray) -> float:
     return float(np.prod(s))
 
 
-def joint_space_weights(model: pin.Model, data: pin.Data | None, frame, qs: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray]:
+def joint_space_weights(
+    model: pin.Model, data: pin.Data | None, frame, qs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Volume factors ``(P,)`` and frame positions ``(P, 3)`` at configurations ``qs``.
 
     Multiply the joint-space quadrature weights by the factors to average over

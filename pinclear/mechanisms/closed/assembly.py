@@ -21,8 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import BadConfigurationError, ClosedChainError
-from .linalg import clamped_pinv, numerical_rank
 from .chain import ClosedChain
+from .linalg import clamped_pinv, numerical_rank
 
 __all__ = [
     "Assembly",
@@ -203,7 +203,7 @@ def _gap(mech, data, q) -> str:
     r = closure_residual(mech, data, q)
     parts, k = [], 0
     for c in mech.closures:
-        rk = r[k:k + len(c.rows)]
+        rk = r[k : k + len(c.rows)]
         k += len(c.rows)
         txt = f"{np.linalg.norm(rk[:3]):.3g} m"
         if c.kind == "frame":
@@ -245,8 +245,7 @@ def inverse_kinematics(
         j = frame_jacobian(mech, d, mech.ee_id)[task]
         return p, j
 
-    q, norm, it = _newton(mech, data, q, np.arange(mech.model.nv), extra=extra, tol=tol,
-                          max_iter=max_iter)
+    q, norm, it = _newton(mech, data, q, np.arange(mech.model.nv), extra=extra, tol=tol, max_iter=max_iter)
     if norm >= tol:
         p = ee_position(mech, data, q)[task]
         raise ClosedChainError(

@@ -262,8 +262,15 @@ class ClosedChain:
             f1 = self.model.frames[self.model.getFrameId(c.frame1)]
             f2 = self.model.frames[self.model.getFrameId(c.frame2)]
             ctype = getattr(pin.ContactType, CLOSURE_KINDS[c.kind])
-            cm = pin.RigidConstraintModel(ctype, self.model, f1.parentJoint, f1.placement,
-                                          f2.parentJoint, f2.placement, pin.ReferenceFrame.LOCAL)
+            cm = pin.RigidConstraintModel(
+                ctype,
+                self.model,
+                f1.parentJoint,
+                f1.placement,
+                f2.parentJoint,
+                f2.placement,
+                pin.ReferenceFrame.LOCAL,
+            )
             cm.name = c.name
             out.append(cm)
         return out
@@ -298,8 +305,7 @@ def _need(doc: Mapping, key: str, kind, source: str):
     return value
 
 
-def parse_sidecar(text: str, model: pin.Model, *, source: str = "<string>",
-                  name: str | None = None) -> dict:
+def parse_sidecar(text: str, model: pin.Model, *, source: str = "<string>", name: str | None = None) -> dict:
     """Keyword arguments of :class:`ClosedChain` (all but ``model``) from sidecar TOML text.
 
     Raises:
@@ -332,8 +338,9 @@ def parse_sidecar(text: str, model: pin.Model, *, source: str = "<string>",
         for key in ("frame1", "frame2"):
             if not isinstance(tab.get(key), str):
                 raise ClosedChainError(f'[[closure]] #{k + 1} of {source} needs a frame name "{key}"')
-        closures.append(Closure(tab["frame1"], tab["frame2"], str(tab.get("kind", "frame")),
-                                str(tab.get("name", ""))))
+        closures.append(
+            Closure(tab["frame1"], tab["frame2"], str(tab.get("kind", "frame")), str(tab.get("name", "")))
+        )
     task_names = doc.get("task", list(TASK_AXES[: len(active)]))
     if not isinstance(task_names, list) or any(t not in TASK_AXES for t in task_names):
         raise ClosedChainError(f"task={task_names!r} in {source} must be a list among {list(TASK_AXES)}")
@@ -379,9 +386,16 @@ def sidecar_text(mech_or_kwargs, *, model: pin.Model | None = None) -> str:
     """
     if isinstance(mech_or_kwargs, ClosedChain):
         m = mech_or_kwargs
-        kw = dict(name=m.name, closures=m.closures, active=m.active, ee_frame=m.ee_frame,
-                  task=m.task, chain_ends=m.chain_ends, q_reference=m.q_reference,
-                  parameters=m.parameters)
+        kw = dict(
+            name=m.name,
+            closures=m.closures,
+            active=m.active,
+            ee_frame=m.ee_frame,
+            task=m.task,
+            chain_ends=m.chain_ends,
+            q_reference=m.q_reference,
+            parameters=m.parameters,
+        )
         model = m.model
     else:
         kw = mech_or_kwargs
@@ -395,8 +409,14 @@ def sidecar_text(mech_or_kwargs, *, model: pin.Model | None = None) -> str:
     if kw.get("chain_ends"):
         lines.append("chain_ends = [" + ", ".join(f'"{c}"' for c in kw["chain_ends"]) + "]")
     for c in kw["closures"]:
-        lines += ["", "[[closure]]", f'name = "{c.name}"', f'frame1 = "{c.frame1}"',
-                  f'frame2 = "{c.frame2}"', f'kind = "{c.kind}"']
+        lines += [
+            "",
+            "[[closure]]",
+            f'name = "{c.name}"',
+            f'frame1 = "{c.frame1}"',
+            f'frame2 = "{c.frame2}"',
+            f'kind = "{c.kind}"',
+        ]
     if model is not None and kw.get("q_reference") is not None:
         lines += ["", "[reference]  # initial guess of the loop closure (working and assembly mode)"]
         q = kw["q_reference"]
@@ -454,10 +474,12 @@ def from_pinocchio(
             kind = {pin.ContactType.CONTACT_3D: "point", pin.ContactType.CONTACT_6D: "frame"}.get(c.type)
             if kind is None:
                 raise ClosedChainError(
-                    f"constraint model #{k + 1} has type {c.type}; use CONTACT_3D or CONTACT_6D")
+                    f"constraint model #{k + 1} has type {c.type}; use CONTACT_3D or CONTACT_6D"
+                )
             names = []
-            for side, (jid, plc) in enumerate(((c.joint1_id, c.joint1_placement),
-                                               (c.joint2_id, c.joint2_placement)), start=1):
+            for side, (jid, plc) in enumerate(
+                ((c.joint1_id, c.joint1_placement), (c.joint2_id, c.joint2_placement)), start=1
+            ):
                 fname = f"closure{k + 1}_frame{side}"
                 parent_frame = new_model.getFrameId(new_model.names[jid]) if jid else 0
                 new_model.addFrame(pin.Frame(fname, jid, parent_frame, plc, pin.FrameType.OP_FRAME))
@@ -475,9 +497,16 @@ def from_pinocchio(
     if task is None:
         task = tuple(range(len(active)))
     task_idx = tuple(TASK_AXES.index(t) if isinstance(t, str) else int(t) for t in task)
-    return ClosedChain(name=name, model=model, closures=tuple(out), active=tuple(active),
-                       ee_frame=ee_frame, task=task_idx, chain_ends=tuple(chain_ends),
-                       q_reference=q_reference)
+    return ClosedChain(
+        name=name,
+        model=model,
+        closures=tuple(out),
+        active=tuple(active),
+        ee_frame=ee_frame,
+        task=task_idx,
+        chain_ends=tuple(chain_ends),
+        q_reference=q_reference,
+    )
 
 
 def load_closed_chain(name_or_path: str | Path) -> ClosedChain:

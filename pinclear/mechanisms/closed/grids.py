@@ -18,12 +18,12 @@ import numpy as np
 from ...errors import BadRegionError, ClosedChainError
 from .assembly import (
     _fk,
+    closed_positioning_jacobian,
     closure_jacobian,
     closure_weights,
     ee_position,
     frame_jacobian,
     inverse_kinematics,
-    closed_positioning_jacobian,
 )
 from .chain import ClosedChain
 from .singularity import DEFAULT_SINGULAR_TOL, _ranks, singularity_info
@@ -160,12 +160,12 @@ def solve_task_grid(
 
     labels, _ = ndimage.label(good)
     usable = (labels == labels[start]) & good if good[start] else np.zeros(shape, dtype=bool)
-    return GridSolution(points=pts, q=qs, solved=solved, usable=usable, type1=t1, type2=t2,
-                        dexterity=dex)
+    return GridSolution(points=pts, q=qs, solved=solved, usable=usable, type1=t1, type2=t2, dexterity=dex)
 
 
-def max_inscribed_circle(usable: np.ndarray, xs: np.ndarray, ys: np.ndarray, *,
-                         centre_x: float | None = None) -> tuple[float, float, float]:
+def max_inscribed_circle(
+    usable: np.ndarray, xs: np.ndarray, ys: np.ndarray, *, centre_x: float | None = None
+) -> tuple[float, float, float]:
     """Largest circle inside a 2-D usable mask (indexed ``[ix, iy]``).
 
     Args:

@@ -75,8 +75,9 @@ class ClosedChainMechanism:
         object.__setattr__(self, "e_max", check_e_max(self.e_max))
         check_component(self.component)
         if self.rule not in PROPAGATION_RULES:
-            raise InvalidParameterError(f'rule="{self.rule}" is not a propagation rule; '
-                                        f"valid: {list(PROPAGATION_RULES)}")
+            raise InvalidParameterError(
+                f'rule="{self.rule}" is not a propagation rule; valid: {list(PROPAGATION_RULES)}'
+            )
         if not self.name:
             object.__setattr__(self, "name", self.mechanism.name)
         object.__setattr__(self, "data", self.mechanism.data())
@@ -108,7 +109,7 @@ class ClosedChainMechanism:
         if vals.size == mech.model.nq:
             return assemble(mech, vals[mech.active_q], data=self.data, q0=vals)
         raise BadConfigurationError(
-            f"--q for closed chain \"{mech.name}\" takes the {len(mech.active)} active joint "
+            f'--q for closed chain "{mech.name}" takes the {len(mech.active)} active joint '
             f"values {list(mech.active)} [rad or m] (or a full configuration of "
             f"{mech.model.nq}); got {vals.size} values"
         )
@@ -130,7 +131,8 @@ class ClosedChainMechanism:
         if sing.near_type2:
             warn.append(
                 f"near a type II singularity (sigma ratio {sing.type2:.2e} < {self.singular_tol:g}): "
-                "errors are amplified without bound, p_f approaches 1")
+                "errors are amplified without bound, p_f approaches 1"
+            )
         if sing.near_type1:
             warn.append(f"near a type I singularity (sigma ratio {sing.type1:.2e}): workspace boundary")
         if self.rule == "paper":
@@ -151,8 +153,11 @@ class ClosedChainMechanism:
 
     def near_singular(self, q) -> bool:
         """Whether ``q`` is near a type II singularity (errors amplified without bound)."""
-        return bool(singularity_info(self.mechanism, self.data, np.asarray(q, float),
-                                     tol=self.singular_tol).near_type2)
+        return bool(
+            singularity_info(
+                self.mechanism, self.data, np.asarray(q, float), tol=self.singular_tol
+            ).near_type2
+        )
 
     @property
     def frame(self) -> str:
@@ -163,9 +168,16 @@ class ClosedChainMechanism:
         """Limit state at an assembled configuration ``q`` (see :meth:`near_singular`)."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            return closed_limit_state(self.mechanism, self.data, np.asarray(q, float),
-                                      self.clearance, e_max=self.e_max, component=self.component,
-                                      rule=self.rule, singular_tol=self.singular_tol)
+            return closed_limit_state(
+                self.mechanism,
+                self.data,
+                np.asarray(q, float),
+                self.clearance,
+                e_max=self.e_max,
+                component=self.component,
+                rule=self.rule,
+                singular_tol=self.singular_tol,
+            )
 
     def positioning_jacobian(self, q) -> np.ndarray:
         """``(n_task, n_active)`` closed-chain positioning Jacobian at ``q``."""
@@ -195,7 +207,8 @@ class ClosedChainMechanism:
                 f'mechanism "{self.name}" has a {len(task)}-D task '
                 f"({''.join('xyz'[k] for k in task)}); region points must share one {names} "
                 f"value (e.g. a box with a single {names} layer: --n kx,ky,1), got a spread of "
-                f"{np.ptp(pts[:, other], axis=0).max():.3g} m")
+                f"{np.ptp(pts[:, other], axis=0).max():.3g} m"
+            )
         mech = self.mechanism
         reference = np.array(mech.q_reference if q_seed is None else q_seed, dtype=float)
         qs = np.tile(reference, (len(pts), 1))
@@ -217,6 +230,5 @@ class ClosedChainMechanism:
                 solved.append(k)
                 break
             if not ok[k]:
-                residual[k] = float(np.linalg.norm(
-                    ee_position(mech, self.data, qs[k])[task] - p[task]))
+                residual[k] = float(np.linalg.norm(ee_position(mech, self.data, qs[k])[task] - p[task]))
         return IkResult(configurations=qs, success=ok, residual=residual, points=pts)

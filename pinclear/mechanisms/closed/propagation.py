@@ -53,15 +53,15 @@ from ..serial.propagation import (
 )
 from .assembly import (
     _fk,
+    closed_positioning_jacobian,
     closure_jacobian,
     closure_residual,
     closure_weights,
     frame_jacobian,
     generic_passive_rank,
-    closed_positioning_jacobian,
 )
-from .linalg import clamped_pinv
 from .chain import ClosedChain
+from .linalg import clamped_pinv
 from .singularity import DEFAULT_SINGULAR_TOL, SingularityInfo, singularity_info
 
 __all__ = [
@@ -79,8 +79,9 @@ __all__ = [
 PROPAGATION_RULES = ("closure", "paper")
 
 
-def closed_clearance_joints(mech: ClosedChain, clearance: ClearanceSpec | None = None
-                            ) -> tuple[ClearanceFrame, ...]:
+def closed_clearance_joints(
+    mech: ClosedChain, clearance: ClearanceSpec | None = None
+) -> tuple[ClearanceFrame, ...]:
     """Clearance joints of all chains in model order (revolute joints; prismatic ones
     only when the clearance spec names them)."""
     spec = clearance or ClearanceSpec()
@@ -102,8 +103,9 @@ def _resolved(mech: ClosedChain, joints, clearance: ClearanceSpec | None) -> Res
     return spec.resolve(names, active=[n in act for n in names], actuated_names=mech.active)
 
 
-def _screw_map(mech: ClosedChain, data: pin.Data, fid: int, joints, at: np.ndarray | None = None
-               ) -> np.ndarray:
+def _screw_map(
+    mech: ClosedChain, data: pin.Data, fid: int, joints, at: np.ndarray | None = None
+) -> np.ndarray:
     """``(6, 6n)`` Pinocchio-ordered map (rows and columns ``[lin; ang]``) from the screws
     of ``joints`` to the displacement of frame ``fid`` expressed at point ``at``
     (default: the frame origin) with base axes; zero blocks for joints not supporting it."""
@@ -198,18 +200,35 @@ def closure_error_model(
         gap = float(np.linalg.norm(closure_residual(mech, data)))
         if gap > 1e-7:
             raise ClosedChainError(
-                f"configuration does not close the loops of \"{mech.name}\" (residual {gap:.3g}); "
+                f'configuration does not close the loops of "{mech.name}" (residual {gap:.3g}); '
                 "assemble it first with pinclear.mechanisms.closed.assemble or inverse_kinematics"
             )
     wts = closure_weights(mech)[:, None]
     c = closure_jacobian(mech, data) * wts
-    k = np.vstack([
-        (_screw_map(mech, data, mech.model.getFrameId(cl.frame1), joints,
-                    at=data.oMf[mech.model.getFrameId(cl.frame1)].translation)
-         - _screw_map(mech, data, mech.model.getFrameId(cl.frame2), joints,
-                      at=data.oMf[mech.model.getFrameId(cl.frame1)].translation))[cl.rows]
-        for cl in mech.closures
-    ]) * wts
+    k = (
+        np.vstack(
+            [
+                (
+                    _screw_map(
+                        mech,
+                        data,
+                        mech.model.getFrameId(cl.frame1),
+                        joints,
+                        at=data.oMf[mech.model.getFrameId(cl.frame1)].translation,
+                    )
+                    - _screw_map(
+                        mech,
+                        data,
+                        mech.model.getFrameId(cl.frame2),
+                        joints,
+                        at=data.oMf[mech.model.getFrameId(cl.frame1)].translation,
+                    )
+                )[cl.rows]
+                for cl in mech.closures
+            ]
+        )
+        * wts
+    )
     pa, pp = mech.active_v, mech.passive_v
     g, _ = clamped_pinv(c[:, pp], generic_passive_rank(mech))
     g = -g
@@ -260,7 +279,8 @@ class PaperRuleLimitState:
         object.__setattr__(self, "e_max", check_e_max(self.e_max))
         if self.component not in COMPONENTS:
             raise InvalidParameterError(
-                f"component={self.component!r} is not valid; valid: {sorted(COMPONENTS)}")
+                f"component={self.component!r} is not valid; valid: {sorted(COMPONENTS)}"
+            )
 
     @property
     def dim(self) -> int:
@@ -325,9 +345,14 @@ def paper_rule_limit_state(
     for row, t in enumerate(mech.task):
         w[3 + t, row] = 1.0
     sing = singularity_info(mech, data, q, tol=singular_tol)
-    return PaperRuleLimitState(chain_maps=np.array(maps), actuator_matrix=w @ jac,
-                               clearances=res, e_max=e_max, component=component,
-                               near_singular=sing.near_type2)
+    return PaperRuleLimitState(
+        chain_maps=np.array(maps),
+        actuator_matrix=w @ jac,
+        clearances=res,
+        e_max=e_max,
+        component=component,
+        near_singular=sing.near_type2,
+    )
 
 
 def closed_limit_state(
@@ -348,10 +373,13 @@ def closed_limit_state(
     Near a type II singularity a ``RuntimeWarning`` is issued; the map stays finite.
     """
     if rule not in PROPAGATION_RULES:
-        raise InvalidParameterError(f'rule="{rule}" is not a propagation rule; valid: {list(PROPAGATION_RULES)}')
+        raise InvalidParameterError(
+            f'rule="{rule}" is not a propagation rule; valid: {list(PROPAGATION_RULES)}'
+        )
     if rule == "paper":
-        ls = paper_rule_limit_state(mech, data, q, clearance, e_max=e_max, component=component,
-                                    singular_tol=singular_tol)
+        ls = paper_rule_limit_state(
+            mech, data, q, clearance, e_max=e_max, component=component, singular_tol=singular_tol
+        )
         near = ls.near_singular
     else:
         cem = closure_error_model(mech, data, q, clearance, singular_tol=singular_tol)
@@ -360,7 +388,10 @@ def closed_limit_state(
     if near:
         warnings.warn(
             f'mechanism "{mech.name}" is near a type II singularity at this pose: clearance '
-            "errors are amplified without bound and p_f approaches 1", RuntimeWarning, stacklevel=2)
+            "errors are amplified without bound and p_f approaches 1",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return ls
 
 
@@ -435,6 +466,8 @@ def exact_closed_error(
     ee = frames[mech.ee_id]
     _fk(mech, data, q0, jacobians=False)
     corr = _correction(mech, data) @ r
-    dp = np.concatenate([ee.translation - nominal.translation,
-                         pin.log3(ee.rotation @ nominal.rotation.T)]) + corr
+    dp = (
+        np.concatenate([ee.translation - nominal.translation, pin.log3(ee.rotation @ nominal.rotation.T)])
+        + corr
+    )
     return to_paper_order(dp)

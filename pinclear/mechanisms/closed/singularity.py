@@ -29,8 +29,8 @@ from .assembly import (
     frame_jacobian,
     generic_passive_rank,
 )
-from .linalg import numerical_rank
 from .chain import ClosedChain
+from .linalg import numerical_rank
 
 __all__ = ["DEFAULT_SINGULAR_TOL", "SingularityInfo", "singularity_info"]
 
@@ -69,8 +69,13 @@ class SingularityInfo:
 
     def to_dict(self) -> dict:
         """JSON-friendly summary."""
-        return {"type1": self.type1, "type2": self.type2, "tol": self.tol,
-                "near_type1": self.near_type1, "near_type2": self.near_type2}
+        return {
+            "type1": self.type1,
+            "type2": self.type2,
+            "tol": self.tol,
+            "near_type1": self.near_type1,
+            "near_type2": self.near_type2,
+        }
 
 
 def _ratio(a: np.ndarray, rank: int) -> float:
@@ -97,8 +102,9 @@ def _ranks(mech: ClosedChain) -> tuple[int, int]:
     return out
 
 
-def singularity_info(mech: ClosedChain, data: pin.Data, q: np.ndarray, *,
-                     tol: float = DEFAULT_SINGULAR_TOL) -> SingularityInfo:
+def singularity_info(
+    mech: ClosedChain, data: pin.Data, q: np.ndarray, *, tol: float = DEFAULT_SINGULAR_TOL
+) -> SingularityInfo:
     """Type I / II measures at an assembled configuration ``q``."""
     r2, r1 = _ranks(mech)
     _fk(mech, data, q)

@@ -47,8 +47,14 @@ class SerialChain:
     clearances: ResolvedClearances
 
     @classmethod
-    def build(cls, model: pin.Model, frame: str | int, clearance: ClearanceSpec | None = None, *,
-              include_prismatic: Sequence[str] | None = None) -> SerialChain:
+    def build(
+        cls,
+        model: pin.Model,
+        frame: str | int,
+        clearance: ClearanceSpec | None = None,
+        *,
+        include_prismatic: Sequence[str] | None = None,
+    ) -> SerialChain:
         """The chain of ``model`` to ``frame`` under ``clearance`` (default: the paper's).
 
         Prismatic joints get a clearance only when the spec (or ``include_prismatic``)
@@ -73,8 +79,11 @@ class SerialChain:
     def error_model(self, model: pin.Model, data: pin.Data, q) -> LinearErrorModel:
         """The linear error model at configuration ``q`` (``data`` is overwritten)."""
         matrix = error_map(model, data, q, self.frame_id, joints=self.joints)
-        return LinearErrorModel(matrix=matrix, clearances=self.clearances,
-                                note=f"serial chain to frame {model.frames[self.frame_id].name!r}")
+        return LinearErrorModel(
+            matrix=matrix,
+            clearances=self.clearances,
+            note=f"serial chain to frame {model.frames[self.frame_id].name!r}",
+        )
 
 
 def serial_error_model(
@@ -169,8 +178,9 @@ class SerialMechanism:
 
     def limit_state_at(self, q) -> ClearanceLimitState:
         """The limit state at ``q`` (same as :func:`clearance_limit_state`)."""
-        return ClearanceLimitState(self.chain.error_model(self.model, self.data, q),
-                                   e_max=self.e_max, component=self.component)
+        return ClearanceLimitState(
+            self.chain.error_model(self.model, self.data, q), e_max=self.e_max, component=self.component
+        )
 
     def limit_states(self, qs: Sequence) -> list[ClearanceLimitState]:
         """Limit states at each configuration of ``qs``."""
@@ -187,5 +197,4 @@ class SerialMechanism:
 
     def configurations(self, points: np.ndarray, q_seed=None) -> IkResult:
         """Inverse kinematics of ``points`` (see :func:`~pinclear.mechanisms.serial.ik.solve_positions`)."""
-        return solve_positions(self.model, self.data, self.frame, points, q_seed=q_seed,
-                               options=self.ik)
+        return solve_positions(self.model, self.data, self.frame, points, q_seed=q_seed, options=self.ik)

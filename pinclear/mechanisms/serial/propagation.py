@@ -106,8 +106,7 @@ def _minimal_rotation(axis: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * kx + (1.0 - c) * kx @ kx
 
 
-_AXES = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]),
-         "Z": np.array([0.0, 0.0, 1.0])}
+_AXES = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]), "Z": np.array([0.0, 0.0, 1.0])}
 
 
 def _joint_axis(model: pin.Model, jid: int, jacobians: dict) -> tuple[str, np.ndarray]:
@@ -193,7 +192,10 @@ def clearance_joints(
             continue
         out.append(
             ClearanceFrame(
-                joint_id=jid, name=names[jid], kind=kind, axis=axis,
+                joint_id=jid,
+                name=names[jid],
+                kind=kind,
+                axis=axis,
                 align=pin.SE3(_minimal_rotation(axis), np.zeros(3)),
             )
         )

@@ -11,8 +11,8 @@ import numpy as np
 
 from ..._io import atomic_path, save_figure
 from ...clearance import ClearanceSpec
-from ...reliability.mc import monte_carlo, monte_carlo_batch
 from ...mechanisms.closed.propagation import closed_limit_state
+from ...reliability.mc import monte_carlo, monte_carlo_batch
 
 
 def pf_over(mech, qs, *, rule, samples, seed, method=None, clearance=None, e_max=1e-3):
@@ -78,7 +78,16 @@ def view_html(path: Path, mech, points, values, title: str) -> None:
     except ImportError:
         return
     try:
-        write_cloud_html(path, mech.model, points, values, robot_name=mech.name, log_scale=True,
-                         label="p_f", title_extra=title, q=mech.q_reference)
+        write_cloud_html(
+            path,
+            mech.model,
+            points,
+            values,
+            robot_name=mech.name,
+            log_scale=True,
+            label="p_f",
+            title_extra=title,
+            q=mech.q_reference,
+        )
     except Exception as exc:  # the viewer is optional; never fail the study for it
         print(f"(view.html not written: {exc})")

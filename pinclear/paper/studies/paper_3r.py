@@ -59,9 +59,13 @@ def _settings(args) -> dict:
 
 
 def _pf(mech, qs, s) -> np.ndarray:
-    res = gri_of_states(mech.limit_states(qs), np.ones(len(qs)), method=s["method"],
-                        n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
-                        seed=s["seed"])
+    res = gri_of_states(
+        mech.limit_states(qs),
+        np.ones(len(qs)),
+        method=s["method"],
+        n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
+        seed=s["seed"],
+    )
     return res.p_f
 
 
@@ -89,10 +93,12 @@ def _slices(mech, s) -> dict:
     r_in = math.sqrt((a2 - d4) ** 2 + d3**2) + 1e-4
     r_out = math.sqrt((a2 + d4) ** 2 + d3**2) - 1e-4
     nr, nphi = s["grid_xy"]
-    rr, pp = np.meshgrid(np.linspace(r_in, r_out, nr),
-                         np.radians(np.linspace(-100.0, 95.0, nphi)), indexing="ij")
-    pts = np.column_stack([rr.ravel() * np.cos(pp.ravel()), rr.ravel() * np.sin(pp.ravel()),
-                           np.zeros(rr.size)])
+    rr, pp = np.meshgrid(
+        np.linspace(r_in, r_out, nr), np.radians(np.linspace(-100.0, 95.0, nphi)), indexing="ij"
+    )
+    pts = np.column_stack(
+        [rr.ravel() * np.cos(pp.ravel()), rr.ravel() * np.sin(pp.ravel()), np.zeros(rr.size)]
+    )
     ik = mech.configurations(pts)
     pf_b = np.full(len(pts), np.nan)
     dex_b = np.full(len(pts), np.nan)
@@ -101,10 +107,22 @@ def _slices(mech, s) -> dict:
         pf_b[ik.success] = _pf(mech, qs, s)
         dex_b[ik.success] = [local_dexterity(mech.positioning_jacobian(q)) for q in qs]
     return {
-        "a": {"x": pa[:, 0], "y": pa[:, 2], "pf": pf_a, "dex": dex_a,
-              "triangles": _grid_triangles(n, n), "q": qa},
-        "b": {"x": pts[:, 0], "y": pts[:, 1], "pf": pf_b, "dex": dex_b,
-              "triangles": _grid_triangles(nr, nphi), "unreachable": int(ik.n_failed)},
+        "a": {
+            "x": pa[:, 0],
+            "y": pa[:, 2],
+            "pf": pf_a,
+            "dex": dex_a,
+            "triangles": _grid_triangles(n, n),
+            "q": qa,
+        },
+        "b": {
+            "x": pts[:, 0],
+            "y": pts[:, 1],
+            "pf": pf_b,
+            "dex": dex_b,
+            "triangles": _grid_triangles(nr, nphi),
+            "unreachable": int(ik.n_failed),
+        },
     }
 
 
@@ -116,8 +134,10 @@ def _border_trend(sl: dict) -> dict:
         r = np.hypot(x, y)
         ok = np.isfinite(pf)
         lo, hi = np.quantile(r[ok], [1 / 3, 2 / 3])
-        out[key] = {"mean_pf_inner_third": float(np.mean(pf[ok & (r <= lo)])),
-                    "mean_pf_outer_third": float(np.mean(pf[ok & (r >= hi)]))}
+        out[key] = {
+            "mean_pf_inner_third": float(np.mean(pf[ok & (r <= lo)])),
+            "mean_pf_outer_third": float(np.mean(pf[ok & (r >= hi)])),
+        }
     return out
 
 
@@ -135,15 +155,26 @@ def run(out_dir: Path, args) -> int:
     mech = SerialMechanism(model, "ee", name="paper_3r")
     say(f"3R study: maps of p_f and dexterity ({s['method']}, {s['samples']} samples)")
     sl = _slices(mech, s)
-    common = {"a": {"xlabel": "x [m]", "ylabel": "z [m]", "title": "(a) plane y = d3"},
-              "b": {"xlabel": "x [m]", "ylabel": "y [m]", "title": "(b) plane z = 0"}}
-    for fname, key, label, log in (("fig5_pf_map.png", "pf", "p_f", True),
-                                   ("fig6_dexterity_map.png", "dex", "1/kappa(J)", False)):
-        panels = [dict(x=sl[k]["x"], y=sl[k]["y"], values=sl[k][key],
-                       triangles=sl[k]["triangles"], **common[k]) for k in ("a", "b")]
-        plot_slice_maps(out_dir / fname, panels, label=label, log=log,
-                        title=f"3R a2={NOMINAL['a2']}, d3={NOMINAL['d3']}, d4={NOMINAL['d4']} m: "
-                              f"{label} over the usable workspace")
+    common = {
+        "a": {"xlabel": "x [m]", "ylabel": "z [m]", "title": "(a) plane y = d3"},
+        "b": {"xlabel": "x [m]", "ylabel": "y [m]", "title": "(b) plane z = 0"},
+    }
+    for fname, key, label, log in (
+        ("fig5_pf_map.png", "pf", "p_f", True),
+        ("fig6_dexterity_map.png", "dex", "1/kappa(J)", False),
+    ):
+        panels = [
+            dict(x=sl[k]["x"], y=sl[k]["y"], values=sl[k][key], triangles=sl[k]["triangles"], **common[k])
+            for k in ("a", "b")
+        ]
+        plot_slice_maps(
+            out_dir / fname,
+            panels,
+            label=label,
+            log=log,
+            title=f"3R a2={NOMINAL['a2']}, d3={NOMINAL['d3']}, d4={NOMINAL['d4']} m: "
+            f"{label} over the usable workspace",
+        )
     # Fig. 8 sweep
     t_max = math.sqrt(2.0) * 0.25
     ts = np.linspace(0.02 * t_max, 0.98 * t_max, s["designs"])
@@ -153,37 +184,57 @@ def run(out_dir: Path, args) -> int:
         from tqdm import tqdm
 
         bar = tqdm(total=ts.size, desc="designs", unit="design", file=sys.stderr)
-    swept = sweep("t", ts, paper_3r_family(region_n=s["region_n"]), method=s["method"],
-                  n_samples=s["samples"] if s["method"] in ("mc", "is") else None, seed=s["seed"],
-                  progress=(lambda k: bar.update(1)) if bar else None)
+    swept = sweep(
+        "t",
+        ts,
+        paper_3r_family(region_n=s["region_n"]),
+        method=s["method"],
+        n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
+        seed=s["seed"],
+        progress=(lambda k: bar.update(1)) if bar else None,
+    )
     if bar:
         bar.close()
     swept.write_csv(out_dir / "gri_vs_t.csv", ["t", "a2", "d4", "gri", "gri_std_error", "gci"])
-    plot_design_sweep(out_dir / "fig8_gri_gci.png", swept.values, swept.gri, swept.gci,
-                      gri_std_error=swept.gri_std_error, xlabel="t = sqrt(2) a2 [m]",
-                      title="3R, a2 + d4 = 0.25 m, torus part of Eq. 18",
-                      marks=[(0.25 / math.sqrt(2.0), "a2 = d4")])
+    plot_design_sweep(
+        out_dir / "fig8_gri_gci.png",
+        swept.values,
+        swept.gri,
+        swept.gci,
+        gri_std_error=swept.gri_std_error,
+        xlabel="t = sqrt(2) a2 [m]",
+        title="3R, a2 + d4 = 0.25 m, torus part of Eq. 18",
+        marks=[(0.25 / math.sqrt(2.0), "a2 = d4")],
+    )
     gri_v, gci_v = swept.gri, swept.gci
     from scipy.stats import spearmanr
 
     rho = float(spearmanr(gri_v, gci_v).statistic) if ts.size > 2 else float("nan")
     # nominal torus cloud
-    nominal = workspace_gri(mech, paper_3r_torus(NOMINAL["a2"], NOMINAL["d4"], n=s["region_n"]),
-                            method=s["method"],
-                            n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
-                            seed=s["seed"])
+    nominal = workspace_gri(
+        mech,
+        paper_3r_torus(NOMINAL["a2"], NOMINAL["d4"], n=s["region_n"]),
+        method=s["method"],
+        n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
+        seed=s["seed"],
+    )
     summary = {
         "settings": {k: v for k, v in s.items() if k != "quiet"},
-        "torus_reading": ("if a2 >= d4: r_w = d4/4, c_w = a2; else r_w = a2/4, c_w = d4 + a2/2; "
-                          "axis base z, tube centred in z = 0, theta_w = 180 deg "
-                          "(azimuth -90..90 deg)"),
-        "maps": {"pf_trend": _border_trend(sl),
-                 "xy_slice_unreachable_points": sl["b"]["unreachable"]},
+        "torus_reading": (
+            "if a2 >= d4: r_w = d4/4, c_w = a2; else r_w = a2/4, c_w = d4 + a2/2; "
+            "axis base z, tube centred in z = 0, theta_w = 180 deg "
+            "(azimuth -90..90 deg)"
+        ),
+        "maps": {"pf_trend": _border_trend(sl), "xy_slice_unreachable_points": sl["b"]["unreachable"]},
         "sweep": {
-            "t_at_max_gri": float(ts[int(np.argmax(gri_v))]), "max_gri": float(gri_v.max()),
-            "t_at_min_gri": float(ts[int(np.argmin(gri_v))]), "min_gri": float(gri_v.min()),
-            "t_at_max_gci": float(ts[int(np.nanargmax(gci_v))]), "max_gci": float(np.nanmax(gci_v)),
-            "spearman_gri_gci": rho, "seconds": swept.seconds,
+            "t_at_max_gri": float(ts[int(np.argmax(gri_v))]),
+            "max_gri": float(gri_v.max()),
+            "t_at_min_gri": float(ts[int(np.argmin(gri_v))]),
+            "min_gri": float(gri_v.min()),
+            "t_at_max_gci": float(ts[int(np.nanargmax(gci_v))]),
+            "max_gci": float(np.nanmax(gci_v)),
+            "spearman_gri_gci": rho,
+            "seconds": swept.seconds,
             "paper": {"max_gri": 0.02974, "t_at_max_gri": 0.1768},
         },
         "nominal_torus": nominal.to_dict(),
@@ -195,19 +246,26 @@ def run(out_dir: Path, args) -> int:
         write_cloud_html = None
     if write_cloud_html is not None:
         try:
-            write_cloud_html(out_dir / "view.html", model, nominal.points, nominal.p_f,
-                             robot_name="paper_3r", log_scale=True, label="p_f",
-                             title_extra=f"torus part of Eq. 18, GRI = {nominal.gri:.3g}")
+            write_cloud_html(
+                out_dir / "view.html",
+                model,
+                nominal.points,
+                nominal.p_f,
+                robot_name="paper_3r",
+                log_scale=True,
+                label="p_f",
+                title_extra=f"torus part of Eq. 18, GRI = {nominal.gri:.3g}",
+            )
         except ImportError:
             pass
     summary["seconds"] = time.perf_counter() - start
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
     sw = summary["sweep"]
-    say(f"GRI max {sw['max_gri']:.4g} at t = {sw['t_at_max_gri']:.4g} m, min {sw['min_gri']:.3g} at "
+    say(
+        f"GRI max {sw['max_gri']:.4g} at t = {sw['t_at_max_gri']:.4g} m, min {sw['min_gri']:.3g} at "
         f"t = {sw['t_at_min_gri']:.4g} m; GCI max {sw['max_gci']:.3g} at t = "
         f"{sw['t_at_max_gci']:.4g} m; Spearman(GRI, GCI) = {rho:.3f} "
-        f"(paper: GRI max 0.02974 at t = 0.1768 m)")
+        f"(paper: GRI max 0.02974 at t = 0.1768 m)"
+    )
     say(f"wrote {out_dir} in {summary['seconds']:.1f} s")
     return 0
-
-

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from ..._io import write_text_atomic
+from ...errors import PinclearError
+from ...mechanisms.closed.grids import max_inscribed_circle, solve_task_grid
 from ..mechanisms import paper_5r
 from .common import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
-from ...mechanisms.closed.grids import max_inscribed_circle, solve_task_grid
-from ...errors import PinclearError
 
 
 def _grid(mech, n):
@@ -40,8 +40,7 @@ def _design(lengths, n, samples, seed, method):
     inside = g.usable & ((g.points[..., 0] - cx) ** 2 + (g.points[..., 1] - cy) ** 2 <= r * r)
     if not inside.any():
         return mech, g, (cx, cy, r), inside, np.nan, np.nan, np.nan
-    pf, se = pf_over(mech, list(g.q[inside]), rule="closure", samples=samples, seed=seed,
-                     method=method)
+    pf, se = pf_over(mech, list(g.q[inside]), rule="closure", samples=samples, seed=seed, method=method)
     gri, gse = gri_of(pf, se)
     return mech, g, (cx, cy, r), inside, gri, gse, float(np.nanmean(g.dexterity[inside]))
 
@@ -58,8 +57,11 @@ def run(out_dir: Path, args) -> int:
     n = 31 if quick else 45
     mech, g, (cx, cy, r), inside, gri0, gse0, gci0 = _design((0.12, 0.10, 0.08), n, samples, seed, method)
     xs, ys = g.points[:, 0, 0], g.points[0, :, 1]
-    say(args, f"5R: usable workspace {int(g.usable.sum())} of {g.usable.size} cells; MIW centre "
-              f"({cx:.4f}, {cy:.4f}) radius {r:.4f} m")
+    say(
+        args,
+        f"5R: usable workspace {int(g.usable.sum())} of {g.usable.size} cells; MIW centre "
+        f"({cx:.4f}, {cy:.4f}) radius {r:.4f} m",
+    )
     usable_q = list(g.q[g.usable])
     pf_c, se_c = pf_over(mech, usable_q, rule="closure", samples=samples, seed=seed, method=method)
     pf_p, se_p = pf_over(mech, usable_q, rule="paper", samples=samples // 4, seed=seed)
@@ -69,11 +71,25 @@ def run(out_dir: Path, args) -> int:
     pfp_map[g.usable] = pf_p
     rows = []
     for idx in np.ndindex(g.usable.shape):
-        rows.append([float(g.points[idx][0]), float(g.points[idx][1]), int(g.solved[idx]),
-                     int(g.usable[idx]), int(inside[idx]), float(g.type1[idx]), float(g.type2[idx]),
-                     float(g.dexterity[idx]), float(pf_map[idx]), float(pfp_map[idx])])
-    write_csv(out_dir / "workspace.csv", ["x", "y", "solved", "usable", "in_miw", "type1", "type2",
-                                          "dexterity", "pf_closure", "pf_paper"], rows)
+        rows.append(
+            [
+                float(g.points[idx][0]),
+                float(g.points[idx][1]),
+                int(g.solved[idx]),
+                int(g.usable[idx]),
+                int(inside[idx]),
+                float(g.type1[idx]),
+                float(g.type2[idx]),
+                float(g.dexterity[idx]),
+                float(pf_map[idx]),
+                float(pfp_map[idx]),
+            ]
+        )
+    write_csv(
+        out_dir / "workspace.csv",
+        ["x", "y", "solved", "usable", "in_miw", "type1", "type2", "dexterity", "pf_closure", "pf_paper"],
+        rows,
+    )
     # Fig. 10: usable workspace, singular loci, MIW, dexterity
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
     ext = [xs[0], xs[-1], ys[0], ys[-1]]
@@ -84,10 +100,8 @@ def run(out_dir: Path, args) -> int:
     ax[0].contour(xs, ys, t1.T, levels=[0.02], colors="b")
     ax[0].add_patch(plt.Circle((cx, cy), r, fill=False, color="g", lw=2))
     ax[0].plot([-0.08, 0.08], [0, 0], "ko")
-    ax[0].set_title("usable workspace (grey), type II (red) / type I (blue) loci, MIW (green)",
-                    fontsize=8)
-    im = ax[1].imshow(np.where(g.usable, g.dexterity, np.nan).T, origin="lower", extent=ext,
-                      aspect="equal")
+    ax[0].set_title("usable workspace (grey), type II (red) / type I (blue) loci, MIW (green)", fontsize=8)
+    im = ax[1].imshow(np.where(g.usable, g.dexterity, np.nan).T, origin="lower", extent=ext, aspect="equal")
     fig.colorbar(im, ax=ax[1], label="1/kappa(J)")
     ax[1].set_title("local dexterity over the usable workspace")
     for a in ax:
@@ -114,8 +128,9 @@ def run(out_dir: Path, args) -> int:
     sims = []
     skipped: list[dict] = []
     vals = np.arange(step, 0.3, step)
-    designs = [(float(round(a, 6)), float(round(b, 6)), float(round(0.3 - a - b, 6)))
-               for a in vals for b in vals]
+    designs = [
+        (float(round(a, 6)), float(round(b, 6)), float(round(0.3 - a - b, 6))) for a in vals for b in vals
+    ]
     designs = [d for d in designs if 0.0 < d[2] <= 0.15 + 1e-9]
     say(args, f"5R: GRI/GCI over {len(designs)} designs of the simplex")
     for lengths in designs:
@@ -142,13 +157,19 @@ def run(out_dir: Path, args) -> int:
     plt.close(fig)
     summary = {
         "lengths": {"L1": 0.12, "L2": 0.10, "L3": 0.08, "reading": "L3 = |O A_i| (half the base)"},
-        "usable_cells": int(g.usable.sum()), "miw": {"cx": cx, "cy": cy, "r": r},
-        "gri_miw_closure": gri0, "gri_miw_closure_se": gse0, "gci_miw": gci0,
+        "usable_cells": int(g.usable.sum()),
+        "miw": {"cx": cx, "cy": cy, "r": r},
+        "gri_miw_closure": gri0,
+        "gri_miw_closure_se": gse0,
+        "gci_miw": gci0,
         "pf_usable_max_closure": float(np.nanmax(pf_c)) if len(pf_c) else None,
         "pf_usable_max_paper": float(np.nanmax(pf_p)) if len(pf_p) else None,
         "corr_log_type2_pf": _corr(g.type2[g.usable], pf_c),
-        "simplex_designs": len(designs), "simplex_skipped": skipped,
-        "samples": samples, "seed": seed, "seconds": time.perf_counter() - t0,
+        "simplex_designs": len(designs),
+        "simplex_skipped": skipped,
+        "samples": samples,
+        "seed": seed,
+        "seconds": time.perf_counter() - t0,
     }
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     pts3 = np.c_[g.points[g.usable], np.zeros(int(g.usable.sum()))]

@@ -102,8 +102,12 @@ from .proposal import Proposal, choose_proposal
 from .rqmc import Strata, Uniforms, next_size
 from .tails import TailCounter, conditional_log_pf, conditional_log_pf_spa
 
-__all__ = ["conditional_exact", "conditional_log_pf", "conditional_log_pf_spa",
-           "require_conditional_gaussian"]
+__all__ = [
+    "conditional_exact",
+    "conditional_log_pf",
+    "conditional_log_pf_spa",
+    "require_conditional_gaussian",
+]
 
 #: Control variate: first angle samples per replicate of the saddle-point term and of
 #: the exact correction, and the cost of an exact tail relative to a saddle-point one
@@ -129,7 +133,8 @@ def require_conditional_gaussian(limit_state) -> int:
         raise ReliabilityError(
             f"method 'exact' needs a limit state with the conditional-Gaussian structure "
             f"({', '.join(CONDITIONAL_GAUSSIAN)}); {type(limit_state).__name__} lacks "
-            f"{', '.join(missing)}: use method 'mc', 'is', 'form' or 'sorm' instead")
+            f"{', '.join(missing)}: use method 'mc', 'is', 'form' or 'sorm' instead"
+        )
     return int(np.asarray(limit_state.angle_indices).size)
 
 
@@ -148,14 +153,25 @@ class _StratifiedSampler:
     ``k`` with probability ``alpha_k``, then a uniformly random one of its points (so
     each pick is distributed as ``q``)."""
 
-    def __init__(self, tails: TailCounter, proposal: Proposal, n: int, *, n_replicates: int,
-                 sampler: str, control_variate: bool, max_rows: int, gen: np.random.Generator):
+    def __init__(
+        self,
+        tails: TailCounter,
+        proposal: Proposal,
+        n: int,
+        *,
+        n_replicates: int,
+        sampler: str,
+        control_variate: bool,
+        max_rows: int,
+        gen: np.random.Generator,
+    ):
         self.tails, self.mixture, self.n = tails, proposal.mixture, n
         self.alphas, self.alloc = proposal.weights, proposal.allocation
         self.R, self.sampler, self.control_variate = n_replicates, sampler, control_variate
         n_comp = self.alphas.size
-        self.uniforms = Uniforms(n * n_comp, self.R, sampler,
-                                 np.random.default_rng(gen.integers(2**63)), max_rows=max_rows)
+        self.uniforms = Uniforms(
+            n * n_comp, self.R, sampler, np.random.default_rng(gen.integers(2**63)), max_rows=max_rows
+        )
         self.store = Strata(self.R, n_comp, n)
         self.pick_pos = np.empty((self.R, 0), dtype=np.int64)  # flat positions in the store
         self.pick_ex = np.empty((self.R, 0))
@@ -177,8 +193,9 @@ class _StratifiedSampler:
         lo = min(haves[k] for k in grow)
         block = self.uniforms.rows(lo, max(targets[k] for k in grow))
         adds = [targets[k] - haves[k] for k in grow]
-        uni = np.concatenate([block[:, haves[k] - lo : targets[k] - lo, k * n : (k + 1) * n]
-                              .reshape(-1, n) for k in grow])
+        uni = np.concatenate(
+            [block[:, haves[k] - lo : targets[k] - lo, k * n : (k + 1) * n].reshape(-1, n) for k in grow]
+        )
         a = ndtri(np.clip(uni, 1e-16, 1.0 - 1e-16))
         log_w = self._to_components(a, grow, adds)
         tails = self.tails.spa(a) if self.control_variate else self.tails.exact(a)
@@ -192,7 +209,8 @@ class _StratifiedSampler:
         for k, d in zip(grow, adds, strict=True):
             if k:
                 a[start : start + self.R * d] = self.mixture.component_points(
-                    k, a[start : start + self.R * d])
+                    k, a[start : start + self.R * d]
+                )
             start += self.R * d
         return self.mixture.log_weight(a, stacked=True)
 
@@ -226,13 +244,16 @@ class _StratifiedSampler:
         var_a = float(a_rep.var(ddof=1)) / R
         var_b = float(b_rep.var(ddof=1)) / R
         if self.sampler == "random" and not cv:  # pooled i.i.d. samples
-            se_s = math.sqrt(float(np.dot(self.alphas**2,
-                                          store.pooled_variances(t) / (R * store.counts))))
+            se_s = math.sqrt(float(np.dot(self.alphas**2, store.pooled_variances(t) / (R * store.counts))))
         else:  # spread of the independent replicates
             se_s = float(est.std(ddof=1) / math.sqrt(R))
         scale = math.exp(shift)
-        stats = {"a": float(a_rep.mean()) * scale, "b": float(b_rep.mean()) * scale,
-                 "var_a": var_a * scale**2, "var_b": var_b * scale**2}
+        stats = {
+            "a": float(a_rep.mean()) * scale,
+            "b": float(b_rep.mean()) * scale,
+            "var_a": var_a * scale**2,
+            "var_b": var_b * scale**2,
+        }
         return _Estimate(p_s * scale, se_s * scale, stats)
 
 
@@ -298,8 +319,9 @@ def _cv_details(s: _StratifiedSampler, est: _Estimate) -> dict:
     }
 
 
-def _check_options(n_samples, target_cov, max_samples, importance, sampler, n_replicates,
-                   n_pilot, rtol, control_variate) -> str:
+def _check_options(
+    n_samples, target_cov, max_samples, importance, sampler, n_replicates, n_pilot, rtol, control_variate
+) -> str:
     """Validate the options; returns ``importance`` as ``"auto"``, ``"on"`` or ``"off"``."""
     if n_samples is not None:
         integer("n_samples", n_samples, minimum=2)
@@ -315,28 +337,50 @@ def _check_options(n_samples, target_cov, max_samples, importance, sampler, n_re
     return {True: "on", False: "off"}.get(importance, importance)
 
 
-def _result(limit_state, s: _StratifiedSampler, proposal: Proposal, est: _Estimate, reached: bool,
-            *, n: int, target_cov, rtol: float, seconds: float, seed) -> ReliabilityResult:
+def _result(
+    limit_state,
+    s: _StratifiedSampler,
+    proposal: Proposal,
+    est: _Estimate,
+    reached: bool,
+    *,
+    n: int,
+    target_cov,
+    rtol: float,
+    seconds: float,
+    seed,
+) -> ReliabilityResult:
     """The result, with the effective sample sizes, the warnings and the details."""
     store, p_f, se = s.store, est.p_f, est.se
     n_used = store.log_w.size
     warn = list(proposal.warnings)
     if not reached:
-        warn.append(f"target relative standard error {target_cov} not reached with "
-                    f"{n_used} angle samples (got {se / p_f if p_f > 0 else float('inf'):.3g}); "
-                    "raise max_samples")
+        warn.append(
+            f"target relative standard error {target_cov} not reached with "
+            f"{n_used} angle samples (got {se / p_f if p_f > 0 else float('inf'):.3g}); "
+            "raise max_samples"
+        )
     ess_weights = _ess(store.log_w)
     ess_terms = _ess(store.log_w + store.log_tail)
     if ess_terms < 50:
-        warn.append(f"effective sample size of the estimator is only {ess_terms:.0f}: a few "
-                    "angle samples dominate; the standard error may be unreliable")
+        warn.append(
+            f"effective sample size of the estimator is only {ess_terms:.0f}: a few "
+            "angle samples dominate; the standard error may be unreliable"
+        )
     if proposal.mixture is not None and ess_weights < 0.05 * n_used:
         warn.append(f"importance weights are uneven (ESS {ess_weights:.0f} of {n_used})")
     details = {
-        "proposal": proposal.kind, "sampler": s.sampler, "n_replicates": s.R, "n_angles_dim": n,
-        "cv_per_sample_nominal": proposal.cv_nominal, "cv_per_sample_mixture": proposal.cv_mixture,
-        "ess_weights": ess_weights, "ess_estimator": ess_terms, "rtol": rtol,
-        "control_variate": bool(s.control_variate), "n_exact_tails": int(s.tails.n_exact),
+        "proposal": proposal.kind,
+        "sampler": s.sampler,
+        "n_replicates": s.R,
+        "n_angles_dim": n,
+        "cv_per_sample_nominal": proposal.cv_nominal,
+        "cv_per_sample_mixture": proposal.cv_mixture,
+        "ess_weights": ess_weights,
+        "ess_estimator": ess_terms,
+        "rtol": rtol,
+        "control_variate": bool(s.control_variate),
+        "n_exact_tails": int(s.tails.n_exact),
         "n_spa_tails": int(s.tails.n_spa),
     }
     if s.control_variate:
@@ -347,12 +391,18 @@ def _result(limit_state, s: _StratifiedSampler, proposal: Proposal, est: _Estima
         details["component_weights"] = proposal.info["component_weights"]
     ci = (max(0.0, p_f - 1.959963984540054 * se), min(1.0, p_f + 1.959963984540054 * se))
     return ReliabilityResult(
-        method="exact", p_f=float(p_f), std_error=float(se), ci95=ci, n_samples=int(n_used),
-        n_evaluations=int(s.tails.n_exact + s.tails.n_spa), seconds=seconds, seed=seed,
-        e_max=float(limit_state.e_max), component=getattr(limit_state, "component", "translation"),
+        method="exact",
+        p_f=float(p_f),
+        std_error=float(se),
+        ci95=ci,
+        n_samples=int(n_used),
+        n_evaluations=int(s.tails.n_exact + s.tails.n_spa),
+        seconds=seconds,
+        seed=seed,
+        e_max=float(limit_state.e_max),
+        component=getattr(limit_state, "component", "translation"),
         beta=float(-norm.ppf(p_f)) if 0.0 < p_f < 1.0 else None,
-        diagnostics=Diagnostics(trusted=reached and ess_terms >= 50, warnings=tuple(warn),
-                                details=details),
+        diagnostics=Diagnostics(trusted=reached and ess_terms >= 50, warnings=tuple(warn), details=details),
         extras={"target_cov": target_cov, "proposal": proposal.kind, "ess": ess_terms},
     )
 
@@ -417,18 +467,36 @@ def conditional_exact(
         InvalidParameterError: an option out of range.
     """
     n = require_conditional_gaussian(limit_state)
-    importance = _check_options(n_samples, target_cov, max_samples, importance, sampler,
-                                n_replicates, n_pilot, rtol, control_variate)
+    importance = _check_options(
+        n_samples, target_cov, max_samples, importance, sampler, n_replicates, n_pilot, rtol, control_variate
+    )
     gen, seed_used = resolve_seed(seed, rng)
     start_time = time.perf_counter()
     tails = TailCounter(limit_state, rtol)
     proposal = choose_proposal(tails.spa, n, n_pilot, importance, gen, limit_state.angle_periods)
-    sampler_ = _StratifiedSampler(tails, proposal, n, n_replicates=n_replicates, sampler=sampler,
-                                  control_variate=control_variate, gen=gen,
-                                  max_rows=max(n_samples or 0, max_samples) // n_replicates + 1)
+    sampler_ = _StratifiedSampler(
+        tails,
+        proposal,
+        n,
+        n_replicates=n_replicates,
+        sampler=sampler,
+        control_variate=control_variate,
+        gen=gen,
+        max_rows=max(n_samples or 0, max_samples) // n_replicates + 1,
+    )
     if n_samples is not None:
         est, reached = _fixed_size(sampler_, n_samples)
     else:
         est, reached = _to_target(sampler_, target_cov, max_samples)
-    return _result(limit_state, sampler_, proposal, est, reached, n=n, target_cov=target_cov,
-                   rtol=rtol, seconds=time.perf_counter() - start_time, seed=seed_used)
+    return _result(
+        limit_state,
+        sampler_,
+        proposal,
+        est,
+        reached,
+        n=n,
+        target_cov=target_cov,
+        rtol=rtol,
+        seconds=time.perf_counter() - start_time,
+        seed=seed_used,
+    )

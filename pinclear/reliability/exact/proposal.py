@@ -14,8 +14,7 @@ import numpy as np
 
 from ..mixture import DefensiveMixture, log_phi
 
-__all__ = ["Proposal", "build_mixture", "choose_proposal", "fd_newton", "mixture_pilot",
-           "symmetry_images"]
+__all__ = ["Proposal", "build_mixture", "choose_proposal", "fd_newton", "mixture_pilot", "symmetry_images"]
 
 #: Weight of the nominal density in the importance mixture (bounds phi / q by 10).
 DEFENSIVE = 0.1
@@ -66,8 +65,9 @@ class Proposal:
         return np.array([1.0]) if self.mixture is None else self.mixture.weights
 
 
-def choose_proposal(log_p, n: int, n_pilot: int, importance: str, gen: np.random.Generator,
-                    periods) -> Proposal:
+def choose_proposal(
+    log_p, n: int, n_pilot: int, importance: str, gen: np.random.Generator, periods
+) -> Proposal:
     """Nominal pilot, and where it is uneven (or ``importance="on"``) the mixture.
 
     The mode search starts from the nominal pilot and a wider one (``WIDE`` x the
@@ -84,13 +84,18 @@ def choose_proposal(log_p, n: int, n_pilot: int, importance: str, gen: np.random
     wide_h = log_p(wide_a) + log_phi(wide_a)
     try:
         mixture, info, found = build_mixture(
-            log_p, np.concatenate([pilot_a, wide_a]),
-            np.concatenate([pilot_log_p + log_phi(pilot_a), wide_h]), periods=periods)
+            log_p,
+            np.concatenate([pilot_a, wide_a]),
+            np.concatenate([pilot_log_p + log_phi(pilot_a), wide_h]),
+            periods=periods,
+        )
     except np.linalg.LinAlgError as exc:  # pragma: no cover - defensive
-        return replace(nominal, warnings=(
-            f"importance mixture could not be built ({exc}); sampled nominally",))
+        return replace(
+            nominal, warnings=(f"importance mixture could not be built ({exc}); sampled nominally",)
+        )
     mixture, alloc, cv_mixture, info = _checked_mixture(
-        log_p, mixture, info, found, max(16, n_pilot // 2), gen, periods)
+        log_p, mixture, info, found, max(16, n_pilot // 2), gen, periods
+    )
     if importance == "auto" and AUTO_GAIN * cv_mixture >= nominal.cv_nominal:
         return replace(nominal, cv_mixture=cv_mixture, info=info)
     return replace(nominal, mixture=mixture, allocation=alloc, cv_mixture=cv_mixture, info=info)
@@ -110,8 +115,9 @@ def _checked_mixture(log_p, mixture, info, found, n_mix, gen, periods):
     missed = (log_ratio > math.log(MISSED_RATIO)) & (far > 0.25)
     if np.any(missed):
         try:
-            mixture, info, found = build_mixture(log_p, mix_a[missed], log_ratio[missed],
-                                                 n_starts=6, found=found, periods=periods)
+            mixture, info, found = build_mixture(
+                log_p, mix_a[missed], log_ratio[missed], n_starts=6, found=found, periods=periods
+            )
             alloc, cv_mixture, _, _ = mixture_pilot(mixture, log_p, n_mix, gen)
             info["second_search"] = True
         except np.linalg.LinAlgError:  # pragma: no cover - defensive
@@ -167,8 +173,11 @@ def symmetry_images(log_p, modes, hvals, neg_h, periods):
         return modes, hvals, neg_h
     h_c = log_p(cand) + log_phi(cand)
     keep = h_c > floor
-    return (np.concatenate([modes, cand[keep]]), np.concatenate([hvals, h_c[keep]]),
-            np.concatenate([neg_h, cand_h[keep]]))
+    return (
+        np.concatenate([modes, cand[keep]]),
+        np.concatenate([hvals, h_c[keep]]),
+        np.concatenate([neg_h, cand_h[keep]]),
+    )
 
 
 def _mirror_images(m, nh):
@@ -187,17 +196,24 @@ def _periodic_images(m, nh, hv, periods, dirs, floor):
     per = periods[dirs]  # (J,)
     sign = np.array([1.0, -1.0])
     # image a = m + k P_j e_j, gradient m - a = -k P_j e_j, step H^-1 (m - a)
-    step = -(sign[None, None, :, None] * per[None, :, None, None]
-             * np.swapaxes(inv[:, :, dirs], 1, 2)[:, :, None, :])  # (M, J, 2, n)
-    h_a = (hv[:, None, None]
-           - 0.5 * (2.0 * sign[None, None, :] * per[None, :, None] * m[:, dirs][:, :, None]
-                    + per[None, :, None] ** 2)
-           + 0.5 * per[None, :, None] ** 2 * inv[:, dirs, dirs][:, :, None])
+    step = -(
+        sign[None, None, :, None]
+        * per[None, :, None, None]
+        * np.swapaxes(inv[:, :, dirs], 1, 2)[:, :, None, :]
+    )  # (M, J, 2, n)
+    h_a = (
+        hv[:, None, None]
+        - 0.5
+        * (2.0 * sign[None, None, :] * per[None, :, None] * m[:, dirs][:, :, None] + per[None, :, None] ** 2)
+        + 0.5 * per[None, :, None] ** 2 * inv[:, dirs, dirs][:, :, None]
+    )
     ok = (np.linalg.norm(step, axis=-1) < 1.5) & (h_a > floor)
     shift = np.zeros(step.shape)
     shift[:, np.arange(dirs.size), :, dirs] = sign[None, None, :] * per[:, None, None]
-    return ((m[:, None, None, :] + shift + step)[ok],
-            nh[np.broadcast_to(np.arange(m.shape[0])[:, None, None], ok.shape)[ok]])
+    return (
+        (m[:, None, None, :] + shift + step)[ok],
+        nh[np.broadcast_to(np.arange(m.shape[0])[:, None, None], ok.shape)[ok]],
+    )
 
 
 def _stencil(log_p, x, step):
@@ -210,8 +226,7 @@ def _stencil(log_p, x, step):
     for i in range(n):
         pts += [x + eye[i], x - eye[i]]
     for i, j in pairs:
-        pts += [x + eye[i] + eye[j], x - eye[i] - eye[j], x + eye[i] - eye[j],
-                x - eye[i] + eye[j]]
+        pts += [x + eye[i] + eye[j], x - eye[i] - eye[j], x + eye[i] - eye[j], x - eye[i] + eye[j]]
     pts = np.stack(pts, axis=1).reshape(-1, n)
     vals = log_p(pts) + log_phi(pts)
     vals = np.maximum(vals.reshape(x.shape[0], -1), -1e300)  # log p = -inf: keep finite
@@ -249,8 +264,7 @@ def fd_newton(log_p, starts, iters=3, step=5e-2):
         neg = -hess[idx]
         lam_min = np.linalg.eigvalsh(neg)[:, 0]
         shift = np.where(lam_min < 0.1, 0.1 - lam_min, 0.0)
-        delta = np.linalg.solve(neg + shift[:, None, None] * np.eye(n),
-                                grad[idx][..., None])[..., 0]
+        delta = np.linalg.solve(neg + shift[:, None, None] * np.eye(n), grad[idx][..., None])[..., 0]
         norms = np.linalg.norm(delta, axis=1)
         delta *= np.minimum(1.0, 1.5 / np.maximum(norms, 1e-300))[:, None]
         h_t, g_t, hs_t = _stencil(log_p, a[idx] + delta, step)
@@ -262,8 +276,9 @@ def fd_newton(log_p, starts, iters=3, step=5e-2):
         # converged starts, and starts that joined a better one, stop iterating
         done = (np.linalg.norm(grad[idx], axis=1) < 1e-3) | (norms < 1e-4)
         close = np.sum((a[idx, None, :] - a[None, :, :]) ** 2, axis=-1) < 0.01
-        ahead = (h0[None, :] > h0[idx, None]) | ((h0[None, :] == h0[idx, None])
-                                                 & (np.arange(m)[None, :] < idx[:, None]))
+        ahead = (h0[None, :] > h0[idx, None]) | (
+            (h0[None, :] == h0[idx, None]) & (np.arange(m)[None, :] < idx[:, None])
+        )
         active[idx[done | np.any(close & ahead, axis=1)]] = False
     return a, h0, -hess
 
@@ -290,14 +305,14 @@ def build_mixture(log_p, pilot_a, pilot_h, n_starts=24, found=None, periods=None
     """
     modes, hvals, neg_h = fd_newton(log_p, _search_starts(pilot_a, pilot_h, n_starts))
     if found is not None:
-        modes, hvals, neg_h = (np.concatenate([f, x]) for f, x in
-                               zip(found, (modes, hvals, neg_h), strict=True))
+        modes, hvals, neg_h = (
+            np.concatenate([f, x]) for f, x in zip(found, (modes, hvals, neg_h), strict=True)
+        )
     kept = distinct(modes, hvals)
     modes, hvals, neg_h = modes[kept], hvals[kept], neg_h[kept]
     modes, hvals, neg_h = symmetry_images(log_p, modes, hvals, neg_h, periods)
     mixture, kept = _laplace_mixture(modes, hvals, neg_h)
-    info = {"modes": modes[kept], "log_h_at_modes": hvals[kept],
-            "component_weights": mixture.weights}
+    info = {"modes": modes[kept], "log_h_at_modes": hvals[kept], "component_weights": mixture.weights}
     return mixture, info, (modes, hvals, neg_h)
 
 
@@ -314,8 +329,7 @@ def _laplace_mixture(modes, hvals, neg_h):
     kept, covs, logmass = kept[sel], covs[sel], logmass[sel]
     mass = np.exp(logmass - logmass.max())
     comp_w = (1.0 - DEFENSIVE) * mass / mass.sum()
-    mixture = DefensiveMixture.from_covariances(np.concatenate([[DEFENSIVE], comp_w]),
-                                                modes[kept], covs)
+    mixture = DefensiveMixture.from_covariances(np.concatenate([[DEFENSIVE], comp_w]), modes[kept], covs)
     return mixture, kept
 
 

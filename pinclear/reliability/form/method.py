@@ -87,22 +87,43 @@ def form(
     start = time.perf_counter()
     ls = wrap(limit_state)
     gen, seed_used = resolve_seed(seed, rng)
-    points, probe = search_with_probe(ls, design_points, multi=variant != "single",
-                                      n_starts=n_starts, gen=gen, tol=tol, max_iter=max_iter,
-                                      check=check)
+    points, probe = search_with_probe(
+        ls,
+        design_points,
+        multi=variant != "single",
+        n_starts=n_starts,
+        gen=gen,
+        tol=tol,
+        max_iter=max_iter,
+        check=check,
+    )
     n_search = ls.total
     p, answers, diag = _answer(points, variant, probe)
     return ReliabilityResult(
-        method="form", p_f=p, std_error=None, ci95=None, n_samples=0,
-        n_evaluations=ls.total, seconds=time.perf_counter() - start, seed=seed_used,
-        e_max=ls.e_max, component=ls.component,
-        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None, design_points=points,
+        method="form",
+        p_f=p,
+        std_error=None,
+        ci95=None,
+        n_samples=0,
+        n_evaluations=ls.total,
+        seconds=time.perf_counter() - start,
+        seed=seed_used,
+        e_max=ls.e_max,
+        component=ls.component,
+        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
+        design_points=points,
         diagnostics=diag,
-        extras={"variant": variant, "p_single": answers["p_single"],
-                "p_multi": answers["p_multi"], "beta_min": points[0].beta,
-                "union": answers["union"], "union_bounds": answers["union_bounds"],
-                "n_evaluations_search": n_search, "evaluations": ls.counts(),
-                "derivatives": "exact"},
+        extras={
+            "variant": variant,
+            "p_single": answers["p_single"],
+            "p_multi": answers["p_multi"],
+            "beta_min": points[0].beta,
+            "union": answers["union"],
+            "union_bounds": answers["union_bounds"],
+            "n_evaluations_search": n_search,
+            "evaluations": ls.counts(),
+            "derivatives": "exact",
+        },
     )
 
 
@@ -113,5 +134,8 @@ def _answer(points, variant: str, probe) -> tuple[float, dict, Diagnostics]:
     p = p_multi if variant == "multi" else p_single
     msgs, det, ok = probe_check(p, probe, f"FORM ({variant})")
     diag = form_diagnostics(points, variant, p_single, p_multi, union, msgs, det, ok)
-    return p, {"p_single": p_single, "p_multi": p_multi, "union": union["method"],
-               "union_bounds": union["bounds"]}, diag
+    return (
+        p,
+        {"p_single": p_single, "p_multi": p_multi, "union": union["method"], "union_bounds": union["bounds"]},
+        diag,
+    )

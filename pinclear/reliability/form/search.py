@@ -43,8 +43,9 @@ PROBE_STARTS = 16
 SYMMETRY_BETA_MARGIN = 2.0
 
 
-def ihlrf(ls: CountingLimitState, u0: np.ndarray, tol: float, max_iter: int,
-          known: list[np.ndarray] | None = None) -> tuple[np.ndarray, bool, int]:
+def ihlrf(
+    ls: CountingLimitState, u0: np.ndarray, tol: float, max_iter: int, known: list[np.ndarray] | None = None
+) -> tuple[np.ndarray, bool, int]:
     """One iHLRF search from ``u0``: ``(u, converged, iterations)``.
 
     With ``known`` points, the search stops early (returning ``converged=True`` and
@@ -79,8 +80,9 @@ def ihlrf(ls: CountingLimitState, u0: np.ndarray, tol: float, max_iter: int,
     return u, False, max_iter
 
 
-def _line_search(ls: CountingLimitState, u: np.ndarray, g: float, grad: np.ndarray,
-                 d: np.ndarray, tol: float) -> tuple[np.ndarray, float] | None:
+def _line_search(
+    ls: CountingLimitState, u: np.ndarray, g: float, grad: np.ndarray, d: np.ndarray, tol: float
+) -> tuple[np.ndarray, float] | None:
     """Armijo backtracking on the iHLRF merit function: ``(u_next, g_next)`` or None."""
     un = float(np.linalg.norm(u))
     gn = float(np.linalg.norm(grad))
@@ -103,8 +105,9 @@ def _line_search(ls: CountingLimitState, u: np.ndarray, g: float, grad: np.ndarr
     return None
 
 
-def principal_curvatures(ls: CountingLimitState, u: np.ndarray, grad: np.ndarray | None = None
-                         ) -> tuple[np.ndarray, np.ndarray]:
+def principal_curvatures(
+    ls: CountingLimitState, u: np.ndarray, grad: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Principal curvatures of ``g = 0`` at ``u`` and their tangent directions.
 
     ``kappa = eig(B^T H B) / |grad g|`` with ``H`` the exact Hessian of ``g`` and ``B``
@@ -125,7 +128,7 @@ def principal_curvatures(ls: CountingLimitState, u: np.ndarray, grad: np.ndarray
         raise ReliabilityError("the gradient vanishes at the design point: curvatures undefined")
     hess = ls.hessian(u)
     q, _ = np.linalg.qr(np.column_stack([grad / gn, np.eye(ls.dim)]))
-    basis = q[:, 1:ls.dim]
+    basis = q[:, 1 : ls.dim]
     kappa, vec = np.linalg.eigh(basis.T @ hess @ basis / gn)
     return kappa, basis @ vec
 
@@ -139,8 +142,9 @@ def _ray_start(ls: CountingLimitState, direction: np.ndarray, r_max: float) -> n
     return None if not np.isfinite(c) else scan.directions[0] * c
 
 
-def _design_point(ls: CountingLimitState, u: np.ndarray, converged: bool, g0: float,
-                  with_curvatures: bool) -> tuple[DesignPoint, np.ndarray | None]:
+def _design_point(
+    ls: CountingLimitState, u: np.ndarray, converged: bool, g0: float, with_curvatures: bool
+) -> tuple[DesignPoint, np.ndarray | None]:
     """The :class:`DesignPoint` at ``u`` and its curvature directions (None without Hessian)."""
     grad = ls.gradient(u)
     gn = float(np.linalg.norm(grad))
@@ -149,8 +153,7 @@ def _design_point(ls: CountingLimitState, u: np.ndarray, converged: bool, g0: fl
     kappa = vec = None
     if with_curvatures and gn > 0:
         kappa, vec = principal_curvatures(ls, u, grad)
-    dp = DesignPoint(u=u.copy(), beta=beta, importance=alpha**2, curvatures=kappa,
-                     converged=converged)
+    dp = DesignPoint(u=u.copy(), beta=beta, importance=alpha**2, curvatures=kappa, converged=converged)
     return dp, vec
 
 
@@ -180,8 +183,9 @@ def _symmetry_starts(ls: CountingLimitState, u: np.ndarray, r_max: float) -> lis
     return out
 
 
-def _initial_starts(ls: CountingLimitState, g0: float, gen: np.random.Generator, n_starts: int,
-                    starts, r_max: float) -> list[np.ndarray]:
+def _initial_starts(
+    ls: CountingLimitState, g0: float, gen: np.random.Generator, n_starts: int, starts, r_max: float
+) -> list[np.ndarray]:
     """The origin, the ray along ``+-grad g(0)``, the soonest random rays, and ``starts``."""
     dim = ls.dim
     grad0 = ls.gradient(np.zeros(dim))
@@ -220,8 +224,9 @@ def _saddle_direction(dp: DesignPoint, vec: np.ndarray | None) -> np.ndarray | N
     return vec[:, j] if factor[j] < -1e-6 else None
 
 
-def _saddle_starts(ls: CountingLimitState, u: np.ndarray, direction: np.ndarray, r_max: float
-                   ) -> list[np.ndarray]:
+def _saddle_starts(
+    ls: CountingLimitState, u: np.ndarray, direction: np.ndarray, r_max: float
+) -> list[np.ndarray]:
     """Starts on both sides of a saddle ``u`` along ``direction``, the minus side first."""
     step = 0.5 * max(1.0, float(np.linalg.norm(u)))
     out: list[np.ndarray] = []
@@ -232,9 +237,17 @@ def _saddle_starts(ls: CountingLimitState, u: np.ndarray, direction: np.ndarray,
     return out
 
 
-def _search(ls: CountingLimitState, queue: list[np.ndarray], g0: float, *, tol: float,
-            max_iter: int, max_points: int, r_max: float, dedupe_distance: float
-            ) -> tuple[list[DesignPoint], int]:
+def _search(
+    ls: CountingLimitState,
+    queue: list[np.ndarray],
+    g0: float,
+    *,
+    tol: float,
+    max_iter: int,
+    max_points: int,
+    r_max: float,
+    dedupe_distance: float,
+) -> tuple[list[DesignPoint], int]:
     """Run iHLRF from each start of ``queue`` (which grows): ``(points, n_failed)``."""
     found: list[DesignPoint] = []
     dropped: list[np.ndarray] = []
@@ -313,12 +326,21 @@ def find_design_points(
     r_max = default_r_max(ls.dim) if r_max is None else float(r_max)
     g0 = ls.value1(np.zeros(ls.dim))
     queue = _initial_starts(ls, g0, gen, n_starts, starts, r_max)
-    found, n_failed = _search(ls, queue, g0, tol=tol, max_iter=max_iter, max_points=max_points,
-                              r_max=r_max, dedupe_distance=dedupe_distance)
+    found, n_failed = _search(
+        ls,
+        queue,
+        g0,
+        tol=tol,
+        max_iter=max_iter,
+        max_points=max_points,
+        r_max=r_max,
+        dedupe_distance=dedupe_distance,
+    )
     if not found:
         raise ReliabilityError(
             f"iHLRF did not converge from any of {n_failed} starts within max_iter={max_iter} "
-            f"(tol={tol}); raise max_iter or tol")
+            f"(tol={tol}); raise max_iter or tol"
+        )
     return tuple(sorted(found, key=lambda p: p.beta))
 
 
@@ -328,14 +350,23 @@ def origin_point(ls: CountingLimitState, tol: float, max_iter: int) -> tuple[Des
     u, conv, _ = ihlrf(ls, np.zeros(ls.dim), tol, max_iter)
     if not conv:
         raise ReliabilityError(
-            f"iHLRF from the origin did not converge within max_iter={max_iter} (tol={tol})")
+            f"iHLRF from the origin did not converge within max_iter={max_iter} (tol={tol})"
+        )
     dp, _ = _design_point(ls, u, conv, g0, ls.has_hessian)
     return (dp,)
 
 
-def search_with_probe(ls: CountingLimitState, design_points, *, multi: bool, n_starts: int,
-                      gen: np.random.Generator, tol: float, max_iter: int, check: int
-                      ) -> tuple[tuple[DesignPoint, ...], SubsetProbe | None]:
+def search_with_probe(
+    ls: CountingLimitState,
+    design_points,
+    *,
+    multi: bool,
+    n_starts: int,
+    gen: np.random.Generator,
+    tol: float,
+    max_iter: int,
+    check: int,
+) -> tuple[tuple[DesignPoint, ...], SubsetProbe | None]:
     """Design points and the probe (run first: its failure samples are extra starts).
 
     The points are ``design_points`` when given (sorted by beta), else those of the
@@ -352,8 +383,14 @@ def search_with_probe(ls: CountingLimitState, design_points, *, multi: bool, n_s
             raise ReliabilityError("design_points is empty")
     elif multi:
         starts = None if probe is None else probe.diverse(PROBE_STARTS)
-        points = find_design_points(ls, n_starts=n_starts, rng=gen, tol=tol, max_iter=max_iter,
-                                    starts=starts if starts is not None and len(starts) else None)
+        points = find_design_points(
+            ls,
+            n_starts=n_starts,
+            rng=gen,
+            tol=tol,
+            max_iter=max_iter,
+            starts=starts if starts is not None and len(starts) else None,
+        )
     else:
         points = origin_point(ls, tol, max_iter)
     return points, probe

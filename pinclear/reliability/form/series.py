@@ -40,14 +40,18 @@ def alphas(points) -> np.ndarray:
 def _box(r: np.ndarray, idx, lower: np.ndarray, upper: np.ndarray, abseps: float) -> float:
     """``P(lower < Z < upper)`` for ``Z ~ N(0, R[idx, idx])`` (Genz's algorithm)."""
     sub = r[np.ix_(idx, idx)]
-    dist = multivariate_normal(mean=np.zeros(len(idx)), cov=sub, allow_singular=True,
-                               seed=np.random.default_rng(GENZ_SEED), abseps=abseps,
-                               releps=1e-3)
+    dist = multivariate_normal(
+        mean=np.zeros(len(idx)),
+        cov=sub,
+        allow_singular=True,
+        seed=np.random.default_rng(GENZ_SEED),
+        abseps=abseps,
+        releps=1e-3,
+    )
     return float(max(dist.cdf(upper, lower_limit=lower), 0.0))
 
 
-def _exact_union(b: np.ndarray, single: np.ndarray, r: np.ndarray, abseps: float
-                 ) -> tuple[float, dict]:
+def _exact_union(b: np.ndarray, single: np.ndarray, r: np.ndarray, abseps: float) -> tuple[float, dict]:
     """``Phi(-beta_1) + sum_{i>1} P(Z_i > beta_i, Z_j <= beta_j for j < i)``."""
     p = float(single[0])
     skipped = 0.0
@@ -65,15 +69,13 @@ def _exact_union(b: np.ndarray, single: np.ndarray, r: np.ndarray, abseps: float
     return p, {"method": "exact multivariate normal", "bounds": (p, min(p + skipped, 1.0))}
 
 
-def _ditlevsen(b: np.ndarray, single: np.ndarray, r: np.ndarray, abseps: float
-               ) -> tuple[float, dict]:
+def _ditlevsen(b: np.ndarray, single: np.ndarray, r: np.ndarray, abseps: float) -> tuple[float, dict]:
     """Ditlevsen's bounds from the pairwise intersections; the upper bound is returned."""
     m = b.size
     pij = np.zeros((m, m))
     for i in range(m):
         for j in range(i):
-            pij[i, j] = _box(r, [i, j], np.array([b[i], b[j]]), np.array([np.inf, np.inf]),
-                             abseps)
+            pij[i, j] = _box(r, [i, j], np.array([b[i], b[j]]), np.array([np.inf, np.inf]), abseps)
     upper = float(single.sum() - sum(pij[i, :i].max() for i in range(1, m)))
     lower = float(single[0] + sum(max(0.0, single[i] - pij[i, :i].sum()) for i in range(1, m)))
     upper = min(upper, 1.0)

@@ -48,8 +48,7 @@ def ratio_off(a: float, b: float) -> float:
     return max(a / b, b / a)
 
 
-def run_probe(ls: CountingLimitState, check: int, gen: np.random.Generator
-              ) -> SubsetProbe | None:
+def run_probe(ls: CountingLimitState, check: int, gen: np.random.Generator) -> SubsetProbe | None:
     """The independent subset-simulation probe with ``check`` samples per level (0: none)."""
     if not check:
         return None
@@ -71,20 +70,29 @@ def probe_check(p: float, probe: SubsetProbe | None, what: str) -> tuple[list[st
     """
     if probe is None:
         return [], {}, True
-    det = {"probe_p_f": probe.p_f, "probe_cov": probe.cov,
-           "probe_evaluations": probe.n_evaluations, "probe_levels": len(probe.levels)}
+    det = {
+        "probe_p_f": probe.p_f,
+        "probe_cov": probe.cov,
+        "probe_evaluations": probe.n_evaluations,
+        "probe_levels": len(probe.levels),
+    }
     if probe.p_f <= 0.0:
-        return ([f"the subset-simulation check found no failure; {what} could not be "
-                 "checked"], det, True)
+        return ([f"the subset-simulation check found no failure; {what} could not be checked"], det, True)
     ratio = p / probe.p_f
     det["ratio_to_probe"] = ratio
     # compare on the log scale: the probe's error is closer to log-normal
     sigma = math.log1p(probe.cov)
     far = abs(math.log(max(ratio, 1e-300))) > max(PROBE_SIGMAS * sigma, math.log(TRUST_RATIO))
     if far:
-        return ([f"{what} p_f = {p:.3g} disagrees with an independent subset-simulation "
-                 f"check, p_f = {probe.p_f:.3g} (CoV {probe.cov:.2f}, ratio {ratio:.3g}): do "
-                 "not trust it; use method 'exact' or 'is'"], det, False)
+        return (
+            [
+                f"{what} p_f = {p:.3g} disagrees with an independent subset-simulation "
+                f"check, p_f = {probe.p_f:.3g} (CoV {probe.cov:.2f}, ratio {ratio:.3g}): do "
+                "not trust it; use method 'exact' or 'is'"
+            ],
+            det,
+            False,
+        )
     return [], det, True
 
 
@@ -107,7 +115,8 @@ def _curvature_checks(points) -> tuple[list[str], list[str], list[float], bool]:
             warnings.append(
                 f"at design point {i} (beta = {pt.beta:.3f}) 1 + beta kappa = {f.min():.3g} <= 0: "
                 "the failure surface wraps around the origin there; first- and second-order "
-                "approximations are meaningless")
+                "approximations are meaningless"
+            )
             continue
         # Breitung's factor prod (1 + beta kappa)^-1/2, in logs (Phi(-beta) may underflow)
         c = float(np.exp(-0.5 * np.sum(np.log(f))))
@@ -115,19 +124,22 @@ def _curvature_checks(points) -> tuple[list[str], list[str], list[float], bool]:
         if f.min() < 0.1:
             warnings.append(
                 f"at design point {i} 1 + beta kappa = {f.min():.3g}: nearly a continuum of "
-                "design points (the failure surface is almost a sphere about the origin)")
+                "design points (the failure surface is almost a sphere about the origin)"
+            )
         if ratio_off(c, 1.0) > TRUST_RATIO:
             trusted = False
             warnings.append(
                 f"the failure surface is strongly curved at design point {i} (beta = "
                 f"{pt.beta:.3f}, curvatures in [{pt.curvatures.min():.3g}, "
                 f"{pt.curvatures.max():.3g}]): the second-order correction changes its "
-                f"probability by a factor {c:.3g}, so FORM's linearisation is off")
+                f"probability by a factor {c:.3g}, so FORM's linearisation is off"
+            )
     return warnings, undefined, corr, trusted
 
 
-def _search_checks(points, variant: str, p_single: float, p_multi: float, union: dict
-                   ) -> tuple[list[str], bool]:
+def _search_checks(
+    points, variant: str, p_single: float, p_multi: float, union: dict
+) -> tuple[list[str], bool]:
     """Convergence, the points a single-point answer leaves out, Ditlevsen's bounds."""
     warnings: list[str] = []
     trusted = True
@@ -139,31 +151,45 @@ def _search_checks(points, variant: str, p_single: float, p_multi: float, union:
         warnings.append(
             f"FORM found {len(points)} design points; single-point FORM keeps only the nearest "
             f"(beta = {points[0].beta:.3f}) and the union of all of them is "
-            f"{p_multi / p_single:.3g} times larger: use variant='multi' or a sampling method")
+            f"{p_multi / p_single:.3g} times larger: use variant='multi' or a sampling method"
+        )
     if union["method"].startswith("Ditlevsen"):
         lo, hi = union["bounds"]
-        warnings.append(f"{len(points)} design points: series system bounded in "
-                        f"[{lo:.3g}, {hi:.3g}], upper bound reported")
+        warnings.append(
+            f"{len(points)} design points: series system bounded in "
+            f"[{lo:.3g}, {hi:.3g}], upper bound reported"
+        )
     if any(f is None for f in curvature_factors(points)):
         warnings.append("no Hessian: the curvature of the failure surface was not checked")
     return warnings, trusted
 
 
-def form_diagnostics(points, variant: str, p_single: float, p_multi: float, union: dict,
-                     probe_warnings: list[str], probe_details: dict, probe_ok: bool
-                     ) -> Diagnostics:
+def form_diagnostics(
+    points,
+    variant: str,
+    p_single: float,
+    p_multi: float,
+    union: dict,
+    probe_warnings: list[str],
+    probe_details: dict,
+    probe_ok: bool,
+) -> Diagnostics:
     """FORM's :class:`Diagnostics`: every check above, and the probe's verdict."""
     warnings, search_ok = _search_checks(points, variant, p_single, p_multi, union)
     curv_warnings, undefined, corr, curv_ok = _curvature_checks(points)
     warnings += curv_warnings + list(probe_warnings)
     return Diagnostics(
         n_design_points=len(points),
-        curvatures=tuple(tuple(map(float, p.curvatures)) if p.curvatures is not None else ()
-                         for p in points),
+        curvatures=tuple(tuple(map(float, p.curvatures)) if p.curvatures is not None else () for p in points),
         undefined=tuple(undefined),
         trusted=search_ok and curv_ok and probe_ok,
         warnings=tuple(warnings),
-        details={"betas": [p.beta for p in points], "breitung_factors": corr,
-                 "p_single": p_single, "p_multi": p_multi, "union": union["method"],
-                 **probe_details},
+        details={
+            "betas": [p.beta for p in points],
+            "breitung_factors": corr,
+            "p_single": p_single,
+            "p_multi": p_multi,
+            "union": union["method"],
+            **probe_details,
+        },
     )
