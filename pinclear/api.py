@@ -30,8 +30,10 @@ def failure_probability(
     """``p_f = P(e_T > e_max)`` of a serial arm at configuration ``q``.
 
     Args:
-        model: Pinocchio model (the chain supporting ``frame`` is analysed).
-        data: Its data (overwritten by forward kinematics).
+        model: Pinocchio model (the chain supporting ``frame`` is analysed), or a
+            ``pin.RobotWrapper`` / pinclear ``Robot``.
+        data: Its data (overwritten by forward kinematics); None: the wrapper's, or a
+            new one.
         q: Configuration, ``model.nq`` entries (or one angle per DoF).
         frame: End-effector frame name or index.
         clearance: Clearance spec; default the paper's values (CONVENTIONS 4).
@@ -43,6 +45,7 @@ def failure_probability(
 
     Raises:
         InvalidParameterError: an option the method does not take.
+        BadConfigurationError: ``data`` of another model, a wrong ``q``.
 
     Example:
         >>> import pinocchio as pin, pinclear

@@ -10,6 +10,8 @@ from scipy.stats import norm
 class Linear:
     """g = beta - a . u with a unit vector a: p_f = Phi(-beta) exactly."""
 
+    clearance = None  # not built from a clearance spec
+
     def __init__(self, beta: float, a, e_max: float = 1.0):
         self.a = np.asarray(a, float) / np.linalg.norm(a)
         self.beta = beta
@@ -28,6 +30,8 @@ class Linear:
 
 class Paraboloid:
     """g = scale * (beta - u_0 + 0.5 sum_j kappa_j u_j^2): curvatures kappa_j at beta e_0."""
+
+    clearance = None  # not built from a clearance spec
 
     def __init__(self, beta: float, kappa, scale: float = 1.0):
         self.beta = beta
@@ -73,6 +77,8 @@ class EllipticCylinder:
     ``+-(e/s1) e_0``, curvature ``-s2^2/(s1 e)`` along ``e_1`` (towards the origin),
     zero along the remaining axes.
     """
+
+    clearance = None  # not built from a clearance spec
 
     def __init__(self, s1: float, s2: float, e: float = 1.0, dim: int = 4):
         self.d = np.zeros(dim)

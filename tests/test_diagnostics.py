@@ -42,6 +42,8 @@ SEEDS = range(8)
 class TwoHalfSpaces:
     """Failure in the union of ``{a_1 . u > b_1}`` and ``{a_2 . u > b_2}`` (unit ``a_i``)."""
 
+    clearance = None  # not built from a clearance spec
+
     def __init__(self, b1: float, b2: float, a1, a2):
         self.b = np.array([b1, b2], float)
         a = np.array([a1, a2], float)

@@ -306,11 +306,16 @@ def test_fixed_angles_isotropic_closed_form():
 
     class Stub:
         e_max = 1.0
+        dim = 10
+        clearance = None
         component = "translation"
         angle_indices = np.array([2, 7])
         angle_periods = np.array([np.inf, np.inf])  # p does not depend on the angles
         sigma = 0.1
         mean = np.array([0.3, 0.0, 0.0])
+
+        def value(self, u):  # part of the protocol; the exact method never calls it
+            raise AssertionError("value(u) called")
 
         def conditional_gaussian(self, angle_u):
             n = np.atleast_2d(angle_u).shape[0]

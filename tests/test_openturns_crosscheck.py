@@ -22,6 +22,8 @@ from pinclear.reliability.sorm import sorm  # noqa: E402
 class Paraboloid:
     """g = beta - u_0 + 0.5 sum_j k_j u_j^2 + 0.1 u_1 u_2 (tilted, curved)."""
 
+    clearance = None  # not built from a clearance spec
+
     def __init__(self, beta, kappa):
         self.beta = beta
         self.kappa = np.asarray(kappa, float)

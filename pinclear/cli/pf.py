@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import inspect
 import math
 
 from ..errors import InvalidParameterError
 from ..mechanisms import load_mechanism
-from ..reliability import METHODS, ReliabilityResult, estimate, get_method
+from ..reliability import METHODS, ReliabilityResult, estimate, method_options
 from .common import (
     add_clearance_args,
     add_output_args,
@@ -80,16 +79,12 @@ def _limit_state(args: argparse.Namespace, spec):
     return mech.limit_state_at(pose.q), dict(pose.info), q
 
 
-#: CLI flag -> the option name each method takes for it (None: not applicable).
-_FLAG_OPTIONS = {
-    "--samples": {"mc": "n_samples", "is": "n_samples", "exact": "n_samples"},
-    "--target-cov": {"mc": "target_cov", "is": "target_cov", "exact": "target_cov"},
-    "--max-samples": {"mc": "max_samples", "is": "max_samples", "exact": "max_samples"},
-}
+#: CLI flag -> the common option name every sampling method takes for it.
+_FLAG_OPTIONS = {"--samples": "n_samples", "--target-cov": "target_cov", "--max-samples": "max_samples"}
 
 
-def _method_options(args: argparse.Namespace, func) -> dict:
-    accepted = inspect.signature(func).parameters
+def _method_options(args: argparse.Namespace) -> dict:
+    """The method options the flags ask for, checked against the method registry."""
     given = {"--samples": args.samples, "--target-cov": args.target_cov, "--max-samples": args.max_samples}
     for flag in ("--samples", "--max-samples"):
         value = given[flag]
@@ -103,22 +98,20 @@ def _method_options(args: argparse.Namespace, func) -> dict:
         raise InvalidParameterError(
             "--max-samples caps a --target-cov run; give --target-cov too, or --samples alone"
         )
+    accepted = method_options(args.method)
     options = {}
     for flag, value in given.items():
         if value is None:
             continue
-        key = _FLAG_OPTIONS[flag].get(args.method)
-        if key is None or key not in accepted:
-            takers = sorted(m for m, k in _FLAG_OPTIONS[flag].items() if k)
+        if not METHODS[args.method].sampling:
+            takers = sorted(m for m, info in METHODS.items() if info.sampling)
             raise InvalidParameterError(
                 f"{flag} does not apply to method {args.method!r} (an approximation with no "
                 f"samples); methods that take it: {takers}"
             )
-        options[key] = value
+        options[_FLAG_OPTIONS[flag]] = value
     if "seed" in accepted:
         options["seed"] = args.seed
-    if "clearance" in accepted:
-        options["clearance"] = args._spec
     if "progress" in accepted and progress_enabled(args):
         options["progress"] = _ProgressBar()
     return options
@@ -198,10 +191,8 @@ def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
 
 def run(args: argparse.Namespace) -> int:
     spec = clearance_from_args(args)
-    args._spec = spec
+    options = _method_options(args)
     ls, info, q = _limit_state(args, spec)
-    func = get_method(args.method)
-    options = _method_options(args, func)
     try:
         res = estimate(ls, args.method, **options)
     finally:

@@ -37,6 +37,7 @@ from scipy.stats import chi2
 
 from .._validate import integer
 from ..errors import InvalidParameterError, ReliabilityError
+from .protocols import DifferentiableLimitState, SmoothLimitState, require
 
 __all__ = [
     "CountingLimitState",
@@ -66,18 +67,12 @@ def check_limit_state(limit_state, *, hessian: bool = False) -> None:
         limit_state: The object to check.
         hessian: Also require ``hessian`` (SORM, curvature diagnostics).
     """
-    needed = ["value", "gradient"] + (["hessian"] if hessian else [])
-    missing = [name for name in needed if not callable(getattr(limit_state, name, None))]
-    for name in ("dim", "e_max"):
-        if not hasattr(limit_state, name):
-            missing.append(name)
-    if missing:
-        raise ReliabilityError(
-            f"limit state {type(limit_state).__name__} lacks {missing}; the approximate "
-            "methods need dim, e_max, value(u), gradient(u)"
-            + (" and hessian(u)" if hessian else "")
-            + " (exact derivatives)"
-        )
+    require(
+        limit_state,
+        SmoothLimitState if hessian else DifferentiableLimitState,
+        "sorm" if hessian else "form",
+        hint="exact derivatives are needed",
+    )
     dim = limit_state.dim
     if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
         raise ReliabilityError(f"limit state dim={dim!r} must be a positive integer")

@@ -20,7 +20,6 @@ Uncertainty of the GRI:
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -31,7 +30,7 @@ import pinocchio as pin
 
 from ..errors import BadRegionError, InvalidParameterError
 from ..limit_state import ClearanceLimitState
-from ..reliability import estimate, get_method
+from ..reliability import estimate, get_method, method_options
 
 __all__ = [
     "GriResult",
@@ -191,14 +190,6 @@ class GriResult:
         return out
 
 
-def _accepts(func: Callable, name: str) -> bool:
-    try:
-        params = inspect.signature(func).parameters
-    except (TypeError, ValueError):
-        return False
-    return name in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
-
-
 @dataclass(frozen=True)
 class _PoseEstimates:
     """Per-pose ``p_f`` of one GRI evaluation and what the average's error is made of."""
@@ -252,7 +243,7 @@ def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, opt
     opts = dict(options)
     if n_samples is not None:
         opts["n_samples"] = n_samples
-    if seed is not None and "rng" not in opts and _accepts(get_method(method), "seed"):
+    if seed is not None and "rng" not in opts and "seed" in method_options(method):
         opts["seed"] = seed
     results = []
     for k, ls in enumerate(states):

@@ -18,6 +18,7 @@ import pinocchio as pin
 from ...clearance import ClearanceSpec, ResolvedClearances
 from ...errors import InvalidParameterError
 from ...limit_state import ClearanceLimitState, LinearErrorModel, check_component, check_e_max
+from ..pinocchio_objects import model_and_data
 from ..protocol import IkResult, Pose
 from .ik import IkOptions, solve_positions
 from .propagation import (
@@ -98,14 +99,16 @@ def serial_error_model(
     """The :class:`LinearErrorModel` of a serial arm at configuration ``q``.
 
     Args:
-        model: Pinocchio model (any tree; the chain supporting ``frame`` is used).
-        data: Its data (overwritten).
+        model: Pinocchio model (any tree; the chain supporting ``frame`` is used), or a
+            ``pin.RobotWrapper`` / pinclear ``Robot``.
+        data: Its data (overwritten); None: the wrapper's, or a new one.
         q: Configuration.
         frame: End-effector frame name or index.
         clearance: Clearance spec (default: the paper's values, CONVENTIONS 4).
             Prismatic joints get a clearance only when the spec names them.
         include_prismatic: Override which prismatic joints carry a clearance.
     """
+    model, data = model_and_data(model, data)
     chain = SerialChain.build(model, frame, clearance, include_prismatic=include_prismatic)
     return chain.error_model(model, data, q)
 

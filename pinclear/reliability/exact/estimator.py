@@ -96,7 +96,7 @@ from scipy.special import ndtri
 from scipy.stats import norm
 
 from ..._validate import choice, fraction, integer, real, resolve_seed
-from ...errors import ReliabilityError
+from ..protocols import ConditionallyGaussian, require
 from ..result import Diagnostics, ReliabilityResult
 from .proposal import Proposal, choose_proposal
 from .rqmc import Strata, Uniforms, next_size
@@ -117,24 +117,21 @@ CV_FIRST_EXACT = 1
 CV_COST_RATIO = 8.0
 #: With ``n_samples`` fixed, the exact correction uses this fraction of the samples.
 CV_EXACT_FRACTION = 1.0 / 16.0
-#: What the method needs of a limit state (ClearanceLimitState has all of it).
-CONDITIONAL_GAUSSIAN = ("conditional_gaussian", "e_max", "angle_indices", "angle_periods")
 
 
 def require_conditional_gaussian(limit_state) -> int:
     """The number of clearance angles of ``limit_state``, which must have the
-    conditional-Gaussian structure (:data:`CONDITIONAL_GAUSSIAN`).
+    conditional-Gaussian structure (:class:`~pinclear.reliability.protocols.ConditionallyGaussian`).
 
     Raises:
         ReliabilityError: an attribute is missing.
     """
-    missing = [name for name in CONDITIONAL_GAUSSIAN if getattr(limit_state, name, None) is None]
-    if missing:
-        raise ReliabilityError(
-            f"method 'exact' needs a limit state with the conditional-Gaussian structure "
-            f"({', '.join(CONDITIONAL_GAUSSIAN)}); {type(limit_state).__name__} lacks "
-            f"{', '.join(missing)}: use method 'mc', 'is', 'form' or 'sorm' instead"
-        )
+    require(
+        limit_state,
+        ConditionallyGaussian,
+        "exact",
+        hint="the conditional-Gaussian structure is missing; use method 'mc', 'is', 'form' or 'sorm' instead",
+    )
     return int(np.asarray(limit_state.angle_indices).size)
 
 
