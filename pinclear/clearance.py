@@ -32,6 +32,7 @@ __all__ = [
     "ClearanceSpec",
     "JointClearance",
     "ResolvedClearances",
+    "clearance_parameters",
     "load_clearance_toml",
     "parse_clearance_toml",
     "screws_from_normals",
@@ -266,9 +267,11 @@ class ResolvedClearances:
 
     def parameters(self, u: np.ndarray) -> np.ndarray:
         """Clearance parameters ``(..., n, 5)`` from standard normals ``(..., dim)``."""
-        n = self.n_joints
-        xi = np.asarray(u)[..., : 5 * n].reshape(*np.shape(u)[:-1], n, 5)
-        return self.means * (1.0 + self.cov[:, None] * xi)
+        return clearance_parameters(u, self.means, self.cov)
+
+    def angles(self, angle_u: np.ndarray) -> np.ndarray:
+        """Clearance angles ``g`` ``(..., n)`` [rad] from their standard normals ``(..., n)``."""
+        return self.means[:, 2] * (1.0 + self.cov * angle_u)
 
     def screws(self, u: np.ndarray) -> np.ndarray:
         """Error screws ``(..., n, 6)`` (angular first) from standard normals."""
@@ -288,6 +291,22 @@ class ResolvedClearances:
         return self.screws(self.sample_normals(n_samples, rng))
 
 
+def clearance_parameters(u: np.ndarray, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """The random clearance parameters (paper Eq. 3, CONVENTIONS 3): the one formula.
+
+    Args:
+        u: ``(..., >= 5n)`` standard normals, 5 per joint in order ``(Bz, Bxy, g, bxy, bz)``.
+        means: ``(n, 5)`` means.
+        cov: ``(n,)`` coefficients of variation.
+
+    Returns:
+        ``(..., n, 5)`` parameters ``mean * (1 + cov * xi)``.
+    """
+    n = means.shape[0]
+    xi = np.asarray(u)[..., : 5 * n].reshape(*np.shape(u)[:-1], n, 5)
+    return means * (1.0 + cov[:, None] * xi)
+
+
 def screws_from_normals(u: np.ndarray, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
     """Error screws from standard normals (paper Eq. 2-3, CONVENTIONS 2-3).
 
@@ -299,10 +318,7 @@ def screws_from_normals(u: np.ndarray, means: np.ndarray, cov: np.ndarray) -> np
     Returns:
         ``(..., n, 6)`` screws ``[Bxy cos g, Bxy sin g, Bz, bxy cos g, bxy sin g, bz]``.
     """
-    u = np.asarray(u, dtype=float)
-    n = means.shape[0]
-    xi = u[..., : 5 * n].reshape(*u.shape[:-1], n, 5)
-    p = means * (1.0 + cov[:, None] * xi)
+    p = clearance_parameters(np.asarray(u, dtype=float), means, cov)
     c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
     out = np.empty((*p.shape[:-1], 6))
     out[..., 0] = p[..., 1] * c

@@ -229,9 +229,8 @@ class ClearanceLimitState:
         """``d de / d u`` per joint: ``(n, 6, 5)`` at one point ``u`` (dim,)."""
         res = self.clearances
         n = res.n_joints
-        xi = u[: 5 * n].reshape(n, 5)
         scale = res.means * res.cov[:, None]  # dp_k / dxi_k
-        p = res.means * (1.0 + res.cov[:, None] * xi)
+        p = res.parameters(u)
         c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
         d = np.zeros((n, 6, 5))
         d[:, 2, 0] = scale[:, 0]
@@ -280,9 +279,8 @@ class ClearanceLimitState:
         if norm == 0.0:
             raise InvalidParameterError("the Hessian of e_T is undefined where the error is zero")
         # second derivatives of the screws: only within a joint, only via the angle
-        xi = u[: 5 * n].reshape(n, 5)
         scale = res.means * res.cov[:, None]
-        p = res.means * (1.0 + res.cov[:, None] * xi)
+        p = res.parameters(u)
         c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
         b = self.rows.reshape(3, n, 6)
         w = np.einsum("r,rjk->jk", e, b)  # e^T B_j, (n, 6)
@@ -349,7 +347,7 @@ class ClearanceLimitState:
         """
         res = self.clearances
         angle_u = np.atleast_2d(np.asarray(angle_u, dtype=float))
-        g = res.means[:, 2] * (1.0 + res.cov * angle_u)  # (N, n)
+        g = res.angles(angle_u)  # (N, n)
         c, s = np.cos(g), np.sin(g)
         mean0, mcs, cov0, ccs = self._conditional_pieces
         mean = np.concatenate([c, s], axis=1) @ mcs + mean0

@@ -139,29 +139,15 @@ def workspace_points(model: pin.Model, frame: str | int, qs, data: pin.Data | No
 
 
 def dexterity_values(model: pin.Model, frame: str | int, qs, data: pin.Data | None = None) -> np.ndarray:
-    """Local dexterity ``1 / cond(J_t)`` of the translational frame Jacobian, ``(P,)``.
+    """Local dexterity ``1 / cond(J_t)`` of the translational frame Jacobian, ``(P,)``:
+    :func:`pinclear.workspace.indices.local_dexterities` (the GCI's definition)."""
+    from ..mechanisms.serial.propagation import frame_position_jacobian
+    from ..workspace.indices import local_dexterities
 
-    ``J_t`` is ``pin.computeFrameJacobian(..., LOCAL_WORLD_ALIGNED)[:3]``. When the
-    arm cannot move its frame in all 3 directions at any sampled pose (a planar arm),
-    the condition number is taken over the rank it reaches (the largest rank seen
-    over ``qs``), so dexterity is not identically 0.
-    """
     fid = resolve_frame(model, frame)
     qs = _check_qs(model, qs)
     data = model.createData() if data is None else data
-    sv = np.zeros((qs.shape[0], 3))
-    for i, q in enumerate(qs):
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        s = np.linalg.svd(J, compute_uv=False)
-        sv[i, : s.size] = s
-    top = sv[:, 0]
-    if not (top > 0).any():
-        return np.zeros(qs.shape[0])
-    tol = 1e-9 * top.max()
-    rank = int(max(1, (sv > tol).sum(axis=1).max()))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = np.where(top > 0, sv[:, rank - 1] / top, 0.0)
-    return np.clip(d, 0.0, 1.0)
+    return local_dexterities([frame_position_jacobian(model, data, q, fid) for q in qs])
 
 
 def cloud_values(

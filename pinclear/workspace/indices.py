@@ -37,6 +37,7 @@ __all__ = [
     "dexterity",
     "gci",
     "gri",
+    "local_dexterities",
     "local_dexterity",
     "weighted_average",
     "workspace_gri",
@@ -54,6 +55,28 @@ def local_dexterity(jacobian: np.ndarray) -> float:
     if s.size == 0 or s[0] <= 0.0:
         return 0.0
     return float(s[-1] / s[0])
+
+
+def local_dexterities(jacobians) -> np.ndarray:
+    """``(P,)`` dexterities of a set of ``(m, n)`` Jacobians, on the rank they reach.
+
+    Where no pose of the set moves the frame in all ``m`` directions (a planar arm),
+    the condition number is taken over the largest rank seen, so the dexterity of a
+    planar arm is not identically 0; otherwise each entry equals
+    :func:`local_dexterity`.
+    """
+    sv = [np.linalg.svd(np.asarray(j, dtype=float), compute_uv=False) for j in jacobians]
+    width = max((s.size for s in sv), default=0)
+    table = np.zeros((len(sv), max(width, 1)))
+    for i, s in enumerate(sv):
+        table[i, : s.size] = s
+    top = table[:, 0]
+    if not (top > 0).any():
+        return np.zeros(len(sv))
+    rank = int(max(1, (table > 1e-9 * top.max()).sum(axis=1).max()))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.where(top > 0, table[:, rank - 1] / top, 0.0)
+    return np.clip(d, 0.0, 1.0)
 
 
 def dexterity(model: pin.Model, data: pin.Data, q, frame) -> float:
@@ -413,7 +436,7 @@ def workspace_gri(
     dex = None
     gci_value = None
     if with_gci:
-        dex = np.array([local_dexterity(mechanism.positioning_jacobian(q)) for q in qs])
+        dex = local_dexterities([mechanism.positioning_jacobian(q) for q in qs])
         gci_value = gci(dex, quad.weights)
     result = gri(
         states,
