@@ -35,16 +35,18 @@ PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 # fixtures and helpers
 # --------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def arms():
-    """name -> (robot, frame, reference chain parsed from the URDF)."""
-    out = {}
-    r = pinclear.load_robot("paper_3r")
-    out["paper_3r"] = (r, "ee", ref.paper_3r_chain())
-    r = pinclear.load_robot("ur5")
-    out["ur5"] = (r, "tool0", ref.parse_urdf_file(r.urdf_path, "tool0"))
-    r = pinclear.load_robot("panda")
-    out["panda"] = (r, "panda_hand_tcp", ref.parse_urdf_file(r.urdf_path, "panda_hand_tcp", PANDA_FINGERS))
-    return out
+def reference_arms(robot_3r, robot_ur5, robot_panda):
+    """name -> (robot, frame, reference chain parsed from the URDF); the robots are the
+    session fixtures of conftest.py."""
+    return {
+        "paper_3r": (robot_3r, "ee", ref.paper_3r_chain()),
+        "ur5": (robot_ur5, "tool0", ref.parse_urdf_file(robot_ur5.urdf_path, "tool0")),
+        "panda": (
+            robot_panda,
+            "panda_hand_tcp",
+            ref.parse_urdf_file(robot_panda.urdf_path, "panda_hand_tcp", PANDA_FINGERS),
+        ),
+    }
 
 
 def to_pin_q(model, chain, q):
@@ -96,10 +98,10 @@ def test_reference_3r_matches_dh_closed_form():
     np.testing.assert_allclose(ref.linear_map(chain_u, q), ref.linear_map(chain, q), atol=ATOL)
 
 
-def test_reference_exact_is_first_order_consistent(arms):
+def test_reference_exact_is_first_order_consistent(reference_arms):
     """||exact(t de) - M t de|| = O(t^2): the ratio to t^2 converges."""
     rng = np.random.default_rng(11)
-    for name, (_, _, chain) in arms.items():
+    for name, (_, _, chain) in reference_arms.items():
         q = random_q(chain, rng)
         de = rng.normal(size=(len(chain.clearance_names), 6))
         M = ref.linear_map(chain, q)
@@ -115,15 +117,15 @@ def test_reference_exact_is_first_order_consistent(arms):
 # deterministic maps
 # --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["paper_3r", "ur5", "panda"])
-def test_clearance_joints_match(arms, name):
-    robot, frame, chain = arms[name]
+def test_clearance_joints_match(reference_arms, name):
+    robot, frame, chain = reference_arms[name]
     got = tuple(j.name for j in pinclear.clearance_joints(robot.model, frame))
     assert got == chain.clearance_names
 
 
 @pytest.mark.parametrize("name", ["paper_3r", "ur5", "panda"])
-def test_error_map_matches_reference(arms, name):
-    robot, frame, chain = arms[name]
+def test_error_map_matches_reference(reference_arms, name):
+    robot, frame, chain = reference_arms[name]
     model = robot.model
     data = model.createData()
     rng = np.random.default_rng(20)
@@ -137,9 +139,9 @@ def test_error_map_matches_reference(arms, name):
 
 @pytest.mark.parametrize("name", ["paper_3r", "ur5", "panda"])
 @pytest.mark.parametrize("scale", [1e-3, 0.3])
-def test_exact_error_matches_reference(arms, name, scale):
+def test_exact_error_matches_reference(reference_arms, name, scale):
     """Nonlinear error for realistic (1e-3) and large (0.3 rad / 0.3 m) screws."""
-    robot, frame, chain = arms[name]
+    robot, frame, chain = reference_arms[name]
     model = robot.model
     data = model.createData()
     rng = np.random.default_rng(21)
@@ -216,8 +218,8 @@ def spec_and_means(kind, n, robot_name):
 
 @pytest.mark.parametrize("kind", ["default", "cov0.2", "toml"])
 @pytest.mark.parametrize("name", ["paper_3r", "ur5"])
-def test_screws_match_reference(arms, name, kind):
-    _, _, chain = arms[name]
+def test_screws_match_reference(reference_arms, name, kind):
+    _, _, chain = reference_arms[name]
     names = list(chain.clearance_names)
     n = len(names)
     spec, means, cov = spec_and_means(kind, n, name)
@@ -249,8 +251,8 @@ PF_CASES = (
 
 
 @pytest.mark.parametrize("name,q,kind,component,e_max", PF_CASES)
-def test_pf_mc_matches_reference(arms, name, q, kind, component, e_max):
-    robot, frame, chain = arms[name]
+def test_pf_mc_matches_reference(reference_arms, name, q, kind, component, e_max):
+    robot, frame, chain = reference_arms[name]
     model = robot.model
     n = len(chain.clearance_names)
     spec, means, cov = spec_and_means(kind, n, name)
@@ -274,9 +276,9 @@ def test_pf_mc_matches_reference(arms, name, q, kind, component, e_max):
     assert combined_ok(res.p_f, res.std_error, p_ref, se_ref), (res.p_f, res.std_error, p_ref, se_ref)
 
 
-def test_pf_exact_error_mc_matches_linear_reference(arms):
+def test_pf_exact_error_mc_matches_linear_reference(reference_arms):
     """The linear p_f is what the exact kinematics give, to within the MC error."""
-    robot, frame, chain = arms["paper_3r"]
+    robot, frame, chain = reference_arms["paper_3r"]
     q = Q_3R[0]
     n = 3
     rng = np.random.Generator(np.random.PCG64DXSM(99))
@@ -308,10 +310,10 @@ METHOD_CASES = [
 
 @pytest.mark.parametrize("method", ["is", "exact"])
 @pytest.mark.parametrize("name,q,component,e_max", METHOD_CASES)
-def test_pf_method_matches_reference(arms, method, name, q, component, e_max):
+def test_pf_method_matches_reference(reference_arms, method, name, q, component, e_max):
     if method not in pinclear.reliability.available_methods():
         pytest.skip(f"method {method!r} not available")
-    robot, frame, chain = arms[name]
+    robot, frame, chain = reference_arms[name]
     model = robot.model
     n = len(chain.clearance_names)
     M = ref.linear_map(chain, q)

@@ -1,5 +1,8 @@
-"""The paper's wing: its 3R, 5R and CPM models, the 3R torus workspace and design family,
-and the studies that reproduce its figures (``pinclear paper 3r|5r|cpm``).
+"""The paper's wing: its models, the 3R torus workspace and design family, its studies.
+
+The 3R (Table 1), the 5R and CPM generators, the torus part of Eq. 18, the 3R family
+of Eq. 19, and the studies that reproduce the paper's figures
+(``pinclear paper 3r|5r|cpm``).
 
 Nothing in the general tool imports from here; the generated models are reachable by
 short name through :mod:`pinclear.mechanisms.robots`' registries.
