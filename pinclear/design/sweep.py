@@ -106,9 +106,11 @@ def sweep(
         values: Parameter values.
         family: ``value -> (mechanism, region, lengths)``; raises
             :class:`~pinclear.errors.InvalidParameterError` for invalid values.
-        method, n_samples, seed, on_unreachable, **options: As in
-            :func:`~pinclear.workspace.indices.workspace_gri`; the seed is shared by all
-            designs.
+        method: As in :func:`~pinclear.workspace.indices.workspace_gri`.
+        n_samples: As in :func:`~pinclear.workspace.indices.workspace_gri`.
+        seed: As in :func:`~pinclear.workspace.indices.workspace_gri`; shared by all designs.
+        on_unreachable: As in :func:`~pinclear.workspace.indices.workspace_gri`.
+        **options: As in :func:`~pinclear.workspace.indices.workspace_gri`.
         progress: Called with the number of designs done.
     """
     vals = np.asarray(values, dtype=float).ravel()

@@ -50,8 +50,11 @@ def load_mechanism(
         name: Name for reports (default: the robot's).
 
     Raises:
-        UnknownRobotError, UrdfError, UnknownFrameError, ClosedChainError, and
-        InvalidParameterError for a ``rule`` given to a serial arm.
+        UnknownRobotError: an unknown robot name.
+        UrdfError: a URDF that does not parse.
+        UnknownFrameError: an unknown ``frame``.
+        ClosedChainError: a closed chain whose loops do not close.
+        InvalidParameterError: a ``rule`` given to a serial arm.
     """
     from .closed import ClosedChain, ClosedChainMechanism, load_closed_chain
     from .serial import SerialMechanism

@@ -201,8 +201,10 @@ def load_robot(
         The loaded :class:`Robot`.
 
     Raises:
-        UnknownRobotError, UrdfError, UnknownJointError, NotSerialError (a closed chain:
-        a paper mechanism name or a URDF with a sidecar).
+        UnknownRobotError: an unknown robot name.
+        UrdfError: a URDF that cannot be read or parsed.
+        UnknownJointError: an unknown joint name.
+        NotSerialError: a closed chain (a paper mechanism name or a URDF with a sidecar).
     """
     if str(name_or_path) in GENERATED_SERIAL:
         xml = generator(GENERATED_SERIAL[str(name_or_path)])()

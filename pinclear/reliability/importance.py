@@ -392,8 +392,10 @@ def importance_sampling(
             each design point (needs ``hessian``); ``"unit"``: identity covariances.
         chunk_size: Samples per vectorised chunk (memory bound).
         min_samples: Fewest samples before ``target_cov`` may stop the run.
-        n_starts, tol, max_iter: Design-point search options (see
+        n_starts: Design-point search option (see
             :func:`~pinclear.reliability.form.find_design_points`).
+        tol: Design-point search option (as ``n_starts``).
+        max_iter: Design-point search option (as ``n_starts``).
 
     Raises:
         ReliabilityError: no design point found.

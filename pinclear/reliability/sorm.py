@@ -325,8 +325,13 @@ def sorm(
         variant: ``"multi"`` (default): multi-start search, series system over all
             design points; ``"nearest"``: multi-start search, the nearest point only;
             ``"single"``: the paper's search from the origin, its one point.
-        n_starts, seed, rng, tol, max_iter, check, design_points:
-            As for :func:`~pinclear.reliability.form.form`.
+        n_starts: As for :func:`~pinclear.reliability.form.form`.
+        seed: As for :func:`~pinclear.reliability.form.form`.
+        rng: As for :func:`~pinclear.reliability.form.form`.
+        tol: As for :func:`~pinclear.reliability.form.form`.
+        max_iter: As for :func:`~pinclear.reliability.form.form`.
+        check: As for :func:`~pinclear.reliability.form.form`.
+        design_points: As for :func:`~pinclear.reliability.form.form`.
 
     Returns:
         A :class:`ReliabilityResult` (``std_error=None``): ``extras["p_by_formula"]``

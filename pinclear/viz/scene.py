@@ -80,7 +80,7 @@ def _check_qs(model: pin.Model, qs) -> np.ndarray:
 def sample_configurations(model: pin.Model, n: int, *, seed: int | np.random.Generator = 0) -> np.ndarray:
     """Configurations drawn uniformly within the joint limits.
 
-    Joints without finite limits (or wider than a turn) are drawn in [-pi, pi] [rad];
+    Joints without finite limits (or wider than a turn) are drawn in ``[-pi, pi]`` rad;
     continuous joints stored as (cos, sin) get a uniform angle.
 
     Args:
@@ -294,7 +294,9 @@ class ViewerScene:
     for :meth:`static_html` / :meth:`write_html`.
 
     Raises:
-        UnknownFrameError, ViewerTimeoutError, ServerStartError.
+        UnknownFrameError: an unknown ``frame``.
+        ViewerTimeoutError: no meshcat server answered within ``timeout``.
+        ServerStartError: the meshcat server process did not start.
     """
 
     def __init__(

@@ -176,7 +176,9 @@ def clearance_joints(
         include: Prismatic joints that get a clearance screw too.
 
     Raises:
-        UnknownFrameError, UnknownJointError, UnsupportedJointError.
+        UnknownFrameError: an unknown ``frame``.
+        UnknownJointError: an unknown joint name in ``include``.
+        UnsupportedJointError: a joint type without a clearance model.
     """
     fid = frame_id(model, frame)
     names = list(model.names)
