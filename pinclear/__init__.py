@@ -13,69 +13,166 @@ Quick start::
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
+import importlib
+from typing import TYPE_CHECKING
 
-from .api import failure_probability, pf_batch
-from .clearance import (
-    DEFAULT_COV,
-    ClearanceSpec,
-    JointClearance,
-    ResolvedClearances,
-    load_clearance_toml,
-    parse_clearance_toml,
-)
-from .design import SweepResult, sweep
-from .errors import (
-    BadConfigurationError,
-    BadRegionError,
-    ClearanceSpecError,
-    ClosedChainError,
-    InvalidParameterError,
-    MechanismError,
-    NotSerialError,
-    OutputError,
-    PinclearError,
-    ReliabilityError,
-    UnknownFrameError,
-    UnknownJointError,
-    UnknownRobotError,
-    UnsupportedJointError,
-    UrdfError,
-    VisualizationError,
-)
-from .limit_state import ClearanceLimitState, LinearErrorModel
-from .mechanisms import Mechanism, Robot, is_closed_chain, load_mechanism, load_robot
-from .mechanisms.closed import ClosedChainMechanism
-from .mechanisms.dh import DHRow, dh_urdf
-from .mechanisms.serial import (
-    SerialMechanism,
-    clearance_joints,
-    clearance_limit_state,
-    error_map,
-    exact_error,
-    exact_errors,
-    serial_error_model,
-)
-from .reliability import DesignPoint, Diagnostics, ReliabilityResult, available_methods, estimate
-from .reliability.mc import monte_carlo, monte_carlo_batch
-from .workspace import (
-    Box,
-    GriResult,
-    JointBox,
-    PointSet,
-    Sphere,
-    TorusPart,
-    Trajectory,
-    gci,
-    gri,
-    local_dexterity,
-    workspace_gri,
-)
+#: Public name -> the module (relative to this package) that defines it. Imported on
+#: first access (PEP 562), so ``import pinclear`` costs little more than numpy and
+#: Pinocchio and the CLI loads only what its command needs.
+_EXPORTS: dict[str, str] = {
+    # .api
+    "failure_probability": ".api",
+    "pf_batch": ".api",
+    # .clearance
+    "ClearanceSpec": ".clearance",
+    "DEFAULT_COV": ".clearance",
+    "JointClearance": ".clearance",
+    "ResolvedClearances": ".clearance",
+    "load_clearance_toml": ".clearance",
+    "parse_clearance_toml": ".clearance",
+    # .design
+    "SweepResult": ".design",
+    "sweep": ".design",
+    # .errors
+    "BadConfigurationError": ".errors",
+    "BadRegionError": ".errors",
+    "ClearanceSpecError": ".errors",
+    "ClosedChainError": ".errors",
+    "InvalidParameterError": ".errors",
+    "MechanismError": ".errors",
+    "NotSerialError": ".errors",
+    "OutputError": ".errors",
+    "PinclearError": ".errors",
+    "ReliabilityError": ".errors",
+    "UnknownFrameError": ".errors",
+    "UnknownJointError": ".errors",
+    "UnknownRobotError": ".errors",
+    "UnsupportedJointError": ".errors",
+    "UrdfError": ".errors",
+    "VisualizationError": ".errors",
+    # .limit_state
+    "ClearanceLimitState": ".limit_state",
+    "LinearErrorModel": ".limit_state",
+    # .mechanisms
+    "Mechanism": ".mechanisms",
+    "Robot": ".mechanisms",
+    "is_closed_chain": ".mechanisms",
+    "load_mechanism": ".mechanisms",
+    "load_robot": ".mechanisms",
+    # .mechanisms.closed
+    "ClosedChainMechanism": ".mechanisms.closed",
+    # .mechanisms.dh
+    "DHRow": ".mechanisms.dh",
+    "dh_urdf": ".mechanisms.dh",
+    # .mechanisms.serial
+    "SerialMechanism": ".mechanisms.serial",
+    "clearance_joints": ".mechanisms.serial",
+    "clearance_limit_state": ".mechanisms.serial",
+    "error_map": ".mechanisms.serial",
+    "exact_error": ".mechanisms.serial",
+    "exact_errors": ".mechanisms.serial",
+    "serial_error_model": ".mechanisms.serial",
+    # .reliability
+    "DesignPoint": ".reliability",
+    "Diagnostics": ".reliability",
+    "ReliabilityResult": ".reliability",
+    "available_methods": ".reliability",
+    "estimate": ".reliability",
+    # .reliability.mc
+    "monte_carlo": ".reliability.mc",
+    "monte_carlo_batch": ".reliability.mc",
+    # .workspace
+    "Box": ".workspace",
+    "GriResult": ".workspace",
+    "JointBox": ".workspace",
+    "PointSet": ".workspace",
+    "Sphere": ".workspace",
+    "TorusPart": ".workspace",
+    "Trajectory": ".workspace",
+    "gci": ".workspace",
+    "gri": ".workspace",
+    "local_dexterity": ".workspace",
+    "workspace_gri": ".workspace",
+}
 
-try:
-    __version__ = version("pinclear")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+source"
+if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
+    from .api import failure_probability, pf_batch
+    from .clearance import (
+        DEFAULT_COV,
+        ClearanceSpec,
+        JointClearance,
+        ResolvedClearances,
+        load_clearance_toml,
+        parse_clearance_toml,
+    )
+    from .design import SweepResult, sweep
+    from .errors import (
+        BadConfigurationError,
+        BadRegionError,
+        ClearanceSpecError,
+        ClosedChainError,
+        InvalidParameterError,
+        MechanismError,
+        NotSerialError,
+        OutputError,
+        PinclearError,
+        ReliabilityError,
+        UnknownFrameError,
+        UnknownJointError,
+        UnknownRobotError,
+        UnsupportedJointError,
+        UrdfError,
+        VisualizationError,
+    )
+    from .limit_state import ClearanceLimitState, LinearErrorModel
+    from .mechanisms import Mechanism, Robot, is_closed_chain, load_mechanism, load_robot
+    from .mechanisms.closed import ClosedChainMechanism
+    from .mechanisms.dh import DHRow, dh_urdf
+    from .mechanisms.serial import (
+        SerialMechanism,
+        clearance_joints,
+        clearance_limit_state,
+        error_map,
+        exact_error,
+        exact_errors,
+        serial_error_model,
+    )
+    from .reliability import DesignPoint, Diagnostics, ReliabilityResult, available_methods, estimate
+    from .reliability.mc import monte_carlo, monte_carlo_batch
+    from .workspace import (
+        Box,
+        GriResult,
+        JointBox,
+        PointSet,
+        Sphere,
+        TorusPart,
+        Trajectory,
+        gci,
+        gri,
+        local_dexterity,
+        workspace_gri,
+    )
+
+
+def __getattr__(name: str):
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("pinclear")
+        except PackageNotFoundError:  # pragma: no cover - running from a source tree
+            value = "0.0.0+source"
+    elif name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value  # cached: the next access is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "BadConfigurationError",

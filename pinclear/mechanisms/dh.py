@@ -1,4 +1,4 @@
-"""Modified (Craig) Denavit-Hartenberg tables turned into URDF with yourdfpy.
+"""Modified (Craig) Denavit-Hartenberg tables turned into URDF.
 
 CONVENTIONS section 1: the joint frame of row ``j`` is placed at
 ``RotX(alpha_{j-1}) . TransX(a_{j-1}) . TransZ(d_j)`` from the previous joint frame, the
@@ -9,6 +9,7 @@ end-effector frame. Link lengths are plain parameters, so design studies can swe
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -145,16 +146,44 @@ def dh_urdf(rows: Sequence[DHRow], *, name: str, base: str = "base", ee_link: st
         raise InvalidParameterError(
             f"a D-H table needs at least one joint row and the end-effector row; got {len(rows)}"
         )
-    import yourdfpy
+    root = ET.Element("robot", name=name)
+    ET.SubElement(root, "link", name=base)
+    names = [ee_link if k == len(rows) else f"link{k}" for k in range(1, len(rows) + 1)]
+    for child in names:
+        ET.SubElement(root, "link", name=child)
+    for k, (row, child) in enumerate(zip(rows, names, strict=True), start=1):
+        _joint_element(root, row, row.name or f"joint{k}", base if k == 1 else names[k - 2], child)
+    ET.indent(root)
+    text = ET.tostring(root, encoding="unicode").replace(" />", "/>")  # as lxml writes it
+    return "<?xml version='1.0' encoding='utf-8'?>\n" + text + "\n"
 
-    links, joints = dh_chain_joints(rows, parent=base, ee_link=ee_link)
-    robot = yourdfpy.Robot(name=name, links=[yourdfpy.Link(name=base), *links], joints=joints)
-    urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
-    # yourdfpy builds the XML tree; lxml pretty-prints it (write_xml_string drops kwargs).
-    from lxml import etree
 
-    tree = urdf.write_xml()
-    return etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="utf-8").decode()
+def _joint_element(root, row: DHRow, name: str, parent: str, child: str) -> None:
+    """The ``<joint>`` element of one D-H row (the standard library writes the XML:
+    yourdfpy pulls in trimesh, ~0.7 s of import, which the CLI should not pay)."""
+    import pinocchio as pin
+
+    t = dh_transform(row.alpha, row.a, row.d, row.theta)
+    joint = ET.SubElement(root, "joint", name=name, type=row.joint)
+    ET.SubElement(joint, "parent", link=parent)
+    ET.SubElement(joint, "child", link=child)
+    rpy = pin.rpy.matrixToRpy(t[:3, :3])
+    ET.SubElement(joint, "origin", xyz=_floats(t[:3, 3]), rpy=_floats(rpy))
+    if row.joint != "fixed":
+        ET.SubElement(joint, "axis", xyz="0.0 0.0 1.0")
+    if row.joint in ("revolute", "prismatic"):
+        ET.SubElement(
+            joint,
+            "limit",
+            effort="100.0",
+            velocity="1.0",
+            lower=str(float(row.lower)),
+            upper=str(float(row.upper)),
+        )
+
+
+def _floats(values) -> str:
+    return " ".join(str(float(v)) for v in values)
 
 
 def write_urdf(text: str, path: str | Path) -> Path:

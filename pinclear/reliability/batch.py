@@ -42,6 +42,11 @@ MIN_BLOCK_SAMPLES = 256
 BLOCK_POSES = 512
 #: Above this many features the quadratic form costs more than the 3 linear rows.
 MAX_QUADRATIC_FEATURES = 64
+#: The quadratic kernel builds ``K = D (D + 1) / 2`` products per sample whatever the
+#: number of poses ``P``; it pays off once the ``3 P`` linear outputs (written, squared
+#: and summed) outweigh them: ``QUADRATIC_MIN_RATIO * P >= K`` (measured on the 3R:
+#: at 10 poses the linear kernel is 1.4x faster, at 1000 the quadratic 5x).
+QUADRATIC_MIN_RATIO = 6
 
 
 def check_common_model(limit_states: Sequence[LinearLimitState], method_name: str = "batch") -> None:
@@ -255,7 +260,11 @@ def _build_kernel(
     rows = rows[:, :, live]  # (P, 3, D)
     npose, _, d = rows.shape
     if kernel == "auto":
-        kernel = "quadratic" if d <= MAX_QUADRATIC_FEATURES else "linear"
+        kernel = (
+            "quadratic"
+            if d <= MAX_QUADRATIC_FEATURES and QUADRATIC_MIN_RATIO * npose >= d * (d + 1) // 2
+            else "linear"
+        )
     offsets = None
     if kernel == "quadratic":
         ia, ib = np.triu_indices(d)
@@ -295,7 +304,7 @@ def _count_block(kern: _Kernel, x: np.ndarray) -> np.ndarray:
         else:
             err = x @ kern.coef[:, 3 * p0 : 3 * p1]
             err *= err
-            sq = err.reshape(x.shape[0], p1 - p0, 3).sum(axis=2)
+            sq = err[:, 0::3] + err[:, 1::3] + err[:, 2::3]  # 5x faster than reshape + sum
         counts[p0:p1] = np.count_nonzero(sq > kern.e2, axis=0)
     return counts
 

@@ -12,6 +12,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import replace
+from statistics import NormalDist
 
 import numpy as np
 
@@ -62,8 +63,6 @@ def _result(
     reached = target_cov is None or (failures > 0 and se / p <= target_cov)
     if not reached:
         warnings.append(f"target coefficient of variation {target_cov} not reached within {n} samples")
-    from scipy.stats import norm
-
     return ReliabilityResult(
         method="mc",
         p_f=p,
@@ -75,7 +74,7 @@ def _result(
         seed=seed,
         e_max=ls.e_max,
         component=ls.component,
-        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
+        beta=-NormalDist().inv_cdf(p) if 0.0 < p < 1.0 else None,  # no scipy import for the CLI
         diagnostics=Diagnostics(
             trusted=failures >= 10 and reached, warnings=tuple(warnings), details={"failures": failures}
         ),

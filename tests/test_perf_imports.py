@@ -1,0 +1,52 @@
+"""Fixed costs: ``import pinclear`` and ``pinclear pf`` load nothing heavy they do not use.
+
+No timings here (benchmarks/bench_arms.py times them): the checks are on which modules
+a fresh interpreter has loaded, which is what the import time is made of.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pinclear
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAVY = ("scipy", "yourdfpy", "trimesh", "matplotlib", "meshcat", "openturns", "lxml", "example_robot_data")
+
+
+def _loaded_after(code: str) -> set[str]:
+    script = code + "\nimport json, sys\nprint(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True)
+    return set(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def test_import_pinclear_loads_nothing_heavy():
+    loaded = _loaded_after("import pinclear")
+    assert not loaded & set(HEAVY), loaded & set(HEAVY)
+    assert "pinocchio" not in loaded  # even Pinocchio waits for the first use
+
+
+def test_pf_on_the_3r_loads_neither_scipy_nor_urdf_tools():
+    loaded = _loaded_after(
+        "import contextlib, io\nfrom pinclear.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['pf', 'paper_3r', '--q=0.3,-1,-1.2', '--samples', '2000']) == 0"
+    )
+    assert not loaded & set(HEAVY), loaded & set(HEAVY)
+
+
+def test_lazy_exports_cover_all_and_resolve():
+    assert set(pinclear._EXPORTS) | {"__version__"} == set(pinclear.__all__)
+    assert set(pinclear.__all__) <= set(dir(pinclear))
+    assert pinclear.load_robot.__module__.startswith("pinclear.mechanisms")
+    try:
+        pinclear.no_such_name  # noqa: B018
+    except AttributeError as exc:
+        assert "no_such_name" in str(exc)
+    else:  # pragma: no cover
+        raise AssertionError("unknown attribute did not raise")
