@@ -18,8 +18,8 @@ bit-identical for a given seed), chosen explicitly:
   of one given component (the stratified pilots and RQMC strata of ``method="exact"``);
 - the log weight ``log(phi / q)``: :meth:`~DefensiveMixture.log_weight` with
   ``stacked=False`` sums the components one by one relative to ``phi`` (``is``),
-  ``stacked=True`` whitens all components by one matrix product (``exact``, whose
-  batches are large). Both are exact for any mixture; they differ only in rounding.
+  ``stacked=True`` evaluates all components' quadratic forms by one matrix product
+  (``exact``, whose batches are large). Both are exact for any mixture; they differ only in rounding.
 """
 
 from __future__ import annotations
@@ -134,23 +134,36 @@ class DefensiveMixture:
         return -logsumexp(terms, axis=1)
 
     @cached_property
-    def _stacked(self) -> tuple[np.ndarray, np.ndarray]:
-        # rows of the whitening maps of all components side by side: y = a @ stack - offsets
-        inv = np.ascontiguousarray(np.swapaxes(self._whiten / self.stds[:, None, :], -1, -2))
-        return inv.reshape(-1, inv.shape[-1]).T, np.einsum("kij,kj->ki", inv, self.means).ravel()
+    def _quadratic(self) -> tuple[np.ndarray, np.ndarray]:
+        """The squared Mahalanobis distances of all components as one product:
+        ``(u - m_k)^T P_k (u - m_k) = f(u) @ coef[:, k]`` with the features
+        ``f(u) = [u_i u_j (i <= j), u_i, 1]`` (``n (n + 3) / 2 + 1`` columns, whatever
+        ``K``: one ``(N, F) @ (F, K)`` product instead of ``(N, n) @ (n, K n)`` and a
+        sum of squares; 3-5x faster for 7 angles and ~70 components). Returns the
+        upper-triangle indices and ``coef (F, K)``."""
+        n = self.means.shape[1]
+        w = self._whiten / self.stds[:, None, :]  # (K, n, n): y = (u - m) @ w
+        prec = w @ np.swapaxes(w, -1, -2)  # P_k
+        iu, ju = np.triu_indices(n)
+        pm = np.einsum("kij,kj->ki", prec, self.means)
+        coef = np.concatenate(
+            [
+                (prec[:, iu, ju] * np.where(iu == ju, 1.0, 2.0)).T,
+                -2.0 * pm.T,
+                np.einsum("ki,ki->k", pm, self.means)[None],
+            ]
+        )
+        return (iu, ju), np.ascontiguousarray(coef)
 
     def _log_density_stacked(self, a: np.ndarray) -> np.ndarray:
         """``log q(a)`` for points ``a (N, n)``, all components in one batch."""
         n = a.shape[1]
-        stack, offsets = self._stacked
-        y = a @ stack - offsets  # (N, K n)
+        (iu, ju), coef = self._quadratic
+        feats = np.concatenate([a[:, iu] * a[:, ju], a, np.ones((a.shape[0], 1))], axis=1)
+        dist2 = np.maximum(feats @ coef, 0.0)  # (N, K); rounding can dip below 0 at a mode
         terms = np.empty((a.shape[0], self.n_components))
         w0 = self.weights[0]
         terms[:, 0] = math.log(w0) + log_phi(a) if w0 > 0 else -np.inf
-        terms[:, 1:] = (
-            np.log(self.weights[1:])
-            - 0.5 * (n * _LOG_2PI + self.log_dets)
-            - 0.5 * (y * y).reshape(a.shape[0], -1, n).sum(axis=2)
-        )
+        terms[:, 1:] = np.log(self.weights[1:]) - 0.5 * (n * _LOG_2PI + self.log_dets) - 0.5 * dist2
         top = terms.max(axis=1)
         return top + np.log(np.exp(terms - top[:, None]).sum(axis=1))

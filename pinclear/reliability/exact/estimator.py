@@ -167,7 +167,7 @@ class _StratifiedSampler:
         self.R, self.sampler, self.control_variate = n_replicates, sampler, control_variate
         n_comp = self.alphas.size
         self.uniforms = Uniforms(
-            n * n_comp, self.R, sampler, np.random.default_rng(gen.integers(2**63)), max_rows=max_rows
+            n, n_comp, self.R, sampler, np.random.default_rng(gen.integers(2**63)), max_rows=max_rows
         )
         self.store = Strata(self.R, n_comp, n)
         self.pick_pos = np.empty((self.R, 0), dtype=np.int64)  # flat positions in the store
@@ -182,17 +182,12 @@ class _StratifiedSampler:
             self._add_picks(n_e - self.pick_pos.shape[1])
 
     def _add_points(self, targets: list[int]) -> None:
-        n = self.n
         haves = self.store.counts.tolist()
         grow = [k for k in range(self.alphas.size) if targets[k] > haves[k]]
         if not grow:
             return
-        lo = min(haves[k] for k in grow)
-        block = self.uniforms.rows(lo, max(targets[k] for k in grow))
         adds = [targets[k] - haves[k] for k in grow]
-        uni = np.concatenate(
-            [block[:, haves[k] - lo : targets[k] - lo, k * n : (k + 1) * n].reshape(-1, n) for k in grow]
-        )
+        uni = self.uniforms.rows(grow, [haves[k] for k in grow], [targets[k] for k in grow])
         a = ndtri(np.clip(uni, 1e-16, 1.0 - 1e-16))
         log_w = self._to_components(a, grow, adds)
         tails = self.tails.spa(a) if self.control_variate else self.tails.exact(a)

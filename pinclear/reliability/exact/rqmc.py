@@ -13,18 +13,22 @@ _BITS = 30
 
 
 class Uniforms:
-    """Uniforms ``(R, m, d)`` for ``R`` independent replicates, row ranges on demand.
+    """Uniforms for ``R`` independent replicates of ``K`` strata in ``dim`` dimensions.
 
-    ``sampler="sobol"``: one unscrambled Sobol' base sequence (scipy), randomised
-    independently for every replicate by a random linear matrix scramble and a
-    digital shift (the randomisation of ``scipy.stats.qmc.Sobol(scramble=True)``,
-    vectorised here so that ``R`` replicates cost one engine) and a uniform jitter
-    inside the last binary cell, so that every point is exactly uniform. Rows
-    ``lo:hi`` of a dimension block always return the same replicate points.
+    ``sampler="sobol"``: one unscrambled ``dim``-dimensional Sobol' base sequence
+    (scipy), randomised independently for every replicate *and* stratum by a random
+    linear matrix scramble and a digital shift (the randomisation of
+    ``scipy.stats.qmc.Sobol(scramble=True)``, vectorised) and a uniform jitter inside
+    the last binary cell, so that every point is exactly uniform and the strata of a
+    replicate are independent. Every stratum uses the first ``dim`` Sobol' dimensions
+    (the best-distributed ones), and only the points asked for are scrambled, so the
+    cost is proportional to the points, not to ``K`` (a 7-angle arm has ~70 strata:
+    a ``K dim``-dimensional sequence and its scramble tables cost 0.3 s to set up).
+    Rows ``lo:hi`` of a stratum always return the same replicate points.
     ``sampler="random"``: pseudo-random uniforms.
     """
 
-    def __init__(self, dim, n_rep, sampler, gen, max_rows=2**20):
+    def __init__(self, dim, n_blocks, n_rep, sampler, gen, max_rows=2**20):
         self.sampler = sampler
         self.gen = gen
         self.n_rep = n_rep
@@ -35,35 +39,38 @@ class Uniforms:
             # only the leading digits that the sequence can resolve are scrambled
             self.bits = min(_BITS, max(20, int(max_rows).bit_length() + 1))
             bit = np.int64(1) << np.arange(self.bits, dtype=np.int64)
-            low = gen.integers(0, 2**self.bits, size=(n_rep, dim, self.bits), dtype=np.int64)
-            masks = bit | (low & (bit - 1))  # input bit b -> bit b and random lower bits
-            self.shift = gen.integers(0, 2**self.bits, size=(n_rep, dim), dtype=np.int64)
-            # the GF(2) matrix product as byte lookup tables: table[k][r, d, v] is the XOR of
-            # the masks of the set bits of byte value v at byte position k
-            self.tables = []
-            for k in range(0, self.bits, 8):
-                t = np.zeros((n_rep, dim, 256), dtype=np.int64)
-                for j in range(min(8, self.bits - k)):
-                    t[:, :, 1 << j : 2 << j] = t[:, :, : 1 << j] ^ masks[:, :, k + j, None]
-                self.tables.append(t.ravel())  # flat: one np.take per byte position
-            # offset of table (r, d) in the flat tables
-            self.offsets = (np.arange(n_rep * dim, dtype=np.int64) * 256).reshape(n_rep, 1, dim)
+            low = gen.integers(0, 2**self.bits, size=(self.bits, n_rep, n_blocks, dim), dtype=np.int64)
+            # masks[b]: the image of input bit b (bit b itself and random lower bits)
+            self.masks = bit[:, None, None, None] | (low & (bit - 1)[:, None, None, None])
+            self.shift = gen.integers(0, 2**self.bits, size=(n_rep, n_blocks, dim), dtype=np.int64)
 
-    def rows(self, lo: int, hi: int) -> np.ndarray:
-        """Rows ``lo:hi`` of every replicate's sequence, ``(R, hi - lo, dim)``."""
-        if self.sampler != "sobol":
-            return self.gen.random((self.n_rep, hi - lo, self.base_dim))
+    def _base_rows(self, hi: int) -> None:
         if hi > self.base.shape[0]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # balance warning
                 new = self.engine.random(hi - self.base.shape[0])
             ints = np.rint(new * 2.0**_BITS).astype(np.int64) >> (_BITS - self.bits)
             self.base = np.concatenate([self.base, ints])
-        x = self.base[lo:hi]
-        y = np.broadcast_to(self.shift[:, None, :], (self.n_rep,) + x.shape).copy()
-        for k, table in enumerate(self.tables):
-            y ^= table.take(self.offsets + ((x >> (8 * k)) & 255)[None])
-        return (y + self.gen.random(y.shape)) * 2.0**-self.bits
+
+    def rows(self, blocks, los, his) -> np.ndarray:
+        """Rows ``los[j]:his[j]`` of stratum ``blocks[j]`` of every replicate, stacked as
+        ``(R * (his[j] - los[j]), dim)`` per stratum (replicate-major) and concatenated."""
+        sizes = [hi - lo for lo, hi in zip(los, his, strict=True)]
+        if self.sampler != "sobol":
+            return np.concatenate([self.gen.random((self.n_rep * m, self.base_dim)) for m in sizes])
+        self._base_rows(max(his))
+        idx = np.concatenate([np.arange(lo, hi) for lo, hi in zip(los, his, strict=True)])
+        comp = np.repeat(np.asarray(blocks, dtype=np.int64), sizes)
+        x = self.base[idx]  # (M, dim)
+        y = self.shift[:, comp].copy()  # (R, M, dim)
+        for b in range(self.bits):
+            y ^= self.masks[b][:, comp] & -((x >> b) & 1)[None]
+        y = (y + self.gen.random(y.shape)) * 2.0**-self.bits
+        # replicate-major within each stratum
+        ends = np.cumsum(sizes)
+        return np.concatenate(
+            [y[:, e - m : e].reshape(-1, self.base_dim) for m, e in zip(sizes, ends, strict=True)]
+        )
 
 
 class Strata:
