@@ -430,3 +430,39 @@ def test_common_option_names_through_estimate(robot_3r):
     capped = estimate(ls, "exact", target_cov=1e-5, max_samples=4096, seed=1)
     assert capped.n_samples <= 4096 and not capped.diagnostics.trusted
     assert any("raise max_samples" in w for w in capped.diagnostics.warnings)
+
+
+# --- many angles (issue 14): one Sobol' base scrambled per replicate and stratum, the
+# mixture density from quadratic features; checked against references that share
+# neither (plain Monte Carlo; pseudo-random angles; importance sampling).
+PANDA_Q = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
+
+
+@pytest.fixture(scope="module")
+def panda_ls(robot_panda):
+    return clearance_limit_state(robot_panda.model, robot_panda.data, PANDA_Q, "panda_hand_tcp")
+
+
+def test_panda_1e3_matches_large_monte_carlo(panda_ls):
+    ls = replace(panda_ls, e_max=3.955e-3)  # p_f ~ 1e-3
+    ex = conditional_exact(ls, target_cov=0.01, seed=3)
+    mc = monte_carlo(ls, n_samples=2_000_000, seed=4)  # binomial SE ~2.2%
+    assert ex.diagnostics.trusted
+    assert abs(ex.p_f - mc.p_f) < 4.0 * math.hypot(ex.std_error, mc.std_error)
+
+
+def test_panda_1e6_matches_importance_sampling(panda_ls):
+    ls = replace(panda_ls, e_max=5.207e-3)  # p_f ~ 1e-6: out of reach of plain MC
+    ex = conditional_exact(ls, target_cov=0.01, seed=3)
+    ref = estimate(ls, "is", target_cov=0.03, seed=4, max_samples=2_000_000)
+    assert ex.diagnostics.trusted and ref.diagnostics.trusted
+    assert abs(ex.p_f - ref.p_f) < 4.0 * math.hypot(ex.std_error, ref.std_error)
+
+
+def test_ur5_1e6_sobol_matches_pseudo_random_angles(robot_ur5):
+    q = np.array([0.3, -1.2, 1.5, -0.8, 1.2, 0.4])
+    ls = clearance_limit_state(robot_ur5.model, robot_ur5.data, q, "tool0", e_max=5.704e-3)
+    ex = conditional_exact(ls, target_cov=0.01, seed=3)
+    ref = conditional_exact(ls, target_cov=0.01, seed=4, sampler="random", control_variate=False)
+    assert ex.diagnostics.trusted and 5e-7 < ex.p_f < 2e-6
+    assert abs(ex.p_f - ref.p_f) < 4.0 * math.hypot(ex.std_error, ref.std_error)
