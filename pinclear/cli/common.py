@@ -131,3 +131,15 @@ def print_json(obj) -> None:
         return v
 
     print(json.dumps(clean(obj), indent=2, sort_keys=False, allow_nan=False))
+
+
+def add_model_arg(p: argparse.ArgumentParser) -> None:
+    """``--model linear|nonlinear``: the first-order error model or the exact kinematics."""
+    p.add_argument(
+        "--model",
+        choices=["linear", "nonlinear"],
+        default="linear",
+        help="error model: linear (first order, every method; default) or nonlinear (exact "
+        "kinematics: serial arms compose the clearance displacements, closed chains re-close the "
+        "loop per sample; methods mc and, for pf, mc-cv)",
+    )

@@ -32,6 +32,7 @@ from ..errors import BadRegionError, InvalidParameterError
 from ..mechanisms import load_mechanism
 from .common import (
     add_clearance_args,
+    add_model_arg,
     add_output_args,
     clearance_from_study,
     option,
@@ -275,6 +276,7 @@ def add_parser(sub) -> None:
     p.add_argument("--float64", action="store_true", help="batched Monte Carlo in float64")
     p.add_argument("--arrays", action="store_true", help="with --json: per-point p_f, weights")
     add_clearance_args(p)
+    add_model_arg(p)
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -361,6 +363,20 @@ def mechanism_from(settings_: dict, args, study: dict | None):
     return mech, spec
 
 
+def _with_model(mech, method: str, model: str):
+    """``mech`` under ``--model`` (nonlinear: the exact kinematics, method mc per pose)."""
+    from ..mechanisms.nonlinear import with_model
+    from ..nonlinear_limit_state import refuse_method
+
+    if model == "nonlinear":
+        refuse_method(method)
+        if method == "mc-cv":
+            raise InvalidParameterError(
+                "gri with --model nonlinear takes --method mc (mc-cv is pf's estimator)"
+            )
+    return with_model(mech, model)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..workspace.indices import workspace_gri
 
@@ -378,6 +394,7 @@ def run(args: argparse.Namespace) -> int:
         region = region_from_table(table)
     s = settings(args, study)
     mech, spec = mechanism_from(s, args, study)
+    mech = _with_model(mech, s["method"], getattr(args, "model", "linear"))
     bar = None
     if progress_enabled(args):
         from tqdm import tqdm

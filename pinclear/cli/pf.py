@@ -10,6 +10,7 @@ from ..mechanisms import load_mechanism
 from ..reliability import METHODS, ReliabilityResult, estimate, method_options
 from .common import (
     add_clearance_args,
+    add_model_arg,
     add_output_args,
     clearance_from_args,
     option,
@@ -40,10 +41,12 @@ def add_parser(sub) -> None:
     add_clearance_args(p)
     p.add_argument(
         "--method",
-        default="mc",
-        choices=list(METHODS),
-        help="mc (default), form, sorm, is (importance sampling), exact (conditional)",
+        default=None,
+        choices=[*METHODS, "mc-cv"],
+        help="mc (default with --model linear), form, sorm, is (importance sampling), exact "
+        "(conditional); mc-cv (default with --model nonlinear: the linear model as a control variate)",
     )
+    add_model_arg(p)
     group = p.add_mutually_exclusive_group()
     group.add_argument("--samples", type=int, default=None, help="fixed sample count")
     group.add_argument(
@@ -76,7 +79,30 @@ def _limit_state(args: argparse.Namespace, spec):
         rule=args.rule,
     )
     pose = mech.pose(q)
-    return mech.limit_state_at(pose.q), dict(pose.info), q
+    return mech, pose, q
+
+
+def _nonlinear_or_none(mech, q):
+    """The exact limit state at ``q``, or None where there is none (rule "paper")."""
+    from ..mechanisms.nonlinear import nonlinear_limit_state
+
+    try:
+        return nonlinear_limit_state(mech, q)
+    except InvalidParameterError:
+        return None
+
+
+def _estimate(args, mech, pose, options) -> ReliabilityResult:
+    """The estimate under ``--model``; a linear result carries the linearisation check."""
+    from ..reliability.control_variate import estimate_nonlinear, with_linearisation_check
+
+    if args.model == "nonlinear":
+        from ..mechanisms.nonlinear import nonlinear_limit_state
+
+        return estimate_nonlinear(nonlinear_limit_state(mech, pose.q), args.method, **options)
+    res = estimate(mech.limit_state_at(pose.q), args.method, **options)
+    paired = _nonlinear_or_none(mech, pose.q)
+    return res if paired is None else with_linearisation_check(res, paired)
 
 
 #: CLI flag -> the common option name every sampling method takes for it.
@@ -98,6 +124,9 @@ def _method_options(args: argparse.Namespace) -> dict:
         raise InvalidParameterError(
             "--max-samples caps a --target-cov run; give --target-cov too, or --samples alone"
         )
+    accepted = ("n_samples", "target_cov", "max_samples", "seed") if args.method == "mc-cv" else None
+    if accepted is not None:
+        return {_FLAG_OPTIONS[f]: v for f, v in given.items() if v is not None} | {"seed": args.seed}
     accepted = method_options(args.method)
     options = {}
     for flag, value in given.items():
@@ -158,7 +187,7 @@ def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
         how += f", seed {res.seed})" if res.seed is not None else ")"
     elif res.n_evaluations:
         how += f" ({res.n_evaluations} limit-state evaluations)"
-    lines.append(f"  method      {how}, {res.seconds:.3g} s")
+    lines.append(f"  method      {how}, {res.seconds:.3g} s, {info.get('model', 'linear')} error model")
     if res.std_error is not None:
         pf = f"{_fmt(res.p_f)} +/- {_fmt(res.std_error)}"
         if res.ci95 is not None:
@@ -190,11 +219,23 @@ def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.method is None:
+        args.method = "mc-cv" if args.model == "nonlinear" else "mc"
+    if args.model == "nonlinear":
+        from ..nonlinear_limit_state import refuse_method
+
+        refuse_method(args.method)
+    elif args.method == "mc-cv":
+        raise InvalidParameterError(
+            "--method mc-cv is the nonlinear model's estimator: add --model nonlinear"
+        )
     spec = clearance_from_args(args)
     options = _method_options(args)
-    ls, info, q = _limit_state(args, spec)
+    mech, pose, q = _limit_state(args, spec)
+    info = dict(pose.info)
+    info["model"] = args.model
     try:
-        res = estimate(ls, args.method, **options)
+        res = _estimate(args, mech, pose, options)
     finally:
         if isinstance(options.get("progress"), _ProgressBar):
             options["progress"].close()

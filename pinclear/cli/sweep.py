@@ -28,6 +28,7 @@ import numpy as np
 from ..errors import InvalidParameterError
 from .common import (
     add_clearance_args,
+    add_model_arg,
     add_output_args,
     clearance_from_study,
     option,
@@ -54,6 +55,7 @@ def add_parser(sub) -> None:
     p.add_argument("--samples", type=int, default=None)
     p.add_argument("--seed", type=int, default=None)
     add_clearance_args(p)
+    add_model_arg(p)
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -82,6 +84,14 @@ def _values(table: dict) -> np.ndarray:
     ):
         raise InvalidParameterError(f"[sweep] linspace={ls!r} must be [start, stop, num] with num >= 1")
     return np.linspace(float(ls[0]), float(ls[1]), int(ls[2]))
+
+
+def _nonlinear_design(family, value: float):
+    """``family(value)`` with the mechanism under the exact (nonlinear) error model."""
+    from ..mechanisms.nonlinear import with_model
+
+    mech, region, lengths = family(value)
+    return with_model(mech, "nonlinear"), region, lengths
 
 
 def run(args: argparse.Namespace) -> int:
@@ -131,6 +141,13 @@ def run(args: argparse.Namespace) -> int:
         from tqdm import tqdm
 
         bar = tqdm(total=len(ts), desc="designs", unit="design", file=sys.stderr)
+    if args.model == "nonlinear":
+        from functools import partial
+
+        from .gri import _with_model
+
+        _with_model(None, method, "nonlinear")  # refuses methods other than mc
+        family = partial(_nonlinear_design, family)
     result = sweep(
         "t",
         ts,

@@ -164,8 +164,14 @@ class ClosedChainMechanism:
         """The end-effector frame name."""
         return self.mechanism.ee_frame
 
-    def limit_state_at(self, q):
-        """Limit state at an assembled configuration ``q`` (see :meth:`near_singular`)."""
+    def limit_state_at(self, q, model: str = "linear"):
+        """Limit state at an assembled configuration ``q`` (see :meth:`near_singular`);
+        ``model="nonlinear"``: the loop re-closed per sample
+        (:func:`pinclear.mechanisms.nonlinear.nonlinear_limit_state`)."""
+        if model != "linear":
+            from ..nonlinear import limit_state_for
+
+            return limit_state_for(self, q, model)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             return closed_limit_state(

@@ -179,8 +179,13 @@ class SerialMechanism:
         (they show as a low dexterity, not as unbounded errors)."""
         return False
 
-    def limit_state_at(self, q) -> ClearanceLimitState:
-        """The limit state at ``q`` (same as :func:`clearance_limit_state`)."""
+    def limit_state_at(self, q, model: str = "linear") -> ClearanceLimitState:
+        """The limit state at ``q`` (same as :func:`clearance_limit_state`); ``model="nonlinear"``:
+        the exact one (:func:`pinclear.mechanisms.nonlinear.nonlinear_limit_state`)."""
+        if model != "linear":
+            from ..nonlinear import limit_state_for
+
+            return limit_state_for(self, q, model)
         return ClearanceLimitState(
             self.chain.error_model(self.model, self.data, q), e_max=self.e_max, component=self.component
         )

@@ -1,0 +1,374 @@
+"""Exact (nonlinear) clearance errors for every mechanism, batched over samples.
+
+- **Serial arms** (:class:`SerialExactErrors`): the clearance displacements
+  ``exp(de_j)`` inserted at each clearance frame and the chain recomposed
+  (:func:`pinclear.mechanisms.serial.propagation.exact_errors`, vectorised).
+- **Closed chains** (:class:`ClosedLoopErrors`): the clearance displacements inserted in
+  the tree, the active joints held at their nominal values plus the actuator errors,
+  and the loops re-closed for every sample by a batched Gauss-Newton on the passive
+  joints (exact constraint Jacobians of the perturbed tree). This is the vectorised
+  form of :func:`pinclear.mechanisms.closed.propagation.exact_closed_error`.
+
+**The compromise for what cannot close.** An overconstrained loop (a planar loop out
+of its plane, the CPM's rotations) cannot be closed by its passive joints: Gauss-Newton
+closes the constraint directions the passive joints generically absorb (the leading
+singular directions of the nominal weighted closure Jacobian, as many as its generic
+rank: the in-plane rows of a planar loop), exactly as the closure rule's clamped
+pseudo-inverse does to first order, and the residual mismatch ``r``
+left between the chains is shared as in the closure rule (CONVENTIONS 6: the platform
+error is ``d_ee + sum_k s_k r_k / (1 + n)``). A sample whose loop does not converge
+within ``max_iter`` iterations, or whose passive joints would move by more than
+``max_passive_motion`` [rad or m] (a jump to another assembly mode, i.e. the
+clearances carry the mechanism through a singularity), has no defined error: its row
+is ``inf`` and it counts as a failure (conservative); :meth:`ClosedLoopErrors.solve`
+returns the per-sample flags.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InvalidParameterError, UnsupportedJointError
+from ..nonlinear_limit_state import NonlinearLimitState, check_error_model
+from .closed.assembly import _fk, closure_jacobian, closure_weights, generic_passive_rank
+from .closed.chain import ClosedChain
+from .closed.mechanism import ClosedChainMechanism
+from .closed.propagation import _correction, closed_clearance_joints
+from .serial.mechanism import SerialMechanism
+from .serial.propagation import exact_errors
+
+__all__ = [
+    "ClosedLoopErrors",
+    "NonlinearMechanism",
+    "SerialExactErrors",
+    "batched_log3",
+    "limit_state_for",
+    "nonlinear_limit_state",
+    "with_model",
+]
+
+_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def batched_log3(rot: np.ndarray) -> np.ndarray:
+    """``log3`` of rotations ``(N, 3, 3)`` -> ``(N, 3)`` (small and moderate angles)."""
+    cos_t = np.clip((np.trace(rot, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    th = np.arccos(cos_t)
+    skew = np.stack(
+        [rot[:, 2, 1] - rot[:, 1, 2], rot[:, 0, 2] - rot[:, 2, 0], rot[:, 1, 0] - rot[:, 0, 1]], axis=1
+    )
+    small = th < 1e-8
+    fac = np.where(small, 0.5 + th**2 / 12.0, th / (2.0 * np.where(small, 1.0, np.sin(th))))
+    return skew * fac[:, None]
+
+
+def _exp_batch(de: np.ndarray, align: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``align exp([dr; dt]) align^T`` for twists ``(N, 6)`` (paper order): ``(R, t)``."""
+    w, v = de[:, :3], de[:, 3:]
+    th = np.linalg.norm(w, axis=1)
+    small = th < 1e-8
+    ths = np.where(small, 1.0, th)
+    a = np.where(small, 1.0 - th**2 / 6.0, np.sin(ths) / ths)
+    b = np.where(small, 0.5 - th**2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
+    c = np.where(small, 1.0 / 6.0 - th**2 / 120.0, (ths - np.sin(ths)) / ths**3)
+    k = np.zeros((de.shape[0], 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    k2 = k @ k
+    rot = np.eye(3) + a[:, None, None] * k + b[:, None, None] * k2
+    trans = np.einsum("nij,nj->ni", np.eye(3) + b[:, None, None] * k + c[:, None, None] * k2, v)
+    return align @ rot @ align.T, trans @ align.T
+
+
+@dataclass(frozen=True)
+class SerialExactErrors:
+    """``u -> (N, 6)`` exact errors of a serial arm at ``q`` (the composed displacements)."""
+
+    mechanism: SerialMechanism = field(repr=False)
+    q: np.ndarray = field(repr=False)
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        mech = self.mechanism
+        screws = mech.chain.clearances.screws(u)
+        return exact_errors(
+            mech.model, mech.data, self.q, mech.chain.frame_id, screws, joints=mech.chain.joints
+        )
+
+
+def _joint_table(model: pin.Model) -> list[tuple[str, np.ndarray]]:
+    """Per joint (index 1..): kind and unit axis in the joint frame (1-DoF joints only)."""
+    out = [("root", np.zeros(3))]
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        short = joint.shortname().removeprefix("JointModel")
+        if short[:-1] in ("R", "P") and short[-1] in _AXES:
+            out.append(("revolute" if short[0] == "R" else "prismatic", np.array(_AXES[short[-1]])))
+        elif short in ("RevoluteUnaligned", "PrismaticUnaligned"):
+            axis = np.asarray(joint.extract().axis, dtype=float)
+            out.append(("revolute" if short[0] == "R" else "prismatic", axis / np.linalg.norm(axis)))
+        else:
+            raise UnsupportedJointError(
+                f'joint "{model.names[jid]}" ({joint.shortname()}): the batched loop closure handles '
+                "1-DoF revolute and prismatic joints (nq = nv = 1)"
+            )
+    return out
+
+
+@dataclass(frozen=True)
+class _Placements:
+    """Batched world placements of the tree's joints, their motion axes and origins."""
+
+    rot: list
+    trans: list
+    axis: list
+    origin: list
+
+
+@dataclass(frozen=True)
+class ClosedLoopErrors:
+    """``u -> (N, 6)`` exact errors of a closed chain at an assembled ``q`` (loops re-closed).
+
+    Attributes:
+        mechanism: The closed chain.
+        q: Assembled nominal configuration ``(nq,)``.
+        clearance: The clearance spec (chooses the clearance joints).
+        max_iter: Gauss-Newton iterations per sample at most.
+        tol: Convergence threshold on the passive-joint step [rad or m].
+        max_passive_motion: Samples whose passive joints move further are not closed.
+    """
+
+    mechanism: ClosedChain = field(repr=False)
+    q: np.ndarray = field(repr=False)
+    clearance: object = None
+    max_iter: int = 30
+    tol: float = 1e-12
+    max_passive_motion: float = 0.5
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        model = self.mechanism.model
+        if model.nq != model.nv:
+            raise UnsupportedJointError(
+                f'closed chain "{self.mechanism.name}" has joints with nq != nv; the batched loop '
+                "closure handles 1-DoF revolute and prismatic joints"
+            )
+        mech = self.mechanism
+        data = mech.data()
+        q0 = np.asarray(self.q, dtype=float)
+        _fk(mech, data, q0, jacobians=False)
+        joints = closed_clearance_joints(mech, self.clearance)
+        ee = data.oMf[mech.ee_id]
+        c = self._cache
+        c["joints"] = joints
+        c["slot"] = {cj.joint_id: k for k, cj in enumerate(joints)}
+        c["table"] = _joint_table(model)
+        c["nominal"] = (ee.rotation.copy(), ee.translation.copy())
+        c["correction"] = _correction(mech, data)
+        c["weights"] = closure_weights(mech)
+        # the constraint directions the passive joints generically absorb (the in-plane rows
+        # of a planar loop): Gauss-Newton closes these; the rest is the documented compromise
+        cw = closure_jacobian(mech, data, q0) * c["weights"][:, None]
+        basis = np.linalg.svd(cw[:, mech.passive_v], full_matrices=True)[0]
+        c["basis"] = basis[:, : generic_passive_rank(mech)].T.copy()
+        c["frames"] = {
+            fid: model.frames[fid]
+            for fid in {mech.ee_id}
+            | {model.getFrameId(n) for cl in mech.closures for n in (cl.frame1, cl.frame2)}
+        }
+
+    # -- batched kinematics ----------------------------------------------------------
+    def _placements(self, theta: np.ndarray, inserts: dict) -> _Placements:
+        model = self.mechanism.model
+        n = theta.shape[0]
+        rots, trans = [np.broadcast_to(np.eye(3), (n, 3, 3))], [np.zeros((n, 3))]
+        axes, origins = [None], [None]
+        for jid in range(1, model.njoints):
+            kind, axis = self._cache["table"][jid]
+            par = model.parents[jid]
+            pl = model.jointPlacements[jid]
+            r0 = rots[par] @ pl.rotation
+            t0 = trans[par] + rots[par] @ pl.translation
+            a = r0 @ axis
+            x = theta[:, model.joints[jid].idx_v]
+            if kind == "revolute":
+                k = pin.skew(axis)
+                s, cth = np.sin(x)[:, None, None], np.cos(x)[:, None, None]
+                r, t = r0 @ (np.eye(3) + s * k + (1.0 - cth) * (k @ k)), t0
+            else:
+                r, t = r0, t0 + a * x[:, None]
+            if jid in inserts:
+                ri, ti = inserts[jid]
+                t = t + np.einsum("nij,nj->ni", r, ti)
+                r = r @ ri
+            rots.append(r)
+            trans.append(t)
+            axes.append(a)
+            origins.append(t0)
+        return _Placements(rots, trans, axes, origins)
+
+    def _frame(self, pl: _Placements, fid: int) -> tuple[np.ndarray, np.ndarray]:
+        fr = self._cache["frames"][fid]
+        r = pl.rot[fr.parentJoint]
+        return r @ fr.placement.rotation, pl.trans[fr.parentJoint] + r @ fr.placement.translation
+
+    def _frame_jacobian(self, pl: _Placements, fid: int, p: np.ndarray, cols) -> np.ndarray:
+        """``(N, 6, len(cols))`` LOCAL_WORLD_ALIGNED Jacobian columns at frame ``fid``."""
+        model = self.mechanism.model
+        support = set(model.supports[model.frames[fid].parentJoint])
+        out = np.zeros((p.shape[0], 6, len(cols)))
+        for k, jid in enumerate(cols):
+            if jid not in support:
+                continue
+            if self._cache["table"][jid][0] == "revolute":
+                out[:, :3, k] = np.cross(pl.axis[jid], p - pl.origin[jid])
+                out[:, 3:, k] = pl.axis[jid]
+            else:
+                out[:, :3, k] = pl.axis[jid]
+        return out
+
+    def _residual(self, pl: _Placements, with_jacobian: bool, cols=()):
+        model = self.mechanism.model
+        res, jac = [], []
+        for cl in self.mechanism.closures:
+            f1, f2 = model.getFrameId(cl.frame1), model.getFrameId(cl.frame2)
+            r1, p1 = self._frame(pl, f1)
+            r2, p2 = self._frame(pl, f2)
+            r = np.concatenate([p1 - p2, batched_log3(r1 @ np.swapaxes(r2, 1, 2))], axis=1)
+            res.append(r[:, cl.rows])
+            if with_jacobian:
+                j = self._frame_jacobian(pl, f1, p1, cols) - self._frame_jacobian(pl, f2, p2, cols)
+                jac.append(j[:, cl.rows, :])
+        return np.concatenate(res, axis=1), (np.concatenate(jac, axis=1) if with_jacobian else None)
+
+    # -- the re-closed loop ------------------------------------------------------------
+    def _inserts(self, u: np.ndarray, res) -> dict:
+        screws = res.screws(u)
+        out = {}
+        for cj in self._cache["joints"]:
+            out[cj.joint_id] = _exp_batch(screws[:, self._cache["slot"][cj.joint_id], :], cj.align.rotation)
+        return out
+
+    def solve(self, u: np.ndarray, clearances) -> tuple[np.ndarray, np.ndarray]:
+        """Exact errors ``(N, 6)`` (paper order) and the ``(N,)`` flags of samples that closed."""
+        mech = self.mechanism
+        model = mech.model
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        n = u.shape[0]
+        inserts = self._inserts(u, clearances)
+        theta = np.tile(np.asarray(self.q, dtype=float), (n, 1))
+        if len(mech.active):
+            theta[:, mech.active_v] += clearances.actuator_errors(u)
+        pv = mech.passive_v
+        cols = [next(j for j in range(1, model.njoints) if model.joints[j].idx_v == v) for v in pv]
+        wts = self._cache["weights"]
+        converged = np.zeros(n, dtype=bool)
+        for _ in range(self.max_iter):
+            pl = self._placements(theta, inserts)
+            r, jac = self._residual(pl, True, cols)
+            basis = self._cache["basis"]
+            a = np.einsum("ij,njk->nik", basis, jac * wts[None, :, None])
+            step = -np.einsum("nij,nj->ni", np.linalg.pinv(a, rcond=1e-12), (r * wts) @ basis.T)
+            step[converged] = 0.0
+            theta[:, pv] += step
+            converged |= np.max(np.abs(step), axis=1) < self.tol
+            if converged.all():
+                break
+        pl = self._placements(theta, inserts)
+        r, _ = self._residual(pl, False)
+        rot, trans = self._frame(pl, mech.ee_id)
+        r_nom, t_nom = self._cache["nominal"]
+        dp = np.concatenate([trans - t_nom, batched_log3(rot @ r_nom.T)], axis=1)
+        dp += r @ self._cache["correction"].T
+        moved = np.max(np.abs(theta[:, pv] - np.asarray(self.q, float)[pv]), axis=1)
+        ok = converged & (moved <= self.max_passive_motion) & np.all(np.isfinite(dp), axis=1)
+        out = np.concatenate([dp[:, 3:], dp[:, :3]], axis=1)  # paper order [dp_r; dp_t]
+        out[~ok] = np.inf
+        return out, ok
+
+
+@dataclass(frozen=True)
+class _ClosedBackend:
+    """``u -> (N, 6)``: :meth:`ClosedLoopErrors.solve` with the clearance model bound."""
+
+    loop: ClosedLoopErrors = field(repr=False)
+    clearances: object = field(repr=False)
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        return self.loop.solve(u, self.clearances)[0]
+
+
+def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
+    """The exact-kinematics limit state of ``mechanism`` at configuration ``q``.
+
+    Args:
+        mechanism: A :class:`SerialMechanism` or a :class:`ClosedChainMechanism` (rule
+            ``"closure"``: the paper's coordinate-wise minimum has no exact counterpart).
+        q: A configuration (assembled, for closed chains: ``mechanism.pose(...).q``).
+
+    Raises:
+        InvalidParameterError: a closed chain under rule ``"paper"``, or another kind of
+            mechanism.
+    """
+    q = np.asarray(q, dtype=float)
+    if isinstance(mechanism, SerialMechanism):
+        linear = mechanism.limit_state_at(q)
+        return NonlinearLimitState(
+            linear=linear,
+            backend=SerialExactErrors(mechanism, q.copy()),
+            note=f"exact composition of the clearance displacements, serial chain {mechanism.name!r}",
+        )
+    if isinstance(mechanism, ClosedChainMechanism):
+        if mechanism.rule != "closure":
+            raise InvalidParameterError(
+                f"model 'nonlinear' re-closes the loop; rule {mechanism.rule!r} (Eq. 13's coordinate-wise "
+                "minimum) has no exact counterpart: use rule 'closure' with it"
+            )
+        linear = mechanism.limit_state_at(q)
+        loop = ClosedLoopErrors(mechanism.mechanism, q.copy(), mechanism.clearance)
+        return NonlinearLimitState(
+            linear=linear,
+            backend=_ClosedBackend(loop, linear.clearances),
+            note=f"loop re-closed per sample (Gauss-Newton on the passive joints), {mechanism.name!r}",
+            near_singular=mechanism.near_singular(q),
+            chunk_size=2048,
+        )
+    raise InvalidParameterError(
+        f"model 'nonlinear' needs a SerialMechanism or a ClosedChainMechanism, got {type(mechanism).__name__}"
+    )
+
+
+def limit_state_for(mechanism, q, model: str = "linear"):
+    """``mechanism.limit_state_at(q)`` (model ``"linear"``) or its exact counterpart."""
+    if check_error_model(model) == "linear":
+        return mechanism.limit_state_at(q)
+    return nonlinear_limit_state(mechanism, q)
+
+
+@dataclass(frozen=True)
+class NonlinearMechanism:
+    """A mechanism whose :meth:`limit_state_at` is the exact (nonlinear) limit state.
+
+    Everything else (pose, Jacobians, inverse kinematics, attributes) is the wrapped
+    mechanism's, so the workspace and design layers take it unchanged (``mc`` per pose).
+    """
+
+    base: object
+
+    def __getattr__(self, name: str):
+        if name == "base":  # not yet set (copy/pickle): no recursion
+            raise AttributeError(name)
+        return getattr(self.base, name)
+
+    def limit_state_at(self, q) -> NonlinearLimitState:
+        """The exact limit state at ``q`` (:func:`nonlinear_limit_state`)."""
+        return nonlinear_limit_state(self.base, q)
+
+
+def with_model(mechanism, model: str = "linear"):
+    """``mechanism`` itself (``"linear"``) or a :class:`NonlinearMechanism` around it."""
+    if check_error_model(model) == "linear" or isinstance(mechanism, NonlinearMechanism):
+        return mechanism
+    return NonlinearMechanism(mechanism)

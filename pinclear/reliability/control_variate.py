@@ -1,0 +1,377 @@
+"""The nonlinear ``p_f`` with the linear model as a control variate, and the linearisation check.
+
+Both read a *paired* limit state: one with ``errors(u)`` (the exact error) and a
+``linear`` attribute (the first-order limit state on the same ``u``), such as
+:class:`pinclear.nonlinear_limit_state.NonlinearLimitState`. No Pinocchio here.
+
+**Control variate** (:func:`control_variate_pf`). On common samples the two failure
+indicators rarely differ, so::
+
+    p_nl = p_lin + E[1_nl - 1_lin]
+
+``p_lin`` comes from the exact (conditional) method on the linear limit state (a large
+Monte Carlo where that does not apply), the difference from paired samples. The
+indicators can only differ where the linear ``e_T`` is close to ``e_max``: every
+paired sample with ``|e_lin / e_max - 1| < h`` is evaluated exactly, the others only
+with probability ``pi`` and weight ``1 / pi`` (Horvitz-Thompson), so the estimator is
+unbiased for any band ``h``; ``h`` (three times the 99th percentile of the pilot's
+relative error differences) only changes the variance. The difference's standard error
+is floored at ``sqrt(3) / n`` (what ``n`` pairs without a flip cannot rule out), so at
+very small ``p_f`` the target may be out of reach within ``max_samples``: the result
+then says so.
+
+**Linearisation check** (:func:`linearisation_check`, :func:`with_linearisation_check`).
+After a *linear* result, a few hundred paired samples (a hundred random ones, and up
+to three hundred of those near the failure surface, the only ones whose indicator can
+flip) are evaluated exactly; the weighted paired difference of the indicators
+estimates ``p_nl - p_lin``. The result is marked not trusted when that difference
+exceeds twice its own standard error plus twice the result's error bar, or when the
+exact and first-order errors differ by more than 10% on a tenth of the samples.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .._validate import fraction, integer, resolve_seed
+from ..errors import ReliabilityError
+from .protocols import ConditionallyGaussian, ErrorLimitState
+from .result import Diagnostics, ReliabilityResult
+
+__all__ = [
+    "LinearisationCheck",
+    "control_variate_pf",
+    "estimate_nonlinear",
+    "linearisation_check",
+    "with_linearisation_check",
+]
+
+
+def _linear_of(ls):
+    linear = getattr(ls, "linear", None)
+    if linear is None or not isinstance(ls, ErrorLimitState) or not isinstance(linear, ErrorLimitState):
+        raise ReliabilityError(
+            f"the control variate needs a paired limit state with errors(u) and a .linear limit state "
+            f"on the same u (a NonlinearLimitState); {type(ls).__name__} is not one"
+        )
+    return linear
+
+
+def _e_t(ls, u: np.ndarray) -> np.ndarray:
+    err = ls.errors(u)
+    out = np.sqrt(np.einsum("ij,ij->i", np.nan_to_num(err, posinf=0.0), np.nan_to_num(err, posinf=0.0)))
+    out[~np.all(np.isfinite(err), axis=1)] = np.inf
+    return out
+
+
+def _linear_pf(linear, target_cov: float, seed: int, max_samples: int) -> ReliabilityResult:
+    """``p_lin`` by the exact method (or a large Monte Carlo where it does not apply)."""
+    from . import estimate
+
+    if isinstance(linear, ConditionallyGaussian):
+        try:
+            return estimate(linear, "exact", target_cov=target_cov, max_samples=max_samples, seed=seed)
+        except ReliabilityError:
+            pass
+    return estimate(linear, "mc", target_cov=target_cov, max_samples=max_samples, seed=seed)
+
+
+@dataclass(frozen=True)
+class _Tally:
+    """Running sums of the per-sample difference contributions ``z``."""
+
+    n: int = 0
+    total: float = 0.0
+    squares: float = 0.0
+    evaluated: int = 0
+    flips: int = 0
+    unclosed: int = 0
+
+    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int) -> _Tally:
+        return _Tally(
+            self.n + n_chunk,
+            self.total + float(z.sum()),
+            self.squares + float((z * z).sum()),
+            self.evaluated + evaluated,
+            self.flips + int(np.count_nonzero(z)),
+            self.unclosed + unclosed,
+        )
+
+    @property
+    def mean(self) -> float:
+        return self.total / self.n if self.n else 0.0
+
+    @property
+    def std_error(self) -> float:
+        """Standard error of the mean, at least ``sqrt(3) / n`` (a flip rate that few
+        samples cannot rule out: no premature stop on a run of zero flips)."""
+        if self.n < 2:
+            return math.inf
+        var = max(self.squares / self.n - self.mean**2, 0.0)
+        return max(math.sqrt(var / self.n), math.sqrt(3.0) / self.n)
+
+
+def _band(ls, linear, gen: np.random.Generator, pilot: int) -> float:
+    """Half-width ``h`` of the exactly evaluated band, relative to ``e_max``, from a pilot."""
+    u = gen.standard_normal((pilot, ls.dim))
+    e_nl, e_lin = _e_t(ls, u), _e_t(linear, u)
+    ok = np.isfinite(e_nl) & (e_lin > 0.0)
+    if not ok.any():
+        return 1.0
+    rel = np.abs(e_nl[ok] - e_lin[ok]) / e_lin[ok]
+    return float(min(1.0, max(0.01, 3.0 * np.quantile(rel, 0.99))))
+
+
+def _chunk(ls, linear, gen, k: int, h: float, out_fraction: float) -> tuple[np.ndarray, int, int]:
+    """Per-sample contributions ``z`` of one chunk, exact evaluations, unclosed loops."""
+    u = gen.standard_normal((k, ls.dim))
+    e_lin = _e_t(linear, u)
+    near = np.abs(e_lin / ls.e_max - 1.0) < h
+    picked = ~near & (gen.random(k) < out_fraction)
+    idx = np.flatnonzero(near | picked)
+    z = np.zeros(k)
+    if idx.size:
+        e_nl = _e_t(ls, u[idx])
+        d = (e_nl > ls.e_max).astype(float) - (e_lin[idx] > ls.e_max)
+        z[idx] = np.where(near[idx], d, d / out_fraction)
+        unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
+    else:
+        unclosed = 0
+    return z, int(idx.size), unclosed
+
+
+def control_variate_pf(
+    limit_state,
+    *,
+    n_samples: int | None = None,
+    target_cov: float | None = 0.01,
+    max_samples: int = 4_000_000,
+    seed: int | None = 0,
+    rng: np.random.Generator | None = None,
+    chunk_size: int = 1 << 14,
+    pilot: int = 512,
+    out_fraction: float = 0.02,
+) -> ReliabilityResult:
+    """Nonlinear ``p_f`` as ``p_lin + E[1_nl - 1_lin]`` (see the module docstring).
+
+    Args:
+        limit_state: A paired limit state (``errors`` exact, ``.linear`` first order).
+        n_samples: Fixed number of paired samples for the difference (then
+            ``target_cov`` only sets the accuracy of ``p_lin``).
+        target_cov: Target coefficient of variation of ``p_nl`` (default 1%), split
+            equally (in variance) between ``p_lin`` and the difference.
+        max_samples: Cap on the paired samples (and on ``p_lin``'s samples).
+        seed, rng: Randomness (``p_lin`` and the pairs use independent streams).
+        chunk_size: Paired samples per chunk.
+        pilot: Paired samples of the pilot that sets the band.
+        out_fraction: Probability ``pi`` of evaluating a sample outside the band.
+    """
+    linear = _linear_of(limit_state)
+    target = fraction("target_cov", target_cov if target_cov is not None else 0.01)
+    max_samples = integer("max_samples", max_samples)
+    gen, seed_used = resolve_seed(seed, rng)
+    lin_seed, pair_gen = int(gen.integers(2**31)), np.random.default_rng(gen.integers(2**63))
+    start = time.perf_counter()
+    lin = _linear_pf(linear, target / math.sqrt(2.0), lin_seed, max_samples)
+    h = _band(limit_state, linear, pair_gen, integer("pilot", pilot))
+    tally = _Tally()
+    limit = integer("n_samples", n_samples) if n_samples is not None else max_samples
+    se_lin = lin.std_error or 0.0
+    while tally.n < limit:
+        k = min(chunk_size, limit - tally.n)
+        z, evaluated, unclosed = _chunk(limit_state, linear, pair_gen, k, h, out_fraction)
+        tally = tally.add(z, k, evaluated, unclosed)
+        p = lin.p_f + tally.mean
+        se = math.sqrt(se_lin**2 + tally.std_error**2)
+        if n_samples is None and tally.n >= 2 * chunk_size and p > 0.0 and se / p <= target:
+            break
+    return _cv_result(limit_state, lin, tally, h, time.perf_counter() - start, seed_used, target, n_samples)
+
+
+def _cv_result(ls, lin, tally: _Tally, h, seconds, seed, target, fixed) -> ReliabilityResult:
+    p = min(1.0, max(0.0, lin.p_f + tally.mean))
+    se = math.sqrt((lin.std_error or 0.0) ** 2 + tally.std_error**2)
+    warnings = []
+    if fixed is None and (p <= 0.0 or se / p > target):
+        warnings.append(
+            f"target coefficient of variation {target} not reached within {tally.n} paired samples"
+        )
+    if tally.unclosed:
+        warnings.append(
+            f"{tally.unclosed} exactly evaluated samples could not re-close the loop (counted as failures)"
+        )
+    if getattr(ls, "near_singular", False):
+        warnings.append("the pose is near a type II singularity: errors grow without bound there")
+    details = {
+        "p_linear": lin.p_f,
+        "p_linear_std_error": lin.std_error,
+        "linear_method": lin.method,
+        "difference": tally.mean,
+        "difference_std_error": tally.std_error,
+        "paired_samples": tally.n,
+        "exact_evaluations": tally.evaluated,
+        "flips": tally.flips,
+        "band": h,
+        "unclosed": tally.unclosed,
+    }
+    return ReliabilityResult(
+        method="mc-cv",
+        p_f=p,
+        std_error=se,
+        ci95=(max(0.0, p - 1.96 * se), min(1.0, p + 1.96 * se)),
+        n_samples=tally.n + lin.n_samples,
+        n_evaluations=tally.evaluated + lin.n_evaluations,
+        seconds=seconds,
+        seed=seed,
+        e_max=ls.e_max,
+        component=ls.component,
+        diagnostics=Diagnostics(
+            near_singular=bool(getattr(ls, "near_singular", False)),
+            trusted=not warnings or (len(warnings) == 1 and "singularity" in warnings[0]),
+            warnings=tuple(warnings),
+            details=details,
+        ),
+        clearance=ls.clearance,
+        extras={"model": "nonlinear", "note": getattr(ls, "note", ""), **details},
+    )
+
+
+@dataclass(frozen=True)
+class LinearisationCheck:
+    """What the paired exact samples say about a linear result.
+
+    Attributes:
+        difference: Estimated ``p_nl - p_lin``.
+        std_error: Its standard error.
+        n_evaluated: Exact evaluations spent.
+        n_linear: Linear samples drawn (the band is the nearest among them).
+        band: Half-width of the evaluated band, relative to ``e_max``.
+        max_relative_difference: Largest ``|e_nl - e_lin| / e_lin`` on the random samples.
+        trusted: False when the linear result should not be trusted.
+        message: Plain-language verdict.
+    """
+
+    difference: float
+    std_error: float
+    n_evaluated: int
+    n_linear: int
+    band: float
+    max_relative_difference: float
+    trusted: bool
+    message: str
+
+    def to_dict(self) -> dict:
+        """JSON-friendly dictionary."""
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def linearisation_check(
+    result: ReliabilityResult,
+    paired,
+    *,
+    n_near: int = 300,
+    n_random: int = 100,
+    n_linear: int = 50_000,
+    seed: int | None = 12345,
+) -> LinearisationCheck:
+    """Compare a linear ``result`` with the exact model on a few hundred paired samples.
+
+    ``n_random`` random samples give the scale ``s`` of ``|e_nl - e_lin| / e_lin``; the
+    linear samples with ``|e_lin / e_max - 1| < 3 s`` (the only ones whose indicator can
+    flip) are evaluated exactly, ``n_near`` of them at most (uniformly subsampled and
+    weighted when there are more), and the random samples outside the band stand for
+    the rest. Not trusted when the estimated ``p_nl - p_lin`` exceeds twice its standard
+    error plus twice the result's error bar, or when the exact and linear errors differ
+    by more than 10% on a tenth of the random samples (the first-order model is visibly
+    off).
+
+    Args:
+        result: The linear result (its ``std_error`` is the error bar; 0 if None).
+        paired: A paired limit state (e.g. :class:`~pinclear.nonlinear_limit_state.NonlinearLimitState`).
+        n_near: Exact evaluations in the band at most.
+        n_random: Exact evaluations of random samples.
+        n_linear: Linear samples drawn.
+        seed: Seed of the check's own samples.
+    """
+    linear = _linear_of(paired)
+    gen = np.random.default_rng(seed)
+    u = gen.standard_normal((integer("n_linear", n_linear), paired.dim))
+    e_lin = _e_t(linear, u)
+    fails_lin = e_lin > paired.e_max
+    rand = gen.choice(n_linear, size=min(integer("n_random", n_random), n_linear), replace=False)
+    e_rand = _e_t(paired, u[rand])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.where(np.isfinite(e_rand), np.abs(e_rand - e_lin[rand]) / e_lin[rand], np.inf)
+    band = float(max(3.0 * np.max(rel), 1e-6))
+    in_band = np.abs(e_lin / paired.e_max - 1.0) < band
+    members = np.flatnonzero(in_band)
+    pick = members if members.size <= n_near else gen.choice(members, size=n_near, replace=False)
+    e_pick = _e_t(paired, u[pick])
+    d_pick = (e_pick > paired.e_max).astype(float) - fails_lin[pick]
+    out = rand[~in_band[rand]]
+    d_out = (e_rand[~in_band[rand]] > paired.e_max).astype(float) - fails_lin[out]
+    w_in = members.size / max(pick.size, 1)
+    w_out = (n_linear - members.size) / max(out.size, 1)
+    z = np.r_[w_in * d_pick, w_out * d_out]
+    diff = float(z.sum() / n_linear)
+    var_in = members.size**2 * np.var(d_pick) / max(pick.size, 1) if pick.size > 1 else 0.0
+    var_out = (n_linear - members.size) ** 2 * np.var(d_out) / max(out.size, 1) if out.size > 1 else 0.0
+    se = float(math.sqrt(var_in + var_out) / n_linear)
+    if members.size <= n_near:  # every sample of the band evaluated: only the outside varies
+        se = float(math.sqrt(var_out) / n_linear)
+    bar = result.std_error or 0.0
+    off = float(np.quantile(rel, 0.9)) if rel.size else 0.0
+    significant = abs(diff) > 2.0 * se + 2.0 * bar and bool(np.any(z))
+    visibly_off = off > 0.1
+    if significant:
+        msg = (
+            f"the exact kinematics give p_f {diff:+.3g} (+/- {se:.2g}) away from the linear result, "
+            f"more than its error bar ({bar:.2g}): the first-order model is not trusted here; "
+            "use --model nonlinear"
+        )
+    elif visibly_off:
+        msg = (
+            f"the exact and first-order errors differ by more than {off:.0%} on a tenth of the samples: "
+            "the first-order model is not trusted here; use --model nonlinear"
+        )
+    else:
+        n_exact = pick.size + rand.size
+        msg = (
+            f"linearisation check passed: p_nl - p_lin = {diff:+.2g} +/- {se:.2g} on {n_exact} exact samples"
+        )
+    max_rel = float(np.max(rel)) if rel.size else 0.0
+    trusted = not (significant or visibly_off)
+    return LinearisationCheck(diff, se, int(pick.size + rand.size), n_linear, band, max_rel, trusted, msg)
+
+
+def with_linearisation_check(result: ReliabilityResult, paired, **options) -> ReliabilityResult:
+    """``result`` with the check in ``diagnostics.details["linearisation"]`` (and not
+    trusted, with a warning, when the check fails)."""
+    check = linearisation_check(result, paired, **options)
+    diag = result.diagnostics
+    details = {**diag.details, "linearisation": check.to_dict()}
+    warnings = diag.warnings if check.trusted else (*diag.warnings, check.message)
+    new = replace(diag, trusted=diag.trusted and check.trusted, warnings=warnings, details=details)
+    return replace(result, diagnostics=new)
+
+
+def estimate_nonlinear(limit_state, method: str = "mc-cv", **options) -> ReliabilityResult:
+    """``p_f`` of a nonlinear limit state: ``"mc-cv"`` (:func:`control_variate_pf`) or
+    ``"mc"`` (plain Monte Carlo on the exact kinematics).
+
+    Raises:
+        ReliabilityError: any other method (the message names the ones that apply).
+    """
+    from ..nonlinear_limit_state import refuse_method
+
+    refuse_method(method)
+    if method == "mc-cv":
+        return control_variate_pf(limit_state, **options)
+    from . import estimate
+
+    res = estimate(limit_state, "mc", **options)
+    return replace(res, extras={**res.extras, "model": "nonlinear", "note": getattr(limit_state, "note", "")})

@@ -1,0 +1,230 @@
+"""The nonlinear error model, its control-variate estimator and the linearisation check.
+
+Truths: forward kinematics of an explicitly perturbed Pinocchio model (serial), the
+loop re-closed in the test by scipy on that perturbed model (closed chain), the
+second-order size of the linearisation error, and plain Monte Carlo on the exact model.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.optimize import fsolve
+
+from pinclear.clearance import ClearanceSpec, JointClearance
+from pinclear.errors import InvalidParameterError, ReliabilityError
+from pinclear.mechanisms import load_mechanism
+from pinclear.mechanisms.nonlinear import NonlinearMechanism, nonlinear_limit_state, with_model
+from pinclear.nonlinear_limit_state import NonlinearLimitState
+from pinclear.reliability import estimate
+from pinclear.reliability.control_variate import (
+    control_variate_pf,
+    estimate_nonlinear,
+    linearisation_check,
+    with_linearisation_check,
+)
+
+SINGULAR_5R = [1.4065, 1.7351]
+
+
+def _perturbed_model(model: pin.Model, joints, screws) -> pin.Model:
+    """A copy of ``model`` with ``align exp(de) align^T`` after each clearance joint's motion,
+    pushed into its children's joint placements and its frames' placements."""
+    out = model.copy()
+    for cj, de in zip(joints, screws, strict=True):
+        ins = cj.align * pin.exp6(pin.Motion(de[3:], de[:3])) * cj.align.inverse()
+        for child in range(1, out.njoints):
+            if out.parents[child] == cj.joint_id:
+                out.jointPlacements[child] = ins * out.jointPlacements[child]
+        for k, fr in enumerate(out.frames):
+            if fr.parentJoint == cj.joint_id and fr.type != pin.FrameType.JOINT:
+                fr.placement = ins * fr.placement
+                out.frames[k] = fr
+    return out
+
+
+@pytest.mark.parametrize(
+    ("name", "q"), [("paper_3r", [0.3, -1.0, -1.2]), ("ur5", [0.4, -1.1, 1.3, -0.7, 1.2, 0.3])]
+)
+def test_serial_nonlinear_matches_perturbed_pinocchio_model(name, q):
+    mech = load_mechanism(name)
+    pose = mech.pose(q)
+    nl = nonlinear_limit_state(mech, pose.q)
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal((4, nl.dim))
+    got = nl.full_errors(u)
+    screws = nl.clearances.screws(u)
+    fid = mech.chain.frame_id
+    data0 = mech.model.createData()
+    pin.framesForwardKinematics(mech.model, data0, pose.q)
+    nominal = data0.oMf[fid].copy()
+    for k in range(u.shape[0]):
+        pm = _perturbed_model(mech.model, mech.chain.joints, screws[k])
+        pd = pm.createData()
+        pin.framesForwardKinematics(pm, pd, pose.q)
+        new = pd.oMf[fid]
+        dt = new.translation - nominal.translation
+        dr = pin.log3(new.rotation @ nominal.rotation.T)
+        np.testing.assert_allclose(got[k, 3:], dt, atol=1e-13)
+        np.testing.assert_allclose(got[k, :3], dr, atol=1e-12)
+
+
+def test_serial_nonlinear_departs_from_linear_at_second_order():
+    """Scaling every screw by s scales (exact - linear) by s^2: the two agree to first order."""
+    mech = load_mechanism("paper_3r")
+    pose = mech.pose([0.3, -1.0, -1.2])
+    nl = nonlinear_limit_state(mech, pose.q)
+    screws = nl.clearances.screws(np.random.default_rng(0).standard_normal((1, nl.dim)))[0]
+    from pinclear.mechanisms.serial.propagation import exact_errors
+
+    lin_map = nl.linear.error_model.matrix
+    gaps = []
+    for s in (1.0, 0.5, 0.25):
+        exact = exact_errors(mech.model, mech.data, pose.q, mech.chain.frame_id, (s * screws)[None])[0]
+        gaps.append(np.linalg.norm(exact - lin_map @ (s * screws).ravel()))
+    assert gaps[0] > 0.0
+    np.testing.assert_allclose([gaps[1] / gaps[0], gaps[2] / gaps[1]], 0.25, rtol=0.05)
+
+
+def _reclosed_5r_translation(mech, q, joints, screws, dq) -> np.ndarray:
+    """Independent re-closure: perturbed Pinocchio model, in-plane closure rows solved by
+    scipy with the actuators held; the platform is the mean of the two chain ends."""
+    model = mech.model
+    pm = _perturbed_model(model, joints, screws)
+    pd = pm.createData()
+    f1, f2 = pm.getFrameId("chain1_P"), pm.getFrameId("chain2_P")
+    qa = np.array(q, dtype=float)
+    qa[mech.active_q] += dq
+    passive = mech.passive_v
+
+    def fk(x):
+        qq = qa.copy()
+        qq[passive] = x
+        pin.framesForwardKinematics(pm, pd, qq)
+        return pd.oMf[f1], pd.oMf[f2]
+
+    def residual(x):
+        m1, m2 = fk(x)
+        return np.r_[(m1.translation - m2.translation)[:2], pin.log3(m1.rotation @ m2.rotation.T)[2]]
+
+    sol = fsolve(residual, qa[passive], xtol=1e-13)
+    assert np.max(np.abs(residual(sol))) < 1e-14
+    m1, m2 = fk(sol)
+    d0 = model.createData()
+    pin.framesForwardKinematics(model, d0, np.asarray(q, float))
+    return 0.5 * (m1.translation + m2.translation) - d0.oMf[f2].translation
+
+
+@pytest.mark.filterwarnings("ignore:The iteration is not making good progress")
+@pytest.mark.parametrize("q_active", [None, SINGULAR_5R])
+def test_closed_nonlinear_matches_independent_reclosure(q_active):
+    mech = load_mechanism("paper_5r", clearance=ClearanceSpec(sigma_q=1e-3))
+    pose = mech.pose(q_active)
+    nl = nonlinear_limit_state(mech, pose.q)
+    u = np.random.default_rng(5).standard_normal((4, nl.dim))
+    got = nl.full_errors(u)
+    screws = nl.clearances.screws(u)
+    dq = nl.clearances.actuator_errors(u)
+    from pinclear.mechanisms.closed.propagation import closed_clearance_joints
+
+    joints = closed_clearance_joints(mech.mechanism, mech.clearance)
+    for k in range(u.shape[0]):
+        want = _reclosed_5r_translation(mech.mechanism, pose.q, joints, screws[k], dq[k])
+        np.testing.assert_allclose(got[k, 3:], want, atol=1e-12, rtol=1e-8)
+
+
+def test_nonlinear_limit_state_protocol_and_refusals():
+    mech = load_mechanism("paper_3r")
+    nl = mech.limit_state_at(mech.pose([0.3, -1.0, -1.2]).q, model="nonlinear")
+    assert isinstance(nl, NonlinearLimitState) and nl.dim == 15 and nl.clearance == nl.linear.clearance
+    for method in ("form", "sorm", "exact", "is"):
+        with pytest.raises(ReliabilityError, match="mc-cv"):
+            estimate_nonlinear(nl, method)
+        with pytest.raises(ReliabilityError):
+            estimate(nl, method)
+    with pytest.raises(InvalidParameterError, match="closure"):
+        nonlinear_limit_state(load_mechanism("paper_5r", rule="paper"), load_mechanism("paper_5r").pose().q)
+    with pytest.raises(InvalidParameterError, match="valid"):
+        with_model(mech, "quadratic")
+    wrapped = with_model(mech, "nonlinear")
+    assert isinstance(wrapped, NonlinearMechanism) and wrapped.name == mech.name
+
+
+def _big_clearance_3r():
+    """The 3R with clearances 20x the paper's: the nonlinear part of the error matters."""
+    jc = JointClearance(beta_xy=math.radians(2.0), beta_z=math.radians(1.0), b_xy=1e-3, b_z=1e-3)
+    mech = load_mechanism("paper_3r", clearance=ClearanceSpec(default=jc), e_max=1.5e-2)
+    return nonlinear_limit_state(mech, mech.pose([0.3, -1.0, -1.2]).q)
+
+
+def test_control_variate_is_unbiased_against_plain_nonlinear_mc():
+    nl = _big_clearance_3r()
+    plain = estimate(nl, "mc", n_samples=400_000, seed=99)
+    lin = estimate(nl.linear, "exact", target_cov=0.003, seed=1)
+    # the model matters here: the exact p_f differs from the linear one significantly
+    assert abs(plain.p_f - lin.p_f) > 4.0 * math.hypot(plain.std_error, lin.std_error)
+    cvs = [control_variate_pf(nl, target_cov=0.01, seed=s) for s in range(4)]
+    mean = np.mean([r.p_f for r in cvs])
+    se_mean = math.sqrt(sum(r.std_error**2 for r in cvs)) / len(cvs)
+    assert abs(mean - plain.p_f) < 4.0 * math.hypot(se_mean, plain.std_error)
+    for r in cvs:  # each error bar is honest too
+        assert abs(r.p_f - plain.p_f) < 4.5 * math.hypot(r.std_error, plain.std_error)
+        assert r.method == "mc-cv" and r.extras["model"] == "nonlinear"
+        assert r.clearance == nl.clearance
+
+
+def test_linearisation_check_flags_the_5r_near_type2_and_passes_a_regular_pose():
+    mech = load_mechanism("paper_5r", e_max=1.5e-3)
+    nl = nonlinear_limit_state(mech, mech.pose(SINGULAR_5R).q)
+    lin = estimate(nl.linear, "exact", target_cov=0.02, seed=0)
+    flagged = with_linearisation_check(lin, nl)
+    assert not flagged.diagnostics.trusted
+    assert "not trusted" in flagged.diagnostics.warnings[-1]
+    check = flagged.diagnostics.details["linearisation"]
+    assert check["difference"] > 0.0  # the first-order rule under-estimates p_f there
+    assert check["n_evaluated"] <= 400
+    serial = load_mechanism("paper_3r")
+    nl3 = nonlinear_limit_state(serial, serial.pose([0.3, -1.0, -1.2]).q)
+    res3 = estimate(nl3.linear, "exact", target_cov=0.02, seed=0)
+    ok = linearisation_check(res3, nl3)
+    assert ok.trusted and ok.n_evaluated <= 400
+
+
+def test_cli_model_option(capsys):
+    from pinclear.cli import main
+
+    rc = main(
+        [
+            "pf",
+            "paper_3r",
+            "--q=0.3,-1.0,-1.2",
+            "--model",
+            "nonlinear",
+            "--method",
+            "mc",
+            "--samples",
+            "4000",
+            "--json",
+        ]
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["model"] == "nonlinear" and out["extras"]["model"] == "nonlinear"
+    assert main(["pf", "paper_3r", "--q=0.3,-1.0,-1.2", "--model", "nonlinear", "--method", "form"]) == 2
+    assert "mc-cv" in capsys.readouterr().err
+    rc = main(["pf", "paper_3r", "--q=0.3,-1.0,-1.2", "--method", "exact", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and "linearisation" in out["diagnostics"]["details"]
+
+
+def test_api_error_model():
+    import pinclear
+
+    robot = pinclear.load_robot("paper_3r")
+    res = pinclear.failure_probability(
+        robot.model, robot.data, [0.3, -1.0, -1.2], "ee", error_model="nonlinear", method="mc", n_samples=5000
+    )
+    assert res.extras["model"] == "nonlinear" and 0.0 < res.p_f < 1.0
