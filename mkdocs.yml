@@ -94,4 +94,5 @@ nav:
       - pinclear.viz: api/viz.md
       - pinclear.plots: api/plots.md
       - pinclear.cli: api/cli.md
+      - pinclear.nonlinear_limit_state: api/nonlinear_limit_state.md
       - pinclear.errors: api/errors.md

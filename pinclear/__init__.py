@@ -20,6 +20,10 @@ from typing import TYPE_CHECKING
 #: first access (PEP 562), so ``import pinclear`` costs little more than numpy and
 #: Pinocchio and the CLI loads only what its command needs.
 _EXPORTS: dict[str, str] = {
+    "with_linearisation_check": ".reliability.control_variate",
+    "control_variate_pf": ".reliability.control_variate",
+    "nonlinear_limit_state": ".mechanisms.nonlinear",
+    "NonlinearLimitState": ".nonlinear_limit_state",
     # .api
     "failure_probability": ".api",
     "pf_batch": ".api",
@@ -128,6 +132,7 @@ if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
     from .mechanisms import Mechanism, Robot, is_closed_chain, load_mechanism, load_robot
     from .mechanisms.closed import ClosedChainMechanism
     from .mechanisms.dh import DHRow, dh_urdf
+    from .mechanisms.nonlinear import nonlinear_limit_state
     from .mechanisms.serial import (
         SerialMechanism,
         clearance_joints,
@@ -137,7 +142,9 @@ if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
         exact_errors,
         serial_error_model,
     )
+    from .nonlinear_limit_state import NonlinearLimitState
     from .reliability import DesignPoint, Diagnostics, ReliabilityResult, available_methods, estimate
+    from .reliability.control_variate import control_variate_pf, with_linearisation_check
     from .reliability.mc import monte_carlo, monte_carlo_batch
     from .workspace import (
         Box,
@@ -194,6 +201,7 @@ __all__ = [
     "LinearErrorModel",
     "Mechanism",
     "MechanismError",
+    "NonlinearLimitState",
     "NotSerialError",
     "OutputError",
     "PinclearError",
@@ -217,6 +225,7 @@ __all__ = [
     "available_methods",
     "clearance_joints",
     "clearance_limit_state",
+    "control_variate_pf",
     "dh_urdf",
     "error_map",
     "estimate",
@@ -232,9 +241,11 @@ __all__ = [
     "local_dexterity",
     "monte_carlo",
     "monte_carlo_batch",
+    "nonlinear_limit_state",
     "parse_clearance_toml",
     "pf_batch",
     "serial_error_model",
     "sweep",
+    "with_linearisation_check",
     "workspace_gri",
 ]

@@ -109,7 +109,7 @@ def test_every_public_name_has_an_api_entry(site):
         pytest.fail("the site did not build (see test_mkdocs_build_strict_passes)")
     inventory = _inventory(out)
     modules = _public_modules()
-    expected = [f"pinclear.{n}" for n in _public_names(PACKAGE / "__init__.py")]
+    expected = [f"pinclear.{n}" for n in _public_names(PACKAGE / "__init__.py") if not n.startswith("__")]
     for module, path in modules.items():
         expected.append(module)
         if module != "pinclear":
