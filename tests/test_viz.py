@@ -251,7 +251,7 @@ def test_static_page_contents(r3, tmp_path):
     assert "MeshCat.Viewer" in html and "<script src=" not in html  # self-contained
     cmds = _commands(html)
     assert cmds[-1]["type"] == "set_animation"  # animations after the objects they move
-    cloud = [c for c in cmds if c["type"] == "set_object" and c["path"] == "/meshcat/pinclear/clouds/cloud"]
+    cloud = [c for c in cmds if c["type"] == "set_object" and c["path"] == "/meshcat/pinclear/cloud"]
     assert len(cloud) == 1
     geom = cloud[0]["object"]["geometries"][0]["data"]["attributes"]
     pos = np.frombuffer(geom["position"]["array"].data, dtype=np.float32).reshape(-1, 3)
@@ -505,3 +505,115 @@ def test_public_names_sorted_and_present():
     assert issubclass(viz.BadValuesError, VisualizationError)
     assert issubclass(viz.ViewerTimeoutError, VisualizationError)
     assert issubclass(viz.ServerStartError, VisualizationError)
+
+
+# ---------------------------------------------------------------- fields and layers
+def test_isosurface_of_a_radial_field_is_the_sphere():
+    """marching cubes of log10 p_f = -1 - 3 r / 0.2 at p_f = 10**-2.5 lies on r = 0.1 m."""
+    from pinclear.viz.fields import TaskField, isosurface
+
+    axes = tuple(np.linspace(-0.25, 0.25, 41) for _ in range(3))
+    x, y, z = np.meshgrid(*axes, indexing="ij")
+    c = np.array([0.02, -0.01, 0.03])
+    r = np.sqrt((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2)
+    verts, faces = isosurface(TaskField(axes, (0, 1, 2), -1.0 - 3.0 * r / 0.2), 10**-2.5)
+    assert len(faces) > 100
+    np.testing.assert_allclose(np.linalg.norm(verts - c, axis=1), 0.1, atol=0.2 * (axes[0][1] - axes[0][0]))
+    # a threshold the field never reaches draws nothing
+    assert len(isosurface(TaskField(axes, (0, 1, 2), -1.0 - 3.0 * r / 0.2), 0.5)[1]) == 0
+
+
+def test_isolines_of_a_planar_field_are_the_circle():
+    from pinclear.viz.fields import TaskField, isolines
+
+    axes = (np.linspace(-0.2, 0.2, 81), np.linspace(-0.2, 0.2, 81))
+    x, y = np.meshgrid(*axes, indexing="ij")
+    lines = isolines(TaskField(axes, (0, 1), -1.0 - 3.0 * np.hypot(x, y) / 0.2, {2: 0.05}), 10**-2.5)
+    pts = np.vstack(lines)
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), 0.1, atol=1e-3)
+    np.testing.assert_allclose(pts[:, 2], 0.05)
+
+
+def test_field_from_cloud_recovers_a_smooth_field_and_leaves_gaps_undefined():
+    from pinclear.viz.fields import field_from_cloud
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-0.2, 0.2, size=(4000, 3))
+    pts = pts[np.linalg.norm(pts, axis=1) < 0.2]
+    pf = 10.0 ** (-4.0 + 10.0 * pts[:, 0])  # log10 p_f linear in x: -6 .. -2
+    f = field_from_cloud(pts, pf, floor=1e-8, n=20)
+    x = np.meshgrid(*f.axes, indexing="ij")[0]
+    ok = np.isfinite(f.log_values)
+    inner = ok & (np.linalg.norm(np.stack(np.meshgrid(*f.axes, indexing="ij"), -1), axis=-1) < 0.12)
+    # a Gaussian average of a linear function is that function (up to the sample noise)
+    np.testing.assert_allclose(f.log_values[inner], -4.0 + 10.0 * x[inner], atol=0.15)
+    corner = np.stack(np.meshgrid(*f.axes, indexing="ij"), -1)[-1, -1, -1]
+    assert np.linalg.norm(corner) > 0.3 and not ok[-1, -1, -1]
+
+
+def test_slice_plane_interpolates_between_layers():
+    from pinclear.viz.fields import TaskField, slice_plane
+
+    axes = (np.linspace(0, 1, 5), np.linspace(0, 1, 4), np.linspace(0, 1, 3))
+    z = np.meshgrid(*axes, indexing="ij")[2]
+    verts, faces, logv = slice_plane(TaskField(axes, (0, 1, 2), -3.0 + z), 2, 0.25)
+    np.testing.assert_allclose(verts[:, 2], 0.25)
+    np.testing.assert_allclose(logv, -2.75)
+    assert len(faces) == 2 * 4 * 3
+    with pytest.raises(VisualizationError, match="outside"):
+        slice_plane(TaskField(axes, (0, 1, 2), -3.0 + z), 2, 2.0)
+
+
+def test_closed_chain_skeleton_closes_its_loops():
+    """5R at an assembled pose: both chains' cylinders end where Pinocchio puts the
+    closure frames, and those coincide (the loop is drawn closed)."""
+    from pinclear.mechanisms.load import load_mechanism
+
+    mech = load_mechanism("paper_5r")
+    chain = mech.mechanism
+    q = mech.pose([1.5, 1.8]).q  # near the reference (1.43, 1.71), not at it
+    pairs = [(c.frame1, c.frame2) for c in chain.closures]
+    with viz.ViewerScene(chain.model, None, frame=chain.ee_frame, closures=pairs) as scene:
+        tr = scene._transforms(q)
+    data = chain.model.createData()
+    pin = pytest.importorskip("pinocchio")
+    pin.framesForwardKinematics(chain.model, data, q)
+    for a, b in pairs:
+        ends = []
+        for name in (a, b):
+            T = tr[f"pinclear/robot/links/to_{name}"]
+            tip = (T @ np.array([0.0, 0.5, 0.0, 1.0]))[:3]
+            np.testing.assert_allclose(tip, data.oMf[chain.model.getFrameId(name)].translation, atol=1e-12)
+            ends.append(tip)
+        np.testing.assert_allclose(ends[0], ends[1], atol=1e-8)
+
+
+def test_point_size_follows_the_sampling_grid(r3):
+    g = np.linspace(0.0, 0.2, 6)
+    pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    with viz.ViewerScene(r3.model, None, frame="ee") as scene:
+        scene.add_cloud(pts, np.linspace(0, 1, len(pts)), log_scale=False)
+        assert scene.point_size == pytest.approx(0.6 * 0.04)
+        scene.add_cloud(10 * pts, np.linspace(0, 1, len(pts)), log_scale=False)
+        assert scene.point_size == pytest.approx(0.6 * 0.4)
+
+
+def test_cli_closed_chain_and_compare(tmp_path, capsys):
+    out = tmp_path / "5r.html"
+    assert _cli(["paper_5r", "--samples", "500", "--grid", "15", "--html", str(out), "--quiet"]) == 0
+    html = out.read_text()
+    assert "pinclear: paper_5r - frame chain2_P" in html and "iso-surface: p_f =" in html
+    paths = {c["path"] for c in _commands(html) if c["type"] == "set_object"}
+    assert {"/meshcat/pinclear/cloud", "/meshcat/pinclear/worst_pose/ee"} <= paths
+    assert "/meshcat/pinclear/robot/links/to_chain1_P" in paths
+    cmp_out = tmp_path / "cmp.html"
+    spec = os.path.join(os.path.dirname(__file__), "..", "examples", "clearances.toml")
+    args = ["paper_3r", "--points", "60", "--samples", "500", "--compare", spec, "--html", str(cmp_out)]
+    assert _cli(args + ["--quiet", "--threshold", "0.01"]) == 0
+    html = cmp_out.read_text()
+    paths = {c["path"] for c in _commands(html) if c["type"] == "set_object"}
+    assert {"/meshcat/pinclear/cloud", "/meshcat/pinclear/compare/cloud"} <= paths
+    assert "right, +x: clearances.toml" in html
+    assert _cli(["paper_3r", "--layers", "cloud,nope", "--html", str(out)]) == 2
+    assert "not layers" in capsys.readouterr().err
+    assert _cli(["paper_3r", "--slice", "w=1", "--points", "20", "--samples", "100", "--html", str(out)]) == 2

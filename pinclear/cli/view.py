@@ -17,6 +17,7 @@ from pathlib import Path
 __all__ = ["add_parser", "run"]
 
 DEFAULT_COV = 1.0 / 3.0
+LAYERS = ("robot", "cloud", "isosurface", "slice", "worst_pose")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -40,9 +41,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--points",
         type=int,
-        default=300,
+        default=1000,
         metavar="N",
-        help="number of random configurations in the cloud (default 300)",
+        help="number of random configurations in the cloud (default 1000)",
     )
     p.add_argument(
         "--q-grid",
@@ -97,6 +98,47 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for a meshcat server")
     p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+    p.add_argument(
+        "--clearances",
+        type=Path,
+        default=None,
+        metavar="FILE.toml",
+        help="clearance spec (default: the paper's)",
+    )
+    p.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        metavar="P",
+        help="p_f of the iso-surface layer, in (0, 1] (default: the geometric middle of the cloud's p_f)",
+    )
+    p.add_argument(
+        "--slice",
+        default=None,
+        metavar="AXIS=VALUE",
+        help="slice plane through the cloud, e.g. z=0.3 [m] (default: z through the middle)",
+    )
+    p.add_argument(
+        "--layers",
+        default="robot,cloud,isosurface,worst_pose",
+        metavar="LIST",
+        help="layers shown at load, of robot,cloud,isosurface,slice,worst_pose (all are drawn "
+        "and toggled in the viewer's controls; default robot,cloud,isosurface,worst_pose)",
+    )
+    p.add_argument(
+        "--compare",
+        type=Path,
+        default=None,
+        metavar="OTHER.toml",
+        help="draw a second copy beside the first with this clearance spec (same poses and samples)",
+    )
+    p.add_argument(
+        "--grid",
+        type=int,
+        default=None,
+        metavar="N",
+        help="closed chains: task-grid nodes per axis (default 41 planar, 11 spatial)",
+    )
     p.set_defaults(run=run)
     return p
 
@@ -141,6 +183,16 @@ def _check_args(args) -> None:
         raise _err(f"--poses {args.poses} must be >= 0")
     if args.zmq_url is not None and not args.open:
         raise _err("--zmq-url is only used with --open")
+    if args.threshold is not None and not (0 < args.threshold <= 1):
+        raise _err(f"--threshold {args.threshold} must be a probability in (0, 1]")
+    if args.grid is not None and args.grid < 3:
+        raise _err(f"--grid {args.grid} must be >= 3")
+    layers = [x.strip() for x in args.layers.split(",") if x.strip()]
+    bad = [x for x in layers if x not in LAYERS]
+    if bad:
+        raise _err(f"--layers {bad} are not layers; valid: {list(LAYERS)}")
+    if args.compare is not None and args.color_by != "pf":
+        raise _err("--compare compares p_f clouds; drop --color-by dexterity")
 
 
 def run(args) -> int:
@@ -154,90 +206,205 @@ def run(args) -> int:
         return 2
 
 
-def _run(args) -> int:
-    from .. import viz
+def _slice_arg(text: str | None) -> tuple[int, float | None]:
+    if text is None:
+        return 2, None
+    axis, sep, value = text.partition("=")
+    if axis.strip().lower() not in ("x", "y", "z") or not sep:
+        raise _err(f"--slice {text!r} must be AXIS=VALUE with AXIS x, y or z, e.g. z=0.3 [m]")
+    try:
+        v = float(value)
+    except ValueError:
+        raise _err(f"--slice {text!r}: {value!r} is not a number [m]") from None
+    if not math.isfinite(v):
+        raise _err(f"--slice {text!r}: the value must be finite [m]")
+    return "xyz".index(axis.strip().lower()), v
+
+
+def _spec(path, cov):
+    from ..clearance import ClearanceSpec, load_clearance_toml
+
+    spec = load_clearance_toml(path) if path is not None else ClearanceSpec()
+    return spec.with_cov(cov) if cov is not None else spec
+
+
+def _drawing(args, mech):
+    """(model, visual model, closures, pose to draw) of the mechanism."""
+    import warnings
+
+    import pinocchio as pin
+
+    if hasattr(mech, "mechanism"):
+        chain = mech.mechanism
+        return chain.model, None, [(c.frame1, c.frame2) for c in chain.closures], mech.pose().q
     from ..mechanisms.robots import load_robot
+
+    robot = load_robot(args.robot)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        visual = robot.visual_model()
+    return robot.model, visual, [], pin.neutral(robot.model)
+
+
+def _clouds(args, mech, model, say):
+    """The p_f cloud(s): the mechanism's, and the --compare spec's on the same poses and samples."""
+    from dataclasses import replace
+
+    from .. import viz
+    from ..viz.clouds import mechanism_cloud
+
+    qs = None
+    if not hasattr(mech, "mechanism"):
+        qs = _grid(model, args.q_grid) if args.q_grid is not None else None
+        if qs is None:
+            qs = viz.sample_configurations(model, args.points, seed=args.seed)
+    opts = dict(n_samples=args.samples, seed=args.seed, n=args.grid)
+    say(f"computing p_f ({args.samples} samples per pose)...")
+    first = mechanism_cloud(mech, qs, **opts)
+    if args.compare is None:
+        return first, None
+    other = replace(mech, clearance=_spec(args.compare, args.cov))
+    if hasattr(mech, "mechanism"):
+        opts["axes"] = first.field.axes
+    return first, mechanism_cloud(other, first.qs if qs is not None else None, **opts)
+
+
+def _dexterity_scene(args, mech, model, visual, closures, q_show, scene_kw):
+    from .. import viz
+
+    if hasattr(mech, "mechanism"):
+        raise _err("--color-by dexterity is for serial arms; closed chains are coloured by p_f")
+    qs = _grid(model, args.q_grid) if args.q_grid is not None else None
+    if qs is None:
+        qs = viz.sample_configurations(model, args.points, seed=args.seed)
+    scene = viz.ViewerScene(model, visual, closures=closures, **scene_kw)
+    scene.show_pose(q_show)
+    scene.add_cloud(
+        viz.workspace_points(model, scene.frame_id, qs),
+        viz.dexterity_values(model, scene.frame_id, qs),
+        log_scale=False,
+        label="dexterity 1/cond(J_t)",
+    )
+    if args.poses:
+        scene.animate(qs[: args.poses])
+    frame = model.frames[scene.frame_id].name
+    lines = scene.legend_lines(method="dexterity", extra=f"frame {frame}, {len(qs)} poses")
+    return scene, lines, []
+
+
+def _pf_layers(scene, cloud, args, threshold, scale, group=None) -> None:
+    axis, value = _slice_arg(args.slice)
+    scene.add_cloud(cloud.points, cloud.p_f, scale=scale, group=group)
+    scene.add_isosurface(cloud.field, threshold, group=group)
+    scene.add_slice(cloud.field, axis=axis, value=value, scale=scale, group=group)
+    scene.add_worst_pose(cloud.qs[cloud.worst], group=group)
+
+
+def _pf_scene(args, mech, model, visual, closures, q_show, scene_kw, say):
+    import numpy as np
+
+    from .. import viz
+    from ..viz.clouds import default_threshold
+
+    first, other = _clouds(args, mech, model, say)
+    both = first.p_f if other is None else np.concatenate([first.p_f, other.p_f])
+    scale = viz.color_scale(both, log=True, floor=first.floor, label="p_f")
+    threshold = args.threshold if args.threshold is not None else default_threshold(both, first.floor)
+    scene = viz.ViewerScene(model, visual, closures=closures, **scene_kw)
+    scene.show_pose(q_show)
+    _pf_layers(scene, first, args, threshold, scale)
+    notes = []
+    if other is not None:
+        span = np.ptp(np.vstack([first.points, scene.robot.points(q_show)]), axis=0)
+        scene.place_group("compare", [1.3 * max(float(span[0]), 0.05), 0.0, 0.0])
+        scene.add_robot("robot", q_show, group="compare", visual_model=visual)
+        _pf_layers(scene, other, args, threshold, scale, group="compare")
+        name_a = args.clearances.name if args.clearances else "paper's clearances"
+        notes = [
+            f"left: {name_a} (max p_f {first.p_f.max():.3g}); "
+            f"right, +x: {args.compare.name} (max p_f {other.p_f.max():.3g}); same poses and samples"
+        ]
+    if args.poses and not hasattr(mech, "mechanism"):
+        scene.animate(first.qs[: args.poses])
+    frame = model.frames[scene.frame_id].name
+    what = "task-grid points" if hasattr(mech, "mechanism") else "poses"
+    method = f"Monte Carlo, {args.samples} samples/pose"
+    cov = args.cov if args.cov is not None else DEFAULT_COV
+    lines = scene.legend_lines(
+        e_max=args.e_max, cov=cov, method=method, extra=f"frame {frame}, {len(first.qs)} {what}"
+    )
+    return scene, lines, notes
+
+
+def _run(args) -> int:
+    from ..mechanisms.load import load_mechanism
 
     _check_args(args)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
-    robot = load_robot(args.robot)
-    model = robot.model
-    frame = args.frame if args.frame is not None else robot.default_frame
-    fid = viz.resolve_frame(model, frame)
-    frame_name = model.frames[fid].name
-    if args.q_grid is not None:
-        qs = _grid(model, args.q_grid)
-    else:
-        qs = viz.sample_configurations(model, args.points, seed=args.seed)
-    points = viz.workspace_points(model, fid, qs)
-    progress = (not args.quiet) and sys.stderr.isatty()
-    cov = args.cov if args.cov is not None else DEFAULT_COV
-    if args.color_by == "pf":
-        say(f"computing p_f at {len(qs)} poses ({args.samples} samples each)...")
-        values = viz.cloud_values(
-            model,
-            fid,
-            qs,
-            color_by="pf",
-            e_max=args.e_max,
-            cov=args.cov,
-            n_samples=args.samples,
-            seed=args.seed,
-            progress=progress,
-        )
-        label, log_scale = "p_f", True
-        method = f"Monte Carlo, {args.samples} samples/pose"
-    else:
-        values = viz.dexterity_values(model, fid, qs)
-        label, log_scale, method = "dexterity 1/cond(J_t)", False, "dexterity"
-    poses = qs[: args.poses] if args.poses else None
-    e_max = args.e_max if args.color_by == "pf" else None
-    cov_shown = cov if args.color_by == "pf" else None
-    extra = f"frame {frame_name}, {len(qs)} poses"
-    scene_kw = dict(frame=fid, robot_name=robot.name)
+    mech = load_mechanism(
+        args.robot, frame=args.frame, clearance=_spec(args.clearances, args.cov), e_max=args.e_max
+    )
+    model, visual, closures, q_show = _drawing(args, mech)
+    scene_kw = dict(frame=mech.frame, robot_name=mech.name)
     if args.open:
         scene_kw.update(zmq_url=args.zmq_url, start_server=args.zmq_url is None, timeout=args.timeout)
-    with viz.ViewerScene(model, robot.visual_model(), **scene_kw) as scene:
-        scene.add_cloud(points, values, log_scale=log_scale, label=label)
-        if poses is not None:
-            scene.animate(poses)
-        scene.frame_all()
-        lines = scene.legend_lines(e_max=e_max, cov=cov_shown, method=method, extra=extra)
+    if args.color_by == "pf":
+        scene, lines, notes = _pf_scene(args, mech, model, visual, closures, q_show, scene_kw, say)
+    else:
+        scene, lines, notes = _dexterity_scene(args, mech, model, visual, closures, q_show, scene_kw)
+    with scene:
+        shown = {x.strip() for x in args.layers.split(",") if x.strip()}
+        for path in list(scene.layers):
+            layer = path.rsplit("/", 1)[-1]
+            group = path.split("/")[0] if "/" in path else None
+            scene.set_visible(layer, layer in shown, group=group)
+        planar = len(getattr(getattr(mech, "mechanism", None), "task", (0, 1, 2))) == 2
+        if planar:
+            direction = (0.25, -0.7, 1.6)  # mostly from above the task plane
+        elif args.compare is not None:
+            direction = (0.1, -1.5, 0.7)  # across the +x offset, so the two stay apart
+        else:
+            direction = (1.0, -1.4, 0.9)
+        scene.frame_all(direction=direction)
         if not args.open:
-            out = args.html if args.html is not None else Path(f"{robot.name}_view.html")
-            scene.write_html(out, lines=lines)
+            out = args.html if args.html is not None else Path(f"{mech.name}_view.html")
+            scene.write_html(out, lines=lines, notes=notes)
             say(f"wrote {out} ({scene.scale.describe()})")
             return 0
-        import signal
-        import webbrowser
+        return _serve(scene, lines, say)
 
-        def _stop(signum, frame):
-            raise SystemExit(0)
 
-        # stop cleanly (server ended) on SIGTERM too; installed before the URL is announced
-        # so a caller that reacts to the announcement cannot race it (main thread only)
+def _serve(scene, lines, say) -> int:
+    import signal
+    import webbrowser
+
+    def _stop(signum, frame):
+        raise SystemExit(0)
+
+    # stop cleanly (server ended) on SIGTERM too; installed before the URL is announced
+    # so a caller that reacts to the announcement cannot race it (main thread only)
+    try:
+        previous = signal.signal(signal.SIGTERM, _stop)
+    except ValueError:
+        previous = None
+    try:
+        print(f"meshcat viewer: {scene.web_url}", file=sys.stderr)
+        for line in lines + [scene.scale.describe()]:
+            say("  " + line)
         try:
-            previous = signal.signal(signal.SIGTERM, _stop)
-        except ValueError:
-            previous = None
-        try:
-            print(f"meshcat viewer: {scene.web_url}", file=sys.stderr)
-            for line in lines + [scene.scale.describe()]:
-                say("  " + line)
-            try:
-                webbrowser.open(scene.web_url, new=2)
-            except Exception:  # noqa: BLE001 - a missing browser is not an error here
-                pass
-            if sys.stdin is not None and sys.stdin.isatty():
-                input("press Enter to stop the viewer... ")
-            else:
-                import time
-
-                while True:
-                    time.sleep(3600)
-        except (KeyboardInterrupt, EOFError):
+            webbrowser.open(scene.web_url, new=2)
+        except Exception:  # noqa: BLE001 - a missing browser is not an error here
             pass
-        finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
-        return 0
+        if sys.stdin is not None and sys.stdin.isatty():
+            input("press Enter to stop the viewer... ")
+        else:
+            import time
+
+            while True:
+                time.sleep(3600)
+    except (KeyboardInterrupt, EOFError):
+        pass
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    return 0

@@ -12,8 +12,11 @@ from __future__ import annotations
 import base64
 import html
 import os
+from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import OutputError, VisualizationError
 from .colors import ColorScale, format_value
@@ -41,42 +44,80 @@ def viewer_js() -> str:
         ) from exc
 
 
-def legend_html(scale: ColorScale | None, lines: list[str]) -> str:
-    """An overlay ``<div>`` with text lines and, if given, a colour bar with ticks.
+def legend_html(
+    scale: ColorScale | None,
+    lines: list[str],
+    *,
+    threshold: float | None = None,
+    layers: dict[str, bool] | None = None,
+    notes: Sequence[str] = (),
+) -> str:
+    """A compact overlay in the bottom-left corner: text, colour bar, threshold, layers.
 
     Args:
         scale: The colour scale of the cloud, or None for text only.
-        lines: Lines of text shown above the bar (robot, e_max, cov, method, ...).
+        lines: Lines of text above the bar (robot, e_max, cov, method, ...); the first
+            is bold.
+        threshold: p_f of the iso-surface, marked on the bar with a magenta tick.
+        layers: Layer names and whether they show at load (listed as a hint to the
+            controls panel).
+        notes: Extra small lines under the bar.
     """
     parts = ['<div id="pinclear-legend">']
-    for line in lines:
-        parts.append(f'<div class="pl-line">{html.escape(line)}</div>')
+    for k, line in enumerate(lines):
+        cls = "pl-line pl-head" if k == 0 else "pl-line"
+        parts.append(f'<div class="{cls}">{html.escape(line)}</div>')
     if scale is not None:
         stops = ", ".join(
             f"rgb({int(round(255 * r))},{int(round(255 * g))},{int(round(255 * b))}) {100 * i / 63:.1f}%"
             for i, (r, g, b) in enumerate(scale.ramp(64))
         )
+        parts.append('<div class="pl-barbox">')
         parts.append(f'<div class="pl-bar" style="background: linear-gradient(to right, {stops});"></div>')
+        if threshold is not None and threshold > 0:
+            t = float(scale.normalize(np.array([threshold]))[0])
+            parts.append(f'<div class="pl-thr" style="left: {100 * t:.1f}%"></div>')
+        parts.append("</div>")
         parts.append('<div class="pl-ticks">')
         for t, v in scale.ticks(5 if scale.vmax > scale.vmin else 1):
             parts.append(f'<span style="left: {100 * t:.1f}%">{html.escape(format_value(v))}</span>')
         parts.append("</div>")
-        parts.append(f'<div class="pl-line pl-scale">{html.escape(scale.describe())}</div>')
+        parts.append(f'<div class="pl-small">{html.escape(scale.describe())}</div>')
+    if threshold is not None:
+        parts.append(
+            f'<div class="pl-small"><span class="pl-key"></span>iso-surface: '
+            f"p_f = {html.escape(format_value(threshold))}</div>"
+        )
+    for note in notes:
+        parts.append(f'<div class="pl-small">{html.escape(note)}</div>')
+    if layers:
+        names = ", ".join(name + ("" if on else " (hidden)") for name, on in layers.items())
+        parts.append(
+            f'<div class="pl-small pl-hint">layers (Open Controls &rarr; Scene &rarr; pinclear): '
+            f"{html.escape(names)}</div>"
+        )
     parts.append("</div>")
     return "\n".join(parts)
 
 
 _STYLE = """
-body { margin: 0; }
-#meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
-#pinclear-legend { position: absolute; left: 8px; top: 8px; max-width: 46vw;
-  background: rgba(255,255,255,0.88); color: #111; font: 12px/1.35 sans-serif;
-  padding: 6px 26px 6px 26px; border-radius: 4px; z-index: 10; pointer-events: none; }
-#pinclear-legend .pl-bar { height: 12px; margin-top: 6px; width: 220px; }
-#pinclear-legend .pl-ticks { position: relative; height: 14px; width: 220px; font-size: 10px; }
+html, body { margin: 0; height: 100%; overflow: hidden; }
+#meshcat-pane { position: absolute; inset: 0; width: 100vw; height: 100vh; overflow: hidden; }
+#pinclear-legend { position: absolute; left: 8px; bottom: 8px; max-width: min(330px, 40vw);
+  background: rgba(255,255,255,0.82); color: #111; font: 11px/1.3 sans-serif;
+  padding: 5px 14px 5px 14px; border-radius: 4px; z-index: 10; pointer-events: none; }
+#pinclear-legend .pl-head { font-weight: bold; }
+#pinclear-legend .pl-barbox { position: relative; height: 10px; margin-top: 4px; width: 100%; }
+#pinclear-legend .pl-bar { height: 10px; width: 100%; }
+#pinclear-legend .pl-thr { position: absolute; top: -3px; width: 3px; height: 16px;
+  margin-left: -1px; background: #E0307A; }
+#pinclear-legend .pl-ticks { position: relative; height: 13px; width: 100%; font-size: 10px; }
 #pinclear-legend .pl-ticks span { position: absolute; transform: translateX(-50%);
   white-space: nowrap; }
-#pinclear-legend .pl-scale { font-size: 10px; margin-top: 2px; }
+#pinclear-legend .pl-small { font-size: 10px; margin-top: 2px; }
+#pinclear-legend .pl-hint { color: #555; }
+#pinclear-legend .pl-key { display: inline-block; width: 10px; height: 10px; margin-right: 4px;
+  vertical-align: -1px; background: #E0307A; opacity: 0.75; }
 """
 
 

@@ -1,0 +1,132 @@
+"""p_f clouds of mechanisms (serial or closed) for the viewer, with their task fields.
+
+A serial arm's cloud is its end-effector positions at configurations drawn within
+the joint limits (or on a joint grid); its task field is interpolated from the cloud
+(:func:`pinclear.viz.fields.field_from_cloud`). A closed chain's cloud is a task-space
+grid solved by inverse kinematics in the sidecar's working and assembly modes
+(:func:`pinclear.mechanisms.closed.grids.solve_task_grid`), kept where the mechanism is
+usable (assembled in those modes, away from singularities); its field is that grid.
+p_f at every pose comes from one batched Monte Carlo run on common random numbers
+(:func:`pinclear.reliability.batch.batch_failure_counts`), so two clouds computed with
+the same seed differ only by their designs or specs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import VisualizationError
+from .fields import TaskField, field_from_cloud
+
+__all__ = ["MechanismCloud", "closed_chain_cloud", "mechanism_cloud", "serial_cloud"]
+
+#: Task-grid nodes per axis of a closed chain's cloud (planar, spatial).
+CLOSED_GRID = {2: 41, 3: 11}
+
+
+@dataclass(frozen=True)
+class MechanismCloud:
+    """Poses of a mechanism with their p_f.
+
+    Attributes:
+        qs: Configurations ``(P, nq)`` (assembled, for closed chains).
+        points: End-effector positions ``(P, 3)`` [m].
+        p_f: Monte Carlo failure probabilities ``(P,)``.
+        n_samples: Samples per pose (``1 / n_samples`` is the colour floor).
+        field: The task field of ``log10 p_f`` (iso-surface, slice).
+        seed: Seed of the samples.
+    """
+
+    qs: np.ndarray = field(repr=False)
+    points: np.ndarray = field(repr=False)
+    p_f: np.ndarray = field(repr=False)
+    n_samples: int
+    field: TaskField = field(repr=False)
+    seed: int = 0
+
+    @property
+    def floor(self) -> float:
+        """Smallest p_f a Monte Carlo run of ``n_samples`` resolves, ``1 / n_samples``."""
+        return 1.0 / self.n_samples
+
+    @property
+    def worst(self) -> int:
+        """Index of the pose with the largest p_f."""
+        return int(np.argmax(self.p_f))
+
+
+def _pf(mech, qs: np.ndarray, n_samples: int, seed: int, progress) -> np.ndarray:
+    from ..reliability.batch import batch_failure_counts
+
+    states = [mech.limit_state_at(q) for q in qs]
+    return batch_failure_counts(states, n_samples=int(n_samples), seed=int(seed), progress=progress).p_f
+
+
+def serial_cloud(
+    mech, qs, *, n_samples: int = 20_000, seed: int = 0, grid: int = 28, progress=None
+) -> MechanismCloud:
+    """The cloud of a serial mechanism at configurations ``qs`` ``(P, nq)``."""
+    qs = np.asarray(qs, dtype=float)
+    points = np.array([mech.position(q) for q in qs])
+    pf = _pf(mech, qs, n_samples, seed, progress)
+    fld = field_from_cloud(points, pf, floor=1.0 / n_samples, n=grid)
+    return MechanismCloud(qs, points, pf, int(n_samples), fld, int(seed))
+
+
+def _closed_axes(mech, n: int) -> list[np.ndarray]:
+    from ..mechanisms.closed.assembly import characteristic_length
+
+    chain = mech.mechanism
+    ref = mech.position(chain.q_reference)
+    half = 1.1 * characteristic_length(chain)
+    return [np.linspace(ref[t] - half, ref[t] + half, n) for t in chain.task]
+
+
+def closed_chain_cloud(
+    mech, *, n: int | None = None, n_samples: int = 20_000, seed: int = 0, axes=None, progress=None
+) -> MechanismCloud:
+    """The cloud of a :class:`~pinclear.mechanisms.closed.ClosedChainMechanism` on a
+    task grid (``n`` nodes per task axis around the reference end-effector position,
+    or explicit ``axes`` [m]).
+
+    Raises:
+        VisualizationError: no usable grid point.
+    """
+    from ..mechanisms.closed.grids import solve_task_grid
+
+    chain = mech.mechanism
+    ntask = len(chain.task)
+    if axes is None:
+        axes = _closed_axes(mech, int(n or CLOSED_GRID.get(ntask, 11)))
+    g = solve_task_grid(chain, [np.asarray(a, dtype=float) for a in axes])
+    if not g.usable.any():
+        raise VisualizationError(f'no point of the task grid is usable for "{mech.name}"; widen the grid')
+    qs = g.q[g.usable]
+    points = np.array([mech.position(q) for q in qs])
+    pf = _pf(mech, qs, n_samples, seed, progress)
+    logv = np.full(g.usable.shape, np.nan)
+    logv[g.usable] = np.log10(np.maximum(pf, 1.0 / n_samples))
+    ref = mech.position(chain.q_reference)
+    fixed = {k: float(ref[k]) for k in range(3) if k not in chain.task}
+    fld = TaskField(tuple(axes), tuple(chain.task), logv, fixed)
+    return MechanismCloud(qs, points, pf, int(n_samples), fld, int(seed))
+
+
+def mechanism_cloud(mech, qs=None, **options) -> MechanismCloud:
+    """:func:`closed_chain_cloud` for a closed chain, else :func:`serial_cloud` at ``qs``."""
+    if hasattr(mech, "mechanism"):
+        return closed_chain_cloud(mech, **options)
+    if qs is None:
+        raise VisualizationError("a serial cloud needs configurations qs (P, nq)")
+    options = {k: v for k, v in options.items() if k != "n"}
+    return serial_cloud(mech, qs, **options)
+
+
+def default_threshold(pf: np.ndarray, floor: float) -> float:
+    """The geometric middle of the cloud's resolved p_f range (when none is given)."""
+    pos = np.maximum(np.asarray(pf, dtype=float), floor)
+    lo, hi = float(pos.min()), float(pos.max())
+    return 10.0 ** (0.5 * (math.log10(lo) + math.log10(hi)))
