@@ -12,8 +12,8 @@ import json
 import numpy as np
 import pytest
 
-from pinclear.cli import main
 from pinclear.clearance import ClearanceSpec, JointClearance, parse_clearance_toml
+from pinclear.cli import main
 from pinclear.decisions.allocate import allocate, clearance_toml
 from pinclear.errors import InvalidParameterError
 from pinclear.mechanisms import load_mechanism

@@ -132,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
     for name, s in result.scales.items():
         print(f"  {name:24s} {s if isinstance(s, dict) else f'{s:.4g}'}")
     print(
-        f"  cost        {result.cost:.6g} (uniform scale {result.uniform.scale:.4g}: {result.uniform.cost:.6g})"
+        f"  cost        {result.cost:.6g} "
+        f"(uniform scale {result.uniform.scale:.4g}: {result.uniform.cost:.6g})"
     )
     print(
         f"  max p_f     {result.max_pf:.4g} +/- {result.max_pf_std_error:.2g} (optimiser, seed {result.seed})"
