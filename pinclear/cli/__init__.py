@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, str] = {
     "view": "view",
     "paper": "paper",
     "allocate": "allocate",
+    "optimize": "optimize",
 }
 
 

@@ -1,5 +1,6 @@
 """From analysis to decisions: tolerance allocation and optimal design."""
 
 from .allocate import Allocation, allocate
+from .optimize import OptimizationResult, optimize
 
-__all__ = ["Allocation", "allocate"]
+__all__ = ["Allocation", "OptimizationResult", "allocate", "optimize"]

@@ -1,4 +1,397 @@
-class OptimizationResult: ...
+"""Optimal design: the link lengths that minimise the GRI (or maximise the GCI under a GRI cap).
+
+Design variables (a study file's ``[design.variables]``, see ``docs/decisions_design.md``):
+
+- the paper's 3R family (``family = "paper_3r"``): ``t`` with ``a2 + d4`` fixed
+  (:mod:`pinclear.paper.family`); its region is the design's own torus part (Eq. 18,
+  :func:`pinclear.paper.torus.paper_3r_torus`) unless ``[region]`` fixes one;
+- any URDF: joint-origin offsets ``name = { joint = "elbow_joint", origin = "xyz[0]",
+  bounds = [0.3, 0.5] }`` written into a copy of the ``pin.Model``'s
+  ``jointPlacements`` (no re-parsing), over a fixed ``[region]``.
+
+Objective: ``"gri"`` (minimise), ``"gci"`` (maximise GCI subject to ``GRI <= max_gri``)
+or ``"weighted"`` (minimise ``w_gri GRI - w_gci GCI``). Linear equality constraints
+``[[design.equality]] coefficients = {a = 1, b = 1}, value = 0.25``.
+
+Common random numbers: one set of clearance-angle samples shared by every point of
+every design, and the conditional Gaussian tail averaged over them
+(:mod:`pinclear.decisions.crn`), so the GRI is a smooth function of the design (the
+region's nodes move smoothly with the lengths, and IK follows one branch from a fixed
+seed). One variable: bounded Brent (``minimize_scalar``); several: SLSQP with
+forward differences. The optimum is re-estimated with the exact method at a fresh seed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import minimize, minimize_scalar
+
+from ..errors import BadRegionError, InvalidParameterError
+from ..workspace.indices import gci, local_dexterities, workspace_gri
+from .crn import AngleSamples
+
+__all__ = ["DesignVariable", "OptimizationResult", "design_builder", "optimize"]
+
+OBJECTIVES = ("gri", "gci", "weighted")
 
 
-def optimize(): ...
+@dataclass(frozen=True)
+class DesignVariable:
+    """One design variable.
+
+    Attributes:
+        name: Its name in the study.
+        bounds: ``(low, high)`` in [m].
+        joint: Joint whose origin it sets (URDF variables), or None (family parameter).
+        axis: Index 0, 1, 2 of ``xyz`` in the joint origin.
+        start: Starting value (default: the middle of the bounds).
+    """
+
+    name: str
+    bounds: tuple[float, float]
+    joint: str | None = None
+    axis: int = 0
+    start: float | None = None
+
+    @classmethod
+    def from_table(cls, name: str, table: Mapping) -> DesignVariable:
+        unknown = sorted(set(table) - {"bounds", "joint", "origin", "start"})
+        if unknown:
+            raise InvalidParameterError(
+                f"[design.variables] {name}: unknown key {unknown[0]!r}; valid: bounds, joint, origin, start"
+            )
+        b = table.get("bounds")
+        if not (isinstance(b, (list, tuple)) and len(b) == 2 and all(isinstance(v, (int, float)) for v in b)):
+            raise InvalidParameterError(f"[design.variables] {name}: bounds={b!r} must be [low, high]")
+        if not (math.isfinite(b[0]) and math.isfinite(b[1]) and b[0] < b[1]):
+            raise InvalidParameterError(f"[design.variables] {name}: bounds={b!r} must be finite, low < high")
+        axis = 0
+        if "joint" in table:
+            origin = table.get("origin", "")
+            valid = {f"xyz[{k}]": k for k in range(3)}
+            if origin not in valid:
+                raise InvalidParameterError(
+                    f"[design.variables] {name}: origin={origin!r} is not valid; valid: {sorted(valid)}"
+                )
+            axis = valid[origin]
+        start = table.get("start")
+        return cls(name, (float(b[0]), float(b[1])), table.get("joint"), axis, start)
+
+
+@dataclass(frozen=True)
+class OptimizationResult:
+    """The optimum of :func:`optimize` and how it was reached.
+
+    Attributes:
+        variables: Variable name -> value at the optimum.
+        objective: Objective at the optimum (common random numbers).
+        gri, gci: At the optimum (common random numbers).
+        gri_std_error: Standard error of ``gri`` on those numbers.
+        verification: ``{"gri", "gri_std_error", "gci", "seed", "n_samples"}`` re-estimated
+            with batched Monte Carlo at a fresh seed.
+        n_evaluations: Objective evaluations.
+        history: ``(k, d + 3)`` rows ``[values..., objective, gri, gci]`` per evaluation.
+        sweep: For the 3R family: the brute-force sweep's rows ``{t, gri, gci}`` and its best.
+        success, message: From the optimiser.
+        seconds: Wall time in [s].
+    """
+
+    variables: dict
+    objective: float
+    gri: float
+    gci: float
+    gri_std_error: float
+    verification: dict
+    n_evaluations: int
+    history: np.ndarray = field(repr=False)
+    names: tuple[str, ...] = ()
+    sweep: dict | None = None
+    success: bool = True
+    message: str = ""
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        """JSON-friendly dictionary."""
+        return {
+            "variables": self.variables,
+            "objective": self.objective,
+            "gri": self.gri,
+            "gri_std_error": self.gri_std_error,
+            "gci": self.gci,
+            "verification": self.verification,
+            "n_evaluations": self.n_evaluations,
+            "history": [
+                dict(zip([*self.names, "objective", "gri", "gci"], r, strict=True))
+                for r in self.history.tolist()
+            ],
+            "sweep": self.sweep,
+            "success": self.success,
+            "message": self.message,
+            "seconds": self.seconds,
+        }
+
+    def plot(self, path) -> None:
+        """Convergence plot: objective per evaluation and the best so far."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        obj = self.history[:, len(self.names)]
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+        axes[0].plot(np.arange(1, obj.size + 1), obj, "o-", ms=3, label="evaluated")
+        axes[0].plot(np.arange(1, obj.size + 1), np.minimum.accumulate(obj), "k--", label="best so far")
+        if np.all(obj > 0):
+            axes[0].set_yscale("log")
+            axes[1].set_yscale("log")
+        axes[0].set_xlabel("evaluation")
+        axes[0].set_ylabel("objective")
+        axes[0].legend()
+        x = self.history[:, 0]
+        axes[1].scatter(x, obj, c=np.arange(obj.size), cmap="viridis", s=14, label="optimiser")
+        if self.sweep is not None:
+            rows = self.sweep["rows"]
+            axes[1].plot([r["t"] for r in rows], [r["objective"] for r in rows], "r-", lw=1, label="sweep")
+        axes[1].set_xlabel(self.names[0])
+        axes[1].set_ylabel("objective")
+        axes[1].legend()
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
+
+def design_builder(study: Mapping, variables: Sequence[DesignVariable]):
+    """``values -> (mechanism, region)`` for the study's design variables."""
+    from ..mechanisms import load_mechanism
+    from ..mechanisms.serial import SerialMechanism
+
+    design = study.get("design", {})
+    fixed_region = study.get("region")
+    region = None
+    if fixed_region is not None:
+        from ..cli.gri import region_from_table
+
+        region = region_from_table(fixed_region)
+    e_max = study.get("e_max", 1e-3)
+    if design.get("family") == "paper_3r":
+        from ..paper.family import paper_3r_family
+
+        if [v.name for v in variables] != ["t"]:
+            raise InvalidParameterError('family "paper_3r" has one design variable, t')
+        fam = paper_3r_family(
+            total=design.get("total", 0.25), e_max=e_max, region_n=design.get("region_n", (3, 8, 12))
+        )
+
+        def build_family(values):
+            mech, torus, _ = fam(float(values[0]))
+            return mech, torus if region is None else region
+
+        return build_family
+    if design.get("family") is not None:
+        raise InvalidParameterError(
+            f"design family={design['family']!r} is not valid; valid: ['paper_3r'] or none"
+        )
+    if region is None:
+        raise BadRegionError("a URDF design study needs a fixed [region]")
+    base = load_mechanism(study["robot"], frame=study.get("frame"), e_max=e_max)
+    for v in variables:
+        if v.joint is None or not base.model.existJointName(v.joint):
+            raise InvalidParameterError(
+                f"design variable {v.name!r}: joint={v.joint!r} is not a joint of the model"
+            )
+
+    def build_urdf(values):
+        model = pin.Model(base.model)
+        for v, x in zip(variables, values, strict=True):
+            jid = model.getJointId(v.joint)
+            placement = model.jointPlacements[jid].copy()
+            placement.translation[v.axis] = float(x)
+            model.jointPlacements[jid] = placement
+        return SerialMechanism(
+            model, base.frame, clearance=base.clearance, e_max=e_max, name="design"
+        ), region
+
+    return build_urdf
+
+
+@dataclass(frozen=True)
+class _Objective:
+    """Objective on common random numbers (fixed angle samples, fixed IK seed)."""
+
+    build: object
+    samples: AngleSamples
+    kind: str
+    max_gri: float | None
+    weights: tuple[float, float]
+
+    def indices(self, values) -> tuple[float, float, float]:
+        """``(gri, gri_std_error, gci)`` of the design ``values``."""
+        mech, region = self.build(values)
+        quad = region.quadrature()
+        ik = mech.configurations(quad.points)
+        if ik.n_failed:
+            raise BadRegionError(ik.failure_message() + f" (design {list(values)})")
+        w = quad.weights / quad.weights.sum()
+        est = np.array([self.samples.estimate(mech.limit_state_at(q)) for q in ik.configurations])
+        dex = local_dexterities([mech.positioning_jacobian(q) for q in ik.configurations])
+        return (
+            float(w @ est[:, 0]),
+            float(np.sqrt(np.sum((w * est[:, 1]) ** 2))),
+            float(gci(dex, quad.weights)),
+        )
+
+    def value(self, gri_value: float, gci_value: float) -> float:
+        if self.kind == "gri":
+            return gri_value
+        if self.kind == "gci":
+            return -gci_value
+        return self.weights[0] * gri_value - self.weights[1] * gci_value
+
+
+def _parse(study: Mapping):
+    design = study.get("design")
+    if not isinstance(design, Mapping):
+        raise InvalidParameterError("the study has no [design] table")
+    table = design.get("variables")
+    if not isinstance(table, Mapping) or not table:
+        raise InvalidParameterError("[design.variables] must name at least one variable")
+    variables = [DesignVariable.from_table(k, v) for k, v in table.items()]
+    kind = design.get("objective", "gri")
+    if kind not in OBJECTIVES:
+        raise InvalidParameterError(f"objective={kind!r} is not valid; valid: {list(OBJECTIVES)}")
+    max_gri = design.get("max_gri")
+    if kind == "gci" and not (isinstance(max_gri, (int, float)) and 0 < max_gri < 1):
+        raise InvalidParameterError(f'objective "gci" needs max_gri in (0, 1); got {max_gri!r}')
+    w = design.get("weights", {"gri": 1.0, "gci": 0.0})
+    return variables, kind, max_gri, (float(w.get("gri", 1.0)), float(w.get("gci", 0.0)))
+
+
+def _equalities(design: Mapping, variables) -> list[dict]:
+    out = []
+    names = [v.name for v in variables]
+    for row in design.get("equality", []):
+        coef = row.get("coefficients", {})
+        bad = sorted(set(coef) - set(names))
+        if bad:
+            raise InvalidParameterError(f"equality names {bad[0]!r}, not a design variable; valid: {names}")
+        a = np.array([float(coef.get(n, 0.0)) for n in names])
+        b = float(row.get("value", 0.0))
+        out.append({"type": "eq", "fun": lambda x, a=a, b=b: a @ x - b, "jac": lambda x, a=a: a})
+    return out
+
+
+class _Recorder:
+    """Records every evaluation (values, objective, gri, gci, std error)."""
+
+    def __init__(self, objective: _Objective):
+        self.objective = objective
+        self.rows: list[list[float]] = []
+        self.cache: dict[bytes, tuple[float, float, float]] = {}
+
+    def indices(self, x) -> tuple[float, float, float]:
+        x = np.atleast_1d(np.asarray(x, float))
+        key = x.tobytes()
+        if key not in self.cache:
+            g, se, c = self.objective.indices(x)
+            self.cache[key] = (g, se, c)
+            self.rows.append([*x.tolist(), self.objective.value(g, c), g, c])
+        return self.cache[key]
+
+    def __call__(self, x) -> float:
+        g, _, c = self.indices(x)
+        return self.objective.value(g, c)
+
+
+def _sweep(study, build, objective: _Objective, variables, n_values: int, seed: int) -> dict:
+    """Brute-force sweep of the 3R family with :func:`pinclear.design.sweep` (batched MC)."""
+    from ..design.sweep import sweep
+
+    lo, hi = variables[0].bounds
+    res = sweep(
+        "t",
+        np.linspace(lo, hi, n_values),
+        lambda t: (*build([t]), {}),
+        method="mc",
+        n_samples=int(study.get("sweep_samples", 20_000)),
+        seed=seed,
+    )
+    rows = [
+        {"t": float(t), "gri": float(g), "gci": float(c), "objective": objective.value(float(g), float(c))}
+        for t, g, c in zip(res.values, res.gri, res.gci, strict=True)
+    ]
+    best = min(rows, key=lambda r: r["objective"])
+    return {
+        "rows": rows,
+        "best": best,
+        "seconds": res.seconds,
+        "n_samples": int(study.get("sweep_samples", 20_000)),
+    }
+
+
+def optimize(study: Mapping, *, sweep_values: int = 15, compare_sweep: bool = True) -> OptimizationResult:
+    """Optimise the design a study file describes (see the module docstring).
+
+    Study keys used: ``robot``, ``frame``, ``e_max``, ``seed`` (common random numbers),
+    ``samples`` (angle samples shared by all points; default 256), ``verify_samples``
+    (exact-method re-estimate per point; default 1024), ``[design]``, optional ``[region]``.
+
+    Raises:
+        InvalidParameterError, BadRegionError: bad study tables, unreachable points.
+    """
+    start = time.perf_counter()
+    variables, kind, max_gri, weights = _parse(study)
+    build = design_builder(study, variables)
+    seed = int(study.get("seed", 0))
+    mech0, _ = build([v.start if v.start is not None else sum(v.bounds) / 2 for v in variables])
+    n_angles = mech0.limit_state_at(mech0.pose().q).clearances.n_joints
+    samples = AngleSamples.nominal(int(study.get("samples", 256)), n_angles, np.random.default_rng(seed))
+    objective = _Objective(build, samples, kind, max_gri, weights)
+    rec = _Recorder(objective)
+    x0 = np.array([v.start if v.start is not None else sum(v.bounds) / 2 for v in variables])
+    bounds = [v.bounds for v in variables]
+    cons = _equalities(study["design"], variables)
+    if kind == "gci":
+        cons.append({"type": "ineq", "fun": lambda x: max_gri - rec.indices(x)[0]})
+    if len(variables) == 1 and not cons:
+        sol = minimize_scalar(rec, bounds=bounds[0], method="bounded", options={"xatol": 1e-4})
+        x, success, message = np.atleast_1d(sol.x), bool(sol.success), str(sol.message)
+    else:
+        sol = minimize(
+            rec, x0, method="SLSQP", bounds=bounds, constraints=cons, options={"eps": 1e-4, "maxiter": 100}
+        )
+        x, success, message = sol.x, bool(sol.success), str(sol.message)
+    g, se, c = rec.indices(x)
+    mech, region = build(x)
+    n_verify = int(study.get("verify_samples", 1024))
+    ver = workspace_gri(mech, region, method="exact", n_samples=n_verify, seed=seed + 1)
+    verification = {
+        "gri": ver.gri,
+        "gri_std_error": ver.std_error,
+        "gci": ver.gci,
+        "seed": seed + 1,
+        "n_samples": n_verify,
+    }
+    sweep_out = None
+    if compare_sweep and study["design"].get("family") == "paper_3r":
+        sweep_out = _sweep(study, build, objective, variables, sweep_values, seed)
+    return OptimizationResult(
+        variables={v.name: float(xi) for v, xi in zip(variables, x, strict=True)},
+        objective=objective.value(g, c),
+        gri=g,
+        gci=c,
+        gri_std_error=se,
+        verification=verification,
+        n_evaluations=len(rec.rows),
+        history=np.array(rec.rows),
+        names=tuple(v.name for v in variables),
+        sweep=sweep_out,
+        success=success,
+        message=message,
+        seconds=time.perf_counter() - start,
+    )
