@@ -24,6 +24,8 @@ SUBCOMMANDS: dict[str, str] = {
     "sweep": "sweep",
     "view": "view",
     "paper": "paper",
+    "allocate": "allocate",
+    "optimize": "optimize",
 }
 
 
