@@ -1,0 +1,464 @@
+"""Derivatives of ``p_f`` with respect to the clearance model, on the samples of ``p_f`` itself.
+
+Every clearance parameter is ``x = m (1 + c xi)`` (CONVENTIONS 3) with mean ``m`` and
+coefficient of variation ``c``. The derivatives here are taken with respect to ``m``
+at fixed ``c`` (the spread scales with the mean), with respect to a common shift of
+every joint's ``c``, and with respect to ``e_max``.
+
+Monte Carlo (:func:`mc_sensitivities`): likelihood-ratio (score-function) weights. The
+density of ``x`` is ``N(m, (c m)^2)``, so at fixed ``c``::
+
+    d log f / dm = (xi^2 + xi / c - 1) / m,      d log f / dc = (xi^2 - 1) / c,
+
+and ``dp_f/dm = E[1_F d log f / dm]`` on the very samples that estimate ``p_f`` (the
+indicator is never differentiated). The estimator is the centred
+``mean((1_F - p_f) s)`` (``E s = 0``), its standard error the sample spread.
+``e_max`` enters only the indicator; but ``e_T`` is homogeneous of degree one in the
+magnitudes (``Bz, Bxy, bxy, bz`` and the actuator errors) at fixed angles, so
+``p_f(l m, l sigma_q, l e_max) = p_f`` and::
+
+    e_max dp_f/de_max = -(sum_magnitudes m dp_f/dm + sum_actuators sigma_q dp_f/dsigma_q),
+
+again one sample average.
+
+Exact method (:func:`exact_sensitivities`): given the angles ``a`` the error is
+``N(mu(a), S(a))`` and ``p_f = E_q[w(a) p(mu(a), S(a))]`` with ``w = phi / q`` on the
+exact method's importance proposal over the angles (built once, independent of the
+parameters). At fixed ``a`` the parameters move only ``mu`` and ``S`` (through
+``x = m (1 + c xi)``, a reparametrisation: the angle density does not depend on
+them), so with ``g = d p / d mu`` and ``H = d^2 p / d mu^2`` (the Gaussian heat
+identity ``dp/dS = H / 2``)::
+
+    dp/dtheta = g . dmu/dtheta + tr(H dS/dtheta) / 2,
+    dp/de_max = -(mu . g + tr(H S)) / e_max        (scale invariance of the ball tail).
+
+``g`` and ``H`` come from central differences of ``log p`` in ``mu`` (13 tails per
+angle sample, whatever the number of parameters), with the exact method's control
+variate: the saddle-point tail on every sample plus the exact-minus-saddle-point
+correction on a random sixteenth of them (unbiased whatever the saddle-point error); ``dmu/dtheta`` and
+``dS/dtheta`` from central differences of ``conditional_gaussian`` (affine and
+quadratic in the magnitudes: exact up to rounding). Angle samples are i.i.d. draws
+from the proposal, so the standard errors are the sample spreads of the weighted
+terms.
+
+:func:`mean_square_shares`: ``E[e_T^2]`` split per joint in closed form.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .._validate import choice, integer, real, resolve_seed
+from .exact.proposal import choose_proposal
+from .exact.tails import conditional_log_pf_spa
+from .gchisq import log_ball_exceedance
+from .protocols import ConditionallyGaussian, LinearLimitState, require
+from .saddlepoint import log_spa_rows
+
+__all__ = [
+    "PARAMETERS",
+    "SensitivityEstimate",
+    "exact_sensitivities",
+    "mc_sensitivities",
+    "mean_square_shares",
+    "perturbed",
+]
+
+#: The five clearance parameters of a joint, in standard-normal order (CONVENTIONS 3).
+PARAMETERS = ("beta_z", "beta_xy", "gamma", "b_xy", "b_z")
+#: Columns of the magnitudes (``e_T`` is homogeneous of degree one in them).
+MAGNITUDES = (0, 1, 3, 4)
+DEFAULT_MC_SAMPLES = 100_000
+DEFAULT_EXACT_SAMPLES = 4096
+#: Relative step of the central differences of ``log p`` in ``mu`` (units of ``sqrt(S_ii)``).
+MU_STEP = 3e-3
+#: Relative accuracy of the exact tails of the correction term (its error enters the
+#: second differences divided by ``MU_STEP**2``: about 1e-5).
+EXACT_RTOL = 1e-10
+#: Share of the angle samples that also get the exact tails (the control variate's
+#: correction term, as in the exact method).
+EXACT_FRACTION = 1.0 / 16.0
+_CHUNK = 8192
+
+
+@dataclass(frozen=True)
+class SensitivityEstimate:
+    """``p_f`` and its derivatives from one set of samples.
+
+    Attributes:
+        method: ``"mc"`` or ``"exact"``.
+        p_f, std_error: The failure probability and its standard error.
+        dmean, dmean_se: ``(n, 5)`` ``dp_f / dm`` per joint and parameter (order
+            :data:`PARAMETERS`) and standard errors; NaN where the score is undefined
+            (a zero mean or a zero cov under Monte Carlo).
+        dcov, dcov_se: ``dp_f / dc`` for one common shift of every joint's cov.
+        demax, demax_se: ``dp_f / de_max``.
+        n_samples: Samples (MC) or angle samples (exact).
+        seed: Seed used.
+        seconds: Wall time.
+        details: Method-specific numbers (proposal, tail count).
+    """
+
+    method: str
+    p_f: float
+    std_error: float
+    dmean: np.ndarray = field(repr=False)
+    dmean_se: np.ndarray = field(repr=False)
+    dcov: float
+    dcov_se: float
+    demax: float
+    demax_se: float
+    n_samples: int
+    seed: int | None
+    seconds: float
+    details: dict = field(default_factory=dict, repr=False)
+
+
+def _mean_score(xi: np.ndarray, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """``d log f / dm`` at fixed cov, ``(k, n, 5)``; NaN where ``m = 0`` or ``c = 0``."""
+    c = cov[None, :, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (xi * xi + xi / c - 1.0) / means[None]
+    bad = (means == 0.0) | (cov[:, None] == 0.0)
+    s[:, bad] = np.nan
+    return s
+
+
+def _moments(acc: np.ndarray, acc2: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    mean = acc / n
+    var = np.maximum(acc2 / n - mean * mean, 0.0)
+    return mean, np.sqrt(var / max(n - 1, 1))
+
+
+def mc_sensitivities(
+    limit_state,
+    *,
+    n_samples: int = DEFAULT_MC_SAMPLES,
+    seed: int | None = 0,
+    rng: np.random.Generator | None = None,
+    chunk_size: int = _CHUNK,
+) -> SensitivityEstimate:
+    """Monte Carlo ``p_f`` and its derivatives by likelihood-ratio weights (one pass).
+
+    With the same seed the samples, hence ``p_f``, are those of
+    :func:`pinclear.reliability.mc.monte_carlo`.
+
+    Args:
+        limit_state: A :class:`~.protocols.LinearLimitState` (e.g. a
+            :class:`~pinclear.limit_state.ClearanceLimitState`).
+        n_samples: Number of samples.
+        seed, rng: Randomness (``rng`` wins).
+        chunk_size: Samples per vectorised chunk (does not change the answer).
+    """
+    require(limit_state, LinearLimitState, "sensitivity (mc)")
+    n_samples = integer("n_samples", n_samples)
+    chunk_size = integer("chunk_size", chunk_size)
+    gen, seed_used = resolve_seed(seed, rng)
+    res = limit_state.clearances
+    n, means, cov = res.n_joints, res.means, res.cov
+    e2 = limit_state.e_max**2
+    start = time.perf_counter()
+    sums = np.zeros(3 + 5 * n)  # [fail, demax, dcov, dmean...]
+    sums2 = np.zeros_like(sums)
+    p_run = 0.0
+    done = 0
+    while done < n_samples:
+        k = min(chunk_size, n_samples - done)
+        u = gen.standard_normal((k, limit_state.dim))
+        err = limit_state.errors(u)
+        fail = (np.einsum("ij,ij->i", err, err) > e2).astype(float)
+        xi = u[:, : 5 * n].reshape(k, n, 5)
+        s_mean = _mean_score(xi, means, cov)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s_cov = np.where(cov[None, :, None] > 0.0, (xi * xi - 1.0) / cov[None, :, None], 0.0)
+        mag = np.nan_to_num(s_mean[:, :, MAGNITUDES] * means[None][:, :, MAGNITUDES]).sum(axis=(1, 2))
+        act = u[:, 5 * n :]
+        if act.shape[1]:
+            mag += ((act * act - 1.0) * (res.sigma_q > 0.0)).sum(axis=1)
+        # centre on the running p_f of the earlier chunks (E s = 0: unbiased for any centre)
+        centred = (fail - p_run)[:, None]
+        cols = np.concatenate(
+            [
+                fail[:, None],
+                -centred * mag[:, None],
+                centred * s_cov.sum(axis=(1, 2))[:, None],
+                centred * s_mean.reshape(k, -1),
+            ],
+            axis=1,
+        )
+        sums += cols.sum(axis=0)
+        sums2 += (cols * cols).sum(axis=0)
+        done += k
+        p_run = sums[0] / done
+    mean, se = _moments(sums, sums2, done)
+    mean[1] /= limit_state.e_max
+    se[1] /= limit_state.e_max
+    return SensitivityEstimate(
+        method="mc",
+        p_f=float(mean[0]),
+        std_error=float(math.sqrt(mean[0] * (1.0 - mean[0]) / done)),
+        dmean=mean[3:].reshape(n, 5),
+        dmean_se=se[3:].reshape(n, 5),
+        dcov=float(mean[2]),
+        dcov_se=float(se[2]),
+        demax=float(mean[1]),
+        demax_se=float(se[1]),
+        n_samples=done,
+        seed=seed_used,
+        seconds=time.perf_counter() - start,
+        details={"failures": int(sums[0])},
+    )
+
+
+def perturbed(limit_state, means: np.ndarray | None = None, cov: np.ndarray | None = None):
+    """A copy of a :class:`~pinclear.limit_state.ClearanceLimitState` with other clearance
+    means ``(n, 5)`` and/or covs ``(n,)`` (same error map, e_max and component)."""
+    res = limit_state.clearances
+    new = replace(
+        res,
+        means=res.means if means is None else np.asarray(means, float),
+        cov=res.cov if cov is None else np.asarray(cov, float),
+    )
+    return replace(limit_state, error_model=replace(limit_state.error_model, clearances=new))
+
+
+def _gaussian_derivatives(limit_state, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``dmu/dtheta (P, N, 3)`` and ``dS/dtheta (P, N, 3, 3)`` for ``theta`` = every mean
+    (row-major ``(n, 5)``) then the common cov, by central differences of the
+    conditional Gaussian at the angle rows ``a``."""
+    res = limit_state.clearances
+    n = res.n_joints
+    dmu = np.empty((5 * n + 1, a.shape[0], 3))
+    ds = np.empty((5 * n + 1, a.shape[0], 3, 3))
+    for p in range(5 * n + 1):
+        if p < 5 * n:
+            j, k = divmod(p, 5)
+            m0 = res.means[j, k]
+            h = 1e-6 * abs(m0) if m0 != 0.0 else 1e-9
+            hi, lo = res.means.copy(), res.means.copy()
+            hi[j, k] += h
+            lo[j, k] -= h
+            plus, minus = perturbed(limit_state, means=hi), perturbed(limit_state, means=lo)
+        else:
+            h = 1e-6 * max(1.0, float(np.max(res.cov)))
+            plus = perturbed(limit_state, cov=res.cov + h)
+            minus = perturbed(limit_state, cov=np.maximum(res.cov - h, 0.0))
+            h = 0.5 * float(np.max((res.cov + h) - np.maximum(res.cov - h, 0.0)))
+        mp, sp = plus.conditional_gaussian(a)
+        mm, sm = minus.conditional_gaussian(a)
+        dmu[p] = (mp - mm) / (2.0 * h)
+        ds[p] = (sp - sm) / (2.0 * h)
+    return dmu, ds
+
+
+def _spa_tail(mean, cov, e_max):
+    flat_m, flat_c = mean.reshape(-1, 3), cov.reshape(-1, 3, 3)
+    return log_spa_rows(flat_m, flat_c, np.full(flat_m.shape[0], e_max)).reshape(mean.shape[:-1])
+
+
+def _exact_tail(mean, cov, e_max):
+    return log_ball_exceedance(mean, cov, e_max, rtol=EXACT_RTOL)
+
+
+def _tail_derivatives(mean: np.ndarray, cov: np.ndarray, e_max: float, tail=_exact_tail):
+    """``log p``, ``d log p / d mu (N, 3)`` and ``d^2 log p / d mu^2 (N, 3, 3)`` by central
+    differences of the ball tail ``tail`` (13 tails per row)."""
+    n = mean.shape[0]
+    h = MU_STEP * np.sqrt(np.maximum(np.einsum("nii->ni", cov), 1e-300))  # (N, 3)
+    eye = np.eye(3)
+    shifts = [np.zeros((n, 3))]
+    for i in range(3):
+        shifts += [h[:, i, None] * eye[i], -h[:, i, None] * eye[i]]
+    pairs = ((0, 1), (0, 2), (1, 2))
+    for i, j in pairs:
+        d = h[:, i, None] * eye[i] + h[:, j, None] * eye[j]
+        shifts += [d, -d]
+    pts = np.stack([mean + s for s in shifts])  # (13, N, 3)
+    lp = tail(pts, np.broadcast_to(cov, (13,) + cov.shape), e_max)
+    f0 = lp[0]
+    grad = np.empty((n, 3))
+    hess = np.empty((n, 3, 3))
+    for i in range(3):
+        fp, fm = lp[1 + 2 * i], lp[2 + 2 * i]
+        grad[:, i] = (fp - fm) / (2.0 * h[:, i])
+        hess[:, i, i] = (fp - 2.0 * f0 + fm) / h[:, i] ** 2
+    for idx, (i, j) in enumerate(pairs):
+        fpp, fmm = lp[7 + 2 * idx], lp[8 + 2 * idx]
+        val = (fpp + fmm - lp[1 + 2 * i] - lp[2 + 2 * i] - lp[1 + 2 * j] - lp[2 + 2 * j] + 2.0 * f0) / (
+            2.0 * h[:, i] * h[:, j]
+        )
+        hess[:, i, j] = hess[:, j, i] = val
+    return f0, grad, hess
+
+
+def _angle_samples(limit_state, n_samples, importance, n_pilot, gen):
+    """Angle rows from the exact method's proposal and their ``log(phi / q)``."""
+    n = int(np.asarray(limit_state.angle_indices).size)
+
+    def log_p(a):
+        return conditional_log_pf_spa(limit_state, a)
+
+    prop = choose_proposal(log_p, n, n_pilot, importance, gen, limit_state.angle_periods)
+    if prop.mixture is None:
+        a = gen.standard_normal((n_samples, n))
+        return a, np.zeros(n_samples), prop
+    a = prop.mixture.sample(gen, n_samples)
+    return a, prop.mixture.log_weight(a), prop
+
+
+def _weighted_terms(limit_state, a, log_w, tail):
+    """Per angle row, ``log(w p)`` and ``w dp/dtheta / (w p)`` (``(P + 1, N)``: every
+    mean, the common cov, then ``e_max``) for the ball tail ``tail``."""
+    mean, cov = limit_state.conditional_gaussian(a)
+    lp, g, hl = _tail_derivatives(mean, cov, limit_state.e_max, tail)
+    hp = hl + np.einsum("ni,nj->nij", g, g)  # H_p / p
+    dmu, ds = _gaussian_derivatives(limit_state, a)
+    d_theta = np.einsum("ni,pni->pn", g, dmu) + 0.5 * np.einsum("nij,pnij->pn", hp, ds)
+    d_emax = -(np.einsum("ni,ni->n", mean, g) + np.einsum("nij,nij->n", hp, cov)) / limit_state.e_max
+    return log_w + lp, np.vstack([np.ones(a.shape[0]), d_theta, d_emax])
+
+
+def _chunked_terms(limit_state, a, log_w, tail):
+    parts = [
+        _weighted_terms(limit_state, a[lo : lo + _CHUNK], log_w[lo : lo + _CHUNK], tail)
+        for lo in range(0, a.shape[0], _CHUNK)
+    ]
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts], axis=1)
+
+
+def _control_variate(limit_state, a, log_w, gen):
+    """``[p_f, dp_f/dtheta..., dp_f/de_max]`` and standard errors: saddle-point terms on
+    every angle row plus the exact-minus-saddle-point correction on rows picked
+    uniformly at random (unbiased whatever the saddle-point error)."""
+    n = a.shape[0]
+    log_s, rel_s = _chunked_terms(limit_state, a, log_w, _spa_tail)
+    pick = gen.integers(0, n, size=max(2, int(math.ceil(n * EXACT_FRACTION))))
+    log_e, rel_e = _chunked_terms(limit_state, a[pick], log_w[pick], _exact_tail)
+    shift = float(max(log_s.max(), log_e.max()))
+    spa = rel_s * np.exp(log_s - shift)  # (P + 2, N)
+    corr = rel_e * np.exp(log_e - shift) - spa[:, pick]
+    m = pick.size
+    est = spa.mean(axis=1) + corr.mean(axis=1)
+    cross = np.mean((spa[:, pick] - spa.mean(axis=1, keepdims=True)) * corr, axis=1)
+    var = spa.var(axis=1, ddof=1) / n + corr.var(axis=1, ddof=1) / m + 2.0 * cross / n
+    scale = math.exp(shift)
+    return est * scale, np.sqrt(np.maximum(var, 0.0)) * scale, m
+
+
+def exact_sensitivities(
+    limit_state,
+    *,
+    n_samples: int = DEFAULT_EXACT_SAMPLES,
+    seed: int | None = 0,
+    rng: np.random.Generator | None = None,
+    importance: str = "auto",
+    n_pilot: int = 256,
+) -> SensitivityEstimate:
+    """``p_f`` and its derivatives by differentiating the exact conditional tail.
+
+    Args:
+        limit_state: A :class:`~.protocols.ConditionallyGaussian` limit state whose
+            clearance means and covs can be replaced (a
+            :class:`~pinclear.limit_state.ClearanceLimitState`).
+        n_samples: Angle samples (i.i.d. from the exact method's proposal); each costs
+            13 saddle-point tails, and one in 16 also 13 exact ones, whatever the
+            number of parameters.
+        seed, rng: Randomness (``rng`` wins).
+        importance: ``"auto"``, ``"on"`` or ``"off"``: the exact method's angle proposal.
+        n_pilot: Pilot size of the proposal search.
+    """
+    require(limit_state, ConditionallyGaussian, "sensitivity (exact)")
+    n_samples = integer("n_samples", n_samples, minimum=2)
+    n_pilot = integer("n_pilot", n_pilot)
+    choice("importance", importance, ("auto", "off", "on"))
+    real("e_max", limit_state.e_max, low=0.0, low_open=True, unit="m or rad")
+    gen, seed_used = resolve_seed(seed, rng)
+    start = time.perf_counter()
+    a, log_w, prop = _angle_samples(limit_state, n_samples, importance, n_pilot, gen)
+    est, se, n_exact = _control_variate(limit_state, a, log_w, gen)
+    n = limit_state.clearances.n_joints
+    return SensitivityEstimate(
+        method="exact",
+        p_f=float(est[0]),
+        std_error=float(se[0]),
+        dmean=est[1:-2].reshape(n, 5),
+        dmean_se=se[1:-2].reshape(n, 5),
+        dcov=float(est[-2]),
+        dcov_se=float(se[-2]),
+        demax=float(est[-1]),
+        demax_se=float(se[-1]),
+        n_samples=n_samples,
+        seed=seed_used,
+        seconds=time.perf_counter() - start,
+        details={"proposal": prop.kind, "spa_tails": 13 * n_samples, "exact_tails": 13 * n_exact},
+    )
+
+
+def _joint_moments(means: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``E[de_j]`` ``(n, 6)`` and ``E[de_j de_j^T]`` ``(n, 6, 6)`` in closed form.
+
+    With ``g ~ N(mg, sg^2)``: ``E cos g = cos mg e^{-sg^2/2}``, ``E cos^2 g = (1 + cos 2mg
+    e^{-2 sg^2}) / 2``, ``E sin g cos g = sin 2mg e^{-2 sg^2} / 2``; the magnitudes are
+    independent with ``E x = m``, ``E x^2 = m^2 (1 + c^2)``.
+    """
+    m1, m3 = means[:, 1], means[:, 3]
+    mg, sg = means[:, 2], np.abs(means[:, 2] * cov)
+    d1, d2 = np.exp(-0.5 * sg**2), np.exp(-2.0 * sg**2)
+    ec, es = np.cos(mg) * d1, np.sin(mg) * d1
+    ecc, ess, ecs = (
+        0.5 * (1 + np.cos(2 * mg) * d2),
+        0.5 * (1 - np.cos(2 * mg) * d2),
+        0.5 * np.sin(2 * mg) * d2,
+    )
+    sq = means**2 * (1.0 + cov[:, None] ** 2)  # E x^2 per parameter
+    mean = np.stack([m1 * ec, m1 * es, means[:, 0], m3 * ec, m3 * es, means[:, 4]], axis=1)
+    # de = [r c, r s, z, t c, t s, y] with r=Bxy, t=bxy, z=Bz, y=bz
+    # independent factors multiply their means; shared ones (the angle, a magnitude with
+    # itself) need their second moments
+    second = np.einsum("ja,jb->jab", mean, mean)
+    trig = np.array([[ecc, ecs], [ecs, ess]]).transpose(2, 0, 1)  # E[(c, s)(c, s)^T], (n, 2, 2)
+    mags = {(0, 0): sq[:, 1], (3, 3): sq[:, 3], (0, 3): m1 * m3, (3, 0): m1 * m3}
+    for (i, k), mag in mags.items():  # the radial blocks: columns (0, 1) for Bxy, (3, 4) for bxy
+        second[:, i : i + 2, k : k + 2] = mag[:, None, None] * trig
+    second[:, 2, 2] = sq[:, 0]
+    second[:, 5, 5] = sq[:, 4]
+    return mean, second
+
+
+def mean_square_shares(limit_state) -> dict:
+    """``E[e_T^2]`` and each joint's exact share of it (closed form, no sampling).
+
+    With ``e = sum_j e_j``, ``e_j = B_j de_j`` the measured rows of joint ``j``'s
+    columns of the error map, ``E[e_T^2] = sum_j E[e . e_j]`` and
+    ``E[e . e_j] = tr(B_j Cov(de_j) B_j^T) + E[e_j] . E[e]`` (joints independent): the
+    shares sum to one (a joint whose mean offset cancels the others' can have a
+    negative share). The actuator errors (zero mean) add ``tr(A A^T) sigma_q^2``.
+
+    Returns:
+        ``{"mean_square": E[e_T^2], "shares": (n,) , "covariance_shares": (n,)
+        (shares of tr Cov(e), non-negative), "actuator_share": float}``.
+    """
+    require(limit_state, LinearLimitState, "variance shares")
+    res = limit_state.clearances
+    n = res.n_joints
+    b = limit_state.rows.reshape(3, n, 6)
+    mean, second = _joint_moments(res.means, res.cov)
+    cov_de = second - np.einsum("ja,jb->jab", mean, mean)
+    e_j = np.einsum("rjk,jk->jr", b, mean)  # (n, 3)
+    e_mean = e_j.sum(axis=0)
+    tr_cov = np.einsum("rja,jab,rjb->j", b, cov_de, b)
+    act = limit_state.actuator_rows * res.sigma_q if res.sigma_q.size else np.zeros((3, 0))
+    act_tr = float(np.sum(act * act))
+    contrib = tr_cov + e_j @ e_mean
+    total = float(contrib.sum() + act_tr)
+    cov_total = float(tr_cov.sum() + act_tr)
+    return {
+        "mean_square": total,
+        "shares": contrib / total,
+        "covariance_shares": tr_cov / cov_total if cov_total > 0 else np.zeros(n),
+        "actuator_share": act_tr / total,
+    }
