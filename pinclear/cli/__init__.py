@@ -24,6 +24,8 @@ SUBCOMMANDS: dict[str, str] = {
     "sweep": "sweep",
     "view": "view",
     "paper": "paper",
+    "sensitivity": "sensitivity",
+    "task": "task",
 }
 
 

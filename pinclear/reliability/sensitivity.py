@@ -53,6 +53,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._validate import choice, integer, real, resolve_seed
+from ..errors import InvalidParameterError
 from .exact.proposal import choose_proposal
 from .exact.tails import conditional_log_pf_spa
 from .gchisq import log_ball_exceedance
@@ -95,6 +96,9 @@ class SensitivityEstimate:
         dmean, dmean_se: ``(n, 5)`` ``dp_f / dm`` per joint and parameter (order
             :data:`PARAMETERS`) and standard errors; NaN where the score is undefined
             (a zero mean or a zero cov under Monte Carlo).
+        dscale, dscale_se: ``(n,)`` ``dp_f / ds_j`` at ``s = 1`` for a factor ``s_j``
+            scaling joint ``j``'s four magnitudes (``Bz, Bxy, bxy, bz``; the angle
+            untouched): ``sum_k m_k dp_f / dm_k``.
         dcov, dcov_se: ``dp_f / dc`` for one common shift of every joint's cov.
         demax, demax_se: ``dp_f / de_max``.
         n_samples: Samples (MC) or angle samples (exact).
@@ -108,6 +112,8 @@ class SensitivityEstimate:
     std_error: float
     dmean: np.ndarray = field(repr=False)
     dmean_se: np.ndarray = field(repr=False)
+    dscale: np.ndarray = field(repr=False)
+    dscale_se: np.ndarray = field(repr=False)
     dcov: float
     dcov_se: float
     demax: float
@@ -134,9 +140,48 @@ def _moments(acc: np.ndarray, acc2: np.ndarray, n: int) -> tuple[np.ndarray, np.
     return mean, np.sqrt(var / max(n - 1, 1))
 
 
+def _pose_errors(states, rows, act, u):
+    """Measured errors ``(k, P, 3)`` of every pose on the samples ``u`` (one product)."""
+    if len(states) == 1:
+        return states[0].errors(u)[:, None, :]
+    res = states[0].clearances
+    err = res.screws(u).reshape(u.shape[0], -1) @ rows
+    if act.shape[0]:
+        err += res.actuator_errors(u) @ act
+    return err.reshape(u.shape[0], len(states), 3)
+
+
+def _score_columns(u, value, centre, res):
+    """Per sample: ``[value, e_max-term, cov-term, joint-scale terms (n), mean terms (5n)]``."""
+    n, means, cov = res.n_joints, res.means, res.cov
+    k = u.shape[0]
+    xi = u[:, : 5 * n].reshape(k, n, 5)
+    s_mean = _mean_score(xi, means, cov)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_cov = np.where(cov[None, :, None] > 0.0, (xi * xi - 1.0) / cov[None, :, None], 0.0)
+    # m d log f / dm per magnitude: the score of scaling that magnitude's mean
+    scaled = np.nan_to_num(s_mean[:, :, MAGNITUDES] * means[None][:, :, MAGNITUDES]).sum(axis=2)  # (k, n)
+    mag = scaled.sum(axis=1)
+    act = u[:, 5 * n :]
+    if act.shape[1]:
+        mag = mag + ((act * act - 1.0) * (res.sigma_q > 0.0)).sum(axis=1)
+    c = (value - centre)[:, None]  # centred on earlier chunks' estimate (E s = 0: unbiased)
+    return np.concatenate(
+        [
+            value[:, None],
+            -c * mag[:, None],
+            c * s_cov.sum(axis=(1, 2))[:, None],
+            c * scaled,
+            c * s_mean.reshape(k, -1),
+        ],
+        axis=1,
+    )
+
+
 def mc_sensitivities(
     limit_state,
     *,
+    weights=None,
     n_samples: int = DEFAULT_MC_SAMPLES,
     seed: int | None = 0,
     rng: np.random.Generator | None = None,
@@ -149,68 +194,70 @@ def mc_sensitivities(
 
     Args:
         limit_state: A :class:`~.protocols.LinearLimitState` (e.g. a
-            :class:`~pinclear.limit_state.ClearanceLimitState`).
+            :class:`~pinclear.limit_state.ClearanceLimitState`), or a sequence of them
+            sharing one clearance model (then, with ``weights``, the weighted average
+            ``sum_i w_i p_i / sum_i w_i``, e.g. a GRI, on common random numbers).
+        weights: One non-negative weight per limit state (default equal).
         n_samples: Number of samples.
         seed, rng: Randomness (``rng`` wins).
         chunk_size: Samples per vectorised chunk (does not change the answer).
     """
-    require(limit_state, LinearLimitState, "sensitivity (mc)")
+    from .batch import check_common_model
+
+    states = [limit_state] if not isinstance(limit_state, (list, tuple)) else list(limit_state)
+    check_common_model(states, "sensitivity (mc)")
+    w = np.ones(len(states)) if weights is None else np.asarray(weights, dtype=float).ravel()
+    if w.shape != (len(states),) or not np.all(np.isfinite(w)) or np.any(w < 0) or not w.sum() > 0:
+        raise InvalidParameterError(f"weights must be {len(states)} finite numbers >= 0 with a positive sum")
+    w = w / w.sum()
     n_samples = integer("n_samples", n_samples)
     chunk_size = integer("chunk_size", chunk_size)
+    if len(states) > 1:
+        chunk_size = max(256, min(chunk_size, 4_000_000 // (3 * len(states))))
     gen, seed_used = resolve_seed(seed, rng)
-    res = limit_state.clearances
-    n, means, cov = res.n_joints, res.means, res.cov
-    e2 = limit_state.e_max**2
+    first = states[0]
+    res = first.clearances
+    rows = np.hstack([ls.rows.T for ls in states])
+    act = np.hstack([ls.actuator_rows.T for ls in states])
+    e2 = first.e_max**2
     start = time.perf_counter()
-    sums = np.zeros(3 + 5 * n)  # [fail, demax, dcov, dmean...]
-    sums2 = np.zeros_like(sums)
-    p_run = 0.0
+    sums = sums2 = 0.0
+    centre = 0.0
     done = 0
     while done < n_samples:
         k = min(chunk_size, n_samples - done)
-        u = gen.standard_normal((k, limit_state.dim))
-        err = limit_state.errors(u)
-        fail = (np.einsum("ij,ij->i", err, err) > e2).astype(float)
-        xi = u[:, : 5 * n].reshape(k, n, 5)
-        s_mean = _mean_score(xi, means, cov)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_cov = np.where(cov[None, :, None] > 0.0, (xi * xi - 1.0) / cov[None, :, None], 0.0)
-        mag = np.nan_to_num(s_mean[:, :, MAGNITUDES] * means[None][:, :, MAGNITUDES]).sum(axis=(1, 2))
-        act = u[:, 5 * n :]
-        if act.shape[1]:
-            mag += ((act * act - 1.0) * (res.sigma_q > 0.0)).sum(axis=1)
-        # centre on the running p_f of the earlier chunks (E s = 0: unbiased for any centre)
-        centred = (fail - p_run)[:, None]
-        cols = np.concatenate(
-            [
-                fail[:, None],
-                -centred * mag[:, None],
-                centred * s_cov.sum(axis=(1, 2))[:, None],
-                centred * s_mean.reshape(k, -1),
-            ],
-            axis=1,
-        )
-        sums += cols.sum(axis=0)
-        sums2 += (cols * cols).sum(axis=0)
+        u = gen.standard_normal((k, first.dim))
+        err = _pose_errors(states, rows, act, u)
+        value = (np.einsum("kpi,kpi->kp", err, err) > e2) @ w
+        cols = _score_columns(u, value, centre, res)
+        sums = sums + cols.sum(axis=0)
+        sums2 = sums2 + (cols * cols).sum(axis=0)
         done += k
-        p_run = sums[0] / done
+        centre = sums[0] / done
     mean, se = _moments(sums, sums2, done)
-    mean[1] /= limit_state.e_max
-    se[1] /= limit_state.e_max
+    mean[1] /= first.e_max
+    se[1] /= first.e_max
+    return _estimate("mc", mean, se, res.n_joints, done, seed_used, start, {})
+
+
+def _estimate(method, mean, se, n, n_samples, seed, start, details) -> SensitivityEstimate:
+    """Unpack ``[p_f, e_max, cov, scales (n), means (5n)]`` into the result."""
     return SensitivityEstimate(
-        method="mc",
+        method=method,
         p_f=float(mean[0]),
-        std_error=float(math.sqrt(mean[0] * (1.0 - mean[0]) / done)),
-        dmean=mean[3:].reshape(n, 5),
-        dmean_se=se[3:].reshape(n, 5),
+        std_error=float(se[0]),
+        dmean=mean[3 + n :].reshape(n, 5),
+        dmean_se=se[3 + n :].reshape(n, 5),
+        dscale=mean[3 : 3 + n].copy(),
+        dscale_se=se[3 : 3 + n].copy(),
         dcov=float(mean[2]),
         dcov_se=float(se[2]),
         demax=float(mean[1]),
         demax_se=float(se[1]),
-        n_samples=done,
-        seed=seed_used,
+        n_samples=n_samples,
+        seed=seed,
         seconds=time.perf_counter() - start,
-        details={"failures": int(sums[0])},
+        details=details,
     )
 
 
@@ -319,7 +366,11 @@ def _weighted_terms(limit_state, a, log_w, tail):
     dmu, ds = _gaussian_derivatives(limit_state, a)
     d_theta = np.einsum("ni,pni->pn", g, dmu) + 0.5 * np.einsum("nij,pnij->pn", hp, ds)
     d_emax = -(np.einsum("ni,ni->n", mean, g) + np.einsum("nij,nij->n", hp, cov)) / limit_state.e_max
-    return log_w + lp, np.vstack([np.ones(a.shape[0]), d_theta, d_emax])
+    res = limit_state.clearances
+    n = res.n_joints
+    d_means = d_theta[:-1].reshape(n, 5, -1)
+    d_scale = np.einsum("jk,jkn->jn", res.means[:, MAGNITUDES], d_means[:, MAGNITUDES])
+    return log_w + lp, np.vstack([np.ones(a.shape[0]), d_emax, d_theta[-1:], d_scale, d_theta[:-1]])
 
 
 def _chunked_terms(limit_state, a, log_w, tail):
@@ -381,21 +432,8 @@ def exact_sensitivities(
     a, log_w, prop = _angle_samples(limit_state, n_samples, importance, n_pilot, gen)
     est, se, n_exact = _control_variate(limit_state, a, log_w, gen)
     n = limit_state.clearances.n_joints
-    return SensitivityEstimate(
-        method="exact",
-        p_f=float(est[0]),
-        std_error=float(se[0]),
-        dmean=est[1:-2].reshape(n, 5),
-        dmean_se=se[1:-2].reshape(n, 5),
-        dcov=float(est[-2]),
-        dcov_se=float(se[-2]),
-        demax=float(est[-1]),
-        demax_se=float(se[-1]),
-        n_samples=n_samples,
-        seed=seed_used,
-        seconds=time.perf_counter() - start,
-        details={"proposal": prop.kind, "spa_tails": 13 * n_samples, "exact_tails": 13 * n_exact},
-    )
+    details = {"proposal": prop.kind, "spa_tails": 13 * n_samples, "exact_tails": 13 * n_exact}
+    return _estimate("exact", est, se, n, n_samples, seed_used, start, details)
 
 
 def _joint_moments(means: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

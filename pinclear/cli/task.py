@@ -1,0 +1,116 @@
+"""``pinclear task``: the probability that a path fails at any of its poses.
+
+The trajectory CSV has one pose per row: joint values [rad, m] under a header naming
+the joints, or without a header one column per joint in model order, or task-space
+points under the header ``x,y,z`` [m] (solved by inverse kinematics). ``--assumption
+fixed`` (default): the clearance parameters are drawn once for the whole task;
+``independent``: drawn anew at each pose (``1 - prod(1 - p_i)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidParameterError
+from .common import add_clearance_args, add_output_args, clearance_from_args, option, print_json
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "task",
+        help="probability that the error exceeds e_max at any pose of a trajectory",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("robot", metavar="URDF_OR_NAME")
+    p.add_argument("--frame", help="end-effector frame (default: the robot's)")
+    p.add_argument("--trajectory", type=Path, required=True, metavar="FILE.csv", help="one pose per row")
+    add_clearance_args(p)
+    p.add_argument("--assumption", choices=["fixed", "independent"], default="fixed")
+    p.add_argument(
+        "--samples", type=int, default=100_000, help="samples shared by all poses (default 100000)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--plot", type=Path, metavar="FILE.png", help="per-pose p_f along the path")
+    add_output_args(p)
+    p.set_defaults(run=run)
+
+
+def plot_task(path, r, *, robot: str, kind: str) -> Path:
+    """Per-pose ``p_f`` along the path with its error band, the worst pose, both
+    assumptions' task ``p_f`` and the bounds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._io import save_figure
+
+    x = np.arange(r.n_poses)
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=110)
+    p, se = r.per_pose_pf, r.per_pose_std_error
+    ax.plot(x, p, "-", color="tab:blue", label="per-pose p_f")
+    ax.fill_between(x, np.maximum(p - 2 * se, 0), p + 2 * se, color="tab:blue", alpha=0.2, label="+/- 2 s.e.")
+    ax.plot([r.worst_pose], [p[r.worst_pose]], "v", color="tab:red", label=f"worst pose {r.worst_pose}")
+    ax.axhline(r.p_f_fixed, color="tab:green", label=f"task, fixed: {r.p_f_fixed:.3g}")
+    ax.axhline(
+        r.p_f_independent, color="tab:orange", ls="--", label=f"task, independent: {r.p_f_independent:.3g}"
+    )
+    ax.axhspan(r.bounds[0], r.bounds[1], color="gray", alpha=0.1, label="bounds max p_i .. sum p_i")
+    ax.set_xlabel(f"pose index ({kind})")
+    ax.set_ylabel("P(e_T > e_max)")
+    ax.set_ylim(0, min(1.05, max(r.bounds[1], r.p_f_independent) * 1.1 + 1e-12))
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(
+        f"{robot}: task of {r.n_poses} poses, MC on shared samples ({r.n_samples} samples)\n"
+        f"e_max = {r.e_max:g} m, cov = {r.cov[0]:.3g}, reported assumption: {r.assumption}",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    out = save_figure(fig, path, dpi=fig.dpi)
+    plt.close(fig)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..decisions import read_trajectory, task_reliability
+    from ..mechanisms import load_mechanism
+
+    if args.samples < 1:
+        raise InvalidParameterError(f"--samples {args.samples} must be a positive integer")
+    if args.seed < 0:
+        raise InvalidParameterError(f"--seed {args.seed} must be a non-negative integer")
+    spec = clearance_from_args(args)
+    mech = load_mechanism(
+        args.robot,
+        frame=args.frame,
+        clearance=spec,
+        e_max=option(args, "e_max"),
+        component=option(args, "component"),
+    )
+    qs, kind = read_trajectory(args.trajectory, mech)
+    r = task_reliability(mech, qs, assumption=args.assumption, n_samples=args.samples, seed=args.seed)
+    if args.plot is not None:
+        plot_task(args.plot, r, robot=mech.name, kind=kind)
+    if args.json:
+        out = r.to_dict()
+        out["trajectory_kind"] = kind
+        print_json(out)
+        return 0
+    print(
+        f"pinclear task: {mech.name}, frame {mech.frame!r}, {r.n_poses} poses ({kind}) from {args.trajectory}"
+    )
+    print(f"  samples     {r.n_samples} shared by every pose (seed {r.seed}), {r.seconds:.3g} s")
+    print(f"  p_f         {r.p_f:.4g} +/- {r.std_error:.2g}  (assumption {r.assumption})")
+    print(f"  fixed       {r.p_f_fixed:.4g} +/- {r.std_error_fixed:.2g}")
+    print(f"  independent {r.p_f_independent:.4g} +/- {r.std_error_independent:.2g}")
+    print(f"  worst pose  {r.worst_pose} (p_f {r.per_pose_pf[r.worst_pose]:.4g})")
+    print(f"  bounds      {r.bounds[0]:.4g} <= P_fixed <= {r.bounds[1]:.4g}")
+    for w in r.warnings:
+        print(f"  warning     {w}")
+    return 0

@@ -1,0 +1,377 @@
+"""Which clearance matters: derivatives of ``p_f`` (or a GRI) with respect to the clearance model.
+
+:func:`sensitivity` takes one pose: a limit state (a
+:class:`~pinclear.limit_state.ClearanceLimitState`, ``q`` not needed), or a
+:class:`~pinclear.mechanisms.protocol.Mechanism` and ``q``, or anything
+:func:`~pinclear.mechanisms.load_mechanism` accepts (a robot name, a URDF path, a
+``pin.Model`` / ``RobotWrapper``) with ``q`` and ``frame``. :func:`region_sensitivity`
+does the same for the GRI over a region. Both estimate the derivatives on the samples of
+``p_f`` itself (:mod:`pinclear.reliability.sensitivity`): one call costs about one
+``p_f`` estimate (Monte Carlo) whatever the number of parameters.
+
+Reported per joint and parameter: ``dp_f/dmean`` at fixed cov (the spread scales with
+the mean) in [1/rad] or [1/m], its standard error, and the elasticity
+``mean / p_f * dp_f/dmean`` (the relative change of ``p_f`` per relative change of the
+mean: unit-free, so the parameters compare). Per joint: the elasticity of scaling its
+four magnitudes together (the ranking), and its exact share of ``E[e_T^2]``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validate import choice
+from ..errors import InvalidParameterError
+from ..reliability.sensitivity import (
+    PARAMETERS,
+    exact_sensitivities,
+    mc_sensitivities,
+    mean_square_shares,
+)
+
+__all__ = [
+    "JointSensitivity",
+    "ParameterSensitivity",
+    "SensitivityResult",
+    "form_importance",
+    "region_sensitivity",
+    "sensitivity",
+]
+
+METHODS = ("mc", "exact")
+
+
+@dataclass(frozen=True)
+class ParameterSensitivity:
+    """``dp_f / dmean`` of one clearance parameter of one joint.
+
+    Attributes:
+        joint: Joint name.
+        parameter: One of ``beta_z, beta_xy, gamma, b_xy, b_z``.
+        mean: The parameter's mean in SI units ([rad] or [m]).
+        dpf_dmean: Derivative at fixed cov, [1/rad] or [1/m].
+        std_error: Its standard error.
+        elasticity: ``mean / p_f * dpf_dmean`` (unit-free).
+    """
+
+    joint: str
+    parameter: str
+    mean: float
+    dpf_dmean: float
+    std_error: float
+    elasticity: float
+
+
+@dataclass(frozen=True)
+class JointSensitivity:
+    """One joint's weight in the result.
+
+    Attributes:
+        name: Joint name.
+        variance_share: Its exact share of ``E[e_T^2]`` (sums to 1 over the joints with
+            the actuators; the local one at the pose, or the weighted mean over a region).
+        covariance_share: Its share of ``tr Cov(e)`` (non-negative).
+        elasticity: ``d log p_f / d log s`` for a factor ``s`` scaling the joint's four
+            clearance magnitudes (the angle untouched).
+        elasticity_std_error: Its standard error.
+        rank: 1 for the joint whose clearance matters most (largest elasticity).
+    """
+
+    name: str
+    variance_share: float
+    covariance_share: float
+    elasticity: float
+    elasticity_std_error: float
+    rank: int
+
+
+@dataclass(frozen=True)
+class SensitivityResult:
+    """Sensitivities of ``p_f`` (one pose) or of the GRI (a region).
+
+    Attributes:
+        p_f, std_error: ``p_f`` (or GRI) and its standard error, from the same samples.
+        parameters: One :class:`ParameterSensitivity` per joint and parameter.
+        joints: One :class:`JointSensitivity` per joint, in chain order.
+        dpf_dcov, dpf_dcov_std_error: Derivative for a common shift of every cov.
+        dpf_demax, dpf_demax_std_error: Derivative with respect to ``e_max`` [1/m].
+        method, n_samples, seed, e_max, cov: How it was computed.
+        robot, frame, where: Labels for reports (the pose or the region).
+        form_importance: Per FORM design point, ``{"beta", "factors": [{joint,
+            parameter, importance}]}`` (squared direction cosines), or empty.
+        seconds: Wall time.
+    """
+
+    p_f: float
+    std_error: float
+    parameters: tuple[ParameterSensitivity, ...]
+    joints: tuple[JointSensitivity, ...]
+    dpf_dcov: float
+    dpf_dcov_std_error: float
+    dpf_demax: float
+    dpf_demax_std_error: float
+    method: str
+    n_samples: int
+    seed: int | None
+    e_max: float
+    cov: tuple[float, ...]
+    robot: str = ""
+    frame: str = ""
+    where: str = ""
+    form_importance: tuple = ()
+    seconds: float = 0.0
+    details: dict = field(default_factory=dict, repr=False)
+
+    def ranking(self) -> list[str]:
+        """Joint names, most important first."""
+        return [j.name for j in sorted(self.joints, key=lambda j: j.rank)]
+
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary (keys ``p_f``, ``std_error``, ``parameters``, ``joints``, ...)."""
+        return {
+            "p_f": self.p_f,
+            "std_error": self.std_error,
+            "parameters": [vars(p).copy() for p in self.parameters],
+            "joints": [vars(j).copy() for j in self.joints],
+            "ranking": self.ranking(),
+            "dpf_dcov": self.dpf_dcov,
+            "dpf_dcov_std_error": self.dpf_dcov_std_error,
+            "dpf_demax": self.dpf_demax,
+            "dpf_demax_std_error": self.dpf_demax_std_error,
+            "method": self.method,
+            "n_samples": self.n_samples,
+            "seed": self.seed,
+            "e_max": self.e_max,
+            "cov": list(self.cov),
+            "robot": self.robot,
+            "frame": self.frame,
+            "where": self.where,
+            "form_importance": list(self.form_importance),
+            "seconds": self.seconds,
+        }
+
+
+def _limit_state(target, q, frame, clearance, e_max, component):
+    """``(limit state, robot name, frame name)`` from what :func:`sensitivity` accepts."""
+    if hasattr(target, "conditional_gaussian") and hasattr(target, "rows"):
+        return target, "", ""
+    mech = _mechanism(target, frame, clearance, e_max, component)
+    if q is None:
+        raise InvalidParameterError("q is required when a mechanism or a robot is given (one pose)")
+    return mech.limit_state_at(mech.pose(q).q), mech.name, mech.frame
+
+
+def _mechanism(target, frame, clearance, e_max, component):
+    from ..mechanisms import Mechanism, load_mechanism
+
+    if isinstance(target, Mechanism):
+        return target
+    kw = {k: v for k, v in (("e_max", e_max), ("component", component)) if v is not None}
+    return load_mechanism(target, frame=frame, clearance=clearance, **kw)
+
+
+def _assemble(est, ls, shares, *, robot="", frame="", where="", importance=()) -> SensitivityResult:
+    """The result from a :class:`~pinclear.reliability.sensitivity.SensitivityEstimate`."""
+    res = ls.clearances
+    p = est.p_f
+    inv = 1.0 / p if p > 0.0 else math.nan
+    params = tuple(
+        ParameterSensitivity(
+            joint=name,
+            parameter=PARAMETERS[k],
+            mean=float(res.means[j, k]),
+            dpf_dmean=float(est.dmean[j, k]),
+            std_error=float(est.dmean_se[j, k]),
+            elasticity=float(res.means[j, k] * est.dmean[j, k] * inv),
+        )
+        for j, name in enumerate(res.joint_names)
+        for k in range(5)
+    )
+    elast = est.dscale * inv
+    order = np.argsort(-np.nan_to_num(elast, nan=-np.inf), kind="stable")
+    rank = np.empty(res.n_joints, dtype=int)
+    rank[order] = np.arange(1, res.n_joints + 1)
+    joints = tuple(
+        JointSensitivity(
+            name=name,
+            variance_share=float(shares["shares"][j]),
+            covariance_share=float(shares["covariance_shares"][j]),
+            elasticity=float(elast[j]),
+            elasticity_std_error=float(est.dscale_se[j] * abs(inv)),
+            rank=int(rank[j]),
+        )
+        for j, name in enumerate(res.joint_names)
+    )
+    return SensitivityResult(
+        p_f=p,
+        std_error=est.std_error,
+        parameters=params,
+        joints=joints,
+        dpf_dcov=est.dcov,
+        dpf_dcov_std_error=est.dcov_se,
+        dpf_demax=est.demax,
+        dpf_demax_std_error=est.demax_se,
+        method=est.method,
+        n_samples=est.n_samples,
+        seed=est.seed,
+        e_max=float(ls.e_max),
+        cov=tuple(float(c) for c in res.cov),
+        robot=robot,
+        frame=frame,
+        where=where,
+        form_importance=tuple(importance),
+        seconds=est.seconds,
+        details=dict(est.details),
+    )
+
+
+def form_importance(limit_state, *, top: int = 5) -> tuple[dict, ...]:
+    """FORM importance factors ``alpha_i^2`` at each design point found (CONVENTIONS 8:
+    several), the ``top`` largest per point, named by joint and parameter."""
+    from ..reliability import estimate
+
+    res = limit_state.clearances
+    names = [(j, p) for j in res.joint_names for p in PARAMETERS] + [
+        (a, "actuator") for a in res.actuated_names
+    ]
+    out = []
+    for dp in estimate(limit_state, "form").design_points:
+        if dp.importance is None:
+            continue
+        imp = np.asarray(dp.importance, dtype=float)
+        best = np.argsort(-imp)[:top]
+        factors = [
+            {"joint": names[i][0], "parameter": names[i][1], "importance": float(imp[i])} for i in best
+        ]
+        out.append({"beta": float(dp.beta), "factors": factors})
+    return tuple(out)
+
+
+def sensitivity(
+    target,
+    q=None,
+    *,
+    frame: str | None = None,
+    clearance=None,
+    e_max: float | None = None,
+    component: str | None = None,
+    method: str = "mc",
+    n_samples: int | None = None,
+    seed: int | None = 0,
+    with_form: bool = False,
+) -> SensitivityResult:
+    """Sensitivities of ``p_f`` at one pose to every clearance parameter.
+
+    Args:
+        target: A limit state (``q``, ``frame``, ``clearance``, ``e_max`` and
+            ``component`` then ignored: the limit state has them), a Mechanism, or what
+            :func:`~pinclear.mechanisms.load_mechanism` accepts (name, URDF, ``pin.Model``,
+            ``RobotWrapper``).
+        q: Configuration [rad, m] (closed chains: the active joint values).
+        frame, clearance, e_max, component: As for :func:`~pinclear.mechanisms.load_mechanism`.
+        method: ``"mc"`` (score-function weights; default 100 000 samples) or
+            ``"exact"`` (differentiated conditional tails; default 4096 angle samples).
+        n_samples: Samples (MC) or angle samples (exact).
+        seed: Seed.
+        with_form: Also run FORM and report its importance factors per design point.
+
+    Example:
+        >>> import pinclear.decisions as d
+        >>> r = d.sensitivity("paper_3r", [0.3, -1.0, -1.2], n_samples=20_000, seed=1)
+        >>> r.ranking()[0]
+        'joint1'
+    """
+    choice("method", method, METHODS)
+    ls, robot, frame_name = _limit_state(target, q, frame, clearance, e_max, component)
+    options = {"seed": seed} if n_samples is None else {"seed": seed, "n_samples": n_samples}
+    est = mc_sensitivities(ls, **options) if method == "mc" else exact_sensitivities(ls, **options)
+    importance = form_importance(ls) if with_form else ()
+    where = "" if q is None else "q = [" + ", ".join(f"{v:.4g}" for v in np.ravel(q)) + "]"
+    return _assemble(
+        est, ls, mean_square_shares(ls), robot=robot, frame=frame_name, where=where, importance=importance
+    )
+
+
+def region_sensitivity(
+    mechanism,
+    region,
+    *,
+    method: str = "mc",
+    n_samples: int | None = None,
+    seed: int | None = 0,
+    on_unreachable: str = "error",
+    q_seed=None,
+) -> SensitivityResult:
+    """Sensitivities of the GRI (the weighted average of ``p_f`` over a region).
+
+    ``"mc"``: every pose on common random numbers, the derivatives of the weighted
+    average from the same samples (one pass, the cost of one GRI). ``"exact"``: pose by
+    pose, the weighted sum of the per-pose estimates (independent seeds per pose, so
+    the standard errors add in quadrature). The variance shares are the weighted mean of
+    the per-pose shares of ``E[e_T^2]``.
+
+    Args:
+        mechanism: A Mechanism (serial or closed).
+        region: A region of :mod:`pinclear.workspace.regions` or a Quadrature.
+        method, n_samples, seed: As for :func:`sensitivity`.
+        on_unreachable, q_seed: As for :func:`~pinclear.workspace.indices.workspace_gri`.
+    """
+    from ..workspace.indices import _solved_quadrature
+
+    choice("method", method, METHODS)
+    start = time.perf_counter()
+    quad, _ = _solved_quadrature(mechanism, region, on_unreachable, q_seed)
+    states = [mechanism.limit_state_at(q) for q in quad.configurations]
+    w = np.asarray(quad.weights, dtype=float)
+    w = w / w.sum()
+    options = {"seed": seed} if n_samples is None else {"seed": seed, "n_samples": n_samples}
+    if method == "mc":
+        est = mc_sensitivities(states, weights=w, **options)
+    else:
+        est = _weighted_exact(states, w, options)
+    shares = [mean_square_shares(ls) for ls in states]
+    mean_shares = {
+        key: np.tensordot(w, np.array([s[key] for s in shares]), axes=1)
+        for key in ("shares", "covariance_shares")
+    }
+    out = _assemble(
+        est, states[0], mean_shares, robot=mechanism.name, frame=mechanism.frame, where=quad.label
+    )
+    from dataclasses import replace
+
+    return replace(out, seconds=time.perf_counter() - start, details={**out.details, "n_points": len(states)})
+
+
+def _weighted_exact(states, w, options):
+    """The weighted sum of per-pose exact estimates (seeds ``seed + i``)."""
+    from dataclasses import replace
+
+    seed = options.get("seed") or 0
+    ests = [exact_sensitivities(ls, **{**options, "seed": seed + i}) for i, ls in enumerate(states)]
+
+    def wsum(attr):
+        return sum(wi * np.asarray(getattr(e, attr), dtype=float) for wi, e in zip(w, ests, strict=True))
+
+    def wse(attr):
+        return np.sqrt(
+            sum((wi * np.asarray(getattr(e, attr), dtype=float)) ** 2 for wi, e in zip(w, ests, strict=True))
+        )
+
+    return replace(
+        ests[0],
+        p_f=float(wsum("p_f")),
+        std_error=float(wse("std_error")),
+        dmean=wsum("dmean"),
+        dmean_se=wse("dmean_se"),
+        dscale=wsum("dscale"),
+        dscale_se=wse("dscale_se"),
+        dcov=float(wsum("dcov")),
+        dcov_se=float(wse("dcov_se")),
+        demax=float(wsum("demax")),
+        demax_se=float(wse("demax_se")),
+        seconds=sum(e.seconds for e in ests),
+    )

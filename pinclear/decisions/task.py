@@ -1,0 +1,298 @@
+"""Will this path succeed: the probability that the error exceeds ``e_max`` at any pose of a task.
+
+Two documented assumptions on how the clearance parameters behave along the task:
+
+- ``"fixed"``: the parameters are drawn once and stay fixed along the task (the
+  clearances of one assembled arm; the usual reading). The task fails when
+  ``max_t e_T(q_t, u) > e_max`` for the one draw ``u``: a union over correlated poses,
+  estimated by Monte Carlo on shared samples (every pose sees the same ``u``), with
+  the binomial standard error. Floor: with ``N`` samples a union probability below
+  about ``30 / N`` (relative error above ~20%) is not resolved; no failure gives
+  ``p_f = 0`` with the 95% upper bound ``3 / N`` reported in the warnings.
+- ``"independent"``: the parameters are drawn anew at each pose (the joints re-seat
+  between poses): ``P = 1 - prod_t (1 - p_t)`` from the per-pose estimates, with a
+  delta-method standard error that accounts for the per-pose estimates sharing
+  samples.
+
+Both come from one pass over the samples, with the per-pose ``p_t``, the worst pose and
+the bounds ``max_t p_t <= P_fixed <= sum_t p_t`` (the fixed union lies between them).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._validate import choice, integer, resolve_seed
+from ..errors import BadConfigurationError, InvalidParameterError
+from ..reliability.batch import check_common_model
+
+__all__ = ["ASSUMPTIONS", "TaskResult", "read_trajectory", "task_reliability"]
+
+ASSUMPTIONS = ("fixed", "independent")
+DEFAULT_SAMPLES = 100_000
+#: Elements of the per-chunk error array (memory bound, ~16 MB of float32).
+_ELEMENTS = 4_000_000
+
+
+@dataclass(frozen=True)
+class TaskResult:
+    """Reliability of a task (a sequence of poses).
+
+    Attributes:
+        p_f: ``P(e_T > e_max at any pose)`` under ``assumption``.
+        std_error: Its standard error.
+        assumption: ``"fixed"`` or ``"independent"``.
+        per_pose_pf, per_pose_std_error: ``(P,)`` each pose's ``p_f`` and standard error.
+        worst_pose: Index of the pose with the largest ``p_f``.
+        bounds: ``(max_t p_t, min(1, sum_t p_t))``.
+        p_f_fixed, std_error_fixed, p_f_independent, std_error_independent: Both
+            assumptions' results.
+        n_samples, seed, e_max, cov: How it was computed.
+        warnings: Plain-language warnings.
+    """
+
+    p_f: float
+    std_error: float
+    assumption: str
+    per_pose_pf: np.ndarray = field(repr=False)
+    per_pose_std_error: np.ndarray = field(repr=False)
+    worst_pose: int
+    bounds: tuple[float, float]
+    p_f_fixed: float
+    std_error_fixed: float
+    p_f_independent: float
+    std_error_independent: float
+    n_samples: int
+    seed: int | None
+    e_max: float
+    cov: tuple[float, ...]
+    seconds: float = 0.0
+    robot: str = ""
+    frame: str = ""
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def n_poses(self) -> int:
+        """Number of poses."""
+        return int(self.per_pose_pf.size)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary (keys ``p_f``, ``std_error``, ``assumption``, ``per_pose_pf``,
+        ``worst_pose``, ``bounds``, ...)."""
+        return {
+            "p_f": self.p_f,
+            "std_error": self.std_error,
+            "assumption": self.assumption,
+            "per_pose_pf": self.per_pose_pf.tolist(),
+            "per_pose_std_error": self.per_pose_std_error.tolist(),
+            "worst_pose": self.worst_pose,
+            "bounds": list(self.bounds),
+            "p_f_fixed": self.p_f_fixed,
+            "std_error_fixed": self.std_error_fixed,
+            "p_f_independent": self.p_f_independent,
+            "std_error_independent": self.std_error_independent,
+            "n_poses": self.n_poses,
+            "n_samples": self.n_samples,
+            "seed": self.seed,
+            "e_max": self.e_max,
+            "cov": list(self.cov),
+            "robot": self.robot,
+            "frame": self.frame,
+            "seconds": self.seconds,
+            "warnings": list(self.warnings),
+        }
+
+
+def _count(states, n_samples, gen, dtype):
+    """Union failures, per-pose failures and co-failure counts ``(P, P)`` on shared samples."""
+    first = states[0]
+    res = first.clearances
+    npose = len(states)
+    rows = np.hstack([ls.rows.T for ls in states]).astype(dtype)
+    act = np.hstack([ls.actuator_rows.T for ls in states]).astype(dtype)
+    e2 = first.e_max**2
+    chunk = max(256, min(8192, _ELEMENTS // (3 * npose)))
+    union = 0
+    per = np.zeros(npose, dtype=np.int64)
+    bits = []  # the failure pattern of every sample, packed (n P / 8 bytes)
+    done = 0
+    while done < n_samples:
+        k = min(chunk, n_samples - done)
+        u = gen.standard_normal((k, first.dim))
+        err = res.screws(u).reshape(k, -1).astype(dtype) @ rows
+        if act.shape[0]:
+            err += res.actuator_errors(u).astype(dtype) @ act
+        sq = err.reshape(k, npose, 3)
+        fail = np.einsum("kpi,kpi->kp", sq, sq) > e2
+        union += int(np.count_nonzero(fail.any(axis=1)))
+        per += np.count_nonzero(fail, axis=0)
+        bits.append(np.packbits(fail, axis=1))
+        done += k
+    return union, per, bits, done
+
+
+def _independent_se(bits, p, npose, n) -> float:
+    """Delta-method standard error of ``1 - prod(1 - p_t)`` from the stored patterns:
+    ``dP/dp_t = prod_{s != t} (1 - p_s)``, and the per-pose estimates share samples, so
+    the variance is that of the per-sample ``sum_t g_t I_t`` over ``n``."""
+    p_ind = 1.0 - float(np.prod(1.0 - p))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        grad = np.where(p < 1.0, (1.0 - p_ind) / (1.0 - p), 0.0)
+    total = total2 = 0.0
+    for b in bits:
+        v = np.unpackbits(b, axis=1, count=npose).astype(float) @ grad
+        total += float(v.sum())
+        total2 += float(v @ v)
+    mean = total / n
+    return math.sqrt(max(total2 / n - mean * mean, 0.0) / n)
+
+
+def task_reliability(
+    mechanism,
+    configurations,
+    *,
+    assumption: str = "fixed",
+    n_samples: int = DEFAULT_SAMPLES,
+    seed: int | None = 0,
+    rng: np.random.Generator | None = None,
+    dtype=np.float32,
+) -> TaskResult:
+    """Probability that the error exceeds ``e_max`` at any pose of a task.
+
+    Args:
+        mechanism: A Mechanism (its ``e_max``, component and clearances apply), or a
+            sequence of limit states sharing one clearance model (one per pose).
+        configurations: ``(P, nq)`` configurations (ignored when limit states are given);
+            closed chains: values accepted by ``mechanism.pose``.
+        assumption: ``"fixed"`` (parameters drawn once for the whole task) or
+            ``"independent"`` (drawn anew at each pose); see the module.
+        n_samples: Monte Carlo samples shared by every pose.
+        seed, rng: Randomness (``rng`` wins).
+        dtype: Precision of the products (float32, the default as for the batched GRI,
+            is about three times as fast as float64).
+    """
+    choice("assumption", assumption, ASSUMPTIONS)
+    n_samples = integer("n_samples", n_samples)
+    if isinstance(mechanism, (list, tuple)):
+        states, robot, frame = list(mechanism), "", ""
+    else:
+        qs = np.atleast_2d(np.asarray(configurations, dtype=float))
+        if qs.shape[0] == 0:
+            raise InvalidParameterError("the trajectory has no pose; give at least one row")
+        states = [mechanism.limit_state_at(mechanism.pose(q).q) for q in qs]
+        robot, frame = mechanism.name, mechanism.frame
+    check_common_model(states, "task")
+    gen, seed_used = resolve_seed(seed, rng)
+    start = time.perf_counter()
+    union, per, bits, n = _count(states, n_samples, gen, dtype)
+    p = per / n
+    p_fix = union / n
+    se_fix = math.sqrt(p_fix * (1.0 - p_fix) / n)
+    p_ind = 1.0 - float(np.prod(1.0 - p))
+    se_ind = _independent_se(bits, p, len(states), n)
+    warnings = []
+    if union == 0:
+        warnings.append(
+            f"no failure in {n} samples: the task p_f is below about {3.0 / n:.1e} (95% upper bound)"
+        )
+    elif union < 30:
+        warnings.append(f"only {union} failing samples: the fixed-assumption estimate is rough")
+    chosen = (p_fix, se_fix) if assumption == "fixed" else (p_ind, se_ind)
+    return TaskResult(
+        p_f=chosen[0],
+        std_error=chosen[1],
+        assumption=assumption,
+        per_pose_pf=p,
+        per_pose_std_error=np.sqrt(p * (1.0 - p) / n),
+        worst_pose=int(np.argmax(p)),
+        bounds=(float(p.max()), float(min(1.0, p.sum()))),
+        p_f_fixed=p_fix,
+        std_error_fixed=se_fix,
+        p_f_independent=p_ind,
+        std_error_independent=se_ind,
+        n_samples=n,
+        seed=seed_used,
+        e_max=float(states[0].e_max),
+        cov=tuple(float(c) for c in states[0].clearances.cov),
+        seconds=time.perf_counter() - start,
+        robot=robot,
+        frame=frame,
+        warnings=tuple(warnings),
+    )
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def read_trajectory(path: str | Path, mechanism, *, q_seed=None) -> tuple[np.ndarray, str]:
+    """Configurations ``(P, nq)`` of a trajectory CSV, and its kind (``"joints"`` / ``"points"``).
+
+    The CSV has one pose per row: joint values [rad, m] with a header row naming the
+    joints (any order) or no header (one column per joint in model order), or
+    task-space points under a header ``x,y,z`` [m], solved by the mechanism's inverse
+    kinematics (``q_seed`` picks the branch; each point starts from the previous
+    solution's branch only through ``q_seed``).
+
+    Raises:
+        BadConfigurationError: an unreadable file, a bad header or row, unreachable points.
+    """
+    path = Path(path)
+    try:
+        rows = [r for r in csv.reader(path.read_text(encoding="utf-8").splitlines()) if r and any(r)]
+    except OSError as exc:
+        raise BadConfigurationError(f'trajectory file "{path}" cannot be read: {exc.strerror}') from None
+    if not rows:
+        raise BadConfigurationError(f'trajectory file "{path}" is empty; give one pose per row')
+    header = None
+    if not all(_is_number(c.strip()) for c in rows[0]):
+        header, rows = [c.strip() for c in rows[0]], rows[1:]
+    try:
+        data = np.array([[float(c) for c in r] for r in rows], dtype=float)
+    except ValueError:
+        raise BadConfigurationError(
+            f'trajectory file "{path}": every row after the header must be numbers'
+        ) from None
+    if data.ndim != 2 or data.shape[0] == 0 or not np.all(np.isfinite(data)):
+        raise BadConfigurationError(f'trajectory file "{path}" needs at least one row of finite numbers')
+    if len({len(r) for r in rows}) > 1 or (header is not None and data.shape[1] != len(header)):
+        raise BadConfigurationError(f'trajectory file "{path}": every row needs the same number of columns')
+    if header is not None and [h.lower() for h in header] == ["x", "y", "z"]:
+        ik = mechanism.configurations(data, q_seed=q_seed)
+        if ik.n_failed:
+            raise BadConfigurationError(f'trajectory file "{path}": ' + ik.failure_message())
+        return np.asarray(ik.configurations), "points"
+    if header is None:
+        return data, "joints"
+    return _by_name(data, header, mechanism, path), "joints"
+
+
+def _by_name(data: np.ndarray, header: list[str], mechanism, path: Path) -> np.ndarray:
+    """Columns reordered from the header's joint names to the model's order."""
+    model = getattr(mechanism, "model", None)
+    if model is None:
+        raise BadConfigurationError(
+            f'trajectory file "{path}": a header naming joints needs a serial arm; give the '
+            "active joint values without a header"
+        )
+    names = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq == 1]
+    unknown = [h for h in header if h not in names]
+    if unknown or len(set(header)) != len(header):
+        raise BadConfigurationError(
+            f'trajectory file "{path}": header entry {(unknown or header)[0]!r} is not a distinct '
+            f"1-DoF joint of the model; valid: {names} (or x,y,z for task-space points)"
+        )
+    q = np.tile(np.asarray(mechanism.pose().q, dtype=float), (data.shape[0], 1))
+    for col, name in enumerate(header):
+        q[:, model.idx_qs[model.getJointId(name)]] = data[:, col]
+    return q
