@@ -64,7 +64,9 @@ def plot_task(path, r, *, robot: str, kind: str) -> Path:
     ax.axhspan(r.bounds[0], r.bounds[1], color="gray", alpha=0.1, label="bounds max p_i .. sum p_i")
     ax.set_xlabel(f"pose index ({kind})")
     ax.set_ylabel("P(e_T > e_max)")
-    ax.set_ylim(0, min(1.05, max(r.bounds[1], r.p_f_independent) * 1.1 + 1e-12))
+    positive = p[p > 0]
+    ax.set_yscale("log")
+    ax.set_ylim(positive.min() / 3 if positive.size else 1.0 / r.n_samples, 1.5)
     ax.legend(fontsize=7, loc="best")
     ax.set_title(
         f"{robot}: task of {r.n_poses} poses, MC on shared samples ({r.n_samples} samples)\n"
