@@ -11,8 +11,9 @@ density of ``x`` is ``N(m, (c m)^2)``, so at fixed ``c``::
     d log f / dm = (xi^2 + xi / c - 1) / m,      d log f / dc = (xi^2 - 1) / c,
 
 and ``dp_f/dm = E[1_F d log f / dm]`` on the very samples that estimate ``p_f`` (the
-indicator is never differentiated). The estimator is the centred
-``mean((1_F - p_f) s)`` (``E s = 0``), its standard error the sample spread.
+indicator is never differentiated): only the failing samples are scored, so the
+derivatives add little to the cost of ``p_f``. The standard error is the sample
+spread of ``1_F s``.
 ``e_max`` enters only the indicator; but ``e_T`` is homogeneous of degree one in the
 magnitudes (``Bz, Bxy, bxy, bz`` and the actuator errors) at fixed angles, so
 ``p_f(l m, l sigma_q, l e_max) = p_f`` and::
@@ -151,30 +152,28 @@ def _pose_errors(states, rows, act, u):
     return err.reshape(u.shape[0], len(states), 3)
 
 
-def _score_columns(u, value, centre, res):
-    """Per sample: ``[value, e_max-term, cov-term, joint-scale terms (n), mean terms (5n)]``."""
+def _score_sums(u, value, res):
+    """Sums and sums of squares over the samples of ``[value, e_max-term, cov-term,
+    joint-scale terms (n), mean terms (5n)]`` (each term ``value * score``). Only the
+    samples with ``value > 0`` (the failures) contribute, so only they are scored."""
     n, means, cov = res.n_joints, res.means, res.cov
+    hit = value > 0.0
+    head = np.array([value.sum()]), np.array([value @ value])
+    u, value = u[hit], value[hit]
     k = u.shape[0]
     xi = u[:, : 5 * n].reshape(k, n, 5)
     s_mean = _mean_score(xi, means, cov)
     with np.errstate(divide="ignore", invalid="ignore"):
-        s_cov = np.where(cov[None, :, None] > 0.0, (xi * xi - 1.0) / cov[None, :, None], 0.0)
+        s_cov = np.where(cov[None, :, None] > 0.0, (xi * xi - 1.0) / cov[None, :, None], 0.0).sum(axis=(1, 2))
     # m d log f / dm per magnitude: the score of scaling that magnitude's mean
     scaled = np.nan_to_num(s_mean[:, :, MAGNITUDES] * means[None][:, :, MAGNITUDES]).sum(axis=2)  # (k, n)
     mag = scaled.sum(axis=1)
     act = u[:, 5 * n :]
     if act.shape[1]:
         mag = mag + ((act * act - 1.0) * (res.sigma_q > 0.0)).sum(axis=1)
-    c = (value - centre)[:, None]  # centred on earlier chunks' estimate (E s = 0: unbiased)
-    return np.concatenate(
-        [
-            value[:, None],
-            -c * mag[:, None],
-            c * s_cov.sum(axis=(1, 2))[:, None],
-            c * scaled,
-            c * s_mean.reshape(k, -1),
-        ],
-        axis=1,
+    scores = np.concatenate([-mag[:, None], s_cov[:, None], scaled, s_mean.reshape(k, 5 * n)], axis=1)
+    return np.concatenate([head[0], value @ scores]), np.concatenate(
+        [head[1], (value * value) @ (scores * scores)]
     )
 
 
@@ -222,18 +221,16 @@ def mc_sensitivities(
     e2 = first.e_max**2
     start = time.perf_counter()
     sums = sums2 = 0.0
-    centre = 0.0
     done = 0
     while done < n_samples:
         k = min(chunk_size, n_samples - done)
         u = gen.standard_normal((k, first.dim))
         err = _pose_errors(states, rows, act, u)
         value = (np.einsum("kpi,kpi->kp", err, err) > e2) @ w
-        cols = _score_columns(u, value, centre, res)
-        sums = sums + cols.sum(axis=0)
-        sums2 = sums2 + (cols * cols).sum(axis=0)
+        add, add2 = _score_sums(u, value, res)
+        sums = sums + add
+        sums2 = sums2 + add2
         done += k
-        centre = sums[0] / done
     mean, se = _moments(sums, sums2, done)
     mean[1] /= first.e_max
     se[1] /= first.e_max

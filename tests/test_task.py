@@ -1,0 +1,105 @@
+"""Task reliability: the union over a path's poses, under both assumptions."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pinclear.cli import main
+from pinclear.decisions import read_trajectory, task_reliability
+from pinclear.mechanisms import load_mechanism
+from pinclear.reliability.mc import monte_carlo
+
+Q_A = [0.3, -1.0, -1.2]
+Q_B = [2.4, -0.4, -2.0]
+
+
+@pytest.fixture(scope="module")
+def mech():
+    return load_mechanism("paper_3r")
+
+
+def test_one_repeated_pose_is_that_poses_p_f(mech):
+    ls = mech.limit_state_at(mech.pose(Q_A).q)
+    r = task_reliability(mech, [Q_A] * 4, n_samples=50_000, seed=8, dtype=np.float64)
+    ref = monte_carlo(ls, n_samples=50_000, seed=8)
+    assert r.p_f == ref.p_f and r.std_error == pytest.approx(ref.std_error)
+    assert r.bounds[0] == ref.p_f
+
+
+def test_two_far_apart_poses_lie_between_the_bounds(mech):
+    r = task_reliability(mech, [Q_A, Q_B], n_samples=100_000, seed=2)
+    lo, hi = r.bounds
+    assert lo - 3 * r.std_error <= r.p_f <= hi + 3 * r.std_error
+    assert r.p_f > lo + 4 * r.std_error  # far apart: the union adds to the worst pose
+    assert r.worst_pose == int(np.argmax(r.per_pose_pf))
+
+
+def test_independent_assumption_against_independent_draws(mech):
+    """``1 - prod(1 - p_i)`` against a simulation that draws the parameters anew per pose."""
+    qs = [Q_A, Q_B, [1.0, -0.7, -1.5]]
+    r = task_reliability(mech, qs, assumption="independent", n_samples=100_000, seed=3)
+    gen = np.random.default_rng(99)
+    n = 100_000
+    any_fail = np.zeros(n, dtype=bool)
+    for q in qs:
+        ls = mech.limit_state_at(mech.pose(q).q)
+        any_fail |= ls.e_t(gen.standard_normal((n, ls.dim))) > ls.e_max
+    sim = any_fail.mean()
+    se = np.hypot(r.std_error, np.sqrt(sim * (1 - sim) / n))
+    assert r.assumption == "independent" and abs(r.p_f - sim) < 4 * se
+    assert r.p_f == pytest.approx(1 - np.prod(1 - r.per_pose_pf))
+
+
+def test_fixed_union_against_an_independent_count(mech):
+    qs = [Q_A, Q_B]
+    r = task_reliability(mech, qs, n_samples=50_000, seed=4)
+    gen = np.random.default_rng(77)
+    u = gen.standard_normal((200_000, 15))
+    fail = np.zeros(u.shape[0], dtype=bool)
+    for q in qs:
+        ls = mech.limit_state_at(mech.pose(q).q)
+        fail |= ls.e_t(u) > ls.e_max
+    p = fail.mean()
+    assert abs(r.p_f - p) < 4 * np.hypot(r.std_error, np.sqrt(p * (1 - p) / u.size * 15))
+
+
+def test_trajectory_csv_forms(mech, tmp_path):
+    qs = np.array([Q_A, Q_B])
+    plain = tmp_path / "plain.csv"
+    np.savetxt(plain, qs, delimiter=",")
+    named = tmp_path / "named.csv"
+    named.write_text("joint3,joint1,joint2\n" + "\n".join(f"{c},{a},{b}" for a, b, c in qs))
+    points = tmp_path / "xyz.csv"
+    pts = np.array([mech.position(q) for q in (Q_A, [1.0, -0.7, -1.5])])
+    points.write_text("x,y,z\n" + "\n".join(",".join(map(str, p)) for p in pts))
+    got_plain, kind = read_trajectory(plain, mech)
+    assert kind == "joints" and np.allclose(got_plain, qs)
+    assert np.allclose(read_trajectory(named, mech)[0], qs)
+    got_pts, kind = read_trajectory(points, mech)
+    assert kind == "points"
+    assert np.allclose([mech.position(q) for q in got_pts], pts, atol=1e-6)
+
+
+def test_cli_json_and_plot(tmp_path, capsys):
+    traj = tmp_path / "t.csv"
+    np.savetxt(traj, np.array([Q_A, Q_B]), delimiter=",")
+    png = tmp_path / "t.png"
+    argv = ["task", "paper_3r", "--trajectory", str(traj), "--samples", "20000", "--json", "--plot", str(png)]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"p_f", "std_error", "assumption", "per_pose_pf", "worst_pose", "bounds"} <= set(out)
+    assert len(out["per_pose_pf"]) == 2 and png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "content",
+    ["", "joint1,elbow,joint3\n0,0,0\n", "0.1,0.2\n0.1,0.2,0.3\n", "0.1,abc,0.3\n"],
+)
+def test_cli_bad_trajectory_exits_2(tmp_path, capsys, content):
+    traj = tmp_path / "bad.csv"
+    traj.write_text(content)
+    assert main(["task", "paper_3r", "--trajectory", str(traj)]) == 2
+    assert "error" in capsys.readouterr().err
