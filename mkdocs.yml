@@ -95,4 +95,5 @@ nav:
       - pinclear.plots: api/plots.md
       - pinclear.cli: api/cli.md
       - pinclear.nonlinear_limit_state: api/nonlinear_limit_state.md
+      - pinclear.decisions: api/decisions.md
       - pinclear.errors: api/errors.md

@@ -20,6 +20,16 @@ from typing import TYPE_CHECKING
 #: first access (PEP 562), so ``import pinclear`` costs little more than numpy and
 #: Pinocchio and the CLI loads only what its command needs.
 _EXPORTS: dict[str, str] = {
+    "OptimizationResult": ".decisions",
+    "optimize": ".decisions",
+    "Allocation": ".decisions",
+    "allocate": ".decisions",
+    "TaskResult": ".decisions",
+    "SensitivityResult": ".decisions",
+    "read_trajectory": ".decisions",
+    "task_reliability": ".decisions",
+    "region_sensitivity": ".decisions",
+    "sensitivity": ".decisions",
     "with_linearisation_check": ".reliability.control_variate",
     "control_variate_pf": ".reliability.control_variate",
     "nonlinear_limit_state": ".mechanisms.nonlinear",
@@ -109,6 +119,18 @@ if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
         load_clearance_toml,
         parse_clearance_toml,
     )
+    from .decisions import (
+        Allocation,
+        OptimizationResult,
+        SensitivityResult,
+        TaskResult,
+        allocate,
+        optimize,
+        read_trajectory,
+        region_sensitivity,
+        sensitivity,
+        task_reliability,
+    )
     from .design import SweepResult, sweep
     from .errors import (
         BadConfigurationError,
@@ -182,6 +204,7 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
+    "Allocation",
     "BadConfigurationError",
     "BadRegionError",
     "Box",
@@ -203,6 +226,7 @@ __all__ = [
     "MechanismError",
     "NonlinearLimitState",
     "NotSerialError",
+    "OptimizationResult",
     "OutputError",
     "PinclearError",
     "PointSet",
@@ -210,9 +234,11 @@ __all__ = [
     "ReliabilityResult",
     "ResolvedClearances",
     "Robot",
+    "SensitivityResult",
     "SerialMechanism",
     "Sphere",
     "SweepResult",
+    "TaskResult",
     "TorusPart",
     "Trajectory",
     "UnknownFrameError",
@@ -222,6 +248,7 @@ __all__ = [
     "UrdfError",
     "VisualizationError",
     "__version__",
+    "allocate",
     "available_methods",
     "clearance_joints",
     "clearance_limit_state",
@@ -242,10 +269,15 @@ __all__ = [
     "monte_carlo",
     "monte_carlo_batch",
     "nonlinear_limit_state",
+    "optimize",
     "parse_clearance_toml",
     "pf_batch",
+    "read_trajectory",
+    "region_sensitivity",
+    "sensitivity",
     "serial_error_model",
     "sweep",
+    "task_reliability",
     "with_linearisation_check",
     "workspace_gri",
 ]

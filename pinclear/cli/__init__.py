@@ -26,6 +26,8 @@ SUBCOMMANDS: dict[str, str] = {
     "paper": "paper",
     "allocate": "allocate",
     "optimize": "optimize",
+    "sensitivity": "sensitivity",
+    "task": "task",
 }
 
 

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..decisions.allocate import DEFAULT_BOUNDS, allocate, load_cost_toml
 from ..errors import BadRegionError, InvalidParameterError
 from ..mechanisms import load_mechanism
 from .common import (
@@ -48,9 +47,9 @@ def add_parser(sub) -> None:
     p.add_argument("--cost", type=Path, metavar="COST.toml", help="cost weights c_j (default 1 each)")
     p.add_argument(
         "--bounds",
-        default=f"{DEFAULT_BOUNDS[0]},{DEFAULT_BOUNDS[1]}",
+        default=None,
         metavar="LO,HI",
-        help="bounds of every scale factor (default %(default)s)",
+        help="bounds of every scale factor (default 0.05,4: decisions.allocate.DEFAULT_BOUNDS)",
     )
     p.add_argument("--separate", action="store_true", help="separate rotational and translational factors")
     p.add_argument("--samples", type=int, default=2048, help="angle samples per pose (default 2048)")
@@ -86,7 +85,9 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError("give a robot (name or URDF path), or robot = ... in --study")
     if args.samples < 64:
         raise InvalidParameterError(f"--samples {args.samples} must be an integer >= 64")
-    bounds = parse_floats(args.bounds, "--bounds")
+    from ..decisions.allocate import DEFAULT_BOUNDS, allocate, load_cost_toml
+
+    bounds = DEFAULT_BOUNDS if args.bounds is None else parse_floats(args.bounds, "--bounds")
     if len(bounds) != 2:
         raise InvalidParameterError(f"--bounds {args.bounds!r} needs two numbers LO,HI")
     spec = clearance_from_study(args, study)

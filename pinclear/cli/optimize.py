@@ -6,7 +6,6 @@ import argparse
 import json
 from pathlib import Path
 
-from ..decisions.optimize import optimize
 from .common import print_json
 
 __all__ = ["add_parser", "run"]
@@ -32,6 +31,8 @@ def run(args: argparse.Namespace) -> int:
         study = tomllib.loads(args.study.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise InvalidParameterError(f'study file "{args.study}" is not valid TOML: {exc}') from None
+    from ..decisions.optimize import optimize
+
     res = optimize(study, compare_sweep=not args.no_sweep)
     out = res.to_dict()
     if args.out is not None:
