@@ -235,12 +235,18 @@ def _batched_estimates(states, w, *, n_samples, seed, dtype, progress) -> _PoseE
     counts = batch_failure_counts(
         states, n_samples=n_samples or 100_000, seed=seed, dtype=dtype, progress=progress
     )
+    return _estimates_from_counts(counts, w)
+
+
+def _estimates_from_counts(counts, w) -> _PoseEstimates:
+    """The GRI's pose estimates from the batched failure counts of all poses."""
     value, sampling = counts.weighted_mean(w)
+    n_states = counts.failures.size
     warnings = []
     if np.any(counts.failures == 0):
         zero = int(np.count_nonzero(counts.failures == 0))
         warnings.append(
-            f"{zero} of {len(states)} points had no failure in {counts.n_samples} samples (p_f < "
+            f"{zero} of {n_states} points had no failure in {counts.n_samples} samples (p_f < "
             f"~{3.0 / counts.n_samples:.1e} there); use method 'exact' for small p_f"
         )
     return _PoseEstimates(
@@ -261,7 +267,7 @@ def _batched_estimates(states, w, *, n_samples, seed, dtype, progress) -> _PoseE
     )
 
 
-def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, options) -> _PoseEstimates:
+def _pose_results(states, *, method, n_samples, seed, progress, options) -> list:
     """One reliability estimate per pose, all with the same seed."""
     opts = dict(options)
     if n_samples is not None:
@@ -273,15 +279,33 @@ def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, opt
         results.append(estimate(ls, method, **opts))
         if progress is not None:
             progress(k + 1)
-    p = np.array([r.p_f for r in results])
-    se = np.array([np.nan if r.std_error is None else r.std_error for r in results])
+    return results
+
+
+def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, options) -> _PoseEstimates:
+    """One reliability estimate per pose, all with the same seed."""
+    results = _pose_results(
+        states, method=method, n_samples=n_samples, seed=seed, progress=progress, options=options
+    )
+    return _estimates_from_poses(
+        w,
+        method=method,
+        p=np.array([r.p_f for r in results]),
+        se=np.array([np.nan if r.std_error is None else r.std_error for r in results]),
+        untrusted=sum(1 for r in results if not r.diagnostics.trusted),
+        n_samples=int(max(r.n_samples for r in results)),
+        seed=results[0].seed,
+    )
+
+
+def _estimates_from_poses(w, *, method, p, se, untrusted, n_samples, seed) -> _PoseEstimates:
+    """The GRI's pose estimates from per-pose ``p_f`` and standard errors."""
     if np.all(np.isfinite(se)):
         sampling, kind = float(w @ se), "correlated-bound"
     else:
         sampling, kind = None, "none"
-    untrusted = sum(1 for r in results if not r.diagnostics.trusted)
     warnings = (
-        (f"{untrusted} of {len(states)} p_f estimates are flagged untrusted by method {method!r}",)
+        (f"{untrusted} of {p.size} p_f estimates are flagged untrusted by method {method!r}",)
         if untrusted
         else ()
     )
@@ -291,10 +315,149 @@ def _pose_by_pose_estimates(states, w, *, method, n_samples, seed, progress, opt
         value=float(w @ p),
         sampling=sampling,
         kind=kind,
-        n_samples=int(max(r.n_samples for r in results)),
-        seed=results[0].seed,
+        n_samples=n_samples,
+        seed=seed,
         warnings=warnings,
     )
+
+
+def _states_fingerprint(states) -> str:
+    """SHA-256 of what the poses' ``p_f`` depend on: error-map rows and clearance model."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for ls in states:
+        h.update(type(ls).__name__.encode())
+        for name in ("rows", "actuator_rows"):
+            a = getattr(ls, name, None)
+            if a is not None:
+                h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        res = getattr(ls, "clearances", None)
+        for name in ("means", "cov", "sigma_q"):
+            a = getattr(res, name, None)
+            if a is not None:
+                h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        h.update(repr((getattr(ls, "e_max", None), getattr(ls, "component", None))).encode())
+    return h.hexdigest()
+
+
+def _chunk_estimates(payload) -> tuple[dict, dict]:
+    """The raw estimates of one chunk of poses (runs on a worker): ``(arrays, record)``."""
+    states, run = payload
+    t0 = time.perf_counter()
+    if run.batched:
+        from ..reliability.batch import batch_failure_counts
+
+        c = batch_failure_counts(states, n_samples=run.n_samples or 100_000, seed=run.seed, dtype=run.dtype)
+        arrays = {"failures": c.failures, "batch_failures": c.batch_failures, "batch_sizes": c.batch_sizes}
+        record = {"n_samples": c.n_samples, "seed": c.seed, "kernel": c.kernel, "dtype": c.dtype}
+    else:
+        results = _pose_results(
+            states,
+            method=run.method,
+            n_samples=run.n_samples,
+            seed=run.seed,
+            progress=None,
+            options=run.options,
+        )
+        arrays = {
+            "p_f": np.array([r.p_f for r in results], dtype=float),
+            "std_error": np.array([np.nan if r.std_error is None else r.std_error for r in results]),
+            "trusted": np.array([r.diagnostics.trusted for r in results], dtype=bool),
+            "n_samples": np.array([r.n_samples for r in results], dtype=np.int64),
+        }
+        record = {"seed": results[0].seed}
+    return arrays, {**record, "seconds": time.perf_counter() - t0}
+
+
+@dataclass(frozen=True)
+class _ChunkedRun:
+    """How the pose estimates of a GRI are computed chunk by chunk (the worker's recipe)."""
+
+    method: str
+    batched: bool
+    n_samples: int | None
+    seed: int | None
+    dtype: str
+    options: dict
+    chunk_size: int | None = None
+
+    def spec(self, states, plan, extra: dict | None) -> dict:
+        """The results store's spec: everything that determines the chunks."""
+        from .. import __version__
+
+        return {
+            "kind": "gri",
+            "pinclear_version": __version__,
+            "method": self.method,
+            "options": {k: repr(v) for k, v in sorted(self.options.items())},
+            "batched": self.batched,
+            "n_samples": self.n_samples,
+            "seed": self.seed,
+            "dtype": self.dtype,
+            "e_max": float(states[0].e_max),
+            "component": str(states[0].component),
+            "poses": {"n": len(states), "sha256": _states_fingerprint(states)},
+            "plan": plan.to_dict(),
+            **(extra or {}),
+        }
+
+    def estimates(self, states, w, *, executor, client, store, store_spec, progress) -> _PoseEstimates:
+        """Split ``states`` into chunks, run (or read) them, and merge their estimates."""
+        from ..execution import DEFAULT_CHUNK_POSES, ChunkPlan, ResultStore, run_plan
+
+        size = DEFAULT_CHUNK_POSES if self.chunk_size is None else self.chunk_size
+        plan = ChunkPlan(len(states), size, seed=self.seed)
+        opened = None
+        if store is not None:
+            n = self.n_samples or 100_000
+            per_chunk = 8 * plan.chunk_size * (2 + min(n, 64)) + 4096
+            opened = ResultStore.open(
+                store, self.spec(states, plan, store_spec), plan.n_chunks, bytes_per_chunk=per_chunk
+            )
+        out = run_plan(
+            _chunk_estimates,
+            lambda c: (states[c.start : c.stop], self),
+            plan,
+            store=opened,
+            executor=executor,
+            client=client,
+            progress=progress,
+            name="pinclear-gri",
+        )
+        est = self._merged(out.outputs, w, states)
+        details = {**est.details, "n_chunks": plan.n_chunks, "chunk_size": plan.chunk_size}
+        details.update(chunks_computed=out.computed, chunks_resumed=out.resumed)
+        return replace(est, details=details)
+
+    def _merged(self, outputs, w, states) -> _PoseEstimates:
+        arrays = [a for a, _ in outputs]
+        records = [r for _, r in outputs]
+        if self.batched:
+            from ..reliability.batch import BatchCounts
+
+            counts = BatchCounts(
+                failures=np.concatenate([a["failures"] for a in arrays]),
+                n_samples=int(records[0]["n_samples"]),
+                batch_failures=np.hstack([a["batch_failures"] for a in arrays]),
+                batch_sizes=arrays[0]["batch_sizes"],
+                seed=records[0]["seed"],
+                dtype=records[0]["dtype"],
+                kernel="+".join(sorted({r["kernel"] for r in records})),
+                seconds=float(sum(r["seconds"] for r in records)),
+                e_max=float(states[0].e_max),
+                component=str(states[0].component),
+            )
+            return _estimates_from_counts(counts, w)
+        return _estimates_from_poses(
+            w,
+            method=self.method,
+            p=np.concatenate([a["p_f"] for a in arrays]),
+            se=np.concatenate([a["std_error"] for a in arrays]),
+            untrusted=int(sum(np.count_nonzero(~a["trusted"]) for a in arrays)),
+            n_samples=int(max(int(a["n_samples"].max()) for a in arrays)),
+            seed=records[0]["seed"],
+        )
 
 
 def gri(
@@ -310,6 +473,11 @@ def gri(
     progress: Callable[[int], None] | None = None,
     volume: float | None = None,
     label: str = "",
+    executor=None,
+    client=None,
+    chunk_size: int | None = None,
+    store=None,
+    store_spec: dict | None = None,
     **options,
 ) -> GriResult:
     """GRI of a set of poses given by their limit states and quadrature weights.
@@ -331,11 +499,26 @@ def gri(
         progress: Called with a count of work done (batched: samples; else poses).
         volume: Region volume, recorded in the result.
         label: Region description, recorded in the result.
+        executor: A ``concurrent.futures.Executor`` to run the chunks of poses on.
+        client: A ``distributed.Client`` to run the chunks of poses on (Dask).
+        chunk_size: Poses per chunk (default 64 when chunked).
+        store: Directory of a results store (:class:`~pinclear.execution.ResultStore`):
+            each finished chunk is kept there and a rerun resumes from it.
+        store_spec: Extra entries of the store's spec (robot and its file hash, ...).
         **options: Passed to the reliability method.
+
+    With any of ``executor``, ``client``, ``chunk_size`` or ``store`` the poses are
+    split into chunks (:class:`~pinclear.execution.ChunkPlan`), each chunk on the same
+    seed (common random numbers as in one piece), and ``progress`` is called with
+    ``(chunks done, chunks)``. The result is the same whatever runs the chunks and in
+    whatever order they finish; ``details`` then counts ``n_chunks``,
+    ``chunks_computed`` and ``chunks_resumed``.
 
     Raises:
         BadRegionError: no poses, or bad weights.
         ReliabilityError: unknown method, or mixed clearance models in a batch.
+        StoreMismatchError: ``store`` holds a run with another spec.
+        OutputError: ``store`` cannot be written.
     """
     start = time.perf_counter()
     states = list(limit_states)
@@ -348,7 +531,21 @@ def gri(
         batched = method == "mc" and not options and all(isinstance(ls, ClearanceLimitState) for ls in states)
     if batched and method != "mc":
         raise InvalidParameterError(f"batched evaluation exists for method 'mc' only, not {method!r}")
-    if batched:
+    chunked = executor is not None or client is not None or chunk_size is not None or store is not None
+    if chunked:
+        run = _ChunkedRun(
+            method=method,
+            batched=bool(batched),
+            n_samples=n_samples,
+            seed=seed,
+            dtype=np.dtype(dtype).name,
+            options=dict(options),
+            chunk_size=chunk_size,
+        )
+        est = run.estimates(
+            states, w, executor=executor, client=client, store=store, store_spec=store_spec, progress=progress
+        )
+    elif batched:
         est = _batched_estimates(states, w, n_samples=n_samples, seed=seed, dtype=dtype, progress=progress)
     else:
         est = _pose_by_pose_estimates(
@@ -396,6 +593,11 @@ def workspace_gri(
     with_gci: bool = True,
     dtype=np.float32,
     progress: Callable[[int], None] | None = None,
+    executor=None,
+    client=None,
+    chunk_size: int | None = None,
+    store=None,
+    store_spec: dict | None = None,
     **options,
 ) -> GriResult:
     """GRI (and GCI) of a mechanism over a workspace region.
@@ -415,6 +617,9 @@ def workspace_gri(
         with_gci: Also compute the dexterity at every point and the GCI.
         dtype: Precision of the batched Monte Carlo.
         progress: Progress callback (see :func:`gri`).
+        executor, client, chunk_size, store, store_spec: Run the poses in chunks
+            elsewhere and keep them in a results store (see :func:`gri`); the inverse
+            kinematics and the limit states are computed here.
         **options: Passed to the reliability method.
 
     Raises:
@@ -449,6 +654,11 @@ def workspace_gri(
         progress=progress,
         volume=quad.volume,
         label=quad.label,
+        executor=executor,
+        client=client,
+        chunk_size=chunk_size,
+        store=store,
+        store_spec={"region": quad.label, "mechanism": getattr(mechanism, "name", ""), **(store_spec or {})},
         **options,
     )
     points = quad.points

@@ -1,0 +1,39 @@
+"""Execution layer: chunk plans, where the chunks run, and a resumable results store.
+
+* :mod:`~pinclear.execution.chunks`: :class:`ChunkPlan` (items split into chunks, the
+  seed of each fixed by its index alone);
+* :mod:`~pinclear.execution.executors`: :func:`run_chunks` in-process, on a
+  ``concurrent.futures.Executor`` or on a ``distributed.Client``; :func:`dask_client`
+  for ``--scheduler`` / ``--workers``;
+* :mod:`~pinclear.execution.store`: :class:`ResultStore`, one atomically written file
+  per finished chunk under the run's spec;
+* :mod:`~pinclear.execution.runner`: :func:`run_plan` (store + executor);
+* :mod:`~pinclear.execution.progress`: :class:`ChunkProgress`, the progress bar.
+
+This package imports nothing above it (no Pinocchio, no reliability methods): the
+workspace and design layers call it. See ``docs/distributed.md``.
+"""
+
+from .chunks import DEFAULT_CHUNK_POSES, Chunk, ChunkPlan, chunk_seed
+from .executors import DASK_INSTALL, ExecutionError, dashboard_address, dask_client, run_chunks
+from .progress import ChunkProgress
+from .runner import PlanOutputs, run_plan
+from .store import ResultStore, StoreMismatchError, spec_difference
+
+__all__ = [
+    "DEFAULT_CHUNK_POSES",
+    "DASK_INSTALL",
+    "Chunk",
+    "ChunkPlan",
+    "ChunkProgress",
+    "ExecutionError",
+    "PlanOutputs",
+    "ResultStore",
+    "StoreMismatchError",
+    "chunk_seed",
+    "dashboard_address",
+    "dask_client",
+    "run_chunks",
+    "run_plan",
+    "spec_difference",
+]

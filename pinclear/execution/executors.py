@@ -1,0 +1,201 @@
+"""Where chunks run: in-process, on any ``concurrent.futures.Executor``, or on Dask.
+
+:func:`run_chunks` is the one entry point: it hands every chunk's payload to a
+function, in-process (``executor=None``), on an executor (``submit`` +
+``concurrent.futures.as_completed``; payloads travel as cloudpickle bytes when
+cloudpickle is installed, so process pools take closures too) or on a
+``distributed.Client`` (``client.submit`` with retries: a chunk whose worker dies is
+rerun on another worker by the scheduler). Results come back in finishing order and are
+handed to a callback on the calling process (which stores them), so workers never need
+access to the results directory.
+
+:func:`dask_client` gives the client of ``--scheduler tcp://HOST:PORT`` or of a
+``LocalCluster`` of ``--workers N`` processes started for one run (closed afterwards).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import pickle
+from collections.abc import Callable, Iterator, Mapping
+
+from .._validate import integer
+from ..errors import PinclearError
+
+__all__ = ["DASK_INSTALL", "ExecutionError", "dask_client", "dashboard_address", "run_chunks"]
+
+#: What to install for the Dask backend.
+DASK_INSTALL = 'pip install "pinclear[dask]"'
+#: Times the scheduler reruns a chunk whose worker died or that raised a non-pinclear error.
+RETRIES = 3
+
+
+class ExecutionError(PinclearError):
+    """Chunks could not be run: Dask missing, the scheduler unreachable or lost."""
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise ExecutionError(
+            f"--scheduler/--workers and client= need Dask's distributed scheduler; install it with "
+            f"{DASK_INSTALL}"
+        ) from None
+    return distributed
+
+
+def _dumps(obj) -> bytes:
+    try:
+        import cloudpickle
+    except ImportError:  # pragma: no cover - cloudpickle comes with dask
+        return pickle.dumps(obj)
+    return cloudpickle.dumps(obj)
+
+
+def _call_pickled(blob: bytes):
+    """Run ``fn(payload)`` from ``pickle.loads(blob)`` (cloudpickle output loads with pickle)."""
+    fn, payload = pickle.loads(blob)
+    return fn(payload)
+
+
+def _is_client(obj) -> bool:
+    return type(obj).__name__ == "Client" and type(obj).__module__.startswith("distributed")
+
+
+def run_chunks(
+    fn: Callable,
+    payloads: Mapping[int, object],
+    on_result: Callable[[int, object], None],
+    *,
+    executor=None,
+    client=None,
+    name: str = "pinclear",
+) -> None:
+    """Run ``fn(payloads[i])`` for every ``i`` and call ``on_result(i, result)`` as each finishes.
+
+    Args:
+        fn: A module-level function of one payload (it runs on the workers).
+        payloads: Chunk index -> payload.
+        on_result: Called on this process, in finishing order.
+        executor: A ``concurrent.futures.Executor``, or None.
+        client: A ``distributed.Client``, or None (in-process when both are None).
+        name: Prefix of the Dask task keys (shown on the dashboard).
+
+    Raises:
+        ExecutionError: both ``executor`` and ``client`` given, or the scheduler lost.
+        PinclearError: whatever a chunk raised (bad input found on a worker).
+    """
+    if executor is not None and client is not None:
+        raise ExecutionError("give executor= or client=, not both")
+    if executor is not None and _is_client(executor):
+        executor, client = None, executor
+    if client is not None:
+        _run_dask(client, fn, payloads, on_result, name)
+    elif executor is not None:
+        if not isinstance(executor, concurrent.futures.Executor):
+            raise ExecutionError(
+                f"executor={executor!r} is not a concurrent.futures.Executor; give one, or a "
+                "distributed.Client as client="
+            )
+        _run_futures(executor, fn, payloads, on_result)
+    else:
+        for index, payload in payloads.items():
+            on_result(index, fn(payload))
+
+
+def _run_futures(executor, fn, payloads, on_result) -> None:
+    futures = {executor.submit(_call_pickled, _dumps((fn, p))): i for i, p in payloads.items()}
+    try:
+        for fut in concurrent.futures.as_completed(futures):
+            on_result(futures[fut], fut.result())
+    finally:
+        for fut in futures:
+            fut.cancel()
+
+
+def _run_dask(client, fn, payloads, on_result, name: str) -> None:
+    distributed = _import_distributed()
+    from dask.base import tokenize
+
+    token = tokenize(name, sorted(payloads), id(payloads))
+    futures = {}
+    try:
+        for i, p in payloads.items():
+            fut = client.submit(fn, p, key=f"{name}-{token[:12]}-{i}", pure=False, retries=RETRIES)
+            futures[fut.key] = (i, fut)
+        for fut in distributed.as_completed([f for _, f in futures.values()]):
+            if fut.status == "cancelled":
+                raise _lost(client, len(payloads))
+            on_result(futures[fut.key][0], fut.result())
+    except (OSError, TimeoutError, distributed.client.FutureCancelledError) as exc:
+        raise _lost(client, len(payloads), exc) from None
+    except concurrent.futures.CancelledError as exc:
+        raise _lost(client, len(payloads), exc) from None
+    finally:
+        with contextlib.suppress(Exception):
+            client.cancel([f for _, f in futures.values()], force=True)
+
+
+def _lost(client, n: int, exc: BaseException | None = None) -> ExecutionError:
+    addr = getattr(getattr(client, "scheduler", None), "address", None) or "the scheduler"
+    why = f" ({type(exc).__name__}: {exc})" if exc is not None and str(exc) else ""
+    return ExecutionError(
+        f"lost the Dask scheduler {addr} before all {n} chunks finished{why}; the finished chunks "
+        "are kept in the store: rerun the same command to resume"
+    )
+
+
+def dashboard_address(client) -> str | None:
+    """The dashboard URL of a client's scheduler, or None when it serves none."""
+    try:
+        services = client.scheduler_info().get("services", {})
+    except Exception:  # noqa: BLE001 - an address is a courtesy, never an error
+        return None
+    if "dashboard" not in services:
+        return None
+    return client.dashboard_link
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[object | None]:
+    """The ``distributed.Client`` of ``scheduler`` or of a fresh ``LocalCluster`` of ``workers``.
+
+    Yields None when neither is given (in-process). A cluster started here has
+    ``workers`` processes with one thread each, and is closed on exit.
+
+    Raises:
+        ExecutionError: Dask not installed, both options given, or the scheduler unreachable.
+    """
+    if scheduler is None and workers is None:
+        yield None
+        return
+    if scheduler is not None and workers is not None:
+        raise ExecutionError("give --scheduler or --workers, not both")
+    distributed = _import_distributed()
+    if workers is not None:
+        integer("--workers", workers)
+        with (
+            distributed.LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=50,
+            ) as cluster,
+            distributed.Client(cluster) as client,
+        ):
+            yield client
+        return
+    if not str(scheduler).startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
+        raise ExecutionError(f"--scheduler {scheduler!r} must be an address like tcp://HOST:8786")
+    try:
+        client = distributed.Client(scheduler, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise ExecutionError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+    try:
+        yield client
+    finally:
+        with contextlib.suppress(Exception):
+            client.close(timeout=10)
