@@ -33,6 +33,7 @@ class SweepResult:
         designs: Per value, the design's named lengths (e.g. ``{"a2": .., "d4": ..}``).
         results: Per value, the :class:`~pinclear.workspace.indices.GriResult`.
         seconds: Wall time in [s].
+        details: How it ran (``chunks_computed``, ``chunks_resumed`` when chunked).
     """
 
     parameter: str
@@ -40,6 +41,7 @@ class SweepResult:
     designs: tuple[dict, ...] = field(repr=False)
     results: tuple[GriResult, ...] = field(repr=False)
     seconds: float = 0.0
+    details: dict = field(default_factory=dict, repr=False)
 
     @property
     def gri(self) -> np.ndarray:
@@ -84,7 +86,7 @@ class SweepResult:
 
     def to_dict(self) -> dict:
         """JSON-friendly dictionary."""
-        return {"parameter": self.parameter, "rows": self.rows(), "seconds": self.seconds}
+        return {"parameter": self.parameter, "rows": self.rows(), "seconds": self.seconds, **self.details}
 
 
 def sweep(
@@ -97,6 +99,10 @@ def sweep(
     seed: int | None = 0,
     on_unreachable: str = "error",
     progress: Callable[[int], None] | None = None,
+    executor=None,
+    client=None,
+    store=None,
+    store_spec: dict | None = None,
     **options,
 ) -> SweepResult:
     """GRI and GCI for each design of a family.
@@ -109,7 +115,21 @@ def sweep(
         method, n_samples, seed, on_unreachable, **options: As in
             :func:`~pinclear.workspace.indices.workspace_gri`; the seed is shared by all
             designs.
-        progress: Called with the number of designs done.
+        progress: Called with the number of designs done (with ``executor``,
+            ``client`` or ``store``: with ``(designs done, designs)``).
+        executor: A ``concurrent.futures.Executor`` running one design per task (the
+            family is sent along, by cloudpickle where installed).
+        client: A ``distributed.Client`` running one design per task (Dask).
+        store: Directory of a results store: each finished design is kept there and
+            a rerun resumes from it (:class:`~pinclear.execution.ResultStore`).
+        store_spec: Extra entries of the store's spec (the family's description).
+
+    Every design is one chunk computed by the same :func:`workspace_gri` call as
+    in-process, so the results are the same bit for bit wherever they run.
+
+    Raises:
+        StoreMismatchError: ``store`` holds a sweep with another spec.
+        OutputError: ``store`` cannot be written.
     """
     vals = np.asarray(values, dtype=float).ravel()
     if vals.size == 0:
@@ -118,6 +138,19 @@ def sweep(
         raise InvalidParameterError(f"sweep values of {parameter!r} must be finite: {vals.tolist()}")
     start = time.perf_counter()
     built = [family(float(v)) for v in vals]  # validate every design before any work
+    task = _DesignTask(family, method, n_samples, seed, on_unreachable, dict(options))
+    if executor is not None or client is not None or store is not None:
+        results, details = _distributed_results(
+            task, vals, built, executor, client, store, store_spec, progress
+        )
+        return SweepResult(
+            parameter=parameter,
+            values=vals,
+            designs=tuple(dict(lengths) for _, _, lengths in built),
+            results=results,
+            seconds=time.perf_counter() - start,
+            details=details,
+        )
     results, designs = [], []
     for k, (mech, region, lengths) in enumerate(built):
         results.append(
@@ -141,3 +174,118 @@ def sweep(
         results=tuple(results),
         seconds=time.perf_counter() - start,
     )
+
+
+@dataclass(frozen=True)
+class _DesignTask:
+    """What a worker needs to compute one design of a sweep."""
+
+    family: Callable
+    method: str
+    n_samples: int | None
+    seed: int | None
+    on_unreachable: str
+    options: dict
+
+    def spec(self, parameter_values, built, extra: dict | None) -> dict:
+        """The results store's spec: everything that determines the designs' results."""
+        from .. import __version__
+
+        designs = []
+        for (mech, region, lengths), v in zip(built, parameter_values, strict=True):
+            clearance = getattr(mech, "clearance", None)
+            designs.append(
+                {
+                    "value": float(v),
+                    "mechanism": str(getattr(mech, "name", "")),
+                    "lengths": {k: float(x) for k, x in dict(lengths).items()},
+                    "region": str(getattr(region, "label", type(region).__name__)),
+                    "e_max": float(mech.e_max),
+                    "component": str(mech.component),
+                    "clearance": clearance.to_dict() if hasattr(clearance, "to_dict") else repr(clearance),
+                }
+            )
+        return {
+            "kind": "sweep",
+            "pinclear_version": __version__,
+            "method": self.method,
+            "options": {k: repr(v) for k, v in sorted(self.options.items())},
+            "n_samples": self.n_samples,
+            "seed": self.seed,
+            "on_unreachable": self.on_unreachable,
+            "designs": designs,
+            **(extra or {}),
+        }
+
+
+def _design_chunk(payload) -> tuple[dict, dict]:
+    """One design of a sweep (runs on a worker): its GRI result as ``(arrays, record)``."""
+    task, value = payload
+    mech, region, _ = task.family(float(value))
+    result = workspace_gri(
+        mech,
+        region,
+        method=task.method,
+        n_samples=task.n_samples,
+        seed=task.seed,
+        on_unreachable=task.on_unreachable,
+        **task.options,
+    )
+    return gri_result_record(result)
+
+
+#: GriResult fields stored as arrays (when not None).
+_ARRAY_FIELDS = (
+    "p_f",
+    "p_f_std_error",
+    "weights",
+    "dexterity",
+    "points",
+    "configurations",
+    "unreachable_points",
+)
+
+
+def gri_result_record(result: GriResult) -> tuple[dict, dict]:
+    """A :class:`GriResult` as ``(arrays, record)`` for a results store (exact round trip)."""
+    arrays = {k: getattr(result, k) for k in _ARRAY_FIELDS if getattr(result, k) is not None}
+    record = {k: getattr(result, k) for k in GriResult.__dataclass_fields__ if k not in _ARRAY_FIELDS}
+    record["warnings"] = list(result.warnings)
+    return arrays, record
+
+
+def gri_result_from_record(arrays: dict, record: dict) -> GriResult:
+    """Inverse of :func:`gri_result_record`."""
+    fields = dict(record)
+    fields["warnings"] = tuple(fields.get("warnings", ()))
+    fields["details"] = dict(fields.get("details", {}))
+    for k in _ARRAY_FIELDS:
+        fields[k] = np.asarray(arrays[k]) if k in arrays else None
+    return GriResult(**fields)
+
+
+def _distributed_results(task, vals, built, executor, client, store, store_spec, progress):
+    """The designs' results, one chunk per design, through the execution layer."""
+    from ..execution import ChunkPlan, ResultStore, run_plan
+
+    plan = ChunkPlan(len(vals), 1, seed=task.seed)
+    opened = None
+    if store is not None:
+        spec = {**task.spec(vals, built, store_spec), "plan": plan.to_dict()}
+        opened = ResultStore.open(store, spec, plan.n_chunks, bytes_per_chunk=1 << 18)
+    out = run_plan(
+        _design_chunk,
+        lambda c: (task, float(vals[c.index])),
+        plan,
+        store=opened,
+        executor=executor,
+        client=client,
+        progress=progress,
+        name="pinclear-sweep",
+    )
+    results = tuple(gri_result_from_record(arrays, record) for arrays, record in out.outputs)
+    return results, {
+        "n_chunks": plan.n_chunks,
+        "chunks_computed": out.computed,
+        "chunks_resumed": out.resumed,
+    }
