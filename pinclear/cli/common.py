@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -13,6 +14,9 @@ from ..errors import BadConfigurationError, InvalidParameterError
 
 __all__ = [
     "add_clearance_args",
+    "add_execution_args",
+    "execution_from_args",
+    "execution_requested",
     "add_output_args",
     "option",
     "clearance_from_args",
@@ -131,3 +135,69 @@ def print_json(obj) -> None:
         return v
 
     print(json.dumps(clean(obj), indent=2, sort_keys=False, allow_nan=False))
+
+
+def add_execution_args(p: argparse.ArgumentParser, *, chunk_size: bool = False, out: bool = False) -> None:
+    """``--scheduler``, ``--workers`` (and ``--chunk-size``, ``--out`` when asked for).
+
+    See docs/distributed.md; :func:`execution_from_args` reads them.
+    """
+    g = p.add_argument_group("execution (docs/distributed.md)")
+    g.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        default=None,
+        help='run the chunks on this Dask scheduler (needs pip install "pinclear[dask]")',
+    )
+    g.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        default=None,
+        help="start a local Dask cluster of N worker processes for this run",
+    )
+    if chunk_size:
+        g.add_argument(
+            "--chunk-size", type=int, metavar="POSES", default=None, help="poses per chunk (default 64)"
+        )
+    if out:
+        g.add_argument(
+            "--out",
+            type=Path,
+            metavar="DIR",
+            default=None,
+            help="results store: every finished chunk is kept in DIR/store; rerunning resumes",
+        )
+
+
+def execution_requested(args: argparse.Namespace) -> bool:
+    """Whether any execution option (``--scheduler``, ``--workers``, ``--chunk-size``, ``--out``) is set."""
+    return any(getattr(args, k, None) is not None for k in ("scheduler", "workers", "chunk_size", "out"))
+
+
+@contextlib.contextmanager
+def execution_from_args(args: argparse.Namespace, desc: str = "chunks"):
+    """``(client, progress)`` of the execution options; the cluster is closed on exit.
+
+    ``client`` is None in-process; ``progress`` is a
+    :class:`~pinclear.execution.ChunkProgress` (silent with ``--quiet`` or no terminal).
+    The Dask dashboard address is printed on stderr unless ``--quiet``.
+    """
+    from ..execution import ChunkProgress, dashboard_address, dask_client
+
+    for name in ("workers", "chunk_size"):
+        value = getattr(args, name, None)
+        if value is not None and value < 1:
+            flag = "--" + name.replace("_", "-")
+            raise InvalidParameterError(f"{flag} {value} must be a positive integer")
+    with dask_client(getattr(args, "scheduler", None), getattr(args, "workers", None)) as client:
+        quiet = getattr(args, "quiet", False)
+        if client is not None and not quiet:
+            link = dashboard_address(client)
+            where = f"Dask scheduler {client.scheduler.address}"
+            print(f"{where}, dashboard {link}" if link else where, file=sys.stderr)
+        progress = ChunkProgress(progress_enabled(args), desc=desc)
+        try:
+            yield client, progress
+        finally:
+            progress.close()

@@ -32,8 +32,11 @@ from ..errors import BadRegionError, InvalidParameterError
 from ..mechanisms import load_mechanism
 from .common import (
     add_clearance_args,
+    add_execution_args,
     add_output_args,
     clearance_from_study,
+    execution_from_args,
+    execution_requested,
     option,
     parse_floats,
     print_json,
@@ -276,6 +279,7 @@ def add_parser(sub) -> None:
     p.add_argument("--arrays", action="store_true", help="with --json: per-point p_f, weights")
     add_clearance_args(p)
     add_output_args(p)
+    add_execution_args(p, chunk_size=True, out=True)
     p.set_defaults(run=run)
 
 
@@ -362,7 +366,6 @@ def mechanism_from(settings_: dict, args, study: dict | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..workspace.indices import workspace_gri
 
     study = load_study(args.study) if args.study else None
     region = _cli_region(args)
@@ -378,29 +381,10 @@ def run(args: argparse.Namespace) -> int:
         region = region_from_table(table)
     s = settings(args, study)
     mech, spec = mechanism_from(s, args, study)
-    bar = None
-    if progress_enabled(args):
-        from tqdm import tqdm
-
-        bar = tqdm(desc="gri", unit="sample" if s["method"] == "mc" else "pose", file=sys.stderr)
-
-    def progress(k):
-        if bar is not None:
-            bar.n = k
-            bar.refresh()
-
-    result = workspace_gri(
-        mech,
-        region,
-        method=s["method"],
-        n_samples=s["samples"],
-        seed=s["seed"],
-        on_unreachable=s["on_unreachable"],
-        dtype=np.float64 if args.float64 else np.float32,
-        progress=progress,
-    )
-    if bar is not None:
-        bar.close()
+    if execution_requested(args):
+        result = _run_chunked(args, mech, region, s, spec)
+    else:
+        result = _run_in_process(args, mech, region, s)
     if args.json:
         out = {
             "robot": mech.name,
@@ -427,3 +411,106 @@ def run(args: argparse.Namespace) -> int:
     for w in result.warnings:
         print(f"warning: {w}")
     return 0
+
+
+def _run_in_process(args, mech, region, s: dict):
+    from ..workspace.indices import workspace_gri
+
+    bar = None
+    if progress_enabled(args):
+        from tqdm import tqdm
+
+        bar = tqdm(desc="gri", unit="sample" if s["method"] == "mc" else "pose", file=sys.stderr)
+
+    def progress(k):
+        if bar is not None:
+            bar.n = k
+            bar.refresh()
+
+    result = workspace_gri(
+        mech,
+        region,
+        method=s["method"],
+        n_samples=s["samples"],
+        seed=s["seed"],
+        on_unreachable=s["on_unreachable"],
+        dtype=np.float64 if args.float64 else np.float32,
+        progress=progress,
+    )
+    if bar is not None:
+        bar.close()
+    return result
+
+
+def _robot_sha256(robot: str) -> str | None:
+    """SHA-256 of the robot's description: its URDF file (and closed-chain sidecar) or generated XML."""
+    import hashlib
+
+    from ..errors import PinclearError
+    from ..mechanisms.load import SIDECAR_SUFFIX
+    from ..mechanisms.robots import GENERATED_SERIAL, generator, resolve_urdf
+
+    h = hashlib.sha256()
+    try:
+        if robot in GENERATED_SERIAL:
+            h.update(generator(GENERATED_SERIAL[robot])().encode())
+            return h.hexdigest()
+        _, path = resolve_urdf(robot)
+        h.update(path.read_bytes())
+        sidecar = path.with_name(path.stem + SIDECAR_SUFFIX)
+        if sidecar.is_file():
+            h.update(sidecar.read_bytes())
+    except (PinclearError, OSError):
+        return None  # generated closed chains: the poses' fingerprint in the spec still binds them
+    return h.hexdigest()
+
+
+def _run_chunked(args, mech, region, s: dict, spec):
+    """The GRI in chunks (``--scheduler``/``--workers``/``--chunk-size``/``--out``)."""
+    from .._io import write_text_atomic
+    from ..workspace.indices import workspace_gri
+
+    store = None if args.out is None else args.out / "store"
+    store_spec = {
+        "robot": str(s["robot"]),
+        "robot_sha256": _robot_sha256(str(s["robot"])),
+        "frame": str(mech.frame),
+        "clearance": spec.to_dict(),
+    }
+    with execution_from_args(args) as (client, progress):
+        result = workspace_gri(
+            mech,
+            region,
+            method=s["method"],
+            n_samples=s["samples"],
+            seed=s["seed"],
+            on_unreachable=s["on_unreachable"],
+            dtype=np.float64 if args.float64 else np.float32,
+            progress=progress,
+            client=client,
+            chunk_size=args.chunk_size,
+            store=store,
+            store_spec=store_spec,
+        )
+    if args.out is not None:
+        import json
+
+        doc = {
+            "robot": mech.name,
+            "frame": mech.frame,
+            **result.to_dict(arrays=True),
+            "clearance": spec.to_dict(),
+        }
+        write_text_atomic(args.out / "gri.json", json.dumps(_finite(doc), indent=1))
+    return result
+
+
+def _finite(v):
+    """``v`` with NaN/inf floats as None (strict JSON)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in v]
+    return v

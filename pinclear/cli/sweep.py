@@ -28,8 +28,11 @@ import numpy as np
 from ..errors import InvalidParameterError
 from .common import (
     add_clearance_args,
+    add_execution_args,
     add_output_args,
     clearance_from_study,
+    execution_from_args,
+    execution_requested,
     option,
     print_json,
     progress_enabled,
@@ -55,6 +58,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None)
     add_clearance_args(p)
     add_output_args(p)
+    add_execution_args(p)
     p.set_defaults(run=run)
 
 
@@ -126,23 +130,25 @@ def run(args: argparse.Namespace) -> int:
     method = args.method or study.get("method", "mc")
     samples = args.samples if args.samples is not None else study.get("samples")
     seed = args.seed if args.seed is not None else study.get("seed", 0)
-    bar = None
-    if progress_enabled(args):
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(ts), desc="designs", unit="design", file=sys.stderr)
-    result = sweep(
-        "t",
-        ts,
-        family,
-        method=method,
-        n_samples=samples,
-        seed=seed,
-        on_unreachable=study.get("on_unreachable", "error"),
-        progress=(lambda k: bar.update(1)) if bar else None,
-    )
-    if bar:
-        bar.close()
+    on_unreachable = study.get("on_unreachable", "error")
+    if execution_requested(args):  # --out keeps every finished design in OUT/store
+        family_spec = {"family": family_name, "total": float(total), "d3": float(d3), "region_n": region_n}
+        with execution_from_args(args, desc="designs") as (client, progress):
+            result = sweep(
+                "t",
+                ts,
+                family,
+                method=method,
+                n_samples=samples,
+                seed=seed,
+                on_unreachable=on_unreachable,
+                progress=progress,
+                client=client,
+                store=None if args.out is None else args.out / "store",
+                store_spec={"family": family_spec, "clearance": spec.to_dict()},
+            )
+    else:
+        result = _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreachable)
     out_dir = args.out
     written = []
     if out_dir is not None:
@@ -177,3 +183,24 @@ def run(args: argparse.Namespace) -> int:
     for p in written:
         print(f"wrote {p}")
     return 0
+
+
+def _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreachable):
+    bar = None
+    if progress_enabled(args):
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(ts), desc="designs", unit="design", file=sys.stderr)
+    result = sweep(
+        "t",
+        ts,
+        family,
+        method=method,
+        n_samples=samples,
+        seed=seed,
+        on_unreachable=on_unreachable,
+        progress=(lambda k: bar.update(1)) if bar else None,
+    )
+    if bar:
+        bar.close()
+    return result
