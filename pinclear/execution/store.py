@@ -151,6 +151,9 @@ class ResultStore:
                     "or delete it to start over"
                 )
         store = cls(path, full, int(n_chunks))
+        for stale in (path / CHUNK_DIR).glob(".*.tmp"):  # left by a run killed mid-write
+            with contextlib.suppress(OSError):
+                stale.unlink()
         store._check_writable(bytes_per_chunk * max(0, n_chunks - len(store.done())))
         if not spec_file.exists():
             store._write_atomic(spec_file, json.dumps(full, indent=1, sort_keys=True).encode())
