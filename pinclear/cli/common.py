@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import logging
 import math
 import sys
 from pathlib import Path
@@ -190,6 +191,8 @@ def execution_from_args(args: argparse.Namespace, desc: str = "chunks"):
         if value is not None and value < 1:
             flag = "--" + name.replace("_", "-")
             raise InvalidParameterError(f"{flag} {value} must be a positive integer")
+    # distributed logs its own reconnection attempts; our one-line error says what happened
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
     with dask_client(getattr(args, "scheduler", None), getattr(args, "workers", None)) as client:
         quiet = getattr(args, "quiet", False)
         if client is not None and not quiet:
