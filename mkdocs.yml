@@ -96,4 +96,5 @@ nav:
       - pinclear.cli: api/cli.md
       - pinclear.nonlinear_limit_state: api/nonlinear_limit_state.md
       - pinclear.decisions: api/decisions.md
+      - pinclear.execution: api/execution.md
       - pinclear.errors: api/errors.md
