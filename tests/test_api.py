@@ -43,6 +43,7 @@ def test_all_is_sorted_and_complete():
                 "frame_id",
                 "perturbed_placements",
                 "frame_position_jacobian",
+            "exp6_batch",
                 "to_paper_order",
             }
         )

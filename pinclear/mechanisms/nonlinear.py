@@ -33,12 +33,12 @@ import pinocchio as pin
 
 from ..errors import InvalidParameterError, UnsupportedJointError
 from ..nonlinear_limit_state import NonlinearLimitState, check_error_model
-from .closed.assembly import _fk, closure_jacobian, closure_weights, generic_passive_rank
+from .closed.assembly import closed_kinematics, closure_jacobian, closure_weights, generic_passive_rank
 from .closed.chain import ClosedChain
 from .closed.mechanism import ClosedChainMechanism
-from .closed.propagation import _correction, closed_clearance_joints
+from .closed.propagation import closed_clearance_joints, closure_correction
 from .serial.mechanism import SerialMechanism
-from .serial.propagation import exact_errors
+from .serial.propagation import exact_errors, exp6_batch
 
 __all__ = [
     "ClosedLoopErrors",
@@ -67,19 +67,7 @@ def batched_log3(rot: np.ndarray) -> np.ndarray:
 
 def _exp_batch(de: np.ndarray, align: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``align exp([dr; dt]) align^T`` for twists ``(N, 6)`` (paper order): ``(R, t)``."""
-    w, v = de[:, :3], de[:, 3:]
-    th = np.linalg.norm(w, axis=1)
-    small = th < 1e-8
-    ths = np.where(small, 1.0, th)
-    a = np.where(small, 1.0 - th**2 / 6.0, np.sin(ths) / ths)
-    b = np.where(small, 0.5 - th**2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
-    c = np.where(small, 1.0 / 6.0 - th**2 / 120.0, (ths - np.sin(ths)) / ths**3)
-    k = np.zeros((de.shape[0], 3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
-    k2 = k @ k
-    rot = np.eye(3) + a[:, None, None] * k + b[:, None, None] * k2
-    trans = np.einsum("nij,nj->ni", np.eye(3) + b[:, None, None] * k + c[:, None, None] * k2, v)
+    rot, trans = exp6_batch(de)
     return align @ rot @ align.T, trans @ align.T
 
 
@@ -158,7 +146,7 @@ class ClosedLoopErrors:
         mech = self.mechanism
         data = mech.data()
         q0 = np.asarray(self.q, dtype=float)
-        _fk(mech, data, q0, jacobians=False)
+        closed_kinematics(mech, data, q0, jacobians=False)
         joints = closed_clearance_joints(mech, self.clearance)
         ee = data.oMf[mech.ee_id]
         c = self._cache
@@ -166,7 +154,7 @@ class ClosedLoopErrors:
         c["slot"] = {cj.joint_id: k for k, cj in enumerate(joints)}
         c["table"] = _joint_table(model)
         c["nominal"] = (ee.rotation.copy(), ee.translation.copy())
-        c["correction"] = _correction(mech, data)
+        c["correction"] = closure_correction(mech, data)
         c["weights"] = closure_weights(mech)
         # the constraint directions the passive joints generically absorb (the in-plane rows
         # of a planar loop): Gauss-Newton closes these; the rest is the documented compromise

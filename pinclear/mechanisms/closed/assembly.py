@@ -26,6 +26,7 @@ from .linalg import clamped_pinv, numerical_rank
 
 __all__ = [
     "Assembly",
+    "closed_kinematics",
     "assemble",
     "closure_jacobian",
     "closure_residual",
@@ -58,7 +59,7 @@ class Assembly:
     iterations: int
 
 
-def _fk(mech: ClosedChain, data: pin.Data, q: np.ndarray, jacobians: bool = True) -> None:
+def closed_kinematics(mech: ClosedChain, data: pin.Data, q: np.ndarray, jacobians: bool = True) -> None:
     pin.forwardKinematics(mech.model, data, q)
     pin.updateFramePlacements(mech.model, data)
     if jacobians:
@@ -69,7 +70,7 @@ def closure_residual(mech: ClosedChain, data: pin.Data, q: np.ndarray | None = N
     """Stacked closure residuals ``(n_constraints,)``; runs kinematics when ``q`` is given."""
     model = mech.model
     if q is not None:
-        _fk(mech, data, q, jacobians=False)
+        closed_kinematics(mech, data, q, jacobians=False)
     out = []
     for c in mech.closures:
         m1 = data.oMf[model.getFrameId(c.frame1)]
@@ -80,7 +81,7 @@ def closure_residual(mech: ClosedChain, data: pin.Data, q: np.ndarray | None = N
 
 
 def frame_jacobian(mech: ClosedChain, data: pin.Data, frame: str | int) -> np.ndarray:
-    """``(6, nv)`` ``LOCAL_WORLD_ALIGNED`` Jacobian of a frame (after :func:`_fk`)."""
+    """``(6, nv)`` ``LOCAL_WORLD_ALIGNED`` Jacobian of a frame (after :func:`closed_kinematics`)."""
     fid = frame if isinstance(frame, int) else mech.model.getFrameId(frame)
     return pin.getFrameJacobian(mech.model, data, fid, pin.LOCAL_WORLD_ALIGNED)
 
@@ -88,7 +89,7 @@ def frame_jacobian(mech: ClosedChain, data: pin.Data, frame: str | int) -> np.nd
 def closure_jacobian(mech: ClosedChain, data: pin.Data, q: np.ndarray | None = None) -> np.ndarray:
     """Constraint Jacobian ``(n_constraints, nv)`` of :func:`closure_residual`."""
     if q is not None:
-        _fk(mech, data, q)
+        closed_kinematics(mech, data, q)
     rows = []
     for c in mech.closures:
         rows.append((frame_jacobian(mech, data, c.frame1) - frame_jacobian(mech, data, c.frame2))[c.rows])
@@ -101,7 +102,7 @@ def pinocchio_residuals(mech: ClosedChain, data: pin.Data, q: np.ndarray) -> lis
     Computed with ``RigidConstraintModel.calc``, independently of
     :func:`closure_residual` (used to report and to cross-check).
     """
-    _fk(mech, data, q)
+    closed_kinematics(mech, data, q)
     out = []
     for cm in mech.constraint_models():
         cd = cm.createData()
@@ -116,7 +117,7 @@ def pinocchio_residuals(mech: ClosedChain, data: pin.Data, q: np.ndarray) -> lis
 def ee_position(mech: ClosedChain, data: pin.Data, q: np.ndarray | None = None) -> np.ndarray:
     """End-effector origin ``(3,)`` in the base frame [m]."""
     if q is not None:
-        _fk(mech, data, q, jacobians=False)
+        closed_kinematics(mech, data, q, jacobians=False)
     return np.array(data.oMf[mech.ee_id].translation)
 
 
@@ -136,7 +137,7 @@ def _newton(mech, data, q, free_v, extra=None, tol=CLOSE_TOL, max_iter=60, max_s
     best = (np.inf, q.copy())
     it = 0
     for it in range(1, max_iter + 1):
-        _fk(mech, data, q)
+        closed_kinematics(mech, data, q)
         r = closure_residual(mech, data)
         jac = closure_jacobian(mech, data)
         if extra is not None:
@@ -298,7 +299,7 @@ def closed_positioning_jacobian(
         ``(J (n_task, n_a), ratio)``, ``ratio = sigma_min / sigma_max`` of ``C_p``
         (small near a type II singularity).
     """
-    _fk(mech, data, q)
+    closed_kinematics(mech, data, q)
     c = closure_jacobian(mech, data) * closure_weights(mech)[:, None]
     j = frame_jacobian(mech, data, mech.ee_id)[list(mech.task)]
     pa, pp = mech.active_v, mech.passive_v

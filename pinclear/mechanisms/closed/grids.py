@@ -17,7 +17,7 @@ import numpy as np
 
 from ...errors import BadRegionError, ClosedChainError
 from .assembly import (
-    _fk,
+    closed_kinematics,
     closed_positioning_jacobian,
     closure_jacobian,
     closure_weights,
@@ -44,7 +44,7 @@ def _bases(mech: ClosedChain):
 def mode_signature(mech: ClosedChain, data, q: np.ndarray, bases=None) -> tuple[int, int]:
     """Signs of the type I and type II determinants (in the reference row bases)."""
     u1, u2 = bases or _bases(mech)
-    _fk(mech, data, q)
+    closed_kinematics(mech, data, q)
     c = closure_jacobian(mech, data) * closure_weights(mech)[:, None]
     full = np.vstack([c, frame_jacobian(mech, data, mech.ee_id)[list(mech.task)]])
     a2 = u2.T @ c[:, mech.passive_v]

@@ -52,7 +52,7 @@ from ..serial.propagation import (
     to_paper_order,
 )
 from .assembly import (
-    _fk,
+    closed_kinematics,
     closed_positioning_jacobian,
     closure_jacobian,
     closure_residual,
@@ -70,6 +70,7 @@ __all__ = [
     "PaperRuleLimitState",
     "closed_clearance_joints",
     "closed_limit_state",
+    "closure_correction",
     "closure_error_model",
     "exact_closed_error",
     "paper_rule_limit_state",
@@ -129,7 +130,7 @@ def _shift(p_from: np.ndarray, p_to: np.ndarray) -> np.ndarray:
     return t
 
 
-def _correction(mech: ClosedChain, data: pin.Data) -> np.ndarray:
+def closure_correction(mech: ClosedChain, data: pin.Data) -> np.ndarray:
     """``(6, n_constraints)`` map from closure residuals to the platform compromise."""
     model = mech.model
     ee_joint = model.frames[mech.ee_id].parentJoint
@@ -195,7 +196,7 @@ def closure_error_model(
     q = np.asarray(q, dtype=float)
     joints = closed_clearance_joints(mech, clearance)
     res = _resolved(mech, joints, clearance)
-    _fk(mech, data, q)
+    closed_kinematics(mech, data, q)
     if check_closed:
         gap = float(np.linalg.norm(closure_residual(mech, data)))
         if gap > 1e-7:
@@ -234,7 +235,7 @@ def closure_error_model(
     g = -g
     j_ee = frame_jacobian(mech, data, mech.ee_id)
     d_ee = _screw_map(mech, data, mech.ee_id, joints)
-    corr = _correction(mech, data) / wts.T  # residuals back to metres/radians
+    corr = closure_correction(mech, data) / wts.T  # residuals back to metres/radians
     through = j_ee[:, pp] @ g + corr @ (np.eye(c.shape[0]) + c[:, pp] @ g)
     m_pin = through @ k + d_ee
     a_pin = through @ c[:, pa] + j_ee[:, pa]
@@ -334,7 +335,7 @@ def paper_rule_limit_state(
     q = np.asarray(q, dtype=float)
     joints = closed_clearance_joints(mech, clearance)
     res = _resolved(mech, joints, clearance)
-    _fk(mech, data, q)
+    closed_kinematics(mech, data, q)
     p_ee = data.oMf[mech.ee_id].translation.copy()
     maps = []
     for fr in mech.chain_ends:
@@ -442,7 +443,7 @@ def exact_closed_error(
     for cj, de in zip(joints, screws, strict=True):
         inserts[cj.joint_id] = cj.align * pin.exp6(pin.Motion(de[3:], de[:3])) * cj.align.inverse()
     q0 = np.asarray(q, dtype=float)
-    _fk(mech, data, q0, jacobians=False)
+    closed_kinematics(mech, data, q0, jacobians=False)
     nominal = data.oMf[mech.ee_id].copy()
     qq = q0.copy()
     if dq_active is not None:
@@ -464,8 +465,8 @@ def exact_closed_error(
     frames = _perturbed_frames(mech, data, qq, inserts)
     r = _residual_from(mech, frames)
     ee = frames[mech.ee_id]
-    _fk(mech, data, q0, jacobians=False)
-    corr = _correction(mech, data) @ r
+    closed_kinematics(mech, data, q0, jacobians=False)
+    corr = closure_correction(mech, data) @ r
     dp = (
         np.concatenate([ee.translation - nominal.translation, pin.log3(ee.rotation @ nominal.rotation.T)])
         + corr

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from .assembly import (
-    _fk,
+    closed_kinematics,
     closure_jacobian,
     closure_weights,
     frame_jacobian,
@@ -107,7 +107,7 @@ def singularity_info(
 ) -> SingularityInfo:
     """Type I / II measures at an assembled configuration ``q``."""
     r2, r1 = _ranks(mech)
-    _fk(mech, data, q)
+    closed_kinematics(mech, data, q)
     c = closure_jacobian(mech, data) * closure_weights(mech)[:, None]
     full = np.vstack([c, frame_jacobian(mech, data, mech.ee_id)[list(mech.task)]])
     return SingularityInfo(type1=_ratio(full, r1), type2=_ratio(c[:, mech.passive_v], r2), tol=tol)

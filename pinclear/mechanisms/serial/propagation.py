@@ -39,6 +39,7 @@ __all__ = [
     "error_map",
     "exact_error",
     "exact_errors",
+    "exp6_batch",
     "frame_id",
     "frame_position_jacobian",
     "perturbed_placements",
@@ -353,7 +354,7 @@ def exact_error(
     return np.concatenate([dr, new.translation - old.translation])
 
 
-def _exp6_batch(de: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def exp6_batch(de: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotation ``(N,3,3)`` and translation ``(N,3)`` of ``exp`` of ``[dr; dt]`` twists."""
     w, v = de[:, :3], de[:, 3:]
     th = np.linalg.norm(w, axis=1)
@@ -402,7 +403,7 @@ def exact_errors(
         if jid in slot:
             cj = joints[slot[jid]]
             ra = cj.align.rotation
-            dr, dt = _exp6_batch(screws[:, slot[jid], :])
+            dr, dt = exp6_batch(screws[:, slot[jid], :])
             # align * exp * align^-1 (align is a pure rotation)
             dr = ra @ dr @ ra.T
             dt = dt @ ra.T
