@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, str] = {
     "sweep": "sweep",
     "view": "view",
     "paper": "paper",
+    "robots": "robots",
 }
 
 

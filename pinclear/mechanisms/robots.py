@@ -21,8 +21,10 @@ from ..errors import NotSerialError, UnknownJointError, UnknownRobotError, UrdfE
 __all__ = [
     "Robot",
     "example_robot_data_share",
+    "deepest_frame",
     "known_robot_names",
     "load_robot",
+    "packaged_urdfs",
     "resolve_urdf",
 ]
 
@@ -132,11 +134,30 @@ def example_robot_data_share() -> Path | None:
 
 @lru_cache(maxsize=1)
 def _erd_urdfs() -> dict[str, Path]:
+    """Every URDF shipped by example-robot-data, by name, wherever it sits under ``robots/``.
+
+    The name is the file stem (``kinova``, ``talos_reduced``); a stem shipped twice
+    (``anymal``) is also reachable as ``<package>/<stem>`` (``anymal_c_simple/anymal``),
+    the bare stem naming the first in sorted order.
+    """
     share = example_robot_data_share()
     if share is None:
         return {}
     robots = share / "example-robot-data" / "robots"
-    return {p.stem: p for p in sorted(robots.glob("*/urdf/*.urdf"))}
+    out: dict[str, Path] = {}
+    paths = sorted(robots.rglob("*.urdf"))
+    stems = [p.stem for p in paths]
+    for p in paths:
+        package = p.relative_to(robots).parts[0].removesuffix("_description").removesuffix("_data")
+        if stems.count(p.stem) > 1:
+            out[f"{package}/{p.stem}"] = p
+        out.setdefault(p.stem, p)
+    return out
+
+
+def packaged_urdfs() -> dict[str, Path]:
+    """Name -> path of every URDF example-robot-data ships (see :func:`load_robot`)."""
+    return dict(_erd_urdfs())
 
 
 def _check_xml(path: Path) -> None:
@@ -152,6 +173,13 @@ def _check_xml(path: Path) -> None:
         raise UrdfError(f'URDF file "{path}" cannot be read: {exc.strerror}') from None
     if root.tag != "robot":
         raise UrdfError(f'URDF file "{path}" has root element <{root.tag}>; a URDF needs <robot>')
+    for joint in root.iter("joint"):
+        if joint.get("type") in ("revolute", "prismatic") and joint.find("limit") is None:
+            raise UrdfError(
+                f'URDF file "{path}": {joint.get("type")} joint "{joint.get("name")}" has no <limit>; '
+                'URDF requires <limit lower=".." upper=".." effort=".." velocity=".."/> for it '
+                '(or make it type="continuous")'
+            )
 
 
 def known_robot_names() -> list[str]:
@@ -161,6 +189,10 @@ def known_robot_names() -> list[str]:
 
 def resolve_urdf(name_or_path: str | Path) -> tuple[str, Path]:
     """Map a URDF path or a short robot name to ``(short_name, urdf_path)``.
+
+    A path keeps its stem as name; :func:`load_robot` applies the per-robot fix-ups
+    (:data:`LOCKED_BY_DEFAULT`, :data:`DEFAULT_FRAMES`) only when the path is the packaged
+    file of that name, never to a user's file that happens to share it.
 
     Raises:
         UnknownRobotError: neither an existing file nor a known name.
@@ -180,6 +212,31 @@ def resolve_urdf(name_or_path: str | Path) -> tuple[str, Path]:
     if stem in erd:
         return name, erd[stem]
     raise UnknownRobotError(name, known_robot_names())
+
+
+def deepest_frame(model: pin.Model) -> str | None:
+    """The frame with the most revolute joints between it and the base (the last such
+    frame on a tie): the end of the longest arm, the default frame of a packaged robot
+    without a usual one. None when no frame moves."""
+    revolute = {
+        j for j in range(1, model.njoints) if model.joints[j].nv == 1
+        and model.joints[j].shortname().removeprefix("JointModel").startswith("R")
+    }
+    best, depth = None, 0
+    for f in model.frames:
+        d = sum(1 for j in model.supports[f.parentJoint] if j in revolute)
+        if d >= depth and d > 0:
+            best, depth = f.name, d
+    return best
+
+
+def _is_packaged(name: str, path: Path) -> bool:
+    """Whether ``path`` is example-robot-data's own file for robot ``name``."""
+    packaged = _erd_urdfs().get(ALIASES.get(name, name))
+    try:
+        return packaged is not None and packaged.resolve() == path.resolve()
+    except OSError:
+        return False
 
 
 def load_robot(
@@ -227,8 +284,9 @@ def load_robot(
     except (RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise UrdfError(f'URDF file "{path}" does not parse into a Pinocchio model: {first}') from exc
+    packaged = _is_packaged(name, path)
     if lock_joints is None:
-        lock_joints = LOCKED_BY_DEFAULT.get(name, ())
+        lock_joints = LOCKED_BY_DEFAULT.get(name, ()) if packaged else ()
     lock_joints = tuple(lock_joints)
     if lock_joints:
         names = list(model.names)[1:]
@@ -243,9 +301,13 @@ def load_robot(
     if share is not None:
         dirs.append(str(share))
     dirs.append(str(path.parent))
-    frame = DEFAULT_FRAMES.get(name)
+    frame = DEFAULT_FRAMES.get(name) if packaged else None
+    if frame is not None and not model.existFrame(frame):
+        frame = None
     if frame is None and model.existFrame("ee"):
         frame = "ee"
+    if frame is None and packaged:
+        frame = deepest_frame(model)
     return Robot(
         name=name,
         model=model,

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._budget import check_budget
 from ..errors import BadRegionError
 from .quadrature import rule_1d
 
@@ -148,6 +149,26 @@ def _check_rule(rule: str) -> str:
     return rule
 
 
+#: Bytes one region point costs downstream (grid, weights, configuration, limit state,
+#: dexterity, per-pose results): a deliberate over-estimate used to size requests.
+POSE_BYTES = 16 * 1024
+
+
+def check_points(counts: Sequence[int], what: str, hint: str, *, gauss: Sequence[bool] = ()) -> int:
+    """The number of tensor-grid points ``prod(counts)``, refused above the memory budget
+    before anything is allocated (a Gauss-Legendre axis of ``n`` nodes also costs an
+    ``n x n`` eigenproblem).
+
+    Raises:
+        MemoryBudgetError: the grid's poses would not fit the budget.
+    """
+    total = math.prod(int(c) for c in counts)
+    nbytes = total * POSE_BYTES + sum(24 * int(c) ** 2 for c, g in zip(counts, gauss, strict=False) if g)
+    shape = "x".join(str(int(c)) for c in counts)
+    check_budget(nbytes, f"{what} of {shape} = {total} points", hint)
+    return total
+
+
 def _tensor(rules) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     grids = np.meshgrid(*[r.nodes for r in rules], indexing="ij")
     w = np.ones(grids[0].shape)
@@ -188,6 +209,7 @@ class Box(Region):
         object.__setattr__(self, "upper", tuple(float(v) for v in hi))
         object.__setattr__(self, "n", _counts(self.n, 3, "Box"))
         _check_rule(self.rule)
+        check_points(self.n, "the Box", "use fewer points per axis (n)", gauss=[self.rule == "gauss"] * 3)
 
     @property
     def volume(self) -> float:
@@ -226,6 +248,7 @@ class Sphere(Region):
         if not (math.isfinite(self.radius) and self.radius > 0.0):
             raise BadRegionError(f"Sphere radius={self.radius!r} must be a positive number [m]")
         object.__setattr__(self, "n", _counts(self.n, 3, "Sphere"))
+        check_points(self.n, "the Sphere", "use fewer points per axis (n)", gauss=(True, True, False))
 
     @property
     def volume(self) -> float:
@@ -295,6 +318,7 @@ class TorusPart(Region):
             raise BadRegionError(f"TorusPart phi_start={self.phi_start!r} must be finite [rad]")
         object.__setattr__(self, "center", tuple(float(v) for v in _vec3(self.center, "TorusPart center")))
         object.__setattr__(self, "n", _counts(self.n, 3, "TorusPart"))
+        check_points(self.n, "the TorusPart", "use fewer points per axis (n)", gauss=(True, False, True))
 
     @property
     def volume(self) -> float:
@@ -411,16 +435,23 @@ class Trajectory(Region):
 
 @dataclass(frozen=True)
 class JointBox(Region):
-    """A box in joint space (default: the model's joint limits).
+    """A box in the joint space of the chain supporting the end-effector frame (default:
+    the URDF limits of those joints).
+
+    Only the 1-DoF joints between the base and the frame are gridded; every other joint
+    of the model stays at its neutral value, so a humanoid's wrist frame grids its arm,
+    not its legs. The grid's size is checked against the memory budget
+    (:mod:`pinclear._budget`) before it is allocated.
 
     The weights are the joint-space cell weights times ``|det J_t(q)|`` (or
     ``sqrt(det(J_t J_t^T))`` for redundant arms), so averages are over task-space
     volume (CONVENTIONS section 7).
 
     Attributes:
-        n: Points per joint (one int for all joints, or one per degree of freedom).
-        lower: Lower bounds per degree of freedom [rad or m]; None: the model limits.
-        upper: Upper bounds; None: the model limits.
+        n: Points per joint (one int for all chain joints, or one per chain joint).
+        lower: Lower bounds per chain joint [rad or m] (or per model DoF when the
+            chain is the whole model); None: the URDF limits.
+        upper: Upper bounds, likewise.
         rule: ``"midpoint"`` (default) or ``"gauss"``.
     """
 
@@ -434,59 +465,114 @@ class JointBox(Region):
     def __post_init__(self) -> None:
         _check_rule(self.rule)
 
-    def bounds(self, model) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper bounds per degree of freedom, checked against the model."""
-        if model.nq != model.nv:
+    @staticmethod
+    def chain(model, frame) -> list[int]:
+        """Joint ids supporting ``frame`` (base to frame), every one a 1-DoF joint.
+
+        Raises:
+            BadRegionError: no joint moves the frame, or one of them is not 1-DoF.
+        """
+        from ..mechanisms.serial.propagation import frame_id
+
+        fid = frame_id(model, frame)
+        joints = [j for j in model.supports[model.frames[fid].parentJoint] if j != 0]
+        if not joints:
             raise BadRegionError(
-                "JointBox needs a model with one configuration entry per degree of freedom "
-                f"(nq={model.nq}, nv={model.nv}); sample continuous joints with explicit points"
+                f"no joint moves frame {model.frames[fid].name!r}: a joint grid needs a frame "
+                "with at least one joint between it and the base; pick a frame further out"
             )
-        lo = np.array(model.lowerPositionLimit if self.lower is None else self.lower, float)
-        hi = np.array(model.upperPositionLimit if self.upper is None else self.upper, float)
-        if lo.shape != (model.nq,) or hi.shape != (model.nq,):
-            raise BadRegionError(
-                f"JointBox bounds need {model.nq} entries (one per joint); got {lo.size} and {hi.size}"
-            )
-        names = list(model.names)[1:]
-        for k in range(model.nq):
+        for j in joints:
+            if model.joints[j].nq != 1 or model.joints[j].nv != 1:
+                raise BadRegionError(
+                    f"joint {model.names[j]!r} ({model.joints[j].shortname()}) of the chain has "
+                    f"nq={model.joints[j].nq}, nv={model.joints[j].nv}; a JointBox grids 1-DoF "
+                    "joints only (lock it with pin.buildReducedModel, or give explicit points)"
+                )
+        return joints
+
+    def bounds(self, model, frame=None) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds per chain joint (every joint when ``frame`` is None and
+        the model has one configuration entry per DoF), checked against the model."""
+        if frame is None:
+            if model.nq != model.nv:
+                raise BadRegionError(
+                    "JointBox needs a model with one configuration entry per degree of freedom "
+                    f"(nq={model.nq}, nv={model.nv}); sample continuous joints with explicit points"
+                )
+            joints = list(range(1, model.njoints))
+        else:
+            joints = self.chain(model, frame)
+        idx = np.array([model.joints[j].idx_q for j in joints], dtype=int)
+        names = [model.names[j] for j in joints]
+        mlo = np.asarray(model.lowerPositionLimit, float)[idx]
+        mhi = np.asarray(model.upperPositionLimit, float)[idx]
+        lo = mlo.copy() if self.lower is None else self._given(self.lower, model, idx, "lower")
+        hi = mhi.copy() if self.upper is None else self._given(self.upper, model, idx, "upper")
+        for k in range(idx.size):
             if not (np.isfinite(lo[k]) and np.isfinite(hi[k]) and abs(lo[k]) < 1e6 and abs(hi[k]) < 1e6):
                 raise BadRegionError(
-                    f"joint {names[k] if k < len(names) else k!r} has no finite limits "
-                    f"({lo[k]!r}, {hi[k]!r}); give JointBox lower/upper explicitly"
+                    f"joint {names[k]!r} has no finite limits ({lo[k]!r}, {hi[k]!r}); give "
+                    "JointBox lower/upper explicitly"
                 )
             if not hi[k] > lo[k]:
                 raise BadRegionError(
-                    f"JointBox is empty along joint {names[k] if k < len(names) else k!r}: lower "
-                    f"{lo[k]!r} must be below upper {hi[k]!r}"
+                    f"JointBox is empty along joint {names[k]!r}: lower {lo[k]!r} must be below "
+                    f"upper {hi[k]!r}"
                 )
-        if self.lower is not None or self.upper is not None:
-            mlo, mhi = model.lowerPositionLimit, model.upperPositionLimit
-            out = np.flatnonzero((lo < mlo - 1e-12) | (hi > mhi + 1e-12))
-            if out.size:
-                k = int(out[0])
-                raise BadRegionError(
-                    f"JointBox bounds ({lo[k]!r}, {hi[k]!r}) of joint {names[k]!r} leave the "
-                    f"URDF limits ({mlo[k]!r}, {mhi[k]!r})"
-                )
+        out = np.flatnonzero((lo < mlo - 1e-12) | (hi > mhi + 1e-12))
+        if out.size:
+            k = int(out[0])
+            raise BadRegionError(
+                f"JointBox bounds ({lo[k]!r}, {hi[k]!r}) of joint {names[k]!r} leave the URDF "
+                f"limits ({mlo[k]!r}, {mhi[k]!r})"
+            )
         return lo, hi
 
-    def quadrature(self, *, model=None, data=None, frame=None, **kwargs) -> Quadrature:
+    @staticmethod
+    def _given(values, model, idx: np.ndarray, what: str) -> np.ndarray:
+        arr = np.asarray(values, dtype=float).ravel()
+        if arr.size == idx.size:
+            return arr
+        if arr.size == model.nq:
+            return arr[idx]
+        raise BadRegionError(
+            f"JointBox {what} has {arr.size} entries; give one per chain joint ({idx.size}) or "
+            f"per model configuration entry ({model.nq})"
+        )
+
+    def quadrature(self, *, model=None, data=None, frame=None, q0=None, **kwargs) -> Quadrature:
         """Grid configurations, their end-effector points and task-volume weights.
 
         Args:
             model: Pinocchio model (required).
             data: Its data (created when None).
             frame: End-effector frame name or index (required).
+            q0: Values of the joints off the chain (default: ``pin.neutral``).
+
+        Raises:
+            BadRegionError: no joint moves the frame, bad bounds.
+            MemoryBudgetError: the grid would not fit the memory budget.
         """
         if model is None or frame is None:
             raise BadRegionError("a JointBox quadrature needs the model and the end-effector frame")
+        import pinocchio as pin
+
         from .weights import joint_space_weights
 
-        lo, hi = self.bounds(model)
-        counts = _counts(self.n, model.nq, "JointBox")
+        joints = self.chain(model, frame)
+        lo, hi = self.bounds(model, frame)
+        counts = _counts(self.n, len(joints), "JointBox")
+        check_points(
+            counts,
+            f"a joint grid over the {len(joints)} joints supporting the frame",
+            "use fewer points per joint (--joint-grid N)",
+            gauss=[self.rule == "gauss"] * len(counts),
+        )
         rules = [rule_1d(self.rule, k, a, b) for k, a, b in zip(counts, lo, hi, strict=True)]
         grids, w, wl = _tensor(rules)
-        qs = np.column_stack(grids)
+        base = np.asarray(pin.neutral(model) if q0 is None else q0, dtype=float)
+        qs = np.tile(base, (w.size, 1))
+        qs[:, [model.joints[j].idx_q for j in joints]] = np.column_stack(grids)
         factor, points = joint_space_weights(model, data, frame, qs)
         return Quadrature(
             weights=w * factor,
@@ -494,5 +580,5 @@ class JointBox(Region):
             configurations=qs,
             weights_low=wl * factor,
             volume=None,
-            label=f"joint box {counts} ({self.rule})",
+            label=f"joint box {counts} over {[model.names[j] for j in joints]} ({self.rule})",
         )

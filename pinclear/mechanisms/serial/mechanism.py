@@ -28,6 +28,7 @@ from .propagation import (
     error_map,
     frame_id,
     frame_position_jacobian,
+    no_clearance_message,
 )
 
 __all__ = ["SerialChain", "SerialMechanism", "clearance_limit_state", "serial_error_model"]
@@ -69,12 +70,7 @@ class SerialChain:
         fid = frame_id(model, frame)
         joints = clearance_joints(model, fid, include=[n for n in include if model.existJointName(n)])
         if not joints:
-            movable = [f.name for f in model.frames if f.parentJoint > 0][:8]
-            raise InvalidParameterError(
-                f'frame "{model.frames[fid].name}" has no joint with clearance between the base and '
-                f"it, so its error is zero; pick a frame after at least one revolute joint, e.g. "
-                f"{movable}"
-            )
+            raise InvalidParameterError(no_clearance_message(model, fid, include))
         return cls(frame_id=fid, joints=joints, clearances=spec.resolve([j.name for j in joints]))
 
     def error_model(self, model: pin.Model, data: pin.Data, q) -> LinearErrorModel:

@@ -202,6 +202,31 @@ def clearance_joints(
     return tuple(out)
 
 
+def no_clearance_message(model: pin.Model, fid: int, include: Sequence[str] = ()) -> str:
+    """Why frame ``fid`` has no clearance joint, and which frames do (only frames that
+    would work are suggested; an arm with none says how to give prismatic joints one)."""
+    cache: dict = {}
+    kinds = {}
+    for jid in range(1, model.njoints):
+        try:
+            kinds[jid] = _joint_axis(model, jid, cache)[0]
+        except UnsupportedJointError:
+            kinds[jid] = "other"
+    ok = {j for j, k in kinds.items() if k == "revolute" or model.names[j] in include}
+    frames = [f.name for f in model.frames if any(j in ok for j in model.supports[f.parentJoint])]
+    head = f'frame "{model.frames[fid].name}" has no joint with clearance between the base and it'
+    if frames:
+        return f"{head}, so its error is zero; pick a frame after a revolute joint, e.g. {frames[-8:]}"
+    prismatic = [model.names[j] for j, k in kinds.items() if k == "prismatic"]
+    if prismatic:
+        return (
+            f"{head}: the model has no revolute joint and prismatic joints carry no clearance unless "
+            f"the spec names them; give them one (a [joints.{prismatic[0]}] table in the clearance "
+            f"TOML, or JointClearance entries) - prismatic joints: {prismatic}"
+        )
+    return f"{head}: the model has no revolute or prismatic joint, so there is no clearance to analyse"
+
+
 def configuration(model: pin.Model, q: Sequence[float] | np.ndarray) -> np.ndarray:
     """Validate ``q`` and return it in Pinocchio's ``nq`` layout.
 
