@@ -15,7 +15,16 @@ from pathlib import Path
 
 from .errors import OutputError
 
-__all__ = ["atomic_path", "save_figure", "write_text_atomic"]
+__all__ = [
+    "MANIFEST",
+    "atomic_path",
+    "check_output_dir",
+    "check_output_file",
+    "inside",
+    "save_figure",
+    "staged_directory",
+    "write_text_atomic",
+]
 
 
 @contextlib.contextmanager
@@ -75,3 +84,136 @@ def save_figure(fig, path: str | os.PathLike, **savefig_kwargs) -> Path:
     finally:
         plt.close(fig)
     return Path(path)
+
+
+# --- study outputs: checked before work, whole after it ---------------------------------
+
+#: File a finished study leaves in its output directory: the command and spec it ran.
+MANIFEST = "pinclear-run.json"
+
+
+def check_output_file(path: str | os.PathLike | None, what: str, *, force: bool = False) -> Path | None:
+    """Check that ``path`` can be written, before any computation.
+
+    Raises:
+        OutputError: empty path, a directory, a missing parent directory, or an existing
+            file without ``force``.
+    """
+    if path is None:
+        return None
+    if not str(path).strip():
+        raise OutputError(f'{what} "" is empty; give a file name')
+    path = Path(path).expanduser()
+    if path.is_dir():
+        raise OutputError(f'{what} "{path}" is a directory; give a file name')
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f'{what} "{path}": directory "{parent}" does not exist')
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f'{what} "{path}": directory "{parent}" is not writable')
+    if path.exists() and not force:
+        raise OutputError(f'{what} "{path}" exists; pass --force to overwrite it, or give another name')
+    return path
+
+
+def inside(out: Path, name: str, what: str) -> Path:
+    """``out / name``, refused when ``name`` is absolute or leaves ``out`` (``../x``).
+
+    Raises:
+        OutputError: the path would be outside ``out``.
+    """
+    if not isinstance(name, str) or not name.strip():
+        raise OutputError(f"{what}={name!r} must be a file name inside --out")
+    rel = Path(name)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise OutputError(
+            f'{what}="{name}" would be written outside --out "{out}"; give a file name inside it '
+            "(no absolute path, no '..')"
+        )
+    return out / rel
+
+
+def _manifest(out: Path) -> dict | None:
+    import json
+
+    try:
+        return json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def check_output_dir(out: str | os.PathLike | None, spec: dict, *, force: bool = False) -> Path:
+    """Check a study's ``--out`` directory before any computation.
+
+    An empty or missing directory is fine; an existing result is refused unless
+    ``force`` (one line saying whether it was made with the same spec).
+
+    Raises:
+        OutputError: empty path, a file, an unwritable parent, or an existing result.
+    """
+    if out is None or not str(out).strip():
+        raise OutputError('--out "" is empty; give a directory name')
+    out = Path(out).expanduser()
+    if out.exists() and not out.is_dir():
+        raise OutputError(f'--out "{out}" is a file; give a directory (it is created)')
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f'--out "{out}": directory "{parent}" does not exist')
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f'--out "{out}": directory "{parent}" is not writable')
+    if out.is_dir() and any(out.iterdir()) and not force:
+        old = _manifest(out)
+        if old is not None and old.get("spec") == _jsonable(spec):
+            raise OutputError(
+                f'--out "{out}" already holds the complete result of this same run; pass --force '
+                "to recompute it, or give another directory"
+            )
+        kind = "a result made with a different spec" if old is not None else "files not made by this run"
+        raise OutputError(f'--out "{out}" already holds {kind}; pass --force to replace it, or give another directory')
+    return out
+
+
+def _jsonable(obj):
+    import json
+
+    return json.loads(json.dumps(obj, default=str, sort_keys=True))
+
+
+@contextlib.contextmanager
+def staged_directory(out: str | os.PathLike, spec: dict) -> Iterator[Path]:
+    """Yield a temporary sibling of ``out`` to write a study into; on success write the
+    manifest and rename it onto ``out`` (replacing what was there), on any error or
+    Ctrl-C remove it, so ``out`` holds the previous complete result or nothing.
+    """
+    import json
+    import shutil
+
+    out = Path(out).expanduser()
+    parent = out.parent if str(out.parent) else Path(".")
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=parent))
+    except OSError as exc:
+        raise OutputError(f'cannot create a directory next to "{out}": {exc.strerror or exc}') from None
+    try:
+        yield tmp
+        (tmp / MANIFEST).write_text(
+            json.dumps({"spec": _jsonable(spec)}, indent=2, sort_keys=True) + "\n", encoding="utf-8"
+        )
+        os.chmod(tmp, 0o755)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
+            os.replace(out, old / "previous")
+            try:
+                os.replace(tmp, out)
+            except BaseException:
+                os.replace(old / "previous", out)  # put the previous result back
+                raise
+            finally:
+                shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(f'cannot write "{out}": {exc.strerror or exc}') from None
+        raise

@@ -98,8 +98,8 @@ def test_sweep_cli(tmp_path, capsys):
         'samples = 2000\n[sweep]\nfamily = "paper_3r"\nvalues = [0.1, 0.3]\n'
         'region_n = [1, 4, 4]\ncsv = "out.csv"\n'
     )
-    assert main(["sweep", str(study), "--out", str(tmp_path), "--json"]) == 0
-    rows = list(csv.DictReader((tmp_path / "out.csv").open()))
+    assert main(["sweep", str(study), "--out", str(tmp_path / "out"), "--json"]) == 0
+    rows = list(csv.DictReader((tmp_path / "out" / "out.csv").open()))
     assert [float(r["t"]) for r in rows] == [0.1, 0.3]
     bad = tmp_path / "b.toml"
     bad.write_text("[sweep]\nvalues = [0.1, 0.4]\n")

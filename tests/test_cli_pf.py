@@ -136,13 +136,16 @@ def test_console_script_runs_and_fails_cleanly():
     "argv, message",
     [
         (["pf", "paper_3r", "--q", "0,0,0", "--frame", "base"], "no joint with clearance"),
-        (["pf", "paper_3r", "--q", "0,0,0", "--samples", "0"], "--samples 0"),
+        (["pf", "paper_3r", "--q", "0,0,0", "--samples", "0"], "--samples: '0' is not an integer >= 1"),
         (["pf", "paper_3r", "--q", "0,0,0", "--max-samples", "10"], "give --target-cov"),
         (
             ["pf", "paper_3r", "--q", "0,0,0", "--method", "form", "--samples", "10"],
             "does not apply to method 'form'",
         ),
-        (["paper", "3r", "--out", "/tmp/pinclear-test-never", "--samples", "0"], "--samples 0"),
+        (
+            ["paper", "3r", "--out", "/tmp/pinclear-test-never", "--samples", "0"],
+            "--samples: '0' is not an integer >= 1",
+        ),
     ],
 )
 def test_more_bad_input(argv, message, capsys):

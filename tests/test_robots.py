@@ -32,7 +32,7 @@ def test_missing_and_malformed_urdf(tmp_path):
     # well-formed XML that is not a valid URDF (a joint without its links)
     invalid = tmp_path / "invalid.urdf"
     invalid.write_text(
-        "<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
+        "<robot name='x'><link name='a'/><joint name='j' type='continuous'>"
         "<parent link='a'/><child link='b'/></joint></robot>"
     )
     with pytest.raises(UrdfError, match="does not parse"):

@@ -32,7 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
     from .. import __version__
 
-    parser = argparse.ArgumentParser(
+    from .common import OneLineParser
+
+    parser = OneLineParser(
         prog="pinclear",
         description="Kinematic reliability of manipulators with joint clearances (Pinocchio).",
     )
@@ -52,10 +54,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 failure found by a check, 2 error)."""
+    from .._budget import use_budget
+    from .common import attach_negative_values
+
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        return int(args.run(args) or 0)
+        args = parser.parse_args(attach_negative_values(parser, sys.argv[1:] if argv is None else argv))
+    except SystemExit as exc:  # --help, --version, or a one-line usage error (exit 2)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    try:
+        with use_budget(getattr(args, "memory_budget", None)):
+            return int(args.run(args) or 0)
     except PinclearError as exc:
         print(f"pinclear {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -73,6 +82,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into e.g. `head`
         sys.stderr.close()
         return 0
+    except MemoryError:
+        print(
+            f"pinclear {args.command}: error: out of memory; use a smaller request or lower "
+            "PINCLEAR_MEMORY_BUDGET / --memory-budget so it is refused before it starts",
+            file=sys.stderr,
+        )
+        return 2
     except KeyboardInterrupt:
         print(f"pinclear {args.command}: interrupted", file=sys.stderr)
         return 130

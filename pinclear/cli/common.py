@@ -5,13 +5,22 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from ..clearance import DEFAULT_COV, ClearanceSpec, load_clearance_toml
 from ..errors import BadConfigurationError, InvalidParameterError
 
 __all__ = [
+    "OneLineParser",
+    "add_budget_arg",
+    "attach_negative_values",
+    "float_type",
+    "int_type",
+    "strict_floats",
+    "strict_number",
     "add_clearance_args",
     "add_output_args",
     "option",
@@ -24,43 +33,39 @@ __all__ = [
 
 
 def parse_floats(text: str, what: str = "q") -> list[float]:
-    """Parse ``"0.3,-1.0,-1.2"`` (commas and/or spaces) into floats."""
-    parts = [p for p in text.replace(",", " ").split() if p]
-    if not parts:
-        raise BadConfigurationError(f"{what}={text!r} is empty; give comma-separated numbers")
-    out = []
-    for p in parts:
-        try:
-            v = float(p)
-        except ValueError:
-            raise BadConfigurationError(
-                f"{what} entry {p!r} is not a number; give comma-separated numbers like 0.3,-1.0"
-            ) from None
-        if not math.isfinite(v):
-            raise BadConfigurationError(f"{what} entry {p!r} must be finite")
-        out.append(v)
-    return out
+    """Parse ``"0.3,-1.0,-1.2"`` (commas, or spaces alone) into floats, strictly: an empty
+    entry (``"0.3,,-1.2"``) or a non-number is an error (see :func:`strict_floats`)."""
+    return strict_floats(text, what)
 
 
 def add_clearance_args(p: argparse.ArgumentParser) -> None:
     """``--clearances FILE.toml``, ``--cov C``, ``--e-max E``, ``--component``."""
     p.add_argument(
-        "--clearances", metavar="FILE.toml", help="clearance spec (TOML); default: the paper's values"
+        "--clearances",
+        metavar="FILE.toml",
+        help="clearance spec (TOML file: radial/axial clearances [m] per joint); default: the paper's values",
     )
     p.add_argument(
         "--cov",
-        type=float,
+        type=float_type(),
         default=None,
-        help=f"coefficient of variation of every clearance parameter (default {DEFAULT_COV:.4g})",
+        metavar="C",
+        help="coefficient of variation of every clearance parameter, dimensionless >= 0 "
+        f"(default {DEFAULT_COV:.4g})",
     )
     p.add_argument(
-        "--e-max", type=float, default=None, help="admissible error [m] (rotation: [rad]); default 1e-3"
+        "--e-max",
+        type=float_type(),
+        default=None,
+        metavar="E",
+        help="admissible end-effector error, > 0 [m] (with --component rotation: [rad]); default 1e-3",
     )
     p.add_argument(
         "--component",
         choices=["translation", "rotation"],
         default=None,
-        help="e_T = ||dp_t|| (default) or ||dp_r||",
+        help="which error is compared with e_max: translation e_T = ||dp_t|| [m] (default) or "
+        "rotation ||dp_r|| [rad]",
     )
 
 
@@ -109,8 +114,8 @@ def clearance_from_study(args: argparse.Namespace, study: dict | None) -> Cleara
 
 def add_output_args(p: argparse.ArgumentParser) -> None:
     """``--json`` and ``--quiet``."""
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
 
 
 def progress_enabled(args: argparse.Namespace) -> bool:
@@ -131,3 +136,155 @@ def print_json(obj) -> None:
         return v
 
     print(json.dumps(clean(obj), indent=2, sort_keys=False, allow_nan=False))
+
+
+# --- strict parsing, one-line errors and negative vector values (hardening) -------------
+
+#: A decimal number as people type it: ``3``, ``-0.2``, ``.5``, ``1e-3`` (no ``_``, no hex).
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+#: A token that is a value, not an option, even though it starts with ``-``.
+_NEGATIVE_VALUE = re.compile(r"-(?:\d|\.\d|inf\b|nan\b)[0-9eE.,+\-\s]*|-(?:inf|nan)", re.IGNORECASE)
+
+
+def strict_number(text: str, what: str) -> float:
+    """``text`` as a finite float, written as a plain decimal number.
+
+    Raises:
+        BadConfigurationError: anything else (empty, ``1_0``, ``0x1``, ``nan``, ``inf``).
+    """
+    t = text.strip()
+    if t.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+        raise BadConfigurationError(f"{what} entry {text!r} must be finite (no nan or inf)")
+    if not _NUMBER.fullmatch(t):
+        raise BadConfigurationError(f"{what} entry {text!r} is not a number; give numbers like 0.3 or -1e-3")
+    v = float(t)
+    if not math.isfinite(v):
+        raise BadConfigurationError(f"{what} entry {text!r} must be finite")
+    return v
+
+
+def strict_floats(text: str, what: str) -> list[float]:
+    """``"0.3,-1.0,-1.2"`` (or space-separated) into floats; an empty entry is an error."""
+    if not text.strip():
+        raise BadConfigurationError(f"{what}={text!r} is empty; give comma-separated numbers like 0.3,-1.0")
+    parts = text.split(",") if "," in text else text.split()
+    for k, p in enumerate(parts):
+        if not p.strip():
+            raise BadConfigurationError(
+                f"{what}={text!r} has an empty entry at position {k + 1}; give comma-separated numbers "
+                "like 0.3,-1.0,-1.2"
+            )
+    return [strict_number(p, what) for p in parts]
+
+
+def int_type(minimum: int | None = None, unit: str = ""):
+    """An argparse ``type`` for integers (``100000``, ``1e6`` when integral) >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        t = text.strip()
+        bad = f"{text!r} is not an integer" + (f" >= {minimum}" if minimum is not None else "")
+        if not _NUMBER.fullmatch(t):
+            raise argparse.ArgumentTypeError(bad)
+        v = float(t)
+        if not math.isfinite(v) or v != int(v) or ("." in t and "e" not in t.lower()):
+            raise argparse.ArgumentTypeError(bad)
+        value = int(t) if re.fullmatch(r"[+-]?\d+", t) else int(v)
+        if minimum is not None and value < minimum:
+            raise argparse.ArgumentTypeError(bad)
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def float_type(*, positive: bool = False, nonnegative: bool = False, below_one: bool = False):
+    """An argparse ``type`` for finite floats, optionally ``> 0``, ``>= 0`` or ``< 1``."""
+
+    def parse(text: str) -> float:
+        t = text.strip()
+        need = "a finite number"
+        if positive:
+            need += " > 0"
+        elif nonnegative:
+            need += " >= 0"
+        if below_one:
+            need += " and < 1"
+        if not _NUMBER.fullmatch(t):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {need}")
+        v = float(t)
+        if (
+            not math.isfinite(v)
+            or (positive and not v > 0)
+            or (nonnegative and not v >= 0)
+            or (below_one and not v < 1)
+        ):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {need}")
+        return v
+
+    parse.__name__ = "number"
+    return parse
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line plus ``see pinclear CMD --help``
+    (exit status 2), not the usage block."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        message = " ".join(str(message).split())
+        self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+
+def _value_options(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
+    """Option strings taking exactly one value, of ``parser`` and of the subcommand in ``argv``."""
+    parsers = [parser]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for token in argv:
+                if token in action.choices:
+                    parsers.append(action.choices[token])
+                    break
+    out = set()
+    for p in parsers:
+        for action in p._actions:
+            if action.option_strings and action.nargs is None and isinstance(action, argparse._StoreAction):
+                out.update(s for s in action.option_strings if s.startswith("--"))
+    return out
+
+
+def attach_negative_values(parser: argparse.ArgumentParser, argv: Sequence[str]) -> list[str]:
+    """``["--q", "-0.2,-1.2"]`` -> ``["--q=-0.2,-1.2"]`` for every option taking one value.
+
+    argparse reads a token starting with ``-`` as an option, so ``--q -0.2,-1.2`` would fail
+    with "expected one argument"; joint values and box corners are negative half the
+    time. A token that reads as a number or a list of numbers right after such an option
+    is attached to it with ``=``; the parser and its ``--help`` are unchanged.
+    """
+    argv = list(argv)
+    takes_value = _value_options(parser, argv)
+    out: list[str] = []
+    k = 0
+    while k < len(argv):
+        token = argv[k]
+        if token == "--":
+            out.extend(argv[k:])
+            break
+        nxt = argv[k + 1] if k + 1 < len(argv) else None
+        if token in takes_value and nxt is not None and _NEGATIVE_VALUE.fullmatch(nxt):
+            out.append(f"{token}={nxt}")
+            k += 2
+            continue
+        out.append(token)
+        k += 1
+    return out
+
+
+def add_budget_arg(p: argparse.ArgumentParser) -> None:
+    """``--memory-budget SIZE``: the memory one request may use (see :mod:`pinclear._budget`)."""
+    p.add_argument(
+        "--memory-budget",
+        metavar="SIZE",
+        default=None,
+        help="memory this run may use, bytes or with k/M/G/T (e.g. 512M, 4G); default: "
+        "$PINCLEAR_MEMORY_BUDGET, else half the available memory. Larger grids are refused "
+        "before anything is allocated",
+    )

@@ -30,8 +30,11 @@ import numpy as np
 
 from ..errors import BadRegionError, InvalidParameterError
 from ..mechanisms import load_mechanism
+from ..reliability import METHODS
 from .common import (
+    add_budget_arg,
     add_clearance_args,
+    int_type,
     add_output_args,
     clearance_from_study,
     option,
@@ -233,34 +236,54 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
-        "robot", nargs="?", default=None, help="robot short name or URDF path (or set robot in --study)"
+        "robot",
+        nargs="?",
+        default=None,
+        metavar="URDF_OR_NAME",
+        help="robot name (see `pinclear robots`) or URDF path (or set robot in --study)",
     )
-    p.add_argument("--frame", default=None, help="end-effector frame (default: the robot's)")
-    p.add_argument("--study", type=Path, default=None, help="TOML study file with [region]")
+    p.add_argument("--frame", default=None, help="end-effector frame name (default: the robot's)")
+    p.add_argument(
+        "--study", type=Path, default=None, metavar="FILE.toml", help="TOML study file with a [region] table"
+    )
     g = p.add_argument_group("region (one of)")
     g.add_argument(
         "--box",
         metavar="X0,Y0,Z0,X1,Y1,Z1",
-        help="task-space box corners [m] (write --box=-0.1,... if the first is negative)",
+        help="task-space box: lower then upper corner [m] (negative values work without '=')",
     )
-    g.add_argument("--sphere", metavar="CX,CY,CZ,R", help="ball centre and radius [m]")
+    g.add_argument("--sphere", metavar="CX,CY,CZ,R", help="ball: centre [m] and radius [m]")
     g.add_argument(
         "--torus",
         metavar="C_W,R_W,THETA_W_DEG[,PHI_START_DEG]",
-        help="torus part about base z (paper Eq. 18)",
+        help="torus part about base z (paper Eq. 18): distance of the tube centre C_W [m], tube "
+        "radius R_W [m], swept angle THETA_W_DEG [deg], start azimuth PHI_START_DEG [deg]",
     )
-    g.add_argument("--paper-torus", metavar="A2,D4", help="the 3R torus part of Eq. 18")
+    g.add_argument(
+        "--paper-torus", metavar="A2,D4", help="the 3R torus part of Eq. 18 for link lengths A2, D4 [m]"
+    )
     g.add_argument(
         "--joint-grid",
-        type=int,
+        type=int_type(1),
         metavar="N",
-        help="joint-space grid of N points per joint within the URDF limits",
+        help="joint-space grid of N points per joint (of the joints between the base and the "
+        "frame) within the URDF limits: N**joints poses, sized against the memory budget",
     )
-    g.add_argument("--points", type=Path, metavar="FILE.csv", help="CSV rows x,y,z[,weight] [m]")
-    p.add_argument("--n", default=None, help="points per axis of the region, e.g. 3,8,12")
-    p.add_argument("--method", default=None, help="reliability method (default mc)")
-    p.add_argument("--samples", type=int, default=None, help="samples per pose (default 100000)")
-    p.add_argument("--seed", type=int, default=None, help="seed shared by all poses (default 0)")
+    g.add_argument(
+        "--points", type=Path, metavar="FILE.csv", help="CSV rows x,y,z[,weight]: positions [m], weights"
+    )
+    p.add_argument(
+        "--n", default=None, metavar="N1,N2,N3", help="points per axis of the region (counts), e.g. 3,8,12"
+    )
+    p.add_argument(
+        "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
+    )
+    p.add_argument(
+        "--samples", type=int_type(1), default=None, metavar="N", help="samples per pose, a count (default 100000)"
+    )
+    p.add_argument(
+        "--seed", type=int_type(0), default=None, metavar="S", help="seed shared by all poses, >= 0 (default 0)"
+    )
     p.add_argument(
         "--rule",
         choices=["closure", "paper"],
@@ -275,6 +298,7 @@ def add_parser(sub) -> None:
     p.add_argument("--float64", action="store_true", help="batched Monte Carlo in float64")
     p.add_argument("--arrays", action="store_true", help="with --json: per-point p_f, weights")
     add_clearance_args(p)
+    add_budget_arg(p)
     add_output_args(p)
     p.set_defaults(run=run)
 

@@ -1,39 +1,60 @@
 """``pinclear paper 3r|5r|cpm --out DIR``: the paper's studies, figures and CSVs.
 
 Each study lives in :mod:`pinclear.paper.studies` as a module with ``run(out_dir, args)``.
+The study writes into a temporary sibling of ``DIR`` that is renamed onto ``DIR`` when it
+is complete, so Ctrl-C or a crash leaves the previous complete result or nothing.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-from pathlib import Path
 
+from .._io import check_output_dir, staged_directory
 from ..errors import InvalidParameterError, PinclearError
 from ..reliability import METHODS
+from .common import add_budget_arg, int_type
 
 STUDIES = {"3r": "paper_3r", "5r": "paper_5r", "cpm": "paper_cpm"}
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("paper", help="reproduce the paper's studies (figures, CSV, view.html)")
+    p = sub.add_parser(
+        "paper",
+        help="reproduce the paper's studies (figures, CSV, view.html)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("study", choices=sorted(STUDIES), help="which manipulator study")
-    p.add_argument("--out", required=True, type=Path, help="output directory (created)")
-    p.add_argument("--samples", type=int, default=None, help="Monte Carlo samples per pose")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output directory (created; written whole at the end; an existing result needs --force)",
+    )
+    p.add_argument("--force", action="store_true", help="replace an existing result in --out")
+    p.add_argument(
+        "--samples", type=int_type(1), default=None, metavar="N", help="Monte Carlo samples per pose (a count)"
+    )
+    p.add_argument("--seed", type=int_type(0), default=0, metavar="S", help="random seed, >= 0 (default 0)")
     p.add_argument("--method", default=None, help="reliability method for p_f (default: study's)")
     p.add_argument("--quick", action="store_true", help="coarse grids, for a fast look")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
+    add_budget_arg(p)
     p.set_defaults(run=run)
 
 
+#: Options that are not part of a study's spec (how it runs, not what it computes).
+_NOT_SPEC = {"run", "out", "force", "quiet", "command", "memory_budget", "scheduler", "workers"}
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.samples is not None and args.samples < 1:
-        raise InvalidParameterError(f"--samples {args.samples} must be a positive integer")
     if args.method is not None and args.method not in METHODS:
         raise InvalidParameterError(
             f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}'
         )
+    spec = {"command": "paper", **{k: v for k, v in sorted(vars(args).items()) if k not in _NOT_SPEC}}
+    out = check_output_dir(args.out, spec, force=args.force)
     name = STUDIES[args.study]
     try:
         mod = importlib.import_module(f"pinclear.paper.studies.{name}")
@@ -41,8 +62,6 @@ def run(args: argparse.Namespace) -> int:
         if exc.name and exc.name.startswith("pinclear"):
             raise PinclearError(f'the "{args.study}" study is not available in this build') from None
         raise
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PinclearError(f'cannot create output directory "{args.out}": {exc.strerror}') from None
-    return int(mod.run(args.out, args) or 0)
+    with staged_directory(out, spec) as tmp:
+        status = int(mod.run(tmp, args) or 0)
+    return status

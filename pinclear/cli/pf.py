@@ -10,6 +10,8 @@ from ..mechanisms import load_mechanism
 from ..reliability import METHODS, ReliabilityResult, estimate, method_options
 from .common import (
     add_clearance_args,
+    float_type,
+    int_type,
     add_output_args,
     clearance_from_args,
     option,
@@ -26,16 +28,25 @@ def add_parser(sub) -> None:
         "pf",
         help="failure probability p_f = P(e_T > e_max) at one pose",
         description="Kinematic failure probability of a manipulator with joint clearances at "
-        "configuration q. TARGET is a URDF file or a robot name (paper_3r, ur5, panda, any "
+        "configuration q. URDF_OR_NAME is a URDF file or a robot name (paper_3r, ur5, panda, any "
         "example-robot-data URDF stem; closed chains: paper_5r, paper_cpm or a URDF with a "
         "<stem>.mechanism.toml sidecar).",
     )
-    p.add_argument("target", metavar="URDF_OR_NAME")
-    p.add_argument("--frame", help="end-effector frame name (default: the robot's usual one)")
+    p.add_argument(
+        "target",
+        metavar="URDF_OR_NAME",
+        help="a .urdf file or a robot name (list them with `pinclear robots`)",
+    )
+    p.add_argument(
+        "--frame", help="end-effector frame name (default: the robot's usual one, see `pinclear robots`)"
+    )
     p.add_argument(
         "--q",
         required=True,
-        help="configuration, comma-separated [rad, m]; for closed chains the active joint values",
+        metavar="Q1,Q2,...",
+        help="configuration, comma-separated, one value per joint [rad for revolute, m for "
+        "prismatic]; for closed chains the active joint values. Negative values work without "
+        "'=': --q -0.2,-1.2",
     )
     add_clearance_args(p)
     p.add_argument(
@@ -45,21 +56,34 @@ def add_parser(sub) -> None:
         help="mc (default), form, sorm, is (importance sampling), exact (conditional)",
     )
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--samples", type=int, default=None, help="fixed sample count")
+    group.add_argument(
+        "--samples",
+        type=int_type(1),
+        default=None,
+        metavar="N",
+        help="fixed number of samples (a count, e.g. 100000 or 1e6); above about one hour of "
+        "work (estimated by a short pilot) it needs --yes",
+    )
     group.add_argument(
         "--target-cov",
-        type=float,
+        type=float_type(positive=True, below_one=True),
         default=None,
-        help="sample until the estimate's coefficient of variation is at most this",
+        metavar="C",
+        help="sample until the estimate's coefficient of variation is at most C (0 < C < 1)",
     )
-    p.add_argument("--max-samples", type=int, default=None, help="cap for --target-cov runs")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--max-samples", type=int_type(1), default=None, metavar="N", help="cap for --target-cov runs (a count)"
+    )
+    p.add_argument(
+        "--seed", type=int_type(0), default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
+    )
     p.add_argument(
         "--rule",
         choices=["closure", "paper"],
         default=None,
         help="closed chains only: error propagation rule (CONVENTIONS 6; default closure)",
     )
+    p.add_argument("--yes", action="store_true", help="run even when the pilot estimates over an hour")
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -189,10 +213,63 @@ def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
     return "\n".join(lines)
 
 
+#: Samples of the pilot run that times a large request, and the request size from which
+#: a pilot is worth running.
+PILOT_SAMPLES = 5_000
+PILOT_FROM = 100 * PILOT_SAMPLES
+#: Estimated seconds above which a run needs --yes, and above which it is announced.
+CONFIRM_SECONDS = 3600.0
+ANNOUNCE_SECONDS = 60.0
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400:.1f} days"
+
+
+def check_duration(ls, method: str, options: dict, *, yes: bool, flag: str = "--samples") -> float | None:
+    """Time a short pilot and extrapolate to the requested sample count.
+
+    Returns the estimated seconds (None when no pilot ran). A run estimated over
+    :data:`CONFIRM_SECONDS` is refused unless ``yes``; one over :data:`ANNOUNCE_SECONDS`
+    is announced on stderr.
+
+    Raises:
+        InvalidParameterError: over an hour without ``yes``.
+    """
+    import sys
+    import time
+
+    n = options.get("n_samples") or options.get("max_samples")
+    if not n or n < PILOT_FROM or not METHODS[method].sampling:
+        return None
+    pilot = {k: v for k, v in options.items() if k not in ("progress", "target_cov", "max_samples")}
+    timings = []
+    for size in (PILOT_SAMPLES, 4 * PILOT_SAMPLES):  # the slope leaves the fixed overhead out
+        start = time.perf_counter()
+        estimate(ls, method, **{**pilot, "n_samples": size})
+        timings.append(time.perf_counter() - start)
+    per_sample = max(timings[1] - timings[0], 0.25 * timings[1]) / (3 * PILOT_SAMPLES)
+    seconds = timings[0] + per_sample * (n - PILOT_SAMPLES)
+    if seconds > CONFIRM_SECONDS and not yes:
+        raise InvalidParameterError(
+            f"{flag} {n} would take about {_duration(seconds)} (from a pilot); pass --yes to run it anyway, or ask for fewer samples (or --target-cov)"
+        )
+    if seconds > ANNOUNCE_SECONDS:
+        print(f"pinclear pf: estimated time {_duration(seconds)} (pilot of {PILOT_SAMPLES} samples)", file=sys.stderr)
+    return seconds
+
+
 def run(args: argparse.Namespace) -> int:
     spec = clearance_from_args(args)
     options = _method_options(args)
     ls, info, q = _limit_state(args, spec)
+    check_duration(ls, args.method, options, yes=args.yes, flag="--max-samples" if args.max_samples else "--samples")
     try:
         res = estimate(ls, args.method, **options)
     finally:

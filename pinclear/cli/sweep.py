@@ -12,8 +12,11 @@ The study file names a design family and its parameter values::
     total = 0.25                # a2 + d4 [m]
     d3 = 0.01                   # [m]
     region_n = [3, 8, 16]       # torus points per axis
-    csv = "gri_vs_t.csv"        # optional output file (relative to --out)
-    plot = "fig8_gri_gci.png"   # optional
+    csv = "gri_vs_t.csv"        # output file inside --out (default sweep.csv)
+    plot = "fig8_gri_gci.png"   # optional figure inside --out (none when not given)
+
+With --out DIR the files are written into a temporary sibling of DIR renamed into place
+when the sweep is complete: an interrupted run leaves the previous result or nothing.
 """
 
 from __future__ import annotations
@@ -25,9 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import check_output_dir, inside, staged_directory
 from ..errors import InvalidParameterError
+from ..reliability import METHODS
 from .common import (
+    add_budget_arg,
     add_clearance_args,
+    int_type,
     add_output_args,
     clearance_from_study,
     option,
@@ -48,12 +55,26 @@ def add_parser(sub) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("study", type=Path, help="TOML study file with a [sweep] table")
-    p.add_argument("--out", type=Path, default=None, help="directory for the CSV and plot")
-    p.add_argument("--method", default=None)
-    p.add_argument("--samples", type=int, default=None)
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("study", type=Path, metavar="STUDY.toml", help="TOML study file with a [sweep] table")
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="directory for the CSV (and the plot when the study names one); created, "
+        "written whole at the end",
+    )
+    p.add_argument("--force", action="store_true", help="replace an existing result in --out")
+    p.add_argument(
+        "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
+    )
+    p.add_argument(
+        "--samples", type=int_type(1), default=None, metavar="N", help="samples per pose, a count (default 100000)"
+    )
+    p.add_argument(
+        "--seed", type=int_type(0), default=None, metavar="S", help="seed shared by all designs, >= 0 (default 0)"
+    )
     add_clearance_args(p)
+    add_budget_arg(p)
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -82,6 +103,48 @@ def _values(table: dict) -> np.ndarray:
     ):
         raise InvalidParameterError(f"[sweep] linspace={ls!r} must be [start, stop, num] with num >= 1")
     return np.linspace(float(ls[0]), float(ls[1]), int(ls[2]))
+
+
+def _outputs(args, table: dict, study: dict, **chosen) -> dict | None:
+    """The checked output plan (before any computation), or None without --out."""
+    if args.out is None:
+        return None
+    spec = {
+        "command": "sweep",
+        "study": {k: v for k, v in study.items() if k != "_dir"},
+        "cli": {k: getattr(args, k, None) for k in ("clearances", "cov", "e_max", "component")},
+        **chosen,
+    }
+    out = check_output_dir(args.out, spec, force=args.force)
+    csv = inside(out, table.get("csv", "sweep.csv"), "[sweep] csv")
+    plot = inside(out, table["plot"], "[sweep] plot") if "plot" in table else None
+    return {
+        "out": out,
+        "spec": spec,
+        "csv": csv.relative_to(out),
+        "plot": None if plot is None else plot.relative_to(out),
+    }
+
+
+def _write(outputs: dict, result) -> list:
+    """Write the CSV (and plot) into a staging directory renamed onto --out at the end."""
+    out = outputs["out"]
+    with staged_directory(out, outputs["spec"]) as tmp:
+        (tmp / outputs["csv"]).parent.mkdir(parents=True, exist_ok=True)
+        result.write_csv(tmp / outputs["csv"], ["t", "a2", "d4", "gri", "gri_std_error", "gci"])
+        if outputs["plot"] is not None:
+            from ..plots import plot_design_sweep
+
+            (tmp / outputs["plot"]).parent.mkdir(parents=True, exist_ok=True)
+            plot_design_sweep(
+                tmp / outputs["plot"],
+                result.values,
+                result.gri,
+                result.gci,
+                gri_std_error=result.gri_std_error,
+                xlabel="t = sqrt(2) a2 [m]",
+            )
+    return [out / outputs["csv"]] + ([] if outputs["plot"] is None else [out / outputs["plot"]])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -126,6 +189,9 @@ def run(args: argparse.Namespace) -> int:
     method = args.method or study.get("method", "mc")
     samples = args.samples if args.samples is not None else study.get("samples")
     seed = args.seed if args.seed is not None else study.get("seed", 0)
+    if samples is not None and samples < 1:
+        raise InvalidParameterError(f"samples={samples} (--samples or the study's) must be a positive integer")
+    outputs = _outputs(args, table, study, method=method, samples=samples, seed=seed)
     bar = None
     if progress_enabled(args):
         from tqdm import tqdm
@@ -143,27 +209,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if bar:
         bar.close()
-    out_dir = args.out
-    written = []
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        written.append(
-            result.write_csv(
-                out_dir / table.get("csv", "sweep.csv"), ["t", "a2", "d4", "gri", "gri_std_error", "gci"]
-            )
-        )
-        from ..plots import plot_design_sweep
-
-        written.append(
-            plot_design_sweep(
-                out_dir / table.get("plot", "sweep.png"),
-                result.values,
-                result.gri,
-                result.gci,
-                gri_std_error=result.gri_std_error,
-                xlabel="t = sqrt(2) a2 [m]",
-            )
-        )
+    written = _write(outputs, result) if outputs else []
     if args.json:
         print_json({**result.to_dict(), "method": method, "files": [str(p) for p in written]})
         return 0

@@ -14,6 +14,8 @@ import math
 import sys
 from pathlib import Path
 
+from .common import float_type, int_type
+
 __all__ = ["add_parser", "run"]
 
 DEFAULT_COV = 1.0 / 3.0
@@ -39,14 +41,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--frame", default=None, help="end-effector frame (default: the robot's usual one)")
     p.add_argument(
         "--points",
-        type=int,
+        type=int_type(),
         default=300,
         metavar="N",
         help="number of random configurations in the cloud (default 300)",
     )
     p.add_argument(
         "--q-grid",
-        type=int,
+        type=int_type(),
         default=None,
         metavar="K",
         help="use a regular grid of K values per joint within the limits instead "
@@ -61,16 +63,17 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     out = p.add_mutually_exclusive_group()
     out.add_argument(
         "--html",
-        type=Path,
+        type=str,
         default=None,
         metavar="OUT.html",
-        help="write a standalone page (default: <robot>_view.html)",
+        help="write a standalone page (default: <robot>_view.html); an existing file needs --force",
     )
     out.add_argument(
         "--open",
         action="store_true",
         help="show it live in a meshcat server started by pinclear and open a browser",
     )
+    p.add_argument("--force", action="store_true", help="overwrite an existing --html file")
     p.add_argument(
         "--zmq-url",
         default=None,
@@ -78,24 +81,32 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--poses",
-        type=int,
+        type=int_type(),
         default=0,
         metavar="K",
         help="animate the robot through K of the cloud's configurations (default 0)",
     )
     p.add_argument(
-        "--e-max", type=float, default=1e-3, metavar="E", help="error threshold [m] (default 1e-3)"
+        "--e-max",
+        type=float_type(),
+        default=1e-3,
+        metavar="E",
+        help="admissible end-effector position error [m] (default 1e-3)",
     )
     p.add_argument(
         "--cov",
-        type=float,
+        type=float_type(),
         default=None,
         metavar="C",
-        help="coefficient of variation of the clearances (default 1/3)",
+        help="coefficient of variation of the clearances, dimensionless >= 0 (default 1/3)",
     )
-    p.add_argument("--samples", type=int, default=20000, metavar="N", help="Monte Carlo samples per pose")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
-    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for a meshcat server")
+    p.add_argument(
+        "--samples", type=int_type(), default=20000, metavar="N", help="Monte Carlo samples per pose (a count)"
+    )
+    p.add_argument("--seed", type=int_type(), default=0, metavar="S", help="random seed, >= 0 (default 0)")
+    p.add_argument(
+        "--timeout", type=float_type(), default=10.0, metavar="S", help="seconds to wait for a meshcat server"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
     p.set_defaults(run=run)
     return p
@@ -141,6 +152,18 @@ def _check_args(args) -> None:
         raise _err(f"--poses {args.poses} must be >= 0")
     if args.zmq_url is not None and not args.open:
         raise _err("--zmq-url is only used with --open")
+    if args.force and args.open:
+        raise _err("--force applies to --html output, not to --open")
+
+
+def _html_path(args, robot_name: str) -> Path | None:
+    """The page to write, checked before any computation (None with --open)."""
+    from .._io import check_output_file
+
+    if args.open:
+        return None
+    out = args.html if args.html is not None else Path(f"{robot_name}_view.html")
+    return check_output_file(out, "--html", force=args.force)
 
 
 def run(args) -> int:
@@ -161,6 +184,7 @@ def _run(args) -> int:
     _check_args(args)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     robot = load_robot(args.robot)
+    html = _html_path(args, robot.name)
     model = robot.model
     frame = args.frame if args.frame is not None else robot.default_frame
     fid = viz.resolve_frame(model, frame)
@@ -204,9 +228,8 @@ def _run(args) -> int:
         scene.frame_all()
         lines = scene.legend_lines(e_max=e_max, cov=cov_shown, method=method, extra=extra)
         if not args.open:
-            out = args.html if args.html is not None else Path(f"{robot.name}_view.html")
-            scene.write_html(out, lines=lines)
-            say(f"wrote {out} ({scene.scale.describe()})")
+            scene.write_html(html, lines=lines)
+            say(f"wrote {html} ({scene.scale.describe()})")
             return 0
         import signal
         import webbrowser
@@ -221,7 +244,7 @@ def _run(args) -> int:
         except ValueError:
             previous = None
         try:
-            print(f"meshcat viewer: {scene.web_url}", file=sys.stderr)
+            print(f"meshcat viewer: {scene.web_url} (Ctrl-C to stop)", file=sys.stderr)
             for line in lines + [scene.scale.describe()]:
                 say("  " + line)
             try:

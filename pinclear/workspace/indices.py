@@ -28,6 +28,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
+from .._validate import integer
 from ..errors import BadRegionError, InvalidParameterError
 from ..limit_state import ClearanceLimitState
 from ..reliability import estimate, get_method, method_options
@@ -338,6 +339,7 @@ def gri(
         ReliabilityError: unknown method, or mixed clearance models in a batch.
     """
     start = time.perf_counter()
+    n_samples = None if n_samples is None else integer("n_samples", n_samples)
     states = list(limit_states)
     if not states:
         raise BadRegionError("the region has no points: GRI needs at least one pose")
@@ -425,6 +427,7 @@ def workspace_gri(
         raise InvalidParameterError(
             f"on_unreachable={on_unreachable!r} is not valid; valid: ['error', 'skip']"
         )
+    n_samples = None if n_samples is None else integer("n_samples", n_samples)
     start = time.perf_counter()
     t0 = time.perf_counter()
     quad, unreachable = _solved_quadrature(mechanism, region, on_unreachable, q_seed)
