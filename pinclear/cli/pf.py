@@ -183,7 +183,9 @@ def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
     elif res.n_evaluations:
         how += f" ({res.n_evaluations} limit-state evaluations)"
     lines.append(f"  method      {how}, {res.seconds:.3g} s")
-    if res.std_error is not None:
+    if res.extras.get("bound") == "upper":
+        pf = f"<= {_fmt(res.p_f)}  (upper bound: p_f <= 10^{res.extras['log10_p_f_upper_bound']:.1f})"
+    elif res.std_error is not None:
         pf = f"{_fmt(res.p_f)} +/- {_fmt(res.std_error)}"
         if res.ci95 is not None:
             pf += f"  (95% CI {_fmt(res.ci95[0])} .. {_fmt(res.ci95[1])})"

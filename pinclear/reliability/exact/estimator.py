@@ -98,6 +98,7 @@ from scipy.stats import norm
 from ..._validate import choice, fraction, integer, real, resolve_seed
 from ..protocols import ConditionallyGaussian, require
 from ..result import Diagnostics, ReliabilityResult
+from .floor import floor_result
 from .proposal import Proposal, choose_proposal
 from .rqmc import Strata, Uniforms, next_size
 from .tails import TailCounter, conditional_log_pf, conditional_log_pf_spa
@@ -468,6 +469,9 @@ def conditional_exact(
         n_samples, target_cov, max_samples, importance, sampler, n_replicates, n_pilot, rtol, control_variate
     )
     gen, seed_used = resolve_seed(seed, rng)
+    floored = floor_result(limit_state, seed=seed_used)  # p_f provably below the floor: a bound
+    if floored is not None:
+        return floored
     start_time = time.perf_counter()
     tails = TailCounter(limit_state, rtol)
     proposal = choose_proposal(tails.spa, n, n_pilot, importance, gen, limit_state.angle_periods)
