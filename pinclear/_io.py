@@ -169,7 +169,9 @@ def check_output_dir(out: str | os.PathLike | None, spec: dict, *, force: bool =
                 "to recompute it, or give another directory"
             )
         kind = "a result made with a different spec" if old is not None else "files not made by this run"
-        raise OutputError(f'--out "{out}" already holds {kind}; pass --force to replace it, or give another directory')
+        raise OutputError(
+            f'--out "{out}" already holds {kind}; pass --force to replace it, or give another directory'
+        )
     return out
 
 

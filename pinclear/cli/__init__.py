@@ -31,7 +31,6 @@ SUBCOMMANDS: dict[str, str] = {
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
     from .. import __version__
-
     from .common import OneLineParser
 
     parser = OneLineParser(
@@ -75,13 +74,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    except BrokenPipeError:  # output piped into e.g. `head`
+        sys.stderr.close()
+        return 0
     except OSError as exc:  # unreadable input, unwritable output
         where = f' "{exc.filename}"' if exc.filename else ""
         print(f"pinclear {args.command}: error: cannot use{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    except BrokenPipeError:  # output piped into e.g. `head`
-        sys.stderr.close()
-        return 0
     except MemoryError:
         print(
             f"pinclear {args.command}: error: out of memory; use a smaller request or lower "

@@ -34,9 +34,9 @@ from ..reliability import METHODS
 from .common import (
     add_budget_arg,
     add_clearance_args,
-    int_type,
     add_output_args,
     clearance_from_study,
+    int_type,
     option,
     parse_floats,
     print_json,
@@ -279,10 +279,18 @@ def add_parser(sub) -> None:
         "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
     )
     p.add_argument(
-        "--samples", type=int_type(1), default=None, metavar="N", help="samples per pose, a count (default 100000)"
+        "--samples",
+        type=int_type(1),
+        default=None,
+        metavar="N",
+        help="samples per pose, a count (default 100000)",
     )
     p.add_argument(
-        "--seed", type=int_type(0), default=None, metavar="S", help="seed shared by all poses, >= 0 (default 0)"
+        "--seed",
+        type=int_type(0),
+        default=None,
+        metavar="S",
+        help="seed shared by all poses, >= 0 (default 0)",
     )
     p.add_argument(
         "--rule",

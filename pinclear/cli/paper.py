@@ -34,7 +34,11 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--force", action="store_true", help="replace an existing result in --out")
     p.add_argument(
-        "--samples", type=int_type(1), default=None, metavar="N", help="Monte Carlo samples per pose (a count)"
+        "--samples",
+        type=int_type(1),
+        default=None,
+        metavar="N",
+        help="Monte Carlo samples per pose (a count)",
     )
     p.add_argument("--seed", type=int_type(0), default=0, metavar="S", help="random seed, >= 0 (default 0)")
     p.add_argument("--method", default=None, help="reliability method for p_f (default: study's)")

@@ -10,10 +10,10 @@ from ..mechanisms import load_mechanism
 from ..reliability import METHODS, ReliabilityResult, estimate, method_options
 from .common import (
     add_clearance_args,
-    float_type,
-    int_type,
     add_output_args,
     clearance_from_args,
+    float_type,
+    int_type,
     option,
     parse_floats,
     print_json,
@@ -72,7 +72,11 @@ def add_parser(sub) -> None:
         help="sample until the estimate's coefficient of variation is at most C (0 < C < 1)",
     )
     p.add_argument(
-        "--max-samples", type=int_type(1), default=None, metavar="N", help="cap for --target-cov runs (a count)"
+        "--max-samples",
+        type=int_type(1),
+        default=None,
+        metavar="N",
+        help="cap for --target-cov runs (a count)",
     )
     p.add_argument(
         "--seed", type=int_type(0), default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
@@ -260,10 +264,14 @@ def check_duration(ls, method: str, options: dict, *, yes: bool, flag: str = "--
     seconds = timings[0] + per_sample * (n - PILOT_SAMPLES)
     if seconds > CONFIRM_SECONDS and not yes:
         raise InvalidParameterError(
-            f"{flag} {n} would take about {_duration(seconds)} (from a pilot); pass --yes to run it anyway, or ask for fewer samples (or --target-cov)"
+            f"{flag} {n} would take about {_duration(seconds)} (from a pilot); pass --yes to run "
+            "it anyway, or ask for fewer samples (or --target-cov)"
         )
     if seconds > ANNOUNCE_SECONDS:
-        print(f"pinclear pf: estimated time {_duration(seconds)} (pilot of {PILOT_SAMPLES} samples)", file=sys.stderr)
+        print(
+            f"pinclear pf: estimated time {_duration(seconds)} (pilot of {PILOT_SAMPLES} samples)",
+            file=sys.stderr,
+        )
     return seconds
 
 
@@ -271,7 +279,9 @@ def run(args: argparse.Namespace) -> int:
     spec = clearance_from_args(args)
     options = _method_options(args)
     ls, info, q = _limit_state(args, spec)
-    check_duration(ls, args.method, options, yes=args.yes, flag="--max-samples" if args.max_samples else "--samples")
+    check_duration(
+        ls, args.method, options, yes=args.yes, flag="--max-samples" if args.max_samples else "--samples"
+    )
     try:
         res = estimate(ls, args.method, **options)
     finally:

@@ -34,9 +34,9 @@ from ..reliability import METHODS
 from .common import (
     add_budget_arg,
     add_clearance_args,
-    int_type,
     add_output_args,
     clearance_from_study,
+    int_type,
     option,
     print_json,
     progress_enabled,
@@ -68,10 +68,18 @@ def add_parser(sub) -> None:
         "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
     )
     p.add_argument(
-        "--samples", type=int_type(1), default=None, metavar="N", help="samples per pose, a count (default 100000)"
+        "--samples",
+        type=int_type(1),
+        default=None,
+        metavar="N",
+        help="samples per pose, a count (default 100000)",
     )
     p.add_argument(
-        "--seed", type=int_type(0), default=None, metavar="S", help="seed shared by all designs, >= 0 (default 0)"
+        "--seed",
+        type=int_type(0),
+        default=None,
+        metavar="S",
+        help="seed shared by all designs, >= 0 (default 0)",
     )
     add_clearance_args(p)
     add_budget_arg(p)
@@ -190,7 +198,9 @@ def run(args: argparse.Namespace) -> int:
     samples = args.samples if args.samples is not None else study.get("samples")
     seed = args.seed if args.seed is not None else study.get("seed", 0)
     if samples is not None and samples < 1:
-        raise InvalidParameterError(f"samples={samples} (--samples or the study's) must be a positive integer")
+        raise InvalidParameterError(
+            f"samples={samples} (--samples or the study's) must be a positive integer"
+        )
     outputs = _outputs(args, table, study, method=method, samples=samples, seed=seed)
     bar = None
     if progress_enabled(args):

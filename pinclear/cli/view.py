@@ -101,7 +101,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="coefficient of variation of the clearances, dimensionless >= 0 (default 1/3)",
     )
     p.add_argument(
-        "--samples", type=int_type(), default=20000, metavar="N", help="Monte Carlo samples per pose (a count)"
+        "--samples",
+        type=int_type(),
+        default=20000,
+        metavar="N",
+        help="Monte Carlo samples per pose (a count)",
     )
     p.add_argument("--seed", type=int_type(), default=0, metavar="S", help="random seed, >= 0 (default 0)")
     p.add_argument(

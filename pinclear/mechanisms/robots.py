@@ -219,8 +219,9 @@ def deepest_frame(model: pin.Model) -> str | None:
     frame on a tie): the end of the longest arm, the default frame of a packaged robot
     without a usual one. None when no frame moves."""
     revolute = {
-        j for j in range(1, model.njoints) if model.joints[j].nv == 1
-        and model.joints[j].shortname().removeprefix("JointModel").startswith("R")
+        j
+        for j in range(1, model.njoints)
+        if model.joints[j].nv == 1 and model.joints[j].shortname().removeprefix("JointModel").startswith("R")
     }
     best, depth = None, 0
     for f in model.frames:

@@ -118,9 +118,15 @@ def _joint_axis(model: pin.Model, jid: int, jacobians: dict) -> tuple[str, np.nd
     """
     joint = model.joints[jid]
     if joint.nv != 1:
+        hint = ""
+        if joint.nv == 6 or "FreeFlyer" in joint.shortname() or "Planar" in joint.shortname():
+            hint = (
+                "; it is a floating base: lock it with pin.buildReducedModel(model, "
+                f'[model.getJointId("{model.names[jid]}")], q0), or build the model without a root joint'
+            )
         raise UnsupportedJointError(
             f'joint "{model.names[jid]}" ({joint.shortname()}) has {joint.nv} degrees of '
-            "freedom; clearance screws are defined for 1-DoF revolute and prismatic joints"
+            f"freedom; clearance screws are defined for 1-DoF revolute and prismatic joints{hint}"
         )
     short = joint.shortname().removeprefix("JointModel")
     for prefix, kind in (("RUB", "revolute"), ("R", "revolute"), ("P", "prismatic")):
