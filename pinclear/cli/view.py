@@ -188,11 +188,11 @@ def _run(args) -> int:
     _check_args(args)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     robot = load_robot(args.robot)
-    html = _html_path(args, robot.name)
     model = robot.model
     frame = args.frame if args.frame is not None else robot.default_frame
     fid = viz.resolve_frame(model, frame)
     frame_name = model.frames[fid].name
+    html = _html_path(args, robot.name)  # checked before any computation
     if args.q_grid is not None:
         qs = _grid(model, args.q_grid)
     else:
