@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 #: first access (PEP 562), so ``import pinclear`` costs little more than numpy and
 #: Pinocchio and the CLI loads only what its command needs.
 _EXPORTS: dict[str, str] = {
+    "MemoryBudgetError": "._budget",
     "OptimizationResult": ".decisions",
     "optimize": ".decisions",
     "Allocation": ".decisions",
@@ -110,6 +111,7 @@ _EXPORTS: dict[str, str] = {
 }
 
 if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
+    from ._budget import MemoryBudgetError
     from .api import failure_probability, pf_batch
     from .clearance import (
         DEFAULT_COV,
@@ -224,6 +226,7 @@ __all__ = [
     "LinearErrorModel",
     "Mechanism",
     "MechanismError",
+    "MemoryBudgetError",
     "NonlinearLimitState",
     "NotSerialError",
     "OptimizationResult",

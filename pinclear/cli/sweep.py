@@ -12,8 +12,11 @@ The study file names a design family and its parameter values::
     total = 0.25                # a2 + d4 [m]
     d3 = 0.01                   # [m]
     region_n = [3, 8, 16]       # torus points per axis
-    csv = "gri_vs_t.csv"        # optional output file (relative to --out)
-    plot = "fig8_gri_gci.png"   # optional
+    csv = "gri_vs_t.csv"        # output file inside --out (default sweep.csv)
+    plot = "fig8_gri_gci.png"   # optional figure inside --out (none when not given)
+
+With --out DIR the files are written into a temporary sibling of DIR renamed into place
+when the sweep is complete: an interrupted run leaves the previous result or nothing.
 """
 
 from __future__ import annotations
@@ -25,15 +28,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import check_output_dir, inside, staged_directory
 from ..errors import InvalidParameterError
+from ..reliability import METHODS
 from .common import (
+    add_budget_arg,
     add_clearance_args,
     add_execution_args,
     add_model_arg,
     add_output_args,
     clearance_from_study,
     execution_from_args,
-    execution_requested,
+    int_type,
     option,
     print_json,
     progress_enabled,
@@ -52,13 +58,35 @@ def add_parser(sub) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("study", type=Path, help="TOML study file with a [sweep] table")
-    p.add_argument("--out", type=Path, default=None, help="directory for the CSV and plot")
-    p.add_argument("--method", default=None)
-    p.add_argument("--samples", type=int, default=None)
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("study", type=Path, metavar="STUDY.toml", help="TOML study file with a [sweep] table")
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="directory for the CSV (and the plot when the study names one); created, "
+        "written whole at the end",
+    )
+    p.add_argument("--force", action="store_true", help="replace an existing result in --out")
+    p.add_argument(
+        "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
+    )
+    p.add_argument(
+        "--samples",
+        type=int_type(1),
+        default=None,
+        metavar="N",
+        help="samples per pose, a count (default 100000)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int_type(0),
+        default=None,
+        metavar="S",
+        help="seed shared by all designs, >= 0 (default 0)",
+    )
     add_clearance_args(p)
     add_model_arg(p)
+    add_budget_arg(p)
     add_output_args(p)
     add_execution_args(p)
     p.set_defaults(run=run)
@@ -96,6 +124,48 @@ def _nonlinear_design(family, value: float):
 
     mech, region, lengths = family(value)
     return with_model(mech, "nonlinear"), region, lengths
+
+
+def _outputs(args, table: dict, study: dict, **chosen) -> dict | None:
+    """The checked output plan (before any computation), or None without --out."""
+    if args.out is None:
+        return None
+    spec = {
+        "command": "sweep",
+        "study": {k: v for k, v in study.items() if k != "_dir"},
+        "cli": {k: getattr(args, k, None) for k in ("clearances", "cov", "e_max", "component")},
+        **chosen,
+    }
+    out = check_output_dir(args.out, spec, force=args.force)
+    csv = inside(out, table.get("csv", "sweep.csv"), "[sweep] csv")
+    plot = inside(out, table["plot"], "[sweep] plot") if "plot" in table else None
+    return {
+        "out": out,
+        "spec": spec,
+        "csv": csv.relative_to(out),
+        "plot": None if plot is None else plot.relative_to(out),
+    }
+
+
+def _write(outputs: dict, result) -> list:
+    """Write the CSV (and plot) into a staging directory renamed onto --out at the end."""
+    out = outputs["out"]
+    with staged_directory(out, outputs["spec"]) as tmp:
+        (tmp / outputs["csv"]).parent.mkdir(parents=True, exist_ok=True)
+        result.write_csv(tmp / outputs["csv"], ["t", "a2", "d4", "gri", "gri_std_error", "gci"])
+        if outputs["plot"] is not None:
+            from ..plots import plot_design_sweep
+
+            (tmp / outputs["plot"]).parent.mkdir(parents=True, exist_ok=True)
+            plot_design_sweep(
+                tmp / outputs["plot"],
+                result.values,
+                result.gri,
+                result.gci,
+                gri_std_error=result.gri_std_error,
+                xlabel="t = sqrt(2) a2 [m]",
+            )
+    return [out / outputs["csv"]] + ([] if outputs["plot"] is None else [out / outputs["plot"]])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -140,6 +210,10 @@ def run(args: argparse.Namespace) -> int:
     method = args.method or study.get("method", "mc")
     samples = args.samples if args.samples is not None else study.get("samples")
     seed = args.seed if args.seed is not None else study.get("seed", 0)
+    if samples is not None and samples < 1:
+        raise InvalidParameterError(
+            f"samples={samples} (--samples or the study's) must be a positive integer"
+        )
     if args.model == "nonlinear":
         from functools import partial
 
@@ -148,45 +222,27 @@ def run(args: argparse.Namespace) -> int:
         _with_model(None, method, "nonlinear")  # refuses methods other than mc
         family = partial(_nonlinear_design, family)
     on_unreachable = study.get("on_unreachable", "error")
-    if execution_requested(args):  # --out keeps every finished design in OUT/store
-        family_spec = {"family": family_name, "total": float(total), "d3": float(d3), "region_n": region_n}
-        with execution_from_args(args, desc="designs") as (client, progress):
-            result = sweep(
-                "t",
-                ts,
-                family,
-                method=method,
-                n_samples=samples,
-                seed=seed,
-                on_unreachable=on_unreachable,
-                progress=progress,
-                client=client,
-                store=None if args.out is None else args.out / "store",
-                store_spec={"family": family_spec, "clearance": spec.to_dict()},
-            )
+    if args.scheduler is not None or args.workers is not None:  # OUT/store keeps every design: reruns resume
+        result, written = _sweep_chunked(
+            args,
+            sweep,
+            table,
+            ts,
+            family,
+            family_name,
+            total,
+            d3,
+            region_n,
+            spec,
+            method,
+            samples,
+            seed,
+            on_unreachable,
+        )
     else:
+        outputs = _outputs(args, table, study, method=method, samples=samples, seed=seed)
         result = _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreachable)
-    out_dir = args.out
-    written = []
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        written.append(
-            result.write_csv(
-                out_dir / table.get("csv", "sweep.csv"), ["t", "a2", "d4", "gri", "gri_std_error", "gci"]
-            )
-        )
-        from ..plots import plot_design_sweep
-
-        written.append(
-            plot_design_sweep(
-                out_dir / table.get("plot", "sweep.png"),
-                result.values,
-                result.gri,
-                result.gci,
-                gri_std_error=result.gri_std_error,
-                xlabel="t = sqrt(2) a2 [m]",
-            )
-        )
+        written = _write(outputs, result) if outputs else []
     if args.json:
         print_json({**result.to_dict(), "method": method, "files": [str(p) for p in written]})
         return 0
@@ -200,6 +256,65 @@ def run(args: argparse.Namespace) -> int:
     for p in written:
         print(f"wrote {p}")
     return 0
+
+
+def _sweep_chunked(
+    args,
+    sweep,
+    table,
+    ts,
+    family,
+    family_name,
+    total,
+    d3,
+    region_n,
+    spec,
+    method,
+    samples,
+    seed,
+    on_unreachable,
+):
+    """The sweep through the execution layer, every finished design kept in ``OUT/store``
+    (a rerun resumes); the CSV (and the plot the study names) are built from the store."""
+    family_spec = {"family": family_name, "total": float(total), "d3": float(d3), "region_n": region_n}
+    out = None
+    if args.out is not None:
+        out = Path(args.out).expanduser()
+        if out.exists() and not out.is_dir():
+            raise InvalidParameterError(f'--out "{out}" is a file; give a directory (it is created)')
+        csv = inside(out, table.get("csv", "sweep.csv"), "[sweep] csv")
+        plot = inside(out, table["plot"], "[sweep] plot") if "plot" in table else None
+    with execution_from_args(args, desc="designs") as (client, progress):
+        result = sweep(
+            "t",
+            ts,
+            family,
+            method=method,
+            n_samples=samples,
+            seed=seed,
+            on_unreachable=on_unreachable,
+            progress=progress,
+            client=client,
+            store=None if out is None else out / "store",
+            store_spec={"family": family_spec, "clearance": spec.to_dict()},
+        )
+    if out is None:
+        return result, []
+    written = [result.write_csv(csv, ["t", "a2", "d4", "gri", "gri_std_error", "gci"])]
+    if plot is not None:
+        from ..plots import plot_design_sweep
+
+        written.append(
+            plot_design_sweep(
+                plot,
+                result.values,
+                result.gri,
+                result.gci,
+                gri_std_error=result.gri_std_error,
+                xlabel="t = sqrt(2) a2 [m]",
+            )
+        )
+    return result, written
 
 
 def _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreachable):
