@@ -40,6 +40,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help='a .urdf file or a robot name ("ur5", "paper_3r", ...)',
     )
     p.add_argument("--frame", default=None, help="end-effector frame (default: the robot's usual one)")
+    _add_cloud_args(p)
+    _add_output_args(p)
+    _add_reliability_args(p)
+    _add_layer_args(p)
+    p.set_defaults(run=run)
+    return p
+
+
+def _add_cloud_args(p: argparse.ArgumentParser) -> None:
+    """Which configurations make the cloud, and what colours it."""
     p.add_argument(
         "--points",
         type=int_type(),
@@ -61,6 +71,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         default="pf",
         help="colour the points by p_f (default) or dexterity",
     )
+
+
+def _add_output_args(p: argparse.ArgumentParser) -> None:
+    """A standalone page or a live meshcat server."""
     out = p.add_mutually_exclusive_group()
     out.add_argument(
         "--html",
@@ -87,6 +101,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="K",
         help="animate the robot through K of the cloud's configurations (default 0)",
     )
+
+
+def _add_reliability_args(p: argparse.ArgumentParser) -> None:
+    """The p_f of every point: threshold, clearances, samples, seed."""
     p.add_argument(
         "--e-max",
         type=float_type(),
@@ -120,6 +138,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="FILE.toml",
         help="clearance spec (default: the paper's)",
     )
+
+
+def _add_layer_args(p: argparse.ArgumentParser) -> None:
+    """The viewer's layers: iso-surface threshold, slice, what shows at load, a comparison."""
     p.add_argument(
         "--threshold",
         type=float,
@@ -154,8 +176,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="N",
         help="closed chains: task-grid nodes per axis (default 41 planar, 11 spatial)",
     )
-    p.set_defaults(run=run)
-    return p
 
 
 def _grid(model, k: int):
