@@ -90,6 +90,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import ndtri
@@ -142,6 +143,51 @@ class _Estimate:
         self.p_f, self.se, self.stats = p_f, se, stats
 
 
+#: A mixture component is a stratum of its own when its allocation would give it at
+#: least this many points per replicate at the first sample size; the others share one
+#: pooled stratum (a component drawn per point by weight).
+POOL_MIN = 1.0
+
+
+@dataclass(frozen=True)
+class Stratum:
+    """A stratum of the main estimate: mixture components ``members`` (one, or a pool
+    sampled by weight), its weight ``alpha`` (sum of the members'), its allocation
+    ``beta`` and the cumulative within-pool probabilities ``cum`` (pools only)."""
+
+    members: np.ndarray
+    alpha: float
+    beta: float
+    cum: np.ndarray
+
+
+def pooled_strata(alphas: np.ndarray, alloc: np.ndarray, n_first: int) -> list[Stratum]:
+    """One stratum per component that gets at least ``POOL_MIN`` of ``n_first`` points
+    (the nominal always), one pooled stratum for the rest.
+
+    Every stratum needs at least one point per replicate; with ~60 symmetry images
+    (Panda) most of them hold 1e-4 of the mass and would take most of the points. A
+    pool is still unbiased: its points are drawn from ``sum_k alpha_k q_k / alpha_S``
+    (a component per point with probability ``alpha_k / alpha_S``)."""
+    alone = (alloc * n_first >= POOL_MIN) | (np.arange(alphas.size) == 0)
+    strata = [
+        Stratum(np.array([k]), float(alphas[k]), float(alloc[k]), np.empty(0)) for k in np.flatnonzero(alone)
+    ]
+    rest = np.flatnonzero(~alone)
+    if rest.size == 1:
+        strata.append(Stratum(rest, float(alphas[rest[0]]), float(alloc[rest[0]]), np.empty(0)))
+    elif rest.size:
+        a_s = float(alphas[rest].sum())
+        strata.append(Stratum(rest, a_s, float(alloc[rest].sum()), np.cumsum(alphas[rest] / a_s)[:-1]))
+    return strata
+
+
+def component_points_many(mixture, labels: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Points of the mixture components ``labels`` (>= 1, one per row) from standard normals ``z``."""
+    j = labels - 1
+    return mixture.means[j] + np.einsum("ni,nki->nk", z * mixture.stds[j], mixture.bases[j])
+
+
 class _StratifiedSampler:
     """The main estimate's samples: ``R`` replicates, each stratified over the strata of
     the proposal (component ``k`` gets ``n_k ~ beta_k N`` points of its own Sobol'
@@ -163,8 +209,11 @@ class _StratifiedSampler:
         gen: np.random.Generator,
     ):
         self.tails, self.mixture, self.n = tails, proposal.mixture, n
-        self.alphas, self.alloc = proposal.weights, proposal.allocation
         self.R, self.sampler, self.control_variate = n_replicates, sampler, control_variate
+        self.strata = pooled_strata(proposal.weights, proposal.allocation, CV_FIRST)
+        self.alphas = np.array([st.alpha for st in self.strata])
+        self.alloc = np.array([st.beta for st in self.strata])
+        self.label_gen = np.random.default_rng(gen.integers(2**63))
         n_comp = self.alphas.size
         self.uniforms = Uniforms(
             n, n_comp, self.R, sampler, np.random.default_rng(gen.integers(2**63)), max_rows=max_rows
@@ -199,10 +248,15 @@ class _StratifiedSampler:
             return np.zeros(a.shape[0])
         start = 0
         for k, d in zip(grow, adds, strict=True):
-            if k:
-                a[start : start + self.R * d] = self.mixture.component_points(
-                    k, a[start : start + self.R * d]
-                )
+            rows = slice(start, start + self.R * d)
+            stratum = self.strata[k]
+            if stratum.members.size > 1:  # pooled: a component per point, by weight
+                labels = stratum.members[
+                    np.searchsorted(stratum.cum, self.label_gen.random(self.R * d), side="right")
+                ]
+                a[rows] = component_points_many(self.mixture, labels, a[rows])
+            elif stratum.members[0]:
+                a[rows] = self.mixture.component_points(int(stratum.members[0]), a[rows])
             start += self.R * d
         return self.mixture.log_weight(a, stacked=True)
 
@@ -374,6 +428,8 @@ def _result(
         "control_variate": bool(s.control_variate),
         "n_exact_tails": int(s.tails.n_exact),
         "n_spa_tails": int(s.tails.n_spa),
+        "n_strata": len(s.strata),
+        "n_pooled_components": int(sum(st.members.size for st in s.strata if st.members.size > 1)),
     }
     if s.control_variate:
         details.update(_cv_details(s, est))

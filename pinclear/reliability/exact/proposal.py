@@ -216,9 +216,16 @@ def _periodic_images(m, nh, hv, periods, dirs, floor):
     )
 
 
-def _stencil(log_p, x, step):
+#: From this many angles on, the Newton iterations of the mode search use one-sided
+#: cross terms (``1 + 2n + n(n-1)/2`` points per start: 36 instead of 99 for 7 angles);
+#: the Hessians that shape the proposal are always recomputed with the central stencil.
+CHEAP_STENCIL_FROM = 5
+
+
+def _stencil(log_p, x, step, cheap=False):
     """``h = log phi + log_p`` at the rows of ``x`` with central finite-difference
-    gradients and Hessians (all points in one batch): ``(h, grad, hess)``."""
+    gradients and Hessians (all points in one batch): ``(h, grad, hess)``. ``cheap``:
+    cross terms ``(f(x+ei+ej) - f(x+ei) - f(x+ej) + f(x)) / step^2`` (first order)."""
     n = x.shape[1]
     eye = np.eye(n) * step
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
@@ -226,7 +233,10 @@ def _stencil(log_p, x, step):
     for i in range(n):
         pts += [x + eye[i], x - eye[i]]
     for i, j in pairs:
-        pts += [x + eye[i] + eye[j], x - eye[i] - eye[j], x + eye[i] - eye[j], x - eye[i] + eye[j]]
+        if cheap:
+            pts.append(x + eye[i] + eye[j])
+        else:
+            pts += [x + eye[i] + eye[j], x - eye[i] - eye[j], x + eye[i] - eye[j], x - eye[i] + eye[j]]
     pts = np.stack(pts, axis=1).reshape(-1, n)
     vals = log_p(pts) + log_phi(pts)
     vals = np.maximum(vals.reshape(x.shape[0], -1), -1e300)  # log p = -inf: keep finite
@@ -239,8 +249,12 @@ def _stencil(log_p, x, step):
         hess[:, i, i] = (fp - 2 * h0 + fm) / step**2
     base = 1 + 2 * n
     for p, (i, j) in enumerate(pairs):
-        f = vals[:, base + 4 * p : base + 4 * p + 4]
-        hij = (f[:, 0] + f[:, 1] - f[:, 2] - f[:, 3]) / (4 * step**2)
+        if cheap:
+            f = vals[:, base + p]
+            hij = (f - vals[:, 1 + 2 * i] - vals[:, 1 + 2 * j] + h0) / step**2
+        else:
+            f = vals[:, base + 4 * p : base + 4 * p + 4]
+            hij = (f[:, 0] + f[:, 1] - f[:, 2] - f[:, 3]) / (4 * step**2)
         hess[:, i, j] = hess[:, j, i] = hij
     return h0, grad, hess
 
@@ -254,7 +268,8 @@ def fd_newton(log_p, starts, iters=3, step=5e-2):
     """
     a = np.array(starts, dtype=float)
     m, n = a.shape
-    h0, grad, hess = _stencil(log_p, a, step)
+    cheap = n >= CHEAP_STENCIL_FROM
+    h0, grad, hess = _stencil(log_p, a, step, cheap)
     active = np.ones(m, dtype=bool)
     for _ in range(iters):
         idx = np.flatnonzero(active)
@@ -267,7 +282,7 @@ def fd_newton(log_p, starts, iters=3, step=5e-2):
         delta = np.linalg.solve(neg + shift[:, None, None] * np.eye(n), grad[idx][..., None])[..., 0]
         norms = np.linalg.norm(delta, axis=1)
         delta *= np.minimum(1.0, 1.5 / np.maximum(norms, 1e-300))[:, None]
-        h_t, g_t, hs_t = _stencil(log_p, a[idx] + delta, step)
+        h_t, g_t, hs_t = _stencil(log_p, a[idx] + delta, step, cheap)
         better = h_t >= h0[idx] - 1e-12
         a[idx] = np.where(better[:, None], a[idx] + delta, a[idx])
         h0[idx] = np.where(better, h_t, h0[idx])
@@ -280,6 +295,9 @@ def fd_newton(log_p, starts, iters=3, step=5e-2):
             (h0[None, :] == h0[idx, None]) & (np.arange(m)[None, :] < idx[:, None])
         )
         active[idx[done | np.any(close & ahead, axis=1)]] = False
+    if cheap:  # central Hessians at the distinct modes (the others are dropped later)
+        kept = distinct(a, h0)
+        h0[kept], _, hess[kept] = _stencil(log_p, a[kept], step)
     return a, h0, -hess
 
 
