@@ -119,7 +119,8 @@ class GriResult:
             neither is known).
         sampling_std_error: Part from the ``p_f`` estimates (None for methods without
             error bars).
-        sampling_error_kind: ``"batch-means"``, ``"correlated-bound"`` or ``"none"``.
+        sampling_error_kind: ``"batch-means"``, ``"correlated-bound"``, ``"replicates"``
+            (batched exact: spread of the replicate GRIs on shared angle points) or ``"none"``.
         quadrature_error: ``|GRI - GRI_low|`` from the embedded lower-order rule, or None.
         method: Reliability method of the ``p_f``.
         n_points: Points (poses) in the average.
@@ -264,6 +265,52 @@ def _estimates_from_counts(counts, w) -> _PoseEstimates:
             "batch_seconds": counts.seconds,
             "n_batches": int(counts.batch_sizes.size),
         },
+    )
+
+
+#: Options of the exact method that the batched exact path accepts.
+_EXACT_BATCH_OPTIONS = frozenset({"target_cov", "max_samples", "rtol", "n_replicates"})
+#: Per-pose relative standard error of the batched exact path unless ``target_cov`` is given.
+EXACT_BATCH_TARGET_COV = 0.05
+
+
+def _exact_batched(method, batched, chunked, n_samples, options, states) -> bool:
+    """Whether ``gri`` runs the exact method on shared angle points for all poses at once
+    (:mod:`pinclear.reliability.exact.batch`): method ``"exact"``, not chunked, no fixed
+    ``n_samples``, only options that path takes, linear clearance limit states."""
+    return (
+        method == "exact"
+        and batched is not False
+        and not chunked
+        and n_samples is None
+        and set(options) <= _EXACT_BATCH_OPTIONS
+        and all(isinstance(ls, ClearanceLimitState) for ls in states)
+    )
+
+
+def _batched_exact_estimates(states, w, *, seed, options) -> _PoseEstimates:
+    """All poses at once with the exact method on shared angle points."""
+    from ..reliability.exact.batch import batch_conditional_exact
+
+    opts = {"target_cov": EXACT_BATCH_TARGET_COV, **options}
+    res = batch_conditional_exact(states, seed=seed, **opts)
+    value, sampling = res.weighted_mean(w)
+    untrusted = int(np.count_nonzero(~res.trusted))
+    warnings = (
+        (f"{untrusted} of {res.p_f.size} p_f estimates did not reach target_cov {opts['target_cov']}",)
+        if untrusted
+        else ()
+    )
+    return _PoseEstimates(
+        p_f=res.p_f,
+        std_error=res.std_error,
+        value=value,
+        sampling=sampling,
+        kind="replicates",
+        n_samples=int(res.n_samples.max()),
+        seed=res.details["seed"],
+        warnings=warnings,
+        details={**res.details, "batch_seconds": res.seconds, "target_cov": opts["target_cov"]},
     )
 
 
@@ -494,7 +541,10 @@ def gri(
         seed: Seed, shared by all poses (common random numbers).
         batched: For ``"mc"``: evaluate all poses at once on common random numbers
             (:mod:`pinclear.reliability.batch`). Default: True for ``"mc"`` without extra
-            options.
+            options. ``"exact"`` without ``n_samples``, unchunked, with only the options
+            ``target_cov``, ``max_samples``, ``rtol``, ``n_replicates``: all poses on shared
+            angle points (:mod:`pinclear.reliability.exact.batch`; per-pose ``target_cov``
+            default 0.05) unless ``batched=False``.
         dtype: Precision of the batched products (float32 or float64).
         progress: Called with a count of work done (batched: samples; else poses).
         volume: Region volume, recorded in the result.
@@ -526,13 +576,19 @@ def gri(
         raise BadRegionError("the region has no points: GRI needs at least one pose")
     w = _normalised_weights(weights, len(states))
     get_method(method)  # validates the name early
+    chunked = executor is not None or client is not None or chunk_size is not None or store is not None
+    exact_batched = _exact_batched(method, batched, chunked, n_samples, options, states)
     if batched is None:
         # the batched kernel needs the linear structure; other limit states go pose by pose
         batched = method == "mc" and not options and all(isinstance(ls, ClearanceLimitState) for ls in states)
-    if batched and method != "mc":
-        raise InvalidParameterError(f"batched evaluation exists for method 'mc' only, not {method!r}")
-    chunked = executor is not None or client is not None or chunk_size is not None or store is not None
-    if chunked:
+    if batched and method != "mc" and not exact_batched:
+        raise InvalidParameterError(
+            f"batched evaluation exists for method 'mc' (and 'exact' with target_cov, not n_samples, "
+            f"unchunked), not {method!r}"
+        )
+    if exact_batched:
+        est = _batched_exact_estimates(states, w, seed=seed, options=options)
+    elif chunked:
         run = _ChunkedRun(
             method=method,
             batched=bool(batched),

@@ -33,9 +33,9 @@ import numpy as np
 from scipy.special import ndtri
 
 from ..._validate import fraction, integer, resolve_seed
+from ...errors import ReliabilityError
 from ..gchisq import log_ball_exceedance
 from ..saddlepoint import log_spa_rows
-from ...errors import ReliabilityError
 from .estimator import conditional_exact
 from .rqmc import Uniforms, next_size
 
@@ -77,7 +77,9 @@ class BatchExactResult:
         plus the independent fallback poses' variances)."""
         shared = np.setdiff1d(np.arange(self.p_f.size), self.fallback)
         rep = self.replicates[:, shared] @ w[shared]
-        var = float(rep.var(ddof=1)) / rep.size + float(np.sum((w[self.fallback] * self.std_error[self.fallback]) ** 2))
+        var = float(rep.var(ddof=1)) / rep.size + float(
+            np.sum((w[self.fallback] * self.std_error[self.fallback]) ** 2)
+        )
         return float(w @ self.p_f), math.sqrt(var)
 
 
@@ -90,7 +92,9 @@ def _stacked_pieces(states) -> tuple[np.ndarray, ...]:
     ref = states[0].clearances
     for ls in states[1:]:
         c = ls.clearances
-        if c.means.shape != ref.means.shape or not (np.array_equal(c.means, ref.means) and np.array_equal(c.cov, ref.cov)):
+        if c.means.shape != ref.means.shape or not (
+            np.array_equal(c.means, ref.means) and np.array_equal(c.cov, ref.cov)
+        ):
             raise ReliabilityError("the batched exact method needs poses that share one clearance model")
     pieces = [ls._conditional_pieces for ls in states]
     mean0 = np.stack([p[0] for p in pieces])  # (P, 3)
@@ -131,7 +135,9 @@ class _SharedRun:
         self.n = int(np.asarray(states[0].angle_indices).size)
         self.e_max = np.array([float(ls.e_max) for ls in states])
         self.R, self.rtol = R, rtol
-        self.uniforms = Uniforms(self.n, 1, R, "sobol", np.random.default_rng(gen.integers(2**63)), max_rows=max_rows)
+        self.uniforms = Uniforms(
+            self.n, 1, R, "sobol", np.random.default_rng(gen.integers(2**63)), max_rows=max_rows
+        )
         self.pick_gen = np.random.default_rng(gen.integers(2**63))
         P = len(states)
         self.a = np.empty((R, 0, self.n))  # the shared points, (R, N, n)
@@ -190,7 +196,9 @@ def _groups(keys: np.ndarray, poses: np.ndarray):
         yield poses[keys[poses] == k]
 
 
-def _run_shared(run: _SharedRun, target_cov: float, max_per_rep: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _run_shared(
+    run: _SharedRun, target_cov: float, max_per_rep: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grow every pose to its target; returns ``(replicates, reached, hopeless)``."""
     P = run.e_max.size
     all_p = np.arange(P)
