@@ -12,6 +12,10 @@ shared; ratios move far less than times):
    paper's 3R, UR5 (6 angles) and Panda (7 angles, ``panda_hand_tcp``), median over
    ``--seeds`` seeds, CPU time (process time: robust to other load) and wall time.
    Targets: UR5 <= 2x the 3R, Panda <= 3x the 3R (ratios of the same level).
+4. GRI over 1000 Panda poses (a 10 x 10 x 10 box in front of it, e_max 3 mm: p_f 1e-3 to
+   0.2) with the exact method (batched, shared angle points, 5% per pose), against batched
+   MC (1e5 samples) in the same run: CPU ms per pose (target <= 5) and the agreement
+   (z of the GRI, spread of the per-pose z where MC counts >= 20 failures).
 
 The timed kernels run on one core: BLAS is pinned to one thread before numpy loads
 (under load a multi-threaded OpenBLAS turns a 2 ms product into 20 ms).
@@ -151,10 +155,50 @@ def exact_arms(seeds: int) -> None:
         )
 
 
+def gri_panda_exact(n_axis: int) -> None:
+    import pinclear
+    from pinclear.reliability.batch import batch_failure_counts
+    from pinclear.reliability.exact.batch import batch_conditional_exact
+    from pinclear.workspace import Box
+    from pinclear.workspace.indices import EXACT_BATCH_TARGET_COV, _solved_quadrature
+
+    mech = pinclear.load_mechanism("panda", e_max=3e-3)
+    box = Box(lower=(0.35, -0.15, 0.35), upper=(0.55, 0.15, 0.6), n=(n_axis,) * 3)
+    quad, _ = _solved_quadrature(mech, box, "error", None)
+    states = [mech.limit_state_at(q) for q in quad.configurations]
+    w = quad.weights / quad.weights.sum()
+    c = time.process_time()
+    mc = batch_failure_counts(states, n_samples=100_000, seed=0)
+    t_mc = time.process_time() - c
+    c = time.process_time()
+    ex = batch_conditional_exact(states, target_cov=EXACT_BATCH_TARGET_COV, seed=0)
+    t_ex = time.process_time() - c
+    g_mc, se_mc = mc.weighted_mean(w)
+    g_ex, se_ex = ex.weighted_mean(w)
+    ok = mc.failures >= 20
+    z = (ex.p_f - mc.p_f)[ok] / np.hypot(ex.std_error, mc.std_error)[ok]
+    P = len(states)
+    print(f"4. GRI over {P} Panda poses (box, e_max 3 mm; CPU time, one run)")
+    print(
+        f"   p_f range {ex.p_f.min():.2g} .. {ex.p_f.max():.2g}; "
+        f"fallbacks to the per-pose mixture: {ex.fallback.size}"
+    )
+    print(f"   {'batched MC, 1e5 samples':46} {t_mc / P * 1e3:6.2f} ms/pose  GRI {g_mc:.5f} +- {se_mc:.5f}")
+    print(
+        f"   {'batched exact, 5% per pose':46} {t_ex / P * 1e3:6.2f} ms/pose  GRI {g_ex:.5f} +- {se_ex:.5f}"
+        f"  ({t_ex / t_mc:4.2f}x MC; target <= 5 ms/pose)"
+    )
+    print(
+        f"   agreement: GRI z {(g_ex - g_mc) / np.hypot(se_ex, se_mc):+.2f}; per pose ({ok.sum()} resolved): "
+        f"sd(z) {z.std():.2f}, max |z| {np.abs(z).max():.2f}"
+    )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seeds", type=int, default=7)
+    ap.add_argument("--box", type=int, default=10, help="points per axis of the Panda GRI box")
     args = ap.parse_args(argv)
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -163,6 +207,7 @@ def main(argv=None) -> int:
     fixed_costs(args.repeats)
     gri_few_poses(args.repeats)
     exact_arms(args.seeds)
+    gri_panda_exact(args.box)
     return 0
 
 

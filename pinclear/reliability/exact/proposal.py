@@ -219,7 +219,7 @@ def _periodic_images(m, nh, hv, periods, dirs, floor):
 #: From this many angles on, the Newton iterations of the mode search use one-sided
 #: cross terms (``1 + 2n + n(n-1)/2`` points per start: 36 instead of 99 for 7 angles);
 #: the Hessians that shape the proposal are always recomputed with the central stencil.
-CHEAP_STENCIL_FROM = 5
+CHEAP_STENCIL_FROM = 7
 
 
 def _stencil(log_p, x, step, cheap=False):
