@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 #: first access (PEP 562), so ``import pinclear`` costs little more than numpy and
 #: Pinocchio and the CLI loads only what its command needs.
 _EXPORTS: dict[str, str] = {
+    "batch_conditional_exact": ".reliability.exact.batch",
     "MemoryBudgetError": "._budget",
     "OptimizationResult": ".decisions",
     "optimize": ".decisions",
@@ -111,6 +112,7 @@ _EXPORTS: dict[str, str] = {
 }
 
 if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
+    from .reliability.exact.batch import batch_conditional_exact
     from ._budget import MemoryBudgetError
     from .api import failure_probability, pf_batch
     from .clearance import (
@@ -253,6 +255,7 @@ __all__ = [
     "__version__",
     "allocate",
     "available_methods",
+    "batch_conditional_exact",
     "clearance_joints",
     "clearance_limit_state",
     "control_variate_pf",
