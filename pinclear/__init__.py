@@ -112,7 +112,6 @@ _EXPORTS: dict[str, str] = {
 }
 
 if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
-    from .reliability.exact.batch import batch_conditional_exact
     from ._budget import MemoryBudgetError
     from .api import failure_probability, pf_batch
     from .clearance import (
@@ -171,6 +170,7 @@ if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
     from .nonlinear_limit_state import NonlinearLimitState
     from .reliability import DesignPoint, Diagnostics, ReliabilityResult, available_methods, estimate
     from .reliability.control_variate import control_variate_pf, with_linearisation_check
+    from .reliability.exact.batch import batch_conditional_exact
     from .reliability.mc import monte_carlo, monte_carlo_batch
     from .workspace import (
         Box,
