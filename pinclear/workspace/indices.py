@@ -578,6 +578,45 @@ def gri(
         raise BadRegionError("the region has no points: GRI needs at least one pose")
     w = _normalised_weights(weights, len(states))
     get_method(method)  # validates the name early
+    est = _estimates(
+        states,
+        w,
+        method=method,
+        batched=batched,
+        n_samples=n_samples,
+        seed=seed,
+        dtype=dtype,
+        progress=progress,
+        options=options,
+        executor=executor,
+        client=client,
+        chunk_size=chunk_size,
+        store=store,
+        store_spec=store_spec,
+    )
+    return _gri_result(
+        est, states, weights, weights_low, w, method=method, volume=volume, label=label, start=start
+    )
+
+
+def _estimates(
+    states,
+    w,
+    *,
+    method,
+    batched,
+    n_samples,
+    seed,
+    dtype,
+    progress,
+    options,
+    executor,
+    client,
+    chunk_size,
+    store,
+    store_spec,
+) -> _PoseEstimates:
+    """Per-pose ``p_f`` by the path that fits: batched exact, chunked, batched MC, or pose by pose."""
     chunked = executor is not None or client is not None or chunk_size is not None or store is not None
     exact_batched = _exact_batched(method, batched, chunked, n_samples, options, states)
     if batched is None:
@@ -609,6 +648,11 @@ def gri(
         est = _pose_by_pose_estimates(
             states, w, method=method, n_samples=n_samples, seed=seed, progress=progress, options=options
         )
+    return est
+
+
+def _gri_result(est, states, weights, weights_low, w, *, method, volume, label, start) -> GriResult:
+    """The :class:`GriResult` of per-pose estimates, with the embedded rule's quadrature error."""
     quad = None
     if weights_low is not None:
         wl = np.asarray(weights_low, dtype=float).ravel()
@@ -720,6 +764,12 @@ def workspace_gri(
         store_spec={"region": quad.label, "mechanism": getattr(mechanism, "name", ""), **(store_spec or {})},
         **options,
     )
+    return _with_workspace(result, mechanism, quad, unreachable, dex, gci_value, timings, start)
+
+
+def _with_workspace(result, mechanism, quad, unreachable, dex, gci_value, timings, start) -> GriResult:
+    """``result`` with the workspace facts: GCI, points, unreachable and near-singular poses."""
+    qs = quad.configurations
     points = quad.points
     if points is None:
         points = np.array([mechanism.position(q) for q in qs])
