@@ -44,6 +44,7 @@ __all__ = [
     "SubsetProbe",
     "check_limit_state",
     "default_r_max",
+    "first_crossings",
     "predicted_is_cov",
     "ray_scan",
     "subset_probe",
@@ -248,6 +249,81 @@ def ray_scan(
         r_max=r_max,
         n_evaluations=ls.total - start,
     )
+
+
+def _bisect(
+    ls: CountingLimitState, d: np.ndarray, lo: np.ndarray, hi: np.ndarray, lo_fail: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` bisections of the brackets ``[lo, hi]`` of rays ``d`` (state ``lo_fail`` at ``lo``)."""
+    for _ in range(n if d.shape[0] else 0):
+        mid = 0.5 * (lo + hi)
+        same = (ls.value(d * mid[:, None]) < 0.0) == lo_fail
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    return lo, hi
+
+
+def first_crossings(
+    ls: CountingLimitState,
+    directions: np.ndarray,
+    *,
+    r_max: float,
+    step: float = RAY_STEP,
+    keep: int | None = None,
+    g0: float | None = None,
+    bisections: int = BISECTIONS,
+    block: int = 4,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The first crossing radius of each ray, found by marching outwards.
+
+    The same grid and bisection as :func:`ray_scan` (so the same radii), but each
+    ray is evaluated only until its first sign change, ``block`` grid radii per
+    call, and only that crossing is bisected. With ``keep``, the march stops as
+    soon as ``keep`` rays have crossed (every other ray crosses later) and only
+    the rays that can still be among the ``keep`` soonest are bisected to the end.
+
+    Args:
+        ls: Wrapped limit state.
+        directions: ``(k, dim)`` directions (normalised here).
+        r_max: Scan radius.
+        step: Grid step.
+        keep: Only the ``keep`` soonest crossings are wanted (None: all).
+        g0: ``g(0)`` when known (saves one evaluation).
+        bisections: Bisection iterations per crossing.
+        block: Grid radii evaluated per call.
+
+    Returns:
+        ``(unit directions (k, dim), radii (k,))``; ``inf`` where a ray does not
+        cross within ``r_max`` or was not among the ``keep`` soonest.
+    """
+    d = np.atleast_2d(np.asarray(directions, dtype=float))
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    k = d.shape[0]
+    g0 = ls.value1(np.zeros(d.shape[1])) if g0 is None else g0
+    origin_fail = bool(g0 < 0.0)
+    rgrid = np.concatenate([[0.0], np.arange(1, int(math.ceil(r_max / step)) + 1) * step])
+    lo, hi = np.full(k, np.inf), np.full(k, np.inf)
+    active = np.arange(k)
+    for i in range(1, rgrid.size, block):
+        r = rgrid[i : i + block]
+        fail = ls.value((d[active][:, None, :] * r[None, :, None]).reshape(-1, d.shape[1])) < 0.0
+        changed = fail.reshape(active.size, r.size) != origin_fail
+        hit = changed.any(axis=1)
+        j = np.argmax(changed, axis=1)[hit]
+        lo[active[hit]], hi[active[hit]] = rgrid[i + j - 1], rgrid[i + j]
+        active = active[~hit]
+        if not active.size or (keep is not None and np.isfinite(hi).sum() >= keep):
+            break
+    crossed = np.flatnonzero(np.isfinite(hi))
+    for _ in range(bisections):
+        if keep is not None and crossed.size > keep:
+            # a ray whose bracket starts beyond the keep-th smallest end is surely later
+            cut = np.partition(hi[crossed], keep - 1)[keep - 1]
+            late = crossed[lo[crossed] > cut]
+            lo[late] = hi[late] = np.inf
+            crossed = crossed[lo[crossed] <= cut]
+        lo[crossed], hi[crossed] = _bisect(ls, d[crossed], lo[crossed], hi[crossed], origin_fail, 1)
+    return d, 0.5 * (lo + hi)
 
 
 @dataclass(frozen=True)

@@ -18,11 +18,13 @@ distance, not a design point: the search steps off it along that curvature direc
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..._validate import fraction, integer, resolve_seed
 from ...errors import InvalidParameterError, ReliabilityError
-from ..diagnostics import CountingLimitState, SubsetProbe, default_r_max, ray_scan, wrap
+from ..diagnostics import CountingLimitState, SubsetProbe, default_r_max, first_crossings, wrap
 from ..result import DesignPoint
 from .trust import run_probe
 
@@ -41,16 +43,31 @@ PROBE_STARTS = 16
 #: Design points within this margin of the smallest beta found seed the single-angle
 #: mirror starts (``Phi(-beta)`` falls by ~1e-3 to 1e-4 over it at betas of 3-5).
 SYMMETRY_BETA_MARGIN = 2.0
+#: Bisections placing a start on the failure boundary along its ray (0.25 / 2^12 ~ 6e-5:
+#: a start needs no more; the search converges from it to ``tol``).
+START_BISECTIONS = 12
+#: Floor of the tangent-plane eigenvalues ``1 + beta kappa_j`` in the SQP step (a
+#: smaller one lets the step run far along a nearly flat, sphere-like direction).
+SQP_FLOOR = 0.1
 
 
 def ihlrf(
-    ls: CountingLimitState, u0: np.ndarray, tol: float, max_iter: int, known: list[np.ndarray] | None = None
+    ls: CountingLimitState,
+    u0: np.ndarray,
+    tol: float,
+    max_iter: int,
+    known: list[np.ndarray] | None = None,
+    *,
+    second_order: bool = False,
 ) -> tuple[np.ndarray, bool, int]:
     """One iHLRF search from ``u0``: ``(u, converged, iterations)``.
 
     With ``known`` points, the search stops early (returning ``converged=True`` and
     the known point) once it is near one of them and near the surface: it would only
-    find that point again.
+    find that point again. With ``second_order`` (needs the exact Hessian), each
+    step is the SQP step of :func:`_sqp_direction` instead of HL-RF's, under the same
+    line search and the same convergence test: quadratic instead of linear
+    convergence where the surface is curved.
     """
     u = np.asarray(u0, dtype=float).copy()
     g = ls.value1(u)
@@ -70,9 +87,11 @@ def ihlrf(
         if abs(g) <= tol * scale and kkt <= tol:
             return u, True, it
         d = ((grad @ u - g) / gn**2) * grad - u
+        if second_order:
+            d = _sqp_direction(ls, u, g, grad, d)
         if not np.all(np.isfinite(d)):
             return u, False, it
-        step = _line_search(ls, u, g, grad, d, tol)
+        step = _line_search(ls, u, g, grad, d, tol, exact_penalty=second_order)
         if step is None:
             return u, False, it
         u, g = step
@@ -80,17 +99,100 @@ def ihlrf(
     return u, False, max_iter
 
 
+def _polish(ls: CountingLimitState, u: np.ndarray) -> np.ndarray:
+    """One more full SQP step from a converged ``u``, kept when it lowers ``|g|``.
+
+    The SQP iteration stops as soon as the test is met, where iHLRF's linear
+    convergence tends to overshoot it; from there one step of quadratic convergence
+    takes the residual to rounding level (three evaluations per new design point).
+    """
+    g = ls.value1(u)
+    grad = ls.gradient(u)
+    gn = float(np.linalg.norm(grad))
+    if gn == 0.0:
+        return u
+    d = _sqp_direction(ls, u, g, grad, ((grad @ u - g) / gn**2) * grad - u)
+    trial = u + d
+    return trial if abs(ls.value1(trial)) < abs(g) else u
+
+
+def _tangent_basis(normal: np.ndarray) -> np.ndarray:
+    """``(dim, dim-1)`` orthonormal basis of the plane orthogonal to the unit ``normal``.
+
+    The columns after the first of the Householder reflection that maps ``e_0`` to
+    ``-+normal`` (no factorisation: cheaper than a QR for one vector).
+    """
+    v = normal.copy()
+    v[0] += 1.0 if normal[0] >= 0.0 else -1.0
+    house = np.eye(normal.size) - (2.0 / float(v @ v)) * np.outer(v, v)
+    return house[:, 1:]
+
+
+def _floored_solve(w_t: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``W_t^-1 rhs`` with ``W_t``'s eigenvalues floored at ``SQP_FLOOR``.
+
+    A Cholesky factor of ``W_t - SQP_FLOOR I`` exists exactly when no eigenvalue
+    is below the floor (the usual case near a design point): then ``W_t`` is used
+    as it is. Otherwise the eigenvalues are floored in an eigendecomposition.
+    """
+    k = w_t.shape[0]
+    try:
+        np.linalg.cholesky(w_t - SQP_FLOOR * np.eye(k))
+    except np.linalg.LinAlgError:
+        vals, vecs = np.linalg.eigh(w_t)
+        return vecs @ ((vecs.T @ rhs) / np.maximum(vals, SQP_FLOOR))
+    chol = np.linalg.cholesky(w_t)
+    return np.linalg.solve(chol.T, np.linalg.solve(chol, rhs))
+
+
+def _sqp_direction(
+    ls: CountingLimitState, u: np.ndarray, g: float, grad: np.ndarray, hlrf: np.ndarray
+) -> np.ndarray:
+    """The SQP step for ``min 0.5 |u|^2`` s.t. ``g(u) = 0`` (HL-RF plus curvature).
+
+    With multiplier ``lam = -(u . grad) / |grad|^2`` and the Lagrangian's Hessian
+    ``W = I + lam H``, the step keeps HL-RF's normal part (onto the linearised
+    surface) and solves ``W_t p = -B^T (u + W d_n)`` in the tangent plane (basis
+    ``B``, ``W_t = B^T W B``). ``W_t``'s eigenvalues are ``1 + beta kappa_j`` at a
+    stationary point; they are floored at ``SQP_FLOOR`` so the step always heads for
+    a minimum of the distance (a saddle is left, not converged to). With ``H = 0``
+    it is HL-RF's step ``hlrf``, which is also returned where the step is not finite.
+    """
+    hess = ls.hessian(u)
+    gn2 = float(grad @ grad)
+    lam = -float(u @ grad) / gn2
+    basis = _tangent_basis(grad / math.sqrt(gn2))
+    hb = hess @ basis
+    w_t = np.eye(ls.dim - 1) + lam * (basis.T @ hb)
+    d_n = -(g / gn2) * grad
+    rhs = basis.T @ u + basis.T @ d_n + lam * (hb.T @ d_n)
+    d = d_n - basis @ _floored_solve(w_t, rhs)
+    return d if np.all(np.isfinite(d)) else hlrf
+
+
 def _line_search(
-    ls: CountingLimitState, u: np.ndarray, g: float, grad: np.ndarray, d: np.ndarray, tol: float
+    ls: CountingLimitState,
+    u: np.ndarray,
+    g: float,
+    grad: np.ndarray,
+    d: np.ndarray,
+    tol: float,
+    *,
+    exact_penalty: bool = False,
 ) -> tuple[np.ndarray, float] | None:
-    """Armijo backtracking on the iHLRF merit function: ``(u_next, g_next)`` or None."""
+    """Armijo backtracking on the iHLRF merit function: ``(u_next, g_next)`` or None.
+
+    ``exact_penalty`` (the SQP step) keeps only the first penalty term, twice the
+    multiplier bound ``|u| / |grad g|`` (what makes the merit exact); iHLRF's second
+    term, large near the surface, would reject the SQP step's full length there.
+    """
     un = float(np.linalg.norm(u))
     gn = float(np.linalg.norm(grad))
     scale = ls.e_max
     # penalty of the merit function (Zhang and Der Kiureghian; the second term only
     # away from the surface, where it does not blow up)
     c = un / gn
-    if abs(g) > max(tol, 1e-3) * scale:
+    if not exact_penalty and abs(g) > max(tol, 1e-3) * scale:
         c = max(c, 0.5 * float(np.linalg.norm(u + d)) ** 2 / abs(g))
     c *= 2.0
     merit = 0.5 * un**2 + c * abs(g)
@@ -134,12 +236,11 @@ def principal_curvatures(
 
 
 def _ray_start(ls: CountingLimitState, direction: np.ndarray, r_max: float) -> np.ndarray | None:
-    """First failure-boundary point along ``direction``, or None."""
+    """First failure-boundary point along ``direction`` (to ``START_BISECTIONS``), or None."""
     if not np.any(direction):
         return None
-    scan = ray_scan(ls, direction[None], r_max=r_max, step=0.25)
-    c = scan.first_crossing()[0]
-    return None if not np.isfinite(c) else scan.directions[0] * c
+    d, c = first_crossings(ls, direction[None], r_max=r_max, step=0.25, bisections=START_BISECTIONS, block=4)
+    return None if not np.isfinite(c[0]) else d[0] * c[0]
 
 
 def _design_point(
@@ -196,11 +297,10 @@ def _initial_starts(
         queue.append(s)
     if n_starts:
         z = gen.standard_normal((8 * n_starts, dim))
-        scan = ray_scan(ls, z, r_max=r_max, step=0.5)
-        first = scan.first_crossing()
+        d, first = first_crossings(ls, z, r_max=r_max, step=0.5, keep=n_starts, g0=g0)
         for i in np.argsort(first)[:n_starts]:
             if np.isfinite(first[i]):
-                queue.append(scan.directions[i] * first[i])
+                queue.append(d[i] * first[i])
     if starts is not None:
         extra = np.atleast_2d(np.asarray(starts, dtype=float))
         if extra.shape[1] != dim:
@@ -253,12 +353,16 @@ def _search(
     dropped: list[np.ndarray] = []
     n_failed = 0
     while queue and len(found) < max_points:
-        u, conv, _ = ihlrf(ls, queue.pop(0), tol, max_iter, [p.u for p in found] + dropped)
+        u, conv, _ = ihlrf(
+            ls, queue.pop(0), tol, max_iter, [p.u for p in found] + dropped, second_order=ls.has_hessian
+        )
         if not conv:
             n_failed += 1
             continue
         if _is_known(u, [p.u for p in found] + dropped, dedupe_distance):
             continue
+        if ls.has_hessian:
+            u = _polish(ls, u)
         dp, vec = _design_point(ls, u, conv, g0, ls.has_hessian)
         saddle = _saddle_direction(dp, vec)
         if saddle is not None:
