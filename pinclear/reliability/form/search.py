@@ -4,7 +4,11 @@ The design point ``u*`` minimises ``||u||`` on ``g(u) = 0`` (paper Eq. 21). It i
 by the improved Hasofer-Lind-Rackwitz-Fiessler iteration (iHLRF, Zhang and Der
 Kiureghian 1995): the HL-RF direction with an Armijo line search on the merit
 function ``0.5 ||u||^2 + c |g(u)|``. Convergence needs both the KKT condition (``u``
-parallel to ``grad g``) and ``|g(u*)| <= tol * e_max``.
+parallel to ``grad g``) and ``|g(u*)| <= tol * e_max``. Where the limit state has an
+exact Hessian, the multi-start search replaces HL-RF's direction by the SQP step
+(:func:`_sqp_direction`: HL-RF plus the curvature of the surface), under the same line
+search and the same convergence test: 2-7 iterations per start instead of 20-30 on
+these curved surfaces, and a converged new point is polished by one more step.
 
 The failure set of a clearance limit state is the outside of an ellipsoidal cylinder
 (CONVENTIONS 8): it has several design points. :func:`find_design_points` therefore
