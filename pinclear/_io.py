@@ -27,11 +27,27 @@ __all__ = [
 ]
 
 
+def _fsync_dir(directory: Path) -> None:
+    """Flush a directory entry to disk (where the platform allows it)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, *, durable: bool = False) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
 
     The temporary name keeps ``path``'s suffix (matplotlib picks the format from it).
+    ``durable=True`` also flushes the file and its directory to disk (``fsync``), so a
+    crash right after the rename cannot leave an empty file (results stores).
 
     Raises:
         OutputError: the directory does not exist or the file cannot be written.
@@ -50,8 +66,13 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     tmp = Path(name)
     try:
         yield tmp
+        if durable:
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
+        if durable:
+            _fsync_dir(directory)
     except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_path
 from ..errors import OutputError, PinclearError
 
 __all__ = ["ResultStore", "StoreMismatchError", "spec_difference"]
@@ -94,15 +95,6 @@ def spec_difference(stored: Mapping, wanted: Mapping) -> str | None:
     )
 
 
-def _fsync_dir(path: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
 class ResultStore:
     """The chunks of one run under ``path``, bound to its spec.
 
@@ -151,7 +143,7 @@ class ResultStore:
                     "or delete it to start over"
                 )
         store = cls(path, full, int(n_chunks))
-        for stale in (path / CHUNK_DIR).glob(".*.tmp"):  # left by a run killed mid-write
+        for stale in (path / CHUNK_DIR).glob(".*.tmp*"):  # left by a run killed mid-write
             with contextlib.suppress(OSError):
                 stale.unlink()
         store._check_writable(bytes_per_chunk * max(0, n_chunks - len(store.done())))
@@ -191,28 +183,11 @@ class ResultStore:
         return out
 
     def _write_atomic(self, path: Path, payload: bytes | None = None, arrays: dict | None = None) -> None:
-        try:
-            fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
-        except OSError as exc:
-            raise OutputError(f'cannot write "{path}": {exc.strerror or exc}') from None
-        tmp = Path(name)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                if arrays is not None:
-                    np.savez(fh, **arrays)
-                else:
-                    fh.write(payload)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, path)
-            _fsync_dir(path.parent)
-        except BaseException as exc:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-            if isinstance(exc, OSError):
-                raise OutputError(f'cannot write "{path}": {exc.strerror or exc}') from None
-            raise
+        with atomic_path(path, durable=True) as tmp, open(tmp, "wb") as fh:
+            if arrays is not None:
+                np.savez(fh, **arrays)
+            else:
+                fh.write(payload)
 
     def write(self, index: int, arrays: Mapping[str, np.ndarray], record: Mapping) -> None:
         """Store chunk ``index``: its arrays and a JSON record (atomically).
