@@ -27,6 +27,21 @@ __all__ = [
 ]
 
 
+def _without_interrupts(func, *args, **kwargs):
+    """``func(*args, **kwargs)`` with Ctrl-C held off (main thread), so a cleanup that
+    removes a partial result cannot itself be left half-done."""
+    import signal
+
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: nothing to hold off
+        return func(*args, **kwargs)
+    try:
+        return func(*args, **kwargs)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _fsync_dir(directory: Path) -> None:
     """Flush a directory entry to disk (where the platform allows it)."""
     try:
@@ -236,7 +251,7 @@ def staged_directory(out: str | os.PathLike, spec: dict) -> Iterator[Path]:
         else:
             os.replace(tmp, out)
     except BaseException as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _without_interrupts(shutil.rmtree, tmp, ignore_errors=True)
         if isinstance(exc, OSError) and not isinstance(exc, OutputError):
             raise OutputError(f'cannot write "{out}": {exc.strerror or exc}') from None
         raise

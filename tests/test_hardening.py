@@ -159,7 +159,11 @@ def test_row4_interrupted_study_leaves_nothing(tmp_path):
         proc.send_signal(signal.SIGINT)
         time.sleep(0.3)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and "Traceback" not in err, err
+    # the CLI answers the first Ctrl-C that reaches Python with "interrupted" and exit 130;
+    # this test keeps sending SIGINT, and one may land while the interpreter shuts down
+    # (exit -2): what must hold either way is the message, no traceback, nothing left
+    assert "interrupted" in err and "Traceback" not in err, err
+    assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
     assert list(tmp_path.iterdir()) == []  # neither the result nor its staging directory
 
 

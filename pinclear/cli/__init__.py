@@ -93,5 +93,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     except KeyboardInterrupt:
+        _ignore_further_interrupts()  # a second Ctrl-C must not kill the exit half-way
         print(f"pinclear {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _ignore_further_interrupts() -> None:
+    """Ignore SIGINT from here on (main thread only; elsewhere nothing to do)."""
+    import signal
+
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:
+        pass

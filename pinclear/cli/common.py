@@ -373,3 +373,26 @@ def add_budget_arg(p: argparse.ArgumentParser) -> None:
         "$PINCLEAR_MEMORY_BUDGET, else half the available memory. Larger grids are refused "
         "before anything is allocated",
     )
+
+
+def add_estimate_args(p: argparse.ArgumentParser, *, shared_by: str = "poses") -> None:
+    """``--method``, ``--samples``, ``--seed`` of the commands that estimate many ``p_f``."""
+    from ..reliability import METHODS
+
+    p.add_argument(
+        "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
+    )
+    p.add_argument(
+        "--samples",
+        type=int_type(1),
+        default=None,
+        metavar="N",
+        help="samples per pose, a count (default 100000)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int_type(0),
+        default=None,
+        metavar="S",
+        help=f"seed shared by all {shared_by}, >= 0 (default 0)",
+    )

@@ -30,10 +30,10 @@ import numpy as np
 
 from ..errors import BadRegionError, InvalidParameterError
 from ..mechanisms import load_mechanism
-from ..reliability import METHODS
 from .common import (
     add_budget_arg,
     add_clearance_args,
+    add_estimate_args,
     add_execution_args,
     add_model_arg,
     add_output_args,
@@ -279,23 +279,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--n", default=None, metavar="N1,N2,N3", help="points per axis of the region (counts), e.g. 3,8,12"
     )
-    p.add_argument(
-        "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
-    )
-    p.add_argument(
-        "--samples",
-        type=int_type(1),
-        default=None,
-        metavar="N",
-        help="samples per pose, a count (default 100000)",
-    )
-    p.add_argument(
-        "--seed",
-        type=int_type(0),
-        default=None,
-        metavar="S",
-        help="seed shared by all poses, >= 0 (default 0)",
-    )
+    add_estimate_args(p, shared_by="poses")
     p.add_argument(
         "--rule",
         choices=["closure", "paper"],

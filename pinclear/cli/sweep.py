@@ -30,16 +30,15 @@ import numpy as np
 
 from .._io import check_output_dir, inside, staged_directory
 from ..errors import InvalidParameterError
-from ..reliability import METHODS
 from .common import (
     add_budget_arg,
     add_clearance_args,
+    add_estimate_args,
     add_execution_args,
     add_model_arg,
     add_output_args,
     clearance_from_study,
     execution_from_args,
-    int_type,
     option,
     print_json,
     progress_enabled,
@@ -67,23 +66,7 @@ def add_parser(sub) -> None:
         "written whole at the end",
     )
     p.add_argument("--force", action="store_true", help="replace an existing result in --out")
-    p.add_argument(
-        "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
-    )
-    p.add_argument(
-        "--samples",
-        type=int_type(1),
-        default=None,
-        metavar="N",
-        help="samples per pose, a count (default 100000)",
-    )
-    p.add_argument(
-        "--seed",
-        type=int_type(0),
-        default=None,
-        metavar="S",
-        help="seed shared by all designs, >= 0 (default 0)",
-    )
+    add_estimate_args(p, shared_by="designs")
     add_clearance_args(p)
     add_model_arg(p)
     add_budget_arg(p)
