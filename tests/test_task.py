@@ -103,3 +103,80 @@ def test_cli_bad_trajectory_exits_2(tmp_path, capsys, content):
     traj.write_text(content)
     assert main(["task", "paper_3r", "--trajectory", str(traj)]) == 2
     assert "error" in capsys.readouterr().err
+
+
+# -- rare task failures: importance sampling of the union (fixed assumption) -----------
+Q_SAFE = [0.3, -1.0, -0.3]  # p_f ~ 1e-11 at e_max = 1.8 mm
+
+
+@pytest.fixture(scope="module")
+def rare():
+    """The 3R at e_max = 1.8 mm: p_f ~ 7.5e-7 at Q_A, 2e-7 at Q_B, 1e-11 at Q_SAFE."""
+    from pinclear.reliability import estimate
+
+    m = load_mechanism("paper_3r", e_max=1.8e-3)
+    exact = {}
+    for name, q in (("A", Q_A), ("B", Q_B), ("safe", Q_SAFE)):
+        r = estimate(m.limit_state_at(m.pose(q).q), "exact", target_cov=0.005, seed=11)
+        exact[name] = (r.p_f, r.std_error)
+    return m, exact
+
+
+def test_gaussian_rows_are_the_error_jacobian_at_fixed_angles(mech):
+    from pinclear.decisions.task_rare import gaussian_rows
+
+    ls = mech.limit_state_at(mech.pose(Q_A).q)
+    u = np.random.default_rng(5).standard_normal((3, ls.dim))
+    rows = gaussian_rows(ls, u[:, ls.angle_indices])
+    for k in range(3):
+        jac = ls.error_jacobian(u[k])
+        assert np.allclose(rows[k][:, ls.gaussian_indices], jac[:, ls.gaussian_indices], rtol=1e-12, atol=0)
+        assert not rows[k][:, ls.angle_indices].any()
+
+
+def test_rare_repeated_pose_is_that_poses_exact_p_f(rare):
+    """A p_f of 7.5e-7 (plain MC at 1e5 sees nothing): the union of one pose repeated is
+    that pose's p_f, here against the exact method (a different estimator)."""
+    m, exact = rare
+    r = task_reliability(m, [Q_A] * 3, n_samples=20_000, seed=1)
+    p, se = exact["A"]
+    assert r.fixed_method == "is" and r.is_samples > 0
+    assert r.std_error < 0.05 * r.p_f
+    assert abs(r.p_f - p) < 4 * np.hypot(r.std_error, se)
+    assert np.allclose(r.per_pose_pf, r.per_pose_pf[0])  # same samples, same pose
+
+
+def test_rare_two_poses_pinned_by_the_bounds(rare):
+    """Q_A (7.5e-7) and Q_SAFE (1e-11): the bounds pin the union to within 2e-5 relative."""
+    m, exact = rare
+    r = task_reliability(m, [Q_SAFE, Q_A], n_samples=20_000, seed=2)
+    p, se = exact["A"]
+    lo, hi = p, p + exact["safe"][0]
+    assert r.fixed_method == "is" and r.worst_pose == 1
+    assert lo - 4 * np.hypot(r.std_error, se) < r.p_f < hi + 4 * np.hypot(r.std_error, se)
+    assert r.std_error < 0.05 * r.p_f
+
+
+def test_rare_two_far_apart_poses_lie_between_the_exact_bounds(rare):
+    m, exact = rare
+    r = task_reliability(m, [Q_A, Q_B], n_samples=20_000, seed=3, is_samples=40_000)
+    (pa, sa), (pb, sb) = exact["A"], exact["B"]
+    se = np.hypot(r.std_error, sa + sb)
+    assert max(pa, pb) - 4 * se < r.p_f < pa + pb + 4 * se
+    assert r.p_f > max(pa, pb) + 2 * se  # the union adds to the worst pose
+    # the per-pose curve from the importance samples matches the exact per-pose p_f
+    assert abs(r.per_pose_pf[0] - pa) < 4 * np.hypot(r.per_pose_std_error[0], sa)
+
+
+def test_importance_union_against_a_large_monte_carlo_on_a_correlated_path():
+    """Eight neighbouring poses (p ~ 2e-3): importance sampling against 2e6 plain MC samples."""
+    m = load_mechanism("paper_3r", e_max=1.35e-3)
+    qs = np.linspace(Q_A, [0.6, -0.8, -1.4], 8)
+    mc = task_reliability(m, qs, n_samples=2_000_000, seed=5, fixed_method="mc")
+    r = task_reliability(m, qs, n_samples=1000, seed=6, fixed_method="is")
+    assert r.fixed_method == "is" and mc.fixed_method == "mc"
+    assert abs(r.p_f - mc.p_f) < 4 * np.hypot(r.std_error, mc.std_error)
+    assert r.bounds[0] - 4 * r.std_error < r.p_f < r.bounds[1]
+    assert abs(r.p_f_independent - mc.p_f_independent) < 4 * np.hypot(
+        r.std_error_independent, mc.std_error_independent
+    )

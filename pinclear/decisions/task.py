@@ -6,9 +6,10 @@ Two documented assumptions on how the clearance parameters behave along the task
   clearances of one assembled arm; the usual reading). The task fails when
   ``max_t e_T(q_t, u) > e_max`` for the one draw ``u``: a union over correlated poses,
   estimated by Monte Carlo on shared samples (every pose sees the same ``u``), with
-  the binomial standard error. Floor: with ``N`` samples a union probability below
-  about ``30 / N`` (relative error above ~20%) is not resolved; no failure gives
-  ``p_f = 0`` with the 95% upper bound ``3 / N`` reported in the warnings.
+  the binomial standard error; where that sees fewer than ``RARE_FAILURES`` failing
+  samples (``fixed_method="auto"``; or always with ``"is"``), by importance sampling
+  of the union given the clearance angles (:mod:`.task_rare`), which resolves
+  ``1e-6`` and below with a few per cent relative error from ``2e4`` samples.
 - ``"independent"``: the parameters are drawn anew at each pose (the joints re-seat
   between poses): ``P = 1 - prod_t (1 - p_t)`` from the per-pose estimates, with a
   delta-method standard error that accounts for the per-pose estimates sharing
@@ -36,6 +37,10 @@ __all__ = ["ASSUMPTIONS", "TaskResult", "read_trajectory", "task_reliability"]
 
 ASSUMPTIONS = ("fixed", "independent")
 DEFAULT_SAMPLES = 100_000
+#: ``fixed_method="auto"`` switches to importance sampling below this many failing MC samples.
+RARE_FAILURES = 100
+DEFAULT_IS_SAMPLES = 20_000
+FIXED_METHODS = ("auto", "mc", "is")
 #: Elements of the per-chunk error array (memory bound, ~16 MB of float32).
 _ELEMENTS = 4_000_000
 
@@ -55,6 +60,9 @@ class TaskResult:
             assumptions' results.
         n_samples, seed, e_max, cov: How it was computed.
         warnings: Plain-language warnings.
+        fixed_method: ``"mc"`` or ``"is"``: how the fixed-assumption ``p_f`` (and, for
+            ``"is"``, the per-pose curve and the independent ``p_f``) were estimated.
+        is_samples: Importance samples (0 for ``"mc"``).
     """
 
     p_f: float
@@ -76,6 +84,8 @@ class TaskResult:
     robot: str = ""
     frame: str = ""
     warnings: tuple[str, ...] = ()
+    fixed_method: str = "mc"
+    is_samples: int = 0
 
     @property
     def n_poses(self) -> int:
@@ -106,6 +116,8 @@ class TaskResult:
             "frame": self.frame,
             "seconds": self.seconds,
             "warnings": list(self.warnings),
+            "fixed_method": self.fixed_method,
+            "is_samples": self.is_samples,
         }
 
 
@@ -153,6 +165,63 @@ def _independent_se(bits, p, npose, n) -> float:
     return math.sqrt(max(total2 / n - mean * mean, 0.0) / n)
 
 
+def _states(mechanism, configurations):
+    """The limit states of the poses, and the robot and frame names."""
+    if isinstance(mechanism, (list, tuple)):
+        return list(mechanism), "", ""
+    qs = np.atleast_2d(np.asarray(configurations, dtype=float))
+    if qs.shape[0] == 0:
+        raise InvalidParameterError("the trajectory has no pose; give at least one row")
+    states = [mechanism.limit_state_at(mechanism.pose(q).q) for q in qs]
+    return states, mechanism.name, mechanism.frame
+
+
+def _mc_pass(states, n_samples, gen, dtype) -> dict:
+    """Fixed and independent results of the Monte Carlo pass on shared samples."""
+    union, per, bits, n = _count(states, n_samples, gen, dtype)
+    p = per / n
+    p_fix = union / n
+    warnings = []
+    if union == 0:
+        warnings.append(
+            f"no failure in {n} samples: the task p_f is below about {3.0 / n:.1e} (95% upper bound)"
+        )
+    elif union < 30:
+        warnings.append(f"only {union} failing samples: the fixed-assumption estimate is rough")
+    return {
+        "union": union,
+        "per_pose_pf": p,
+        "per_pose_std_error": np.sqrt(p * (1.0 - p) / n),
+        "p_f_fixed": p_fix,
+        "std_error_fixed": math.sqrt(p_fix * (1.0 - p_fix) / n),
+        "p_f_independent": 1.0 - float(np.prod(1.0 - p)),
+        "std_error_independent": _independent_se(bits, p, len(states), n),
+        "warnings": warnings,
+    }
+
+
+def _is_pass(states, is_samples, gen) -> dict:
+    """The same keys from importance sampling of the union (:mod:`.task_rare`)."""
+    from .task_rare import union_importance
+
+    est = union_importance(states, is_samples, gen)
+    warnings = []
+    if est.cv_terms * math.sqrt(1.0 / est.n_samples) > 0.1:
+        warnings.append(
+            f"importance sampling relative error {est.std_error / max(est.p_f, 1e-300):.2g}: "
+            "give more --is-samples"
+        )
+    return {
+        "per_pose_pf": est.per_pose_pf,
+        "per_pose_std_error": est.per_pose_std_error,
+        "p_f_fixed": est.p_f,
+        "std_error_fixed": est.std_error,
+        "p_f_independent": est.p_f_independent,
+        "std_error_independent": est.std_error_independent,
+        "warnings": warnings,
+    }
+
+
 def task_reliability(
     mechanism,
     configurations,
@@ -162,6 +231,8 @@ def task_reliability(
     seed: int | None = 0,
     rng: np.random.Generator | None = None,
     dtype=np.float32,
+    fixed_method: str = "auto",
+    is_samples: int = DEFAULT_IS_SAMPLES,
 ) -> TaskResult:
     """Probability that the error exceeds ``e_max`` at any pose of a task.
 
@@ -173,57 +244,53 @@ def task_reliability(
         assumption: ``"fixed"`` (parameters drawn once for the whole task) or
             ``"independent"`` (drawn anew at each pose); see the module.
         n_samples: Monte Carlo samples shared by every pose.
-        seed, rng: Randomness (``rng`` wins).
-        dtype: Precision of the products (float32, the default as for the batched GRI,
-            is about three times as fast as float64).
+        seed: Seed (ignored when ``rng`` is given).
+        rng: Explicit generator.
+        dtype: Precision of the Monte Carlo products (float32, the default as for the
+            batched GRI, is about three times as fast as float64).
+        fixed_method: ``"mc"`` (Monte Carlo only), ``"is"`` (importance sampling of the
+            union after the Monte Carlo pass) or ``"auto"`` (``"is"`` when the Monte
+            Carlo pass sees fewer than ``RARE_FAILURES`` failing samples). With
+            ``"is"`` the per-pose curve and the independent result come from the
+            importance samples too.
+        is_samples: Importance samples.
     """
     choice("assumption", assumption, ASSUMPTIONS)
+    choice("fixed_method", fixed_method, FIXED_METHODS)
     n_samples = integer("n_samples", n_samples)
-    if isinstance(mechanism, (list, tuple)):
-        states, robot, frame = list(mechanism), "", ""
-    else:
-        qs = np.atleast_2d(np.asarray(configurations, dtype=float))
-        if qs.shape[0] == 0:
-            raise InvalidParameterError("the trajectory has no pose; give at least one row")
-        states = [mechanism.limit_state_at(mechanism.pose(q).q) for q in qs]
-        robot, frame = mechanism.name, mechanism.frame
+    is_samples = integer("is_samples", is_samples, minimum=2)
+    states, robot, frame = _states(mechanism, configurations)
     check_common_model(states, "task")
     gen, seed_used = resolve_seed(seed, rng)
     start = time.perf_counter()
-    union, per, bits, n = _count(states, n_samples, gen, dtype)
-    p = per / n
-    p_fix = union / n
-    se_fix = math.sqrt(p_fix * (1.0 - p_fix) / n)
-    p_ind = 1.0 - float(np.prod(1.0 - p))
-    se_ind = _independent_se(bits, p, len(states), n)
-    warnings = []
-    if union == 0:
-        warnings.append(
-            f"no failure in {n} samples: the task p_f is below about {3.0 / n:.1e} (95% upper bound)"
-        )
-    elif union < 30:
-        warnings.append(f"only {union} failing samples: the fixed-assumption estimate is rough")
-    chosen = (p_fix, se_fix) if assumption == "fixed" else (p_ind, se_ind)
+    out = _mc_pass(states, n_samples, gen, dtype)
+    used = "is" if fixed_method == "is" or (fixed_method == "auto" and out["union"] < RARE_FAILURES) else "mc"
+    if used == "is":
+        out = _is_pass(states, is_samples, gen)
+    p = out["per_pose_pf"]
+    chosen = "fixed" if assumption == "fixed" else "independent"
     return TaskResult(
-        p_f=chosen[0],
-        std_error=chosen[1],
+        p_f=out[f"p_f_{chosen}"],
+        std_error=out[f"std_error_{chosen}"],
         assumption=assumption,
         per_pose_pf=p,
-        per_pose_std_error=np.sqrt(p * (1.0 - p) / n),
+        per_pose_std_error=out["per_pose_std_error"],
         worst_pose=int(np.argmax(p)),
         bounds=(float(p.max()), float(min(1.0, p.sum()))),
-        p_f_fixed=p_fix,
-        std_error_fixed=se_fix,
-        p_f_independent=p_ind,
-        std_error_independent=se_ind,
-        n_samples=n,
+        p_f_fixed=out["p_f_fixed"],
+        std_error_fixed=out["std_error_fixed"],
+        p_f_independent=out["p_f_independent"],
+        std_error_independent=out["std_error_independent"],
+        n_samples=n_samples,
         seed=seed_used,
         e_max=float(states[0].e_max),
         cov=tuple(float(c) for c in states[0].clearances.cov),
         seconds=time.perf_counter() - start,
         robot=robot,
         frame=frame,
-        warnings=tuple(warnings),
+        warnings=tuple(out["warnings"]),
+        fixed_method=used,
+        is_samples=is_samples if used == "is" else 0,
     )
 
 
