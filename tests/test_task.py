@@ -180,3 +180,15 @@ def test_importance_union_against_a_large_monte_carlo_on_a_correlated_path():
     assert abs(r.p_f_independent - mc.p_f_independent) < 4 * np.hypot(
         r.std_error_independent, mc.std_error_independent
     )
+
+
+def test_cli_rare_task_uses_importance_sampling(tmp_path, capsys, rare):
+    _, exact = rare
+    traj = tmp_path / "t.csv"
+    np.savetxt(traj, np.array([Q_A, Q_A]), delimiter=",")
+    argv = ["task", "paper_3r", "--trajectory", str(traj), "--e-max", "1.8e-3", "--json", "--samples", "5000"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    p, se = exact["A"]
+    assert out["fixed_method"] == "is" and abs(out["p_f"] - p) < 4 * np.hypot(out["std_error"], se)
+    assert main(argv[:-2] + ["--is-samples", "1"]) == 2

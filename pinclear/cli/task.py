@@ -35,6 +35,16 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--samples", type=int, default=100_000, help="samples shared by all poses (default 100000)"
     )
+    p.add_argument(
+        "--fixed-method",
+        choices=["auto", "mc", "is"],
+        default="auto",
+        help="fixed assumption: Monte Carlo, importance sampling of the union, or auto "
+        "(importance sampling when MC sees fewer than 100 failures; default)",
+    )
+    p.add_argument(
+        "--is-samples", type=int, default=20_000, help="importance samples of the union (default 20000)"
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="per-pose p_f along the path")
     add_output_args(p)
@@ -69,8 +79,13 @@ def plot_task(path, r, *, robot: str, kind: str) -> Path:
     ax.set_ylim(positive.min() / 3 if positive.size else 1.0 / r.n_samples, 1.5)
     ax.legend(fontsize=7, loc="best")
     ax.set_title(
-        f"{robot}: task of {r.n_poses} poses, MC on shared samples ({r.n_samples} samples)\n"
-        f"e_max = {r.e_max:g} m, cov = {r.cov[0]:.3g}, reported assumption: {r.assumption}",
+        f"{robot}: task of {r.n_poses} poses, "
+        + (
+            f"MC on shared samples ({r.n_samples} samples)\n"
+            if r.fixed_method == "mc"
+            else f"importance sampling of the union ({r.is_samples} samples)\n"
+        )
+        + f"e_max = {r.e_max:g} m, cov = {r.cov[0]:.3g}, reported assumption: {r.assumption}",
         fontsize=9,
     )
     fig.tight_layout()
@@ -85,6 +100,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.samples < 1:
         raise InvalidParameterError(f"--samples {args.samples} must be a positive integer")
+    if args.is_samples < 2:
+        raise InvalidParameterError(f"--is-samples {args.is_samples} must be an integer >= 2")
     if args.seed < 0:
         raise InvalidParameterError(f"--seed {args.seed} must be a non-negative integer")
     spec = clearance_from_args(args)
@@ -96,7 +113,15 @@ def run(args: argparse.Namespace) -> int:
         component=option(args, "component"),
     )
     qs, kind = read_trajectory(args.trajectory, mech)
-    r = task_reliability(mech, qs, assumption=args.assumption, n_samples=args.samples, seed=args.seed)
+    r = task_reliability(
+        mech,
+        qs,
+        assumption=args.assumption,
+        n_samples=args.samples,
+        seed=args.seed,
+        fixed_method=args.fixed_method,
+        is_samples=args.is_samples,
+    )
     if args.plot is not None:
         plot_task(args.plot, r, robot=mech.name, kind=kind)
     if args.json:
@@ -109,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"  samples     {r.n_samples} shared by every pose (seed {r.seed}), {r.seconds:.3g} s")
     print(f"  p_f         {r.p_f:.4g} +/- {r.std_error:.2g}  (assumption {r.assumption})")
-    print(f"  fixed       {r.p_f_fixed:.4g} +/- {r.std_error_fixed:.2g}")
+    how = "Monte Carlo" if r.fixed_method == "mc" else f"importance sampling, {r.is_samples} samples"
+    print(f"  fixed       {r.p_f_fixed:.4g} +/- {r.std_error_fixed:.2g}  ({how})")
     print(f"  independent {r.p_f_independent:.4g} +/- {r.std_error_independent:.2g}")
     print(f"  worst pose  {r.worst_pose} (p_f {r.per_pose_pf[r.worst_pose]:.4g})")
     print(f"  bounds      {r.bounds[0]:.4g} <= P_fixed <= {r.bounds[1]:.4g}")

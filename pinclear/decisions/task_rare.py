@@ -214,7 +214,9 @@ def _chunk_terms(states, comps, a: np.ndarray, log_wa: np.ndarray, gen: np.rando
     return np.where(hit, weights, 0.0), weights, fail
 
 
-def union_importance(states, n_samples: int, gen: np.random.Generator, *, n_pilot: int = 512) -> UnionEstimate:
+def union_importance(
+    states, n_samples: int, gen: np.random.Generator, *, n_pilot: int = 512
+) -> UnionEstimate:
     """``P(max_t e_T(q_t) > e_max)`` for limit states sharing one clearance model.
 
     Args:
@@ -228,7 +230,9 @@ def union_importance(states, n_samples: int, gen: np.random.Generator, *, n_pilo
     n = first.clearances.n_joints
     comps = _screen(states, gen, n_pilot)
     kept = [states[t] for t in comps]
-    proposal = choose_proposal(lambda a: _union_log_spa(kept, a), n, n_pilot, "auto", gen, first.angle_periods)
+    proposal = choose_proposal(
+        lambda a: _union_log_spa(kept, a), n, n_pilot, "auto", gen, first.angle_periods
+    )
     chunk = max(64, _ELEMENTS // (9 * len(comps) + 3 * len(states)))
     total = total2 = 0.0
     done = 0
