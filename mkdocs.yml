@@ -71,6 +71,7 @@ nav:
       - The exact method: exact_method.md
       - Workspaces, GRI and GCI: gri.md
       - Closed chains: parallel.md
+      - Decisions: decisions.md
       - Viewer: viz.md
   - Examples:
       - A serial arm from Python: examples/serial_arm.md

@@ -1,4 +1,4 @@
-"""Decisions (issue 11, parts 1 and 3): cost against baselines measured in the same run.
+"""Decisions (issue 11, all four parts): cost against baselines measured in the same run.
 
 * sensitivity: all ``5n`` derivatives at one pose by score-function weights
   (``mc_sensitivities``) against one Monte Carlo ``p_f`` at the same sample count
@@ -7,11 +7,15 @@
   against one exact ``p_f`` at the same angle-sample count and against ``10n``
   conditional-tail evaluations per angle sample (its finite-difference baseline).
 * task: 200 UR5 poses x 1e5 shared samples (target < 2 s), against 200 separate
-  Monte Carlo runs of 1e5 samples (the per-pose baseline).
+  Monte Carlo runs of 1e5 samples (the per-pose baseline); and a rare task (3R,
+  p ~ 8e-7) by importance sampling of the union against the exact method at each pose.
+* allocation, UR5 at ten poses (target < 60 s), against one exact-method p_f per pose at
+  5% relative error (what the verification alone costs).
+* 3R optimisation (target < 60 s), against the brute-force sweep of 15 designs.
 
 Timings are the best of a few repeats (the machine is shared and noisy).
 
-    python benchmarks/bench_decisions.py [--repeats 3]
+    PYTHONPATH=. python benchmarks/bench_decisions.py [--repeats 3] [--parts sensitivity,task,allocate,optimize]
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import time
 
 import numpy as np
 
-from pinclear.decisions import task_reliability
+from pinclear.decisions import allocate, optimize, task_reliability
 from pinclear.mechanisms import load_mechanism
 from pinclear.reliability import estimate
 from pinclear.reliability.exact import conditional_log_pf
@@ -97,15 +101,77 @@ def bench_task(repeats, n_poses=200, n=100_000):
     )
 
 
+def bench_rare_task(repeats):
+    mech = load_mechanism("paper_3r", e_max=1.8e-3)
+    qs = [[0.3, -1.0, -1.2], [2.4, -0.4, -2.0]]
+    t_task = best_of(repeats, lambda: task_reliability(mech, qs, n_samples=20_000, seed=0))
+    r = task_reliability(mech, qs, n_samples=20_000, seed=0)
+    states = [mech.limit_state_at(mech.pose(q).q) for q in qs]
+    t_ex = best_of(repeats, lambda: [estimate(ls, "exact", target_cov=0.01, seed=1) for ls in states])
+    print(
+        f"rare task 3R, 2 poses: p_f {r.p_f:.3g} +- {r.std_error:.2g} ({r.fixed_method}, "
+        f"{r.is_samples} samples) in {t_task:.2f} s; baseline exact p_f at both poses (1% "
+        f"relative error) {t_ex:.2f} s -> ratio {t_task / t_ex:.1f}"
+    )
+
+
+def bench_allocation() -> None:
+    mech = load_mechanism("ur5")
+    rng = np.random.default_rng(0)
+    qs = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0]) + rng.uniform(-0.6, 0.6, (10, 6))
+    t = time.perf_counter()
+    for q in qs:
+        estimate(mech.limit_state_at(q), "exact", target_cov=0.05, seed=1)
+    base = time.perf_counter() - t
+    t = time.perf_counter()
+    res = allocate(mech, qs, target_pf=1e-3, n_samples=1024)
+    took = time.perf_counter() - t
+    print(
+        f"allocation UR5 x10 poses: {took:.1f} s (target < 60 s), {res.n_evaluations} evaluations, "
+        f"cost {res.cost:.3g} vs uniform {res.uniform.cost:.3g}; baseline 10 exact p_f {base:.2f} s "
+        f"-> ratio {took / base:.1f}"
+    )
+
+
+def bench_optimize() -> None:
+    study = {
+        "seed": 0,
+        "samples": 256,
+        "verify_samples": 256,
+        "design": {"family": "paper_3r", "variables": {"t": {"bounds": [0.03, 0.33]}}},
+    }
+    t = time.perf_counter()
+    res = optimize(study, sweep_values=15)
+    total = time.perf_counter() - t
+    sweep = res.sweep["seconds"]
+    print(
+        f"3R optimisation: {total - sweep:.1f} s without the sweep (target < 60 s), "
+        f"{res.n_evaluations} evaluations, t* = {res.variables['t']:.4f}; baseline sweep of 15 designs "
+        f"{sweep:.1f} s (best t = {res.sweep['best']['t']:.3f}) -> ratio {(total - sweep) / sweep:.2f}"
+    )
+
+
+PARTS = ("sensitivity", "task", "allocate", "optimize")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--samples", type=int, default=100_000)
     ap.add_argument("--exact-samples", type=int, default=4096)
+    ap.add_argument("--parts", default=",".join(PARTS), help="comma-separated subset of " + ",".join(PARTS))
     args = ap.parse_args()
-    for name in POSES:
-        bench_sensitivity(name, args.repeats, args.samples, args.exact_samples)
-    bench_task(args.repeats)
+    parts = args.parts.split(",")
+    if "sensitivity" in parts:
+        for name in POSES:
+            bench_sensitivity(name, args.repeats, args.samples, args.exact_samples)
+    if "task" in parts:
+        bench_task(args.repeats)
+        bench_rare_task(args.repeats)
+    if "allocate" in parts:
+        bench_allocation()
+    if "optimize" in parts:
+        bench_optimize()
 
 
 if __name__ == "__main__":

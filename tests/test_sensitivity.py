@@ -202,3 +202,32 @@ def test_cli_region_and_plot(tmp_path, capsys):
 def test_cli_bad_input_exits_2(argv, capsys):
     assert main(argv) == 2
     assert "error" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("name", "q"), [("paper_3r", [0.3, -1.0, -1.2]), ("ur5", [0.3, -1.2, 1.5, -0.3, 1.2, 0.1])]
+)
+def test_closed_form_gaussian_derivatives_against_central_differences(name, q):
+    """``dmu/dtheta`` and ``dS/dtheta`` in closed form against central differences of
+    ``conditional_gaussian`` with perturbed clearance means and covs."""
+    from pinclear.reliability.sensitivity import _gaussian_derivatives, perturbed
+
+    mech = load_mechanism(name)
+    ls = mech.limit_state_at(mech.pose(q).q)
+    res = ls.clearances
+    a = np.random.default_rng(0).standard_normal((4, res.n_joints))
+    dmu, ds = _gaussian_derivatives(ls, a)
+    for p in range(5 * res.n_joints + 1):
+        if p < 5 * res.n_joints:
+            j, k = divmod(p, 5)
+            h = 1e-6 * abs(res.means[j, k]) or 1e-9
+            hi, lo = res.means.copy(), res.means.copy()
+            hi[j, k] += h
+            lo[j, k] -= h
+            plus, minus = perturbed(ls, means=hi), perturbed(ls, means=lo)
+        else:
+            h = 1e-6
+            plus, minus = perturbed(ls, cov=res.cov + h), perturbed(ls, cov=res.cov - h)
+        (mp, sp), (mm, sm) = plus.conditional_gaussian(a), minus.conditional_gaussian(a)
+        assert np.allclose(dmu[p], (mp - mm) / (2 * h), rtol=1e-5, atol=1e-7 * np.abs(dmu).max())
+        assert np.allclose(ds[p], (sp - sm) / (2 * h), rtol=1e-5, atol=1e-7 * np.abs(ds).max())

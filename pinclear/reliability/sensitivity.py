@@ -270,32 +270,57 @@ def perturbed(limit_state, means: np.ndarray | None = None, cov: np.ndarray | No
     return replace(limit_state, error_model=replace(limit_state.error_model, clearances=new))
 
 
+def _sym_outer(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``x y^T + y x^T`` over the leading axes of ``(..., 3)`` arrays."""
+    xy = x[..., :, None] * y[..., None, :]
+    return xy + np.swapaxes(xy, -1, -2)
+
+
 def _gaussian_derivatives(limit_state, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``dmu/dtheta (P, N, 3)`` and ``dS/dtheta (P, N, 3, 3)`` for ``theta`` = every mean
-    (row-major ``(n, 5)``) then the common cov, by central differences of the
-    conditional Gaussian at the angle rows ``a``."""
+    (row-major ``(n, 5)``) then the common cov, in closed form at the angle rows ``a``.
+
+    With joint ``j``'s measured screw columns ``b_k``, ``c, s = cos g, sin g``,
+    ``r_1 = c b_0 + s b_1``, ``r_3 = c b_3 + s b_4`` (``r'`` their derivatives in ``g``)
+    and ``g = m_2 (1 + cv a)``, the conditional Gaussian (CONVENTIONS 8) is
+    ``mu = sum_j m_0 b_2 + m_4 b_5 + m_1 r_1 + m_3 r_3`` and
+    ``S = sum_j cv^2 Q_j`` (plus the actuators), ``Q_j = m_0^2 b_2 b_2^T + m_4^2 b_5 b_5^T
+    + m_1^2 r_1 r_1^T + m_3^2 r_3 r_3^T``.
+    """
     res = limit_state.clearances
     n = res.n_joints
-    dmu = np.empty((5 * n + 1, a.shape[0], 3))
-    ds = np.empty((5 * n + 1, a.shape[0], 3, 3))
-    for p in range(5 * n + 1):
-        if p < 5 * n:
-            j, k = divmod(p, 5)
-            m0 = res.means[j, k]
-            h = 1e-6 * abs(m0) if m0 != 0.0 else 1e-9
-            hi, lo = res.means.copy(), res.means.copy()
-            hi[j, k] += h
-            lo[j, k] -= h
-            plus, minus = perturbed(limit_state, means=hi), perturbed(limit_state, means=lo)
-        else:
-            h = 1e-6 * max(1.0, float(np.max(res.cov)))
-            plus = perturbed(limit_state, cov=res.cov + h)
-            minus = perturbed(limit_state, cov=np.maximum(res.cov - h, 0.0))
-            h = 0.5 * float(np.max((res.cov + h) - np.maximum(res.cov - h, 0.0)))
-        mp, sp = plus.conditional_gaussian(a)
-        mm, sm = minus.conditional_gaussian(a)
-        dmu[p] = (mp - mm) / (2.0 * h)
-        ds[p] = (sp - sm) / (2.0 * h)
+    a = np.atleast_2d(a)
+    m, cv = res.means, res.cov
+    g = res.angles(a)
+    c, s = np.cos(g)[:, :, None], np.sin(g)[:, :, None]  # (N, n, 1)
+    b = np.moveaxis(limit_state.rows.reshape(3, n, 6), 0, 1)  # (n, 3, 6)
+    vec = {  # d mu / d m_k per joint, (N, n, 3)
+        0: np.broadcast_to(b[:, :, 2], (a.shape[0], n, 3)),
+        4: np.broadcast_to(b[:, :, 5], (a.shape[0], n, 3)),
+        1: c * b[:, :, 0] + s * b[:, :, 1],
+        3: c * b[:, :, 3] + s * b[:, :, 4],
+    }
+    turn = {1: -s * b[:, :, 0] + c * b[:, :, 1], 3: -s * b[:, :, 3] + c * b[:, :, 4]}
+    outer = {k: v[..., :, None] * v[..., None, :] for k, v in vec.items()}  # (N, n, 3, 3)
+    dmu = np.empty((n, 5, a.shape[0], 3))
+    ds = np.empty((n, 5, a.shape[0], 3, 3))
+    for k in (0, 1, 3, 4):
+        dmu[:, k] = np.moveaxis(vec[k], 1, 0)
+        ds[:, k] = np.moveaxis((2.0 * m[:, k] * cv**2)[:, None, None] * outer[k], 1, 0)
+    mu_g = m[:, 1, None] * turn[1] + m[:, 3, None] * turn[3]  # d mu / d g, (N, n, 3)
+    s_g = (cv**2)[:, None, None] * (
+        (m[:, 1] ** 2)[:, None, None] * _sym_outer(turn[1], vec[1])
+        + (m[:, 3] ** 2)[:, None, None] * _sym_outer(turn[3], vec[3])
+    )  # d S / d g, (N, n, 3, 3)
+    dg = 1.0 + cv * a  # d g / d m_2, (N, n)
+    dmu[:, 2] = np.moveaxis(dg[:, :, None] * mu_g, 1, 0)
+    ds[:, 2] = np.moveaxis(dg[:, :, None, None] * s_g, 1, 0)
+    q = sum((m[:, k] ** 2)[:, None, None] * outer[k] for k in (0, 1, 3, 4))  # Q_j, (N, n, 3, 3)
+    dgc = m[:, 2] * a  # d g / d cov, (N, n)
+    mu_cov = np.einsum("nj,nji->ni", dgc, mu_g)
+    s_cov = np.einsum("nj,njik->nik", dgc, s_g) + np.einsum("j,njik->nik", 2.0 * cv, q)
+    dmu = np.concatenate([dmu.reshape(5 * n, a.shape[0], 3), mu_cov[None]])
+    ds = np.concatenate([ds.reshape(5 * n, a.shape[0], 3, 3), s_cov[None]])
     return dmu, ds
 
 
