@@ -15,7 +15,7 @@
 
 Timings are the best of a few repeats (the machine is shared and noisy).
 
-    PYTHONPATH=. python benchmarks/bench_decisions.py [--repeats 3] [--parts sensitivity,task,allocate,optimize]
+    PYTHONPATH=. python benchmarks/bench_decisions.py [--repeats 3] [--parts task,allocate]
 """
 
 from __future__ import annotations

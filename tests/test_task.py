@@ -9,6 +9,7 @@ import pytest
 
 from pinclear.cli import main
 from pinclear.decisions import read_trajectory, task_reliability
+from pinclear.errors import InvalidParameterError
 from pinclear.mechanisms import load_mechanism
 from pinclear.reliability.mc import monte_carlo
 
@@ -192,3 +193,38 @@ def test_cli_rare_task_uses_importance_sampling(tmp_path, capsys, rare):
     p, se = exact["A"]
     assert out["fixed_method"] == "is" and abs(out["p_f"] - p) < 4 * np.hypot(out["std_error"], se)
     assert main(argv[:-2] + ["--is-samples", "1"]) == 2
+
+
+def test_chunked_task_is_the_same_in_process_on_an_executor_and_on_a_cluster(mech):
+    """Chunk seeds from the root seed: bit-identical in-process, on threads and on a
+    2-worker LocalCluster (worker processes)."""
+    import concurrent.futures
+
+    distributed = pytest.importorskip("distributed")
+    qs = [Q_A, Q_B, [1.0, -0.7, -1.5]]
+    kw = {"n_samples": 60_000, "seed": 4, "chunk_samples": 25_000}
+    ref = task_reliability(mech, qs, **kw)
+    with concurrent.futures.ThreadPoolExecutor(2) as ex:
+        threads = task_reliability(mech, qs, executor=ex, **kw)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
+    )
+    try:
+        with distributed.Client(cluster) as client:
+            client.wait_for_workers(2, timeout=120)
+            dask = task_reliability(mech, qs, client=client, **kw)
+    finally:
+        cluster.close()
+    for r in (threads, dask):
+        assert (r.p_f, r.std_error, r.p_f_independent, r.std_error_independent) == (
+            ref.p_f,
+            ref.std_error,
+            ref.p_f_independent,
+            ref.std_error_independent,
+        )
+        np.testing.assert_array_equal(r.per_pose_pf, ref.per_pose_pf)
+    # a different chunking is a different (equally valid) sample: within the errors
+    one = task_reliability(mech, qs, n_samples=60_000, seed=4)
+    assert abs(one.p_f - ref.p_f) < 4 * np.hypot(one.std_error, ref.std_error)
+    with pytest.raises(InvalidParameterError):
+        task_reliability(mech, qs, n_samples=1000, rng=np.random.default_rng(0), chunk_samples=500)

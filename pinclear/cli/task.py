@@ -15,7 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameterError
-from .common import add_clearance_args, add_output_args, clearance_from_args, option, print_json
+from .common import (
+    add_clearance_args,
+    add_execution_args,
+    add_output_args,
+    clearance_from_args,
+    execution_from_args,
+    option,
+    print_json,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -47,6 +55,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="per-pose p_f along the path")
+    add_execution_args(p)
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -113,15 +122,17 @@ def run(args: argparse.Namespace) -> int:
         component=option(args, "component"),
     )
     qs, kind = read_trajectory(args.trajectory, mech)
-    r = task_reliability(
-        mech,
-        qs,
-        assumption=args.assumption,
-        n_samples=args.samples,
-        seed=args.seed,
-        fixed_method=args.fixed_method,
-        is_samples=args.is_samples,
-    )
+    with execution_from_args(args, desc="sample chunks") as (client, _progress):
+        r = task_reliability(
+            mech,
+            qs,
+            assumption=args.assumption,
+            n_samples=args.samples,
+            seed=args.seed,
+            fixed_method=args.fixed_method,
+            is_samples=args.is_samples,
+            client=client,
+        )
     if args.plot is not None:
         plot_task(args.plot, r, robot=mech.name, kind=kind)
     if args.json:

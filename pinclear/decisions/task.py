@@ -41,6 +41,8 @@ DEFAULT_SAMPLES = 100_000
 RARE_FAILURES = 100
 DEFAULT_IS_SAMPLES = 20_000
 FIXED_METHODS = ("auto", "mc", "is")
+#: Monte Carlo samples per chunk on an executor or cluster.
+DEFAULT_CHUNK_SAMPLES = 25_000
 #: Elements of the per-chunk error array (memory bound, ~16 MB of float32).
 _ELEMENTS = 4_000_000
 
@@ -176,9 +178,36 @@ def _states(mechanism, configurations):
     return states, mechanism.name, mechanism.frame
 
 
-def _mc_pass(states, n_samples, gen, dtype) -> dict:
-    """Fixed and independent results of the Monte Carlo pass on shared samples."""
-    union, per, bits, n = _count(states, n_samples, gen, dtype)
+def _count_chunk(payload):
+    """One chunk of the Monte Carlo pass (module level: it runs on workers)."""
+    states, n_samples, seed, dtype = payload
+    return _count(states, n_samples, np.random.default_rng(seed), dtype)
+
+
+def _chunked_count(states, n_samples, seed, dtype, chunk_samples, executor, client):
+    """The Monte Carlo pass in chunks of samples, chunk ``i`` seeded with
+    :func:`pinclear.execution.chunk_seed` ``(seed, i)``: the same counts in-process and
+    on any executor or cluster, whatever order the chunks finish in."""
+    from ..execution import ChunkPlan, run_chunks
+
+    plan = ChunkPlan(n_samples, chunk_samples, seed=seed, seeds="spawn")
+    payloads = {c.index: (states, c.size, c.seed, dtype) for c in plan.chunks()}
+    outs: dict = {}
+    run_chunks(_count_chunk, payloads, outs.__setitem__, executor=executor, client=client, name="task")
+    parts = [outs[i] for i in range(plan.n_chunks)]
+    union = sum(p[0] for p in parts)
+    per = np.sum([p[1] for p in parts], axis=0)
+    bits = [b for p in parts for b in p[2]]
+    return union, per, bits, n_samples
+
+
+def _mc_pass(states, n_samples, gen, dtype, chunked=None) -> dict:
+    """Fixed and independent results of the Monte Carlo pass on shared samples
+    (``chunked``: the arguments of :func:`_chunked_count` after ``states`` and ``n_samples``)."""
+    if chunked is None:
+        union, per, bits, n = _count(states, n_samples, gen, dtype)
+    else:
+        union, per, bits, n = _chunked_count(states, n_samples, *chunked)
     p = per / n
     p_fix = union / n
     warnings = []
@@ -233,6 +262,9 @@ def task_reliability(
     dtype=np.float32,
     fixed_method: str = "auto",
     is_samples: int = DEFAULT_IS_SAMPLES,
+    chunk_samples: int | None = None,
+    executor=None,
+    client=None,
 ) -> TaskResult:
     """Probability that the error exceeds ``e_max`` at any pose of a task.
 
@@ -254,6 +286,13 @@ def task_reliability(
             ``"is"`` the per-pose curve and the independent result come from the
             importance samples too.
         is_samples: Importance samples.
+        chunk_samples: Monte Carlo samples per chunk (default: one stream, no chunks;
+            ``DEFAULT_CHUNK_SAMPLES`` when ``executor`` or ``client`` is given). Chunk
+            ``i`` is seeded from ``seed`` and ``i`` (``numpy.random.SeedSequence``), so
+            the result is the same in-process and on any executor or cluster for the
+            same ``chunk_samples``; needs ``seed`` (not ``rng``).
+        executor: A ``concurrent.futures.Executor`` for the chunks.
+        client: A ``distributed.Client`` for the chunks.
     """
     choice("assumption", assumption, ASSUMPTIONS)
     choice("fixed_method", fixed_method, FIXED_METHODS)
@@ -262,8 +301,14 @@ def task_reliability(
     states, robot, frame = _states(mechanism, configurations)
     check_common_model(states, "task")
     gen, seed_used = resolve_seed(seed, rng)
+    chunked = None
+    if chunk_samples is not None or executor is not None or client is not None:
+        if seed_used is None or rng is not None:
+            raise InvalidParameterError("chunked task runs need seed= (an integer), not rng=")
+        size = integer("chunk_samples", DEFAULT_CHUNK_SAMPLES if chunk_samples is None else chunk_samples)
+        chunked = (seed_used, dtype, size, executor, client)
     start = time.perf_counter()
-    out = _mc_pass(states, n_samples, gen, dtype)
+    out = _mc_pass(states, n_samples, gen, dtype, chunked)
     used = "is" if fixed_method == "is" or (fixed_method == "auto" and out["union"] < RARE_FAILURES) else "mc"
     if used == "is":
         out = _is_pass(states, is_samples, gen)
