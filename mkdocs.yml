@@ -73,6 +73,8 @@ nav:
       - Closed chains: parallel.md
       - Decisions: decisions.md
       - Viewer: viz.md
+      - Running on a cluster: distributed.md
+      - Robots by name: robots.md
   - Examples:
       - A serial arm from Python: examples/serial_arm.md
       - A closed chain: examples/closed_chain.md
