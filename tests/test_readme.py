@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from pinclear.cli import build_parser
+from pinclear.cli.common import attach_negative_values
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -41,7 +42,8 @@ def test_cli_examples_parse():
     commands = [shlex.split(ln)[1:] for ln in lines if ln.startswith("pinclear ")]
     assert len(commands) >= 8
     for argv in commands:
-        args = parser.parse_args(argv)
+        # as main() reads them: a negative value right after an option is that option's value
+        args = parser.parse_args(attach_negative_values(parser, argv))
         assert callable(args.run), argv
 
 
