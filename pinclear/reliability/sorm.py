@@ -27,7 +27,8 @@ the nearest design point of the multi-start search only, ``variant="single"`` th
 design point of the paper's search from the origin.
 
 The paper's SORM used finite-difference Hessians (step ``iota``) and a tolerance
-``epsilon`` tuned by trial and error; pinclear uses exact derivatives.
+``epsilon`` tuned by trial and error; pinclear uses exact derivatives, and
+``variant="paper-fd"`` the paper's (:mod:`~pinclear.reliability.form.paper_fd`).
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ from .form import (
     series_system,
     union_of_points,
 )
+from .form.paper_fd import fd_values, prepare
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
 __all__ = ["FORMULAS", "breitung", "combine_all", "hohenbichler", "sorm", "tvedt", "with_curvatures"]
@@ -324,7 +326,9 @@ def sorm(
             every design point. All three are always in ``extras``.
         variant: ``"multi"`` (default): multi-start search, series system over all
             design points; ``"nearest"``: multi-start search, the nearest point only;
-            ``"single"``: the paper's search from the origin, its one point.
+            ``"single"``: the paper's search from the origin, its one point;
+            ``"paper-fd"``: ``"single"`` with the paper's finite-difference gradient
+            and Hessian (``iota = 1e-4``) and tolerance ``epsilon = 1e-3``.
         n_starts: As for :func:`~pinclear.reliability.form.form`.
         seed: As for :func:`~pinclear.reliability.form.form`.
         rng: As for :func:`~pinclear.reliability.form.form`.
@@ -345,12 +349,13 @@ def sorm(
     formula = choice("formula", formula, (*FORMULAS, "all"))
     variant = choice("variant", variant, VARIANTS)
     start = time.perf_counter()
-    ls = wrap(limit_state, hessian=True)
+    inner, tol, derivatives = prepare(limit_state, variant, tol, design_points)
+    ls = wrap(inner, hessian=True)
     gen, seed_used = resolve_seed(seed, rng)
     points, probe = search_with_probe(
         ls,
         design_points,
-        multi=variant != "single",
+        multi=variant in ("multi", "nearest"),
         n_starts=n_starts,
         gen=gen,
         tol=tol,
@@ -368,7 +373,7 @@ def sorm(
         std_error=None,
         ci95=None,
         n_samples=0,
-        n_evaluations=ls.total,
+        n_evaluations=ls.total + fd_values(inner),
         seconds=time.perf_counter() - start,
         seed=seed_used,
         e_max=ls.e_max,
@@ -384,6 +389,6 @@ def sorm(
             "p_form_single": float(norm.sf(points[0].beta)),
             "p_form_multi": p_multi_form,
             "evaluations": ls.counts(),
-            "derivatives": "exact",
+            "derivatives": derivatives,
         },
     )

@@ -12,7 +12,10 @@ Three answers (``variant``):
 - ``"nearest"``: the multi-start search, and ``p_f = Phi(-beta_min)`` at the nearest
   design point (flagged when the union of all of them differs);
 - ``"single"``: the paper's FORM, one iHLRF search from the origin and
-  ``p_f = Phi(-beta)``.
+  ``p_f = Phi(-beta)``;
+- ``"paper-fd"``: ``"single"`` with the paper's finite-difference derivatives
+  (step ``iota = 1e-4``) and its tolerance ``epsilon = 1e-3``
+  (:mod:`~pinclear.reliability.form.paper_fd`).
 
 Both values (nearest point and union) are always in ``extras``.
 """
@@ -27,6 +30,7 @@ from scipy.stats import norm
 from ..._validate import choice, resolve_seed
 from ..diagnostics import wrap
 from ..result import DesignPoint, Diagnostics, ReliabilityResult
+from .paper_fd import fd_values, prepare
 from .search import search_with_probe
 from .series import union_of_points
 from .trust import DEFAULT_CHECK, form_diagnostics, probe_check
@@ -34,7 +38,7 @@ from .trust import DEFAULT_CHECK, form_diagnostics, probe_check
 __all__ = ["VARIANTS", "form"]
 
 #: The values of ``variant`` of :func:`form` and :func:`~pinclear.reliability.sorm.sorm`.
-VARIANTS = ("multi", "nearest", "single")
+VARIANTS = ("multi", "nearest", "single", "paper-fd")
 
 
 def form(
@@ -61,7 +65,9 @@ def form(
         variant: ``"multi"`` (default): multi-start search, ``p_f`` the series system of
             the tangent half-spaces at all design points; ``"nearest"``: multi-start
             search, ``Phi(-beta_min)``; ``"single"``: the paper's search from the origin
-            only, ``Phi(-beta)``.
+            only, ``Phi(-beta)``; ``"paper-fd"``: ``"single"`` with the paper's
+            finite-difference derivatives and tolerance (``tol`` is then the paper's
+            ``epsilon = 1e-3``).
         n_starts: Random-ray starts of the design-point search.
         seed: Seed (random starts and the check); ignored when ``rng`` is given.
         rng: Explicit generator.
@@ -81,16 +87,17 @@ def form(
 
     Raises:
         ReliabilityError: the limit state lacks the protocol or no design point is found.
-        InvalidParameterError: a bad option.
+        InvalidParameterError: a bad option, or ``design_points`` with ``"paper-fd"``.
     """
     variant = choice("variant", variant, VARIANTS)
     start = time.perf_counter()
-    ls = wrap(limit_state)
+    inner, tol, derivatives = prepare(limit_state, variant, tol, design_points)
+    ls = wrap(inner)
     gen, seed_used = resolve_seed(seed, rng)
     points, probe = search_with_probe(
         ls,
         design_points,
-        multi=variant != "single",
+        multi=variant in ("multi", "nearest"),
         n_starts=n_starts,
         gen=gen,
         tol=tol,
@@ -105,7 +112,7 @@ def form(
         std_error=None,
         ci95=None,
         n_samples=0,
-        n_evaluations=ls.total,
+        n_evaluations=ls.total + fd_values(inner),
         seconds=time.perf_counter() - start,
         seed=seed_used,
         e_max=ls.e_max,
@@ -122,7 +129,7 @@ def form(
             "union_bounds": answers["union_bounds"],
             "n_evaluations_search": n_search,
             "evaluations": ls.counts(),
-            "derivatives": "exact",
+            "derivatives": derivatives,
         },
     )
 
