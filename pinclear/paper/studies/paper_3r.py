@@ -22,6 +22,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,12 +30,14 @@ import pinocchio as pin
 
 from ..._io import write_text_atomic
 from ...design.sweep import sweep
+from ...mechanisms.nonlinear import with_model
 from ...mechanisms.serial import SerialMechanism
 from ...workspace.indices import gri as gri_of_states
 from ...workspace.indices import local_dexterity, workspace_gri
 from ..family import paper_3r_family
 from ..models import paper_3r_urdf
 from ..torus import paper_3r_torus
+from .common import prepend_header, settings_from_args
 
 __all__ = ["NOMINAL", "run"]
 
@@ -43,13 +46,17 @@ NOMINAL = {"a2": 0.15, "d3": 0.01, "d4": 0.10}
 
 
 def _settings(args) -> dict:
-    quick = bool(getattr(args, "quick", False))
-    samples = getattr(args, "samples", None) or (20_000 if quick else 100_000)
+    st = settings_from_args(args, quick_samples=20_000, samples=100_000)
+    quick = st.quick
+    method = st.method or "mc"
+    if st.model == "nonlinear":
+        method = "mc"
     return {
+        "study": st,
         "quick": quick,
-        "samples": int(samples),
-        "seed": int(getattr(args, "seed", 0) or 0),
-        "method": getattr(args, "method", None) or "mc",
+        "samples": st.samples,
+        "seed": st.seed,
+        "method": method,
         "grid_xz": 21 if quick else 45,
         "grid_xy": (12, 24) if quick else (28, 56),
         "designs": 11 if quick else 35,
@@ -60,7 +67,7 @@ def _settings(args) -> dict:
 
 def _pf(mech, qs, s) -> np.ndarray:
     res = gri_of_states(
-        mech.limit_states(qs),
+        [mech.limit_state_at(q) for q in qs],
         np.ones(len(qs)),
         method=s["method"],
         n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
@@ -141,24 +148,23 @@ def _border_trend(sl: dict) -> dict:
     return out
 
 
-def run(out_dir: Path, args) -> int:
-    """Write the 3R study's figures, CSV and summary into ``out_dir``."""
-    from ...cli.common import progress_enabled
-    from ...plots import plot_design_sweep, plot_slice_maps
-
-    s = _settings(args)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    say = (lambda *a: None) if s["quiet"] else (lambda *a: print(*a, file=sys.stderr))
+def _mechanism(st):
     model = pin.buildModelFromXML(paper_3r_urdf(NOMINAL["a2"], NOMINAL["d3"], NOMINAL["d4"]))
-    mech = SerialMechanism(model, "ee", name="paper_3r")
+    mech = SerialMechanism(model, "ee", name="paper_3r", clearance=st.clearance, e_max=st.e_max)
+    return model, with_model(mech, st.model)
+
+
+def _maps(mech, s, out_dir: Path, say) -> dict:
+    """Fig. 5 and 6: p_f and dexterity over the two slices."""
+    from ...plots import plot_slice_maps
+
     say(f"3R study: maps of p_f and dexterity ({s['method']}, {s['samples']} samples)")
     sl = _slices(mech, s)
     common = {
         "a": {"xlabel": "x [m]", "ylabel": "z [m]", "title": "(a) plane y = d3"},
         "b": {"xlabel": "x [m]", "ylabel": "y [m]", "title": "(b) plane z = 0"},
     }
+    meta = s["study"].meta("paper_3r", method=s["method"], rule=None)
     for fname, key, label, log in (
         ("fig5_pf_map.png", "pf", "p_f", True),
         ("fig6_dexterity_map.png", "dex", "1/kappa(J)", False),
@@ -174,28 +180,57 @@ def run(out_dir: Path, args) -> int:
             log=log,
             title=f"3R a2={NOMINAL['a2']}, d3={NOMINAL['d3']}, d4={NOMINAL['d4']} m: "
             f"{label} over the usable workspace",
+            meta=meta,
         )
-    # Fig. 8 sweep
+    return sl
+
+
+def _family(s):
+    st = s["study"]
+    base = paper_3r_family(region_n=s["region_n"], clearance=st.clearance, e_max=st.e_max)
+    if st.model == "linear":
+        return base
+    return _NonlinearFamily(base, st.model)
+
+
+@dataclass(frozen=True)
+class _NonlinearFamily:
+    """A design family whose mechanisms use the exact error model."""
+
+    base: object
+    model: str
+
+    def __call__(self, t: float):
+        mech, region, lengths = self.base(t)
+        return with_model(mech, self.model), region, lengths
+
+
+def _sweep(s, args, out_dir: Path, say):
+    """Fig. 8: GRI and GCI over the torus part of Eq. 18 along a2 + d4 = 0.25 m."""
+    from ...cli.common import execution_from_args, progress_enabled
+    from ...plots import plot_design_sweep
+
     t_max = math.sqrt(2.0) * 0.25
     ts = np.linspace(0.02 * t_max, 0.98 * t_max, s["designs"])
     say(f"3R study: GRI/GCI sweep over {ts.size} designs")
-    bar = None
-    if progress_enabled(args):
-        from tqdm import tqdm
-
-        bar = tqdm(total=ts.size, desc="designs", unit="design", file=sys.stderr)
-    swept = sweep(
-        "t",
-        ts,
-        paper_3r_family(region_n=s["region_n"]),
-        method=s["method"],
-        n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
-        seed=s["seed"],
-        progress=(lambda k: bar.update(1)) if bar else None,
+    opts = dict(
+        method=s["method"], n_samples=s["samples"] if s["method"] in ("mc", "is") else None, seed=s["seed"]
     )
-    if bar:
-        bar.close()
+    if getattr(args, "scheduler", None) or getattr(args, "workers", None):
+        with execution_from_args(args, desc="designs") as (client, progress):
+            swept = sweep("t", ts, _family(s), client=client, progress=progress, **opts)
+    else:
+        bar = None
+        if progress_enabled(args):
+            from tqdm import tqdm
+
+            bar = tqdm(total=ts.size, desc="designs", unit="design", file=sys.stderr)
+        swept = sweep("t", ts, _family(s), progress=(lambda k: bar.update(1)) if bar else None, **opts)
+        if bar:
+            bar.close()
+    meta = s["study"].meta("paper_3r (a2 + d4 = 0.25 m)", method=s["method"], rule=None)
     swept.write_csv(out_dir / "gri_vs_t.csv", ["t", "a2", "d4", "gri", "gri_std_error", "gci"])
+    prepend_header(out_dir / "gri_vs_t.csv", meta)
     plot_design_sweep(
         out_dir / "fig8_gri_gci.png",
         swept.values,
@@ -203,14 +238,60 @@ def run(out_dir: Path, args) -> int:
         swept.gci,
         gri_std_error=swept.gri_std_error,
         xlabel="t = sqrt(2) a2 [m]",
-        title="3R, a2 + d4 = 0.25 m, torus part of Eq. 18",
+        title="3R, a2 + d4 = 0.25 m, GRI over the torus part of Eq. 18 (paper Fig. 8)",
         marks=[(0.25 / math.sqrt(2.0), "a2 = d4")],
+        meta=meta,
     )
-    gri_v, gci_v = swept.gri, swept.gci
+    return ts, swept
+
+
+def _sweep_summary(ts, swept) -> dict:
     from scipy.stats import spearmanr
 
-    rho = float(spearmanr(gri_v, gci_v).statistic) if ts.size > 2 else float("nan")
-    # nominal torus cloud
+    gri_v, gci_v = swept.gri, swept.gci
+    return {
+        "t_at_max_gri": float(ts[int(np.argmax(gri_v))]),
+        "max_gri": float(gri_v.max()),
+        "t_at_min_gri": float(ts[int(np.argmin(gri_v))]),
+        "min_gri": float(gri_v.min()),
+        "t_at_max_gci": float(ts[int(np.nanargmax(gci_v))]),
+        "max_gci": float(np.nanmax(gci_v)),
+        "spearman_gri_gci": float(spearmanr(gri_v, gci_v).statistic) if ts.size > 2 else float("nan"),
+        "seconds": swept.seconds,
+        "paper": {"max_gri": 0.02974, "t_at_max_gri": 0.1768},
+    }
+
+
+def _view(out_dir: Path, model, nominal) -> None:
+    try:
+        from ...viz import write_cloud_html
+    except ImportError:
+        return
+    try:
+        write_cloud_html(
+            out_dir / "view.html",
+            model,
+            nominal.points,
+            nominal.p_f,
+            robot_name="paper_3r",
+            log_scale=True,
+            label="p_f",
+            title_extra=f"torus part of Eq. 18, GRI = {nominal.gri:.3g}",
+        )
+    except ImportError:
+        pass
+
+
+def run(out_dir: Path, args) -> int:
+    """Write the 3R study's figures, CSV and summary into ``out_dir``."""
+    s = _settings(args)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    say = (lambda *a: None) if s["quiet"] else (lambda *a: print(*a, file=sys.stderr))
+    model, mech = _mechanism(s["study"])
+    sl = _maps(mech, s, out_dir, say)
+    ts, swept = _sweep(s, args, out_dir, say)
     nominal = workspace_gri(
         mech,
         paper_3r_torus(NOMINAL["a2"], NOMINAL["d4"], n=s["region_n"]),
@@ -219,52 +300,29 @@ def run(out_dir: Path, args) -> int:
         seed=s["seed"],
     )
     summary = {
-        "settings": {k: v for k, v in s.items() if k != "quiet"},
+        "settings": {
+            **s["study"].record(),
+            "method": s["method"],
+            "grids": {k: s[k] for k in ("grid_xz", "grid_xy", "designs", "region_n")},
+        },
         "torus_reading": (
             "if a2 >= d4: r_w = d4/4, c_w = a2; else r_w = a2/4, c_w = d4 + a2/2; "
             "axis base z, tube centred in z = 0, theta_w = 180 deg "
             "(azimuth -90..90 deg)"
         ),
         "maps": {"pf_trend": _border_trend(sl), "xy_slice_unreachable_points": sl["b"]["unreachable"]},
-        "sweep": {
-            "t_at_max_gri": float(ts[int(np.argmax(gri_v))]),
-            "max_gri": float(gri_v.max()),
-            "t_at_min_gri": float(ts[int(np.argmin(gri_v))]),
-            "min_gri": float(gri_v.min()),
-            "t_at_max_gci": float(ts[int(np.nanargmax(gci_v))]),
-            "max_gci": float(np.nanmax(gci_v)),
-            "spearman_gri_gci": rho,
-            "seconds": swept.seconds,
-            "paper": {"max_gri": 0.02974, "t_at_max_gri": 0.1768},
-        },
+        "sweep": _sweep_summary(ts, swept),
         "nominal_torus": nominal.to_dict(),
         "seconds": None,
     }
-    try:
-        from ...viz import write_cloud_html
-    except ImportError:
-        write_cloud_html = None
-    if write_cloud_html is not None:
-        try:
-            write_cloud_html(
-                out_dir / "view.html",
-                model,
-                nominal.points,
-                nominal.p_f,
-                robot_name="paper_3r",
-                log_scale=True,
-                label="p_f",
-                title_extra=f"torus part of Eq. 18, GRI = {nominal.gri:.3g}",
-            )
-        except ImportError:
-            pass
+    _view(out_dir, model, nominal)
     summary["seconds"] = time.perf_counter() - start
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
     sw = summary["sweep"]
     say(
         f"GRI max {sw['max_gri']:.4g} at t = {sw['t_at_max_gri']:.4g} m, min {sw['min_gri']:.3g} at "
         f"t = {sw['t_at_min_gri']:.4g} m; GCI max {sw['max_gci']:.3g} at t = "
-        f"{sw['t_at_max_gci']:.4g} m; Spearman(GRI, GCI) = {rho:.3f} "
+        f"{sw['t_at_max_gci']:.4g} m; Spearman(GRI, GCI) = {sw['spearman_gri_gci']:.3f} "
         f"(paper: GRI max 0.02974 at t = 0.1768 m)"
     )
     say(f"wrote {out_dir} in {summary['seconds']:.1f} s")

@@ -3,8 +3,11 @@
 Writes to ``out_dir``: ``workspace.csv`` (grid: usable flag, type I/II measures,
 dexterity, p_f under both rules), ``fig10_workspace.png`` (usable workspace, singular
 loci, MIW), ``fig11_pf.png`` (p_f over the usable workspace and the MIW),
-``fig12_simplex.csv`` / ``fig12_simplex.png`` (GRI and GCI over ``L1 + L2 + L3 = 0.3``),
-``summary.json`` and, when the viewer is available, ``view.html``.
+``fig12_simplex.csv`` / ``fig12_simplex.png`` (GRI and GCI over ``L1 + L2 + L3 = 0.3``:
+a surface over every design of a triangular grid of the simplex, edges included, the GRI
+by the exact method so that no value is a sampling zero, on a log colour scale),
+``summary.json`` and, when the viewer is available, ``view.html``. Every CSV opens with
+``#`` lines and every figure with a caption line recording the settings.
 """
 
 from __future__ import annotations
@@ -19,8 +22,24 @@ import numpy as np
 from ..._io import write_text_atomic
 from ...errors import PinclearError
 from ...mechanisms.closed.grids import max_inscribed_circle, solve_task_grid
+from ...plots.style import (
+    FigureMeta,
+    caption,
+    draw_zero_and_floor,
+    legend_outside,
+    pf_scale,
+    pyplot,
+    zero_floor_legend,
+)
 from ..mechanisms import paper_5r
-from .common import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
+from .common import gri_of, pf_over, save_fig, say, settings_from_args, view_html, write_csv
+
+#: The nominal lengths (L1, L2, L3) [m] of the maps.
+NOMINAL = (0.12, 0.10, 0.08)
+#: The simplex total L1 + L2 + L3 [m] and the grid step of its designs [m] (full, quick).
+TOTAL, STEP, STEP_QUICK = 0.3, 0.02, 0.03
+#: The method of the simplex GRI (no sampling zeros).
+SIMPLEX_METHOD = "exact"
 
 
 def _grid(mech, n):
@@ -32,7 +51,7 @@ def _grid(mech, n):
     return xs, ys
 
 
-def _design(lengths, n, samples, seed, method):
+def _design(lengths, n, s, method, samples):
     mech = paper_5r(*lengths)
     xs, ys = _grid(mech, n)
     g = solve_task_grid(mech, [xs, ys])
@@ -40,141 +59,249 @@ def _design(lengths, n, samples, seed, method):
     inside = g.usable & ((g.points[..., 0] - cx) ** 2 + (g.points[..., 1] - cy) ** 2 <= r * r)
     if not inside.any():
         return mech, g, (cx, cy, r), inside, np.nan, np.nan, np.nan
-    pf, se = pf_over(mech, list(g.q[inside]), rule="closure", samples=samples, seed=seed, method=method)
+    pf, se = pf_over(
+        mech,
+        list(g.q[inside]),
+        rule=s.rule,
+        samples=samples,
+        seed=s.seed,
+        method=method,
+        clearance=s.clearance,
+        e_max=s.e_max,
+        model=s.model,
+    )
     gri, gse = gri_of(pf, se)
     return mech, g, (cx, cy, r), inside, gri, gse, float(np.nanmean(g.dexterity[inside]))
 
 
-def run(out_dir: Path, args) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out_dir = Path(out_dir)
-    quick, samples, seed, method = study_options(args)
-    t0 = time.perf_counter()
-    n = 31 if quick else 45
-    mech, g, (cx, cy, r), inside, gri0, gse0, gci0 = _design((0.12, 0.10, 0.08), n, samples, seed, method)
-    xs, ys = g.points[:, 0, 0], g.points[0, :, 1]
-    say(
-        args,
-        f"5R: usable workspace {int(g.usable.sum())} of {g.usable.size} cells; MIW centre "
-        f"({cx:.4f}, {cy:.4f}) radius {r:.4f} m",
-    )
+def _maps(s, out_dir: Path) -> dict:
+    """The nominal design: grid, p_f under both rules, ``workspace.csv``."""
+    n = 31 if s.quick else 45
+    mech, g, miw, inside, gri0, gse0, gci0 = _design(NOMINAL, n, s, s.method, s.samples)
     usable_q = list(g.q[g.usable])
-    pf_c, se_c = pf_over(mech, usable_q, rule="closure", samples=samples, seed=seed, method=method)
-    pf_p, se_p = pf_over(mech, usable_q, rule="paper", samples=samples // 4, seed=seed)
+    common = dict(seed=s.seed, clearance=s.clearance, e_max=s.e_max)
+    pf_c, _ = pf_over(
+        mech, usable_q, rule="closure", samples=s.samples, method=s.method, model=s.model, **common
+    )
+    pf_p, _ = pf_over(mech, usable_q, rule="paper", samples=s.samples // 4, **common)
     pf_map = np.full(g.usable.shape, np.nan)
     pf_map[g.usable] = pf_c
     pfp_map = np.full(g.usable.shape, np.nan)
     pfp_map[g.usable] = pf_p
-    rows = []
-    for idx in np.ndindex(g.usable.shape):
-        rows.append(
-            [
-                float(g.points[idx][0]),
-                float(g.points[idx][1]),
-                int(g.solved[idx]),
-                int(g.usable[idx]),
-                int(inside[idx]),
-                float(g.type1[idx]),
-                float(g.type2[idx]),
-                float(g.dexterity[idx]),
-                float(pf_map[idx]),
-                float(pfp_map[idx]),
-            ]
-        )
+    cols = (g.solved, g.usable, inside, g.type1, g.type2, g.dexterity, pf_map, pfp_map)
+    rows = [
+        [float(g.points[i][0]), float(g.points[i][1])]
+        + [float(c[i]) if c.dtype.kind == "f" else int(c[i]) for c in cols]
+        for i in np.ndindex(g.usable.shape)
+    ]
     write_csv(
         out_dir / "workspace.csv",
         ["x", "y", "solved", "usable", "in_miw", "type1", "type2", "dexterity", "pf_closure", "pf_paper"],
         rows,
+        s.meta("paper_5r", rule="closure"),
     )
-    # Fig. 10: usable workspace, singular loci, MIW, dexterity
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
+    return dict(
+        mech=mech,
+        g=g,
+        miw=miw,
+        inside=inside,
+        gri=gri0,
+        gse=gse0,
+        gci=gci0,
+        pf_c=pf_c,
+        pf_p=pf_p,
+        pf_map=pf_map,
+    )
+
+
+def _fig10(m: dict, meta: FigureMeta, path: Path) -> None:
+    plt = pyplot()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    g, (cx, cy, r) = m["g"], m["miw"]
+    xs, ys = g.points[:, 0, 0], g.points[0, :, 1]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.8), layout="constrained")
     ext = [xs[0], xs[-1], ys[0], ys[-1]]
     ax[0].imshow(g.usable.T, origin="lower", extent=ext, cmap="Greys", alpha=0.35, aspect="equal")
-    t2 = np.where(g.solved, g.type2, np.nan)
-    t1 = np.where(g.solved, g.type1, np.nan)
-    ax[0].contour(xs, ys, t2.T, levels=[0.02], colors="r")
-    ax[0].contour(xs, ys, t1.T, levels=[0.02], colors="b")
+    ax[0].contour(xs, ys, np.where(g.solved, g.type2, np.nan).T, levels=[0.02], colors="r")
+    ax[0].contour(xs, ys, np.where(g.solved, g.type1, np.nan).T, levels=[0.02], colors="b")
     ax[0].add_patch(plt.Circle((cx, cy), r, fill=False, color="g", lw=2))
-    ax[0].plot([-0.08, 0.08], [0, 0], "ko")
-    ax[0].set_title("usable workspace (grey), type II (red) / type I (blue) loci, MIW (green)", fontsize=8)
+    l3 = NOMINAL[2]
+    ax[0].plot([-l3, l3], [0, 0], "ko")
+    handles = [
+        Patch(color="0.75", label="usable workspace"),
+        Line2D([], [], color="r", label="type II locus"),
+        Line2D([], [], color="b", label="type I locus"),
+        Line2D([], [], color="g", lw=2, label="MIW"),
+        Line2D([], [], color="k", marker="o", ls="", label="base joints"),
+    ]
+    legend_outside(ax[0], handles, [h.get_label() for h in handles], where="above", ncol=3)
     im = ax[1].imshow(np.where(g.usable, g.dexterity, np.nan).T, origin="lower", extent=ext, aspect="equal")
     fig.colorbar(im, ax=ax[1], label="1/kappa(J)")
-    ax[1].set_title("local dexterity over the usable workspace")
+    ax[1].set_title("local dexterity over the usable workspace", fontsize=10)
     for a in ax:
         a.set_xlabel("x [m]")
         a.set_ylabel("y [m]")
-    save_fig(fig, out_dir / "fig10_workspace.png")
-    plt.close(fig)
-    # Fig. 11: p_f over the usable workspace and over the MIW
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
-    floor = 1.0 / samples
-    for a, mask, title in ((ax[0], g.usable, "usable workspace"), (ax[1], inside, "MIW")):
-        vals = np.where(mask, np.maximum(pf_map, floor), np.nan)
-        im = a.imshow(np.log10(vals).T, origin="lower", extent=ext, aspect="equal", cmap="viridis")
-        a.contour(xs, ys, t2.T, levels=[0.02], colors="r")
-        fig.colorbar(im, ax=a, label=f"log10 p_f (closure rule; floor 1/{samples})")
-        a.set_title(f"p_f over the {title}")
+    fig.suptitle(f"5R L1, L2, L3 = {NOMINAL} m: usable workspace and dexterity (paper Fig. 10)", fontsize=11)
+    caption(fig, meta)
+    save_fig(fig, path)
+
+
+def _fig11(m: dict, meta: FigureMeta, path: Path) -> None:
+    plt = pyplot()
+    g = m["g"]
+    xs, ys = g.points[:, 0, 0], g.points[0, :, 1]
+    ext = [xs[0], xs[-1], ys[0], ys[-1]]
+    t2 = np.where(g.solved, g.type2, np.nan)
+    scale = pf_scale(m["pf_c"], meta)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.8), layout="constrained")
+    for a, mask, title in ((ax[0], g.usable, "usable workspace"), (ax[1], m["inside"], "MIW")):
+        vals = np.where(mask, m["pf_map"], np.nan)
+        im = a.imshow(
+            np.where(vals > 0, vals, np.nan).T,
+            origin="lower",
+            extent=ext,
+            aspect="equal",
+            norm=scale.norm(),
+            cmap=scale.cmap(),
+        )
+        draw_zero_and_floor(a, vals, ext, scale)
+        a.contour(xs, ys, t2.T, levels=[0.02], colors="r", linewidths=0.8)
+        a.set_title(f"p_f over the {title} (red: type II locus)", fontsize=10)
         a.set_xlabel("x [m]")
         a.set_ylabel("y [m]")
-    save_fig(fig, out_dir / "fig11_pf.png")
-    plt.close(fig)
-    # Fig. 12: GRI and GCI over the simplex L1 + L2 + L3 = 0.3
-    step = 0.05 if quick else 0.0375
-    nd = 15 if quick else 19
-    sims = []
-    skipped: list[dict] = []
-    vals = np.arange(step, 0.3, step)
-    designs = [
-        (float(round(a, 6)), float(round(b, 6)), float(round(0.3 - a - b, 6))) for a in vals for b in vals
+    fig.colorbar(im, ax=ax.tolist(), label="p_f", extend="min")
+    zero_floor_legend(ax[0], scale, m["pf_c"])
+    fig.suptitle(f"5R L1, L2, L3 = {NOMINAL} m: p_f (paper Fig. 11)", fontsize=11)
+    caption(fig, meta)
+    save_fig(fig, path)
+
+
+def simplex_designs(step: float, total: float = TOTAL) -> list[tuple[float, float, float]]:
+    """Every ``(L1, L2, L3)`` of the triangular grid of ``L1 + L2 + L3 = total`` with step
+    ``step`` and every length at least ``step`` (the grid's outer designs are the edges)."""
+    k = int(round(total / step))
+    return [
+        (round(a * step, 6), round(b * step, 6), round((k - a - b) * step, 6))
+        for a in range(1, k - 1)
+        for b in range(1, k - a)
     ]
-    designs = [d for d in designs if 0.0 < d[2] <= 0.15 + 1e-9]
-    say(args, f"5R: GRI/GCI over {len(designs)} designs of the simplex")
+
+
+def _simplex(s, args) -> tuple[list, list]:
+    """GRI (exact method) and GCI over the simplex designs; skipped designs reported."""
+    designs = simplex_designs(STEP_QUICK if s.quick else STEP)
+    nd = 11 if s.quick else 15
+    method = s.method or SIMPLEX_METHOD
+    if s.model == "nonlinear":
+        method = "mc"
+    say(args, f"5R: GRI/GCI over {len(designs)} designs of the simplex ({method})")
+    sims, skipped = [], []
     for lengths in designs:
         try:
-            _, _, _, ins, gri, gse, gci = _design(lengths, nd, max(1000, samples // 5), seed, method)
+            _, _, _, ins, gri, gse, gci = _design(lengths, nd, s, method, max(1000, s.samples // 5))
         except PinclearError as exc:  # unassemblable designs are reported, not fatal
             print(f"  5R design {lengths}: skipped ({type(exc).__name__}: {exc})", file=sys.stderr)
             skipped.append({"lengths": list(lengths), "reason": str(exc)})
             gri = gse = gci = np.nan
             ins = np.zeros(1, bool)
         sims.append([*lengths, gri, gse, gci, int(ins.sum())])
-    write_csv(out_dir / "fig12_simplex.csv", ["L1", "L2", "L3", "GRI", "GRI_se", "GCI", "n_points"], sims)
-    arr = np.array(sims, dtype=float)
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
-    for a, col, lab in ((ax[0], 3, "GRI (MIW, closure rule)"), (ax[1], 5, "GCI (MIW)")):
-        ok = np.isfinite(arr[:, col])
-        sc = a.scatter(arr[ok, 0], arr[ok, 1], c=arr[ok, col], s=120, marker="s", cmap="viridis")
-        a.scatter(arr[~ok, 0], arr[~ok, 1], c="lightgrey", s=40, marker="x")
-        fig.colorbar(sc, ax=a, label=lab)
+    return sims, skipped
+
+
+def _fig12(arr: np.ndarray, meta: FigureMeta, path: Path) -> None:
+    plt = pyplot()
+    from matplotlib import colors, tri
+
+    ok = np.isfinite(arr[:, 3]) & (arr[:, 3] > 0)
+    scale = pf_scale(arr[ok, 3], meta, decades=12)
+    fig, ax = plt.subplots(1, 2, figsize=(11.5, 5.0), layout="constrained")
+    for a, col, lab in ((ax[0], 3, "GRI (MIW)"), (ax[1], 5, "GCI (MIW)")):
+        good = ok & np.isfinite(arr[:, col])
+        t = tri.Triangulation(arr[good, 0], arr[good, 1])
+        norm = (
+            scale.norm()
+            if col == 3
+            else colors.Normalize(np.nanmin(arr[good, col]), np.nanmax(arr[good, col]))
+        )
+        sc = a.tripcolor(t, arr[good, col], norm=norm, cmap="viridis", shading="gouraud")
+        a.plot(arr[good, 0], arr[good, 1], "k.", ms=2.5, label=f"design ({int(good.sum())})")
+        bad = ~np.isfinite(arr[:, 3])
+        a.plot(arr[bad, 0], arr[bad, 1], "x", color="0.45", ms=5, label=f"not buildable ({int(bad.sum())})")
+        zero = arr[:, 3] == 0
+        if zero.any():
+            a.plot(arr[zero, 0], arr[zero, 1], "s", color="0.7", ms=5, label=f"GRI = 0 ({int(zero.sum())})")
+        a.plot([0.0, TOTAL, 0.0, 0.0], [0.0, 0.0, TOTAL, 0.0], color="0.3", lw=0.8)
+        fig.colorbar(sc, ax=a, label=lab + (" (log)" if col == 3 else ""))
         a.set_xlabel("L1 [m]")
         a.set_ylabel("L2 [m]  (L3 = 0.3 - L1 - L2)")
-        a.set_title(lab)
-    save_fig(fig, out_dir / "fig12_simplex.png")
-    plt.close(fig)
-    summary = {
-        "lengths": {"L1": 0.12, "L2": 0.10, "L3": 0.08, "reading": "L3 = |O A_i| (half the base)"},
-        "usable_cells": int(g.usable.sum()),
-        "miw": {"cx": cx, "cy": cy, "r": r},
-        "gri_miw_closure": gri0,
-        "gri_miw_closure_se": gse0,
-        "gci_miw": gci0,
-        "pf_usable_max_closure": float(np.nanmax(pf_c)) if len(pf_c) else None,
-        "pf_usable_max_paper": float(np.nanmax(pf_p)) if len(pf_p) else None,
-        "corr_log_type2_pf": _corr(g.type2[g.usable], pf_c),
-        "simplex_designs": len(designs),
+        a.set_aspect("equal")
+        legend_outside(a, where="above", ncol=3)
+    fig.suptitle("5R over the simplex L1 + L2 + L3 = 0.3 m (paper Fig. 12)", fontsize=11)
+    caption(fig, meta)
+    save_fig(fig, path)
+
+
+def _summary(s, m: dict, sims: list, skipped: list, seconds: float) -> dict:
+    arr = np.array(sims, dtype=float)
+    ok = np.isfinite(arr[:, 3])
+    best = arr[ok][int(np.argmin(arr[ok, 3]))] if ok.any() else None
+    return {
+        "settings": s.record(),
+        "lengths": {
+            "L1": NOMINAL[0],
+            "L2": NOMINAL[1],
+            "L3": NOMINAL[2],
+            "reading": "L3 = |O A_i| (half the base)",
+        },
+        "usable_cells": int(m["g"].usable.sum()),
+        "miw": dict(zip(("cx", "cy", "r"), m["miw"], strict=True)),
+        "gri_miw": m["gri"],
+        "gri_miw_se": m["gse"],
+        "gci_miw": m["gci"],
+        "pf_usable_max_closure": float(np.nanmax(m["pf_c"])) if len(m["pf_c"]) else None,
+        "pf_usable_max_paper": float(np.nanmax(m["pf_p"])) if len(m["pf_p"]) else None,
+        "corr_log_type2_pf": _corr(m["g"].type2[m["g"].usable], m["pf_c"]),
+        "simplex_designs": len(sims),
+        "simplex_method": SIMPLEX_METHOD if s.model == "linear" and s.method is None else (s.method or "mc"),
+        "simplex_best_design": None if best is None else {"L": best[:3].tolist(), "gri": best[3]},
+        "simplex_gri_zero": int(np.sum(arr[:, 3] == 0)),
         "simplex_skipped": skipped,
-        "samples": samples,
-        "seed": seed,
-        "seconds": time.perf_counter() - t0,
+        "seconds": seconds,
     }
+
+
+def run(out_dir: Path, args) -> int:
+    """Write the 5R study's figures, CSVs and summary into ``out_dir``."""
+    if getattr(args, "scheduler", None) or getattr(args, "workers", None):
+        raise PinclearError("pinclear paper 5r runs in-process only: drop --scheduler / --workers")
+    out_dir = Path(out_dir)
+    s = settings_from_args(args, quick_samples=4000, samples=20000)
+    t0 = time.perf_counter()
+    m = _maps(s, out_dir)
+    cx, cy, r = m["miw"]
+    say(args, f"5R: usable workspace {int(m['g'].usable.sum())} cells; MIW ({cx:.4f}, {cy:.4f}) r {r:.4f} m")
+    meta = s.meta("paper_5r", rule="closure")
+    _fig10(m, meta, out_dir / "fig10_workspace.png")
+    _fig11(m, meta, out_dir / "fig11_pf.png")
+    sims, skipped = _simplex(s, args)
+    method = SIMPLEX_METHOD if s.model == "linear" and s.method is None else (s.method or "mc")
+    smeta = s.meta("paper_5r (simplex)", method=method, samples=max(1000, s.samples // 5))
+    write_csv(
+        out_dir / "fig12_simplex.csv", ["L1", "L2", "L3", "GRI", "GRI_se", "GCI", "n_points"], sims, smeta
+    )
+    _fig12(np.array(sims, dtype=float), smeta, out_dir / "fig12_simplex.png")
+    summary = _summary(s, m, sims, skipped, time.perf_counter() - t0)
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
-    pts3 = np.c_[g.points[g.usable], np.zeros(int(g.usable.sum()))]
-    view_html(out_dir / "view.html", mech, pts3, np.maximum(pf_c, floor), "5R, closure rule")
-    say(args, json.dumps(summary, indent=2, default=float))
+    pts3 = np.c_[m["g"].points[m["g"].usable], np.zeros(int(m["g"].usable.sum()))]
+    view_html(
+        out_dir / "view.html", m["mech"], pts3, np.maximum(m["pf_c"], 1.0 / s.samples), "5R, closure rule"
+    )
+    say(
+        args,
+        json.dumps({k: v for k, v in summary.items() if k != "simplex_skipped"}, indent=2, default=float),
+    )
     return 0
 
 

@@ -3,7 +3,8 @@
 Writes ``plane_z008.csv`` / ``fig14a_pf.png`` (p_f over the ``z = 0.08`` plane, both
 rules), ``fig14b_gri.csv`` / ``fig14b_gri.png`` (GRI and GCI against
 ``t = 2 / sqrt(2) l1`` for ``l1 + l2 = 0.15``, ``lp = min(l1, l2) / 8``, over the cuboid
-of side ``d_w = min(l1, l2) / 4``), ``summary.json`` and ``view.html``.
+of side ``d_w = min(l1, l2) / 4``), ``summary.json`` and ``view.html``. Every CSV opens
+with ``#`` lines and every figure with a caption line recording the settings.
 
 Cuboid placement (our reading): the paper centres it at ``(d_w/2)(1, 1, 1)`` without
 saying where its origin is; with the sliders on the base axes a cube at the base
@@ -21,165 +22,195 @@ from pathlib import Path
 import numpy as np
 
 from ..._io import write_text_atomic
+from ...errors import PinclearError
 from ...mechanisms.closed.grids import solve_task_grid
+from ...plots.style import caption, draw_zero_and_floor, legend_outside, pf_scale, pyplot, zero_floor_legend
 from ..mechanisms import cpm_home, paper_cpm
-from .common import gri_of, pf_over, save_fig, say, study_options, view_html, write_csv
+from .common import gri_of, pf_over, save_fig, say, settings_from_args, view_html, write_csv
 
 #: Extra, lower threshold [m] (not the paper's): with the paper's clearances the CPM's
 #: errors stay well below e_max = 1e-3, so p_f is 0 there; this one shows the trends.
 E_LOW = 2e-4
 
 
-def run(out_dir: Path, args) -> int:
-    import matplotlib
+def _pf(s, mech, qs, *, rule=None, e_max=None, samples=None):
+    return pf_over(
+        mech,
+        qs,
+        rule=rule or s.rule,
+        samples=samples or s.samples,
+        seed=s.seed,
+        method=s.method if (rule or s.rule) == "closure" else None,
+        clearance=s.clearance,
+        e_max=e_max or s.e_max,
+        model=s.model if (rule or s.rule) == "closure" else "linear",
+    )
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    out_dir = Path(out_dir)
-    quick, samples, seed, method = study_options(args)
-    t0 = time.perf_counter()
+def _plane(s, out_dir: Path) -> dict:
+    """p_f over the plane z = 0.08 (the run's rule, the paper's rule, the low e_max)."""
     mech = paper_cpm()
-    n = 16 if quick else 21
+    n = 16 if s.quick else 21
     xs = np.linspace(0.0, 0.12, n)
-    ys = np.linspace(0.0, 0.12, n)
-    g = solve_task_grid(mech, [xs, ys], fixed={2: 0.08})
+    g = solve_task_grid(mech, [xs, xs.copy()], fixed={2: 0.08})
     qs = list(g.q[g.usable])
-    pf_c, se_c = pf_over(mech, qs, rule="closure", samples=samples, seed=seed, method=method)
-    pf_p, _ = pf_over(mech, qs, rule="paper", samples=max(1000, samples // 4), seed=seed)
-    pf_low, _ = pf_over(mech, qs, rule="closure", samples=samples, seed=seed, method=method, e_max=E_LOW)
-    mc = np.full(g.usable.shape, np.nan)
-    mc[g.usable] = pf_c
-    mp = np.full(g.usable.shape, np.nan)
-    mp[g.usable] = pf_p
-    ml = np.full(g.usable.shape, np.nan)
-    ml[g.usable] = pf_low
+    maps = {}
+    for key, kw in (
+        ("run", {}),
+        ("paper", {"rule": "paper", "samples": max(1000, s.samples // 4)}),
+        ("low", {"e_max": E_LOW}),
+    ):
+        pf, _ = _pf(s, mech, qs, **kw)
+        grid = np.full(g.usable.shape, np.nan)
+        grid[g.usable] = pf
+        maps[key] = (pf, grid)
     rows = [
-        [
-            float(g.points[i][0]),
-            float(g.points[i][1]),
-            0.08,
-            int(g.usable[i]),
-            float(g.dexterity[i]),
-            float(g.type1[i]),
-            float(g.type2[i]),
-            float(mc[i]),
-            float(mp[i]),
-            float(ml[i]),
-        ]
+        [float(g.points[i][0]), float(g.points[i][1]), 0.08, int(g.usable[i]), float(g.dexterity[i])]
+        + [float(g.type1[i]), float(g.type2[i])]
+        + [float(maps[k][1][i]) for k in ("run", "paper", "low")]
         for i in np.ndindex(g.usable.shape)
     ]
-    write_csv(
-        out_dir / "plane_z008.csv",
-        [
-            "x",
-            "y",
-            "z",
-            "usable",
-            "dexterity",
-            "type1",
-            "type2",
-            "pf_closure",
-            "pf_paper",
-            "pf_closure_emax_low",
-        ],
-        rows,
+    head = ["x", "y", "z", "usable", "dexterity", "type1", "type2", f"pf_{s.rule}", "pf_paper"]
+    write_csv(out_dir / "plane_z008.csv", head + [f"pf_{s.rule}_emax_low"], rows, s.meta("paper_cpm"))
+    return dict(mech=mech, g=g, xs=xs, maps=maps)
+
+
+def _fig14a(s, p: dict, path: Path) -> None:
+    plt = pyplot()
+    xs = p["xs"]
+    ext = [xs[0], xs[-1], xs[0], xs[-1]]
+    fig, ax = plt.subplots(1, 3, figsize=(16, 5.0), layout="constrained")
+    panels = (
+        ("run", f"rule {s.rule}, e_max = {s.e_max * 1e3:g} mm", s.samples),
+        ("paper", f"rule paper (Eq. 13), e_max = {s.e_max * 1e3:g} mm", max(1000, s.samples // 4)),
+        ("low", f"rule {s.rule}, e_max = {E_LOW * 1e3:g} mm (not the paper's)", s.samples),
     )
-    floor = 1.0 / samples
-    fig, ax = plt.subplots(1, 3, figsize=(16, 4.5), layout="constrained")
-    ext = [xs[0], xs[-1], ys[0], ys[-1]]
-    for a, m, lab in (
-        (ax[0], mc, "closure"),
-        (ax[1], mp, "paper (Eq. 13)"),
-        (ax[2], ml, f"closure, e_max={E_LOW:g}"),
-    ):
-        im = a.imshow(np.log10(np.maximum(m, floor)).T, origin="lower", extent=ext, aspect="equal")
-        fig.colorbar(im, ax=a, label=f"log10 p_f (floor 1/{samples})")
-        a.set_title(f"p_f at z = 0.08 m, {lab}", fontsize=10)
+    for a, (key, lab, n) in zip(ax, panels, strict=True):
+        pf, grid = p["maps"][key]
+        meta = s.meta("paper_cpm", samples=n, method=None if key == "paper" else s.method)
+        scale = pf_scale(pf, meta)
+        im = a.imshow(
+            np.where(grid > 0, grid, np.nan).T,
+            origin="lower",
+            extent=ext,
+            aspect="equal",
+            norm=scale.norm(),
+            cmap=scale.cmap(),
+        )
+        draw_zero_and_floor(a, grid, ext, scale)
+        fig.colorbar(im, ax=a, label="p_f", extend="min", shrink=0.85)
+        zero_floor_legend(a, scale, pf)
+        a.set_title(lab, fontsize=10)
         a.set_xlabel("x [m]")
         a.set_ylabel("y [m]")
-    save_fig(fig, out_dir / "fig14a_pf.png")
-    plt.close(fig)
-    # Fig. 14b: GRI against t for l1 + l2 = 0.15
-    l1s = np.linspace(0.04, 0.11, 8 if quick else 11)
-    nc = 3 if quick else 4
-    sweep = []
-    for l1 in l1s:
-        l2 = 0.15 - l1
-        lp = min(l1, l2) / 8.0
-        m = paper_cpm(float(l1), float(l2), float(lp))
-        dw = min(l1, l2) / 4.0
-        h = cpm_home(l1, l2)
-        axes = [np.linspace(h[k], h[k] + dw, nc) for k in range(3)]
-        gg = solve_task_grid(m, axes)
-        ok = gg.solved
-        pf, se = pf_over(
-            m, list(gg.q[ok]), rule="closure", samples=max(2000, samples // 2), seed=seed, method=method
-        )
-        gri, gse = gri_of(pf, se)
-        pf2, se2 = pf_over(
-            m,
-            list(gg.q[ok]),
-            rule="closure",
-            samples=max(2000, samples // 2),
-            seed=seed,
-            method=method,
-            e_max=E_LOW,
-        )
-        gri2, gse2 = gri_of(pf2, se2)
-        gci = float(np.nanmean(gg.dexterity[ok])) if ok.any() else math.nan
-        sweep.append(
-            [
-                float(l1),
-                float(l2),
-                float(lp),
-                math.sqrt(2.0) * float(l1),
-                gri,
-                gse,
-                gci,
-                int(ok.sum()),
-                int(ok.size),
-                gri2,
-                gse2,
-            ]
-        )
-        say(
-            args,
-            f"CPM l1={l1:.4f} l2={l2:.4f}: GRI={gri:.4g} (+-{gse:.2g}), GCI={gci:.6f}, "
-            f"{int(ok.sum())}/{ok.size} points",
-        )
-    write_csv(
-        out_dir / "fig14b_gri.csv",
-        [
-            "l1",
-            "l2",
-            "lp",
-            "t",
-            "GRI",
-            "GRI_se",
-            "GCI",
-            "n_solved",
-            "n_points",
-            "GRI_emax_low",
-            "GRI_emax_low_se",
-        ],
-        sweep,
+    fig.suptitle("CPM: p_f over the plane z = 0.08 m (paper Fig. 14a)", fontsize=11)
+    caption(fig, s.meta("paper_cpm"), extra="grey: p_f = 0 exactly; pink: below the floor")
+    save_fig(fig, path)
+
+
+def _design_row(s, l1: float, nc: int, samples: int) -> list:
+    """One design of the l1 + l2 = 0.15 sweep: GRI at e_max and at E_LOW, GCI."""
+    l2 = 0.15 - l1
+    lp = min(l1, l2) / 8.0
+    m = paper_cpm(float(l1), float(l2), float(lp))
+    dw = min(l1, l2) / 4.0
+    h = cpm_home(l1, l2)
+    gg = solve_task_grid(m, [np.linspace(h[k], h[k] + dw, nc) for k in range(3)])
+    ok = gg.solved
+    gri, gse = gri_of(*_pf(s, m, list(gg.q[ok]), samples=samples))
+    gri2, gse2 = gri_of(*_pf(s, m, list(gg.q[ok]), samples=samples, e_max=E_LOW))
+    gci = float(np.nanmean(gg.dexterity[ok])) if ok.any() else math.nan
+    t = math.sqrt(2.0) * float(l1)
+    return [float(l1), float(l2), float(lp), t, gri, gse, gci, int(ok.sum()), int(ok.size), gri2, gse2]
+
+
+def _own_range(ax, v, label: str) -> None:
+    """A linear axis on the spread of ``v`` (a constant shown as one, not as noise)."""
+    v = np.asarray(v, float)
+    lo, hi = float(np.nanmin(v)), float(np.nanmax(v))
+    pad = (hi - lo) * 0.5 if hi - lo > 1e-9 * max(abs(hi), 1.0) else 0.05 * max(abs(hi), 1e-12)
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+    ax.set_ylabel(
+        label + ("" if hi - lo > 1e-9 * max(abs(hi), 1.0) else f"\n(constant {hi:.6g})"), fontsize=9
     )
-    arr = np.array(sweep)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.errorbar(arr[:, 3], arr[:, 4], yerr=arr[:, 5], marker="o", label="GRI, e_max = 1e-3")
-    ax.errorbar(arr[:, 3], arr[:, 9], yerr=arr[:, 10], marker="s", label=f"GRI, e_max = {E_LOW:g}")
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_xlabel("t = 2/sqrt(2) l1 [m]")
-    ax.set_ylabel("GRI")
-    ax2 = ax.twinx()
-    ax2.plot(arr[:, 3], arr[:, 6], "r--", label="GCI")
-    ax2.set_ylabel("GCI", color="r")
-    ax2.set_ylim(0, 1.1)
-    ax.set_title("CPM: GRI and GCI, l1 + l2 = 0.15 m")
-    save_fig(fig, out_dir / "fig14b_gri.png")
-    plt.close(fig)
+
+
+def _gri_panel(ax, t, g, se, samples: int, lab: str, log: bool) -> None:
+    """GRI against t: positive values with error bars, zeros marked apart."""
+    pos = g > 0
+    ax.errorbar(t[pos], g[pos], yerr=se[pos], marker="o", ms=4, capsize=2, label=f"GRI, {lab}")
+    if (~pos).any():
+        at = 1.0 / samples
+        ax.plot(
+            t[~pos],
+            np.full((~pos).sum(), at),
+            "v",
+            color="0.5",
+            ms=6,
+            label=f"GRI = 0 (drawn at 1/{samples:g})",
+        )
+    if log and pos.any():
+        ax.set_yscale("log")
+        ax.set_ylabel("GRI (log)", fontsize=9)
+    elif pos.any():
+        _own_range(ax, g[pos], "GRI (own range)")
+    else:
+        ax.set_yscale("log")
+        ax.set_ylim(0.2 / samples, 10.0 / samples)
+        ax.set_ylabel("GRI", fontsize=9)
+    legend_outside(ax, where="right")
+
+
+def _fig14b(s, arr: np.ndarray, samples: int, path: Path) -> None:
+    plt = pyplot()
+    fig, ax = plt.subplots(3, 1, figsize=(8.6, 7.6), sharex=True, layout="constrained")
+    t = arr[:, 3]
+    _gri_panel(ax[0], t, arr[:, 4], arr[:, 5], samples, f"e_max = {s.e_max * 1e3:g} mm", log=True)
+    _gri_panel(ax[1], t, arr[:, 9], arr[:, 10], samples, f"e_max = {E_LOW * 1e3:g} mm", log=False)
+    ax[2].plot(t, arr[:, 6], "r--o", ms=3, label="GCI")
+    _own_range(ax[2], arr[:, 6], "GCI")
+    legend_outside(ax[2], where="right")
+    ax[2].set_xlabel("t = 2/sqrt(2) l1 [m]")
+    fig.suptitle("CPM: GRI and GCI, l1 + l2 = 0.15 m (paper Fig. 14b)", fontsize=11)
+    caption(fig, s.meta("paper_cpm", samples=samples))
+    save_fig(fig, path)
+
+
+def run(out_dir: Path, args) -> int:
+    """Write the CPM study's figures, CSVs and summary into ``out_dir``."""
+    if getattr(args, "scheduler", None) or getattr(args, "workers", None):
+        raise PinclearError("pinclear paper cpm runs in-process only: drop --scheduler / --workers")
+    out_dir = Path(out_dir)
+    s = settings_from_args(args, quick_samples=4000, samples=20000)
+    t0 = time.perf_counter()
+    p = _plane(s, out_dir)
+    _fig14a(s, p, out_dir / "fig14a_pf.png")
+    samples = max(2000, s.samples // 2)
+    sweep = []
+    for l1 in np.linspace(0.04, 0.11, 8 if s.quick else 11):
+        sweep.append(_design_row(s, float(l1), 3 if s.quick else 4, samples))
+        r = sweep[-1]
+        say(args, f"CPM l1={r[0]:.4f} l2={r[1]:.4f}: GRI={r[4]:.4g} (+-{r[5]:.2g}), GCI={r[6]:.6f}")
+    head = [
+        "l1",
+        "l2",
+        "lp",
+        "t",
+        "GRI",
+        "GRI_se",
+        "GCI",
+        "n_solved",
+        "n_points",
+        "GRI_emax_low",
+        "GRI_emax_low_se",
+    ]
+    write_csv(out_dir / "fig14b_gri.csv", head, sweep, s.meta("paper_cpm", samples=samples))
+    _fig14b(s, np.array(sweep), samples, out_dir / "fig14b_gri.png")
+    g, (pf_c, _), (pf_p, _), (pf_low, _) = p["g"], p["maps"]["run"], p["maps"]["paper"], p["maps"]["low"]
     summary = {
+        "settings": s.record(),
+        "e_max_low": E_LOW,
         "plane_usable_cells": int(g.usable.sum()),
         "plane_cells": int(g.usable.size),
         "pf_plane_max_closure": float(np.nanmax(pf_c)) if len(pf_c) else None,
@@ -187,17 +218,14 @@ def run(out_dir: Path, args) -> int:
         "gci_plane_min": float(np.nanmin(g.dexterity[g.usable])) if g.usable.any() else None,
         "gri_by_l1": {f"{r[0]:.4f}": r[4] for r in sweep},
         "gri_emax_low_by_l1": {f"{r[0]:.4f}": r[9] for r in sweep},
-        "pf_plane_emax_low_min_max": (
-            [float(np.nanmin(pf_low)), float(np.nanmax(pf_low))] if len(pf_low) else None
-        ),
+        "pf_plane_emax_low_min_max": [float(np.nanmin(pf_low)), float(np.nanmax(pf_low))]
+        if len(pf_low)
+        else None,
         "gci_by_l1": {f"{r[0]:.4f}": r[6] for r in sweep},
-        "samples": samples,
-        "seed": seed,
         "seconds": time.perf_counter() - t0,
     }
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
-    view_html(
-        out_dir / "view.html", mech, g.points[g.usable], np.maximum(pf_c, floor), "CPM z = 0.08, closure rule"
-    )
+    floor = 1.0 / s.samples
+    view_html(out_dir / "view.html", p["mech"], g.points[g.usable], np.maximum(pf_c, floor), "CPM z = 0.08")
     say(args, json.dumps(summary, indent=2))
     return 0
