@@ -109,7 +109,10 @@ def test_sweep_cli(tmp_path, capsys):
 
 def test_paper_3r_quick(tmp_path):
     assert main(["paper", "3r", "--out", str(tmp_path), "--quick", "--quiet", "--samples", "5000"]) == 0
-    rows = list(csv.DictReader((tmp_path / "gri_vs_t.csv").open()))
+    lines = (tmp_path / "gri_vs_t.csv").read_text().splitlines()
+    header = [ln for ln in lines if ln.startswith("#")]
+    assert "# method: mc" in header and "# samples: 5000" in header and "# e_max: 0.001" in header
+    rows = list(csv.DictReader(ln for ln in lines if not ln.startswith("#")))
     assert list(rows[0]) == ["t", "a2", "d4", "gri", "gri_std_error", "gci"]
     for name in ("fig5_pf_map.png", "fig6_dexterity_map.png", "fig8_gri_gci.png"):
         assert (tmp_path / name).stat().st_size > 10_000

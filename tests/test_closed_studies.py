@@ -20,7 +20,8 @@ def test_quick_study_writes_results(study, tmp_path):
     assert mod.run(tmp_path, args) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     if study == "paper_5r":
-        rows = list(csv.DictReader((tmp_path / "workspace.csv").open()))
+        lines = (tmp_path / "workspace.csv").read_text().splitlines()
+        rows = list(csv.DictReader(ln for ln in lines if not ln.startswith("#")))
         usable = [r for r in rows if r["usable"] == "1"]
         pf = np.array([float(r["pf_closure"]) for r in usable])
         t2 = np.array([float(r["type2"]) for r in usable])

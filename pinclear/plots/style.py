@@ -152,10 +152,7 @@ class PfScale:
         """The colour map, its under colour the below-floor colour, NaN transparent."""
         import matplotlib
 
-        cmap = matplotlib.colormaps[CMAP].copy()
-        cmap.set_under(BELOW_FLOOR_COLOUR)
-        cmap.set_bad((1.0, 1.0, 1.0, 0.0))
-        return cmap
+        return matplotlib.colormaps[CMAP].with_extremes(under=BELOW_FLOOR_COLOUR, bad=(1.0, 1.0, 1.0, 0.0))
 
 
 def pf_scale(values, meta: FigureMeta | None = None, *, decades: float = 8.0) -> PfScale:
