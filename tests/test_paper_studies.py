@@ -16,13 +16,14 @@ from pinclear.plots.style import FigureMeta, caption_text, pf_scale
 
 def test_simplex_has_60_designs_with_its_edges():
     designs = simplex_designs(STEP)
-    assert len(designs) >= 60
     arr = np.array(designs)
+    # at least 60 designs that can be assembled (L1 + L2 > L3 under the reading L3 = |O A_i|)
+    assert np.sum(arr[:, 0] + arr[:, 1] > arr[:, 2] + 1e-9) >= 60
     assert np.allclose(arr.sum(axis=1), TOTAL)
     # the grid reaches each edge of the simplex (a length at its minimum) and its corners
     for k in range(3):
-        assert np.isclose(arr[:, k].min(), STEP)
-        assert np.isclose(arr[:, k].max(), TOTAL - 2 * STEP)
+        assert np.isclose(arr[:, k].min(), STEP, atol=1e-6)
+        assert np.isclose(arr[:, k].max(), TOTAL - 2 * STEP, atol=1e-6)
     assert len({tuple(d) for d in designs}) == len(designs)
 
 

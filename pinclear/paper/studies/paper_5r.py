@@ -37,7 +37,7 @@ from .common import gri_of, pf_over, save_fig, say, settings_from_args, view_htm
 #: The nominal lengths (L1, L2, L3) [m] of the maps.
 NOMINAL = (0.12, 0.10, 0.08)
 #: The simplex total L1 + L2 + L3 [m] and the grid step of its designs [m] (full, quick).
-TOTAL, STEP, STEP_QUICK = 0.3, 0.02, 0.03
+TOTAL, STEP, STEP_QUICK = 0.3, 0.3 / 18, 0.03
 #: The method of the simplex GRI (no sampling zeros).
 SIMPLEX_METHOD = "exact"
 
@@ -192,7 +192,7 @@ def simplex_designs(step: float, total: float = TOTAL) -> list[tuple[float, floa
 def _simplex(s, args) -> tuple[list, list]:
     """GRI (exact method) and GCI over the simplex designs; skipped designs reported."""
     designs = simplex_designs(STEP_QUICK if s.quick else STEP)
-    nd = 11 if s.quick else 15
+    nd = 11
     method = s.method or SIMPLEX_METHOD
     if s.model == "nonlinear":
         method = "mc"
@@ -215,7 +215,7 @@ def _fig12(arr: np.ndarray, meta: FigureMeta, path: Path) -> None:
     from matplotlib import colors, tri
 
     ok = np.isfinite(arr[:, 3]) & (arr[:, 3] > 0)
-    scale = pf_scale(arr[ok, 3], meta, decades=12)
+    scale = pf_scale(arr[ok, 3], meta, decades=30)  # exact values: every one on the scale
     fig, ax = plt.subplots(1, 2, figsize=(11.5, 5.0), layout="constrained")
     for a, col, lab in ((ax[0], 3, "GRI (MIW)"), (ax[1], 5, "GCI (MIW)")):
         good = ok & np.isfinite(arr[:, col])
