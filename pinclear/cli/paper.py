@@ -13,7 +13,7 @@ import importlib
 from .._io import check_output_dir, staged_directory
 from ..errors import InvalidParameterError, PinclearError
 from ..reliability import METHODS
-from .common import add_budget_arg, int_type
+from .common import add_budget_arg, add_execution_args, float_type, int_type
 
 STUDIES = {"3r": "paper_3r", "5r": "paper_5r", "cpm": "paper_cpm"}
 
@@ -45,6 +45,37 @@ def add_parser(sub) -> None:
     p.add_argument("--quick", action="store_true", help="coarse grids, for a fast look")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
     add_budget_arg(p)
+    p.add_argument(
+        "--clearances", metavar="FILE.toml", default=None, help="clearance spec (TOML); default: the paper's"
+    )
+    p.add_argument(
+        "--cov",
+        type=float_type(nonnegative=True),
+        default=None,
+        help="cov of every clearance parameter (default: the spec's, 1/3)",
+    )
+    p.add_argument(
+        "--e-max", type=float_type(positive=True), default=None, help="admissible error [m] (default 1e-3)"
+    )
+    p.add_argument(
+        "--rule",
+        choices=["closure", "paper"],
+        default=None,
+        help="closed chains (5r, cpm): error propagation rule (default closure)",
+    )
+    p.add_argument(
+        "--model",
+        choices=["linear", "nonlinear"],
+        default=None,
+        help="error model: linear (default) or nonlinear (exact kinematics, Monte Carlo per pose)",
+    )
+    p.add_argument(
+        "--sigma-q",
+        type=float_type(nonnegative=True),
+        default=None,
+        help="closed chains: standard deviation of the actuator errors [m or rad] (default 0)",
+    )
+    add_execution_args(p)
     p.set_defaults(run=run)
 
 
@@ -57,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(
             f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}'
         )
+    if getattr(args, "model", None) == "nonlinear" and args.method not in (None, "mc"):
+        raise InvalidParameterError(f'--model nonlinear takes --method mc; got "{args.method}"')
     spec = {"command": "paper", **{k: v for k, v in sorted(vars(args).items()) if k not in _NOT_SPEC}}
     out = check_output_dir(args.out, spec, force=args.force)
     name = STUDIES[args.study]
