@@ -441,6 +441,23 @@ def _verify(mechanism, spec, qs, weights, seed: int, target_cov: float) -> Verif
     return Verification(tuple(pf.tolist()), tuple(se.tolist()), seed, target_cov, gri, gse)
 
 
+def _solve(problem, ev, cost_fn, uniform_scale: float, bounds, n_vars: int):
+    """SLSQP on log-factors from the uniform design; ``(solution, x)``, ``x`` feasible."""
+    x0 = np.full(n_vars, math.log(uniform_scale))
+    log_bounds = [(math.log(bounds[0]), math.log(bounds[1]))] * n_vars
+    sol = minimize(
+        lambda x: cost_fn(*problem.factors(x)),
+        x0,
+        jac=cost_fn.log_gradient if isinstance(cost_fn, _DefaultCost) else None,
+        method="SLSQP",
+        bounds=log_bounds,
+        constraints=[{"type": "ineq", "fun": ev.constraint, "jac": ev.jacobian}],
+        options={"maxiter": 200, "ftol": 1e-6},
+    )
+    x = sol.x if np.all(ev.constraint(sol.x) >= -1e-6) else x0  # never return an infeasible point
+    return sol, x
+
+
 def allocate(
     mechanism,
     configurations: Sequence[Sequence[float]] | np.ndarray,
@@ -508,18 +525,7 @@ def allocate(
     problem = _Problem(states, samples, w, separate)
     ev = _Evaluator(problem, target)
     uniform = _uniform(ev, bounds, n_vars, cost_fn, problem)
-    x0 = np.full(n_vars, math.log(uniform.scale))
-    log_bounds = [(math.log(bounds[0]), math.log(bounds[1]))] * n_vars
-    sol = minimize(
-        lambda x: cost_fn(*problem.factors(x)),
-        x0,
-        jac=cost_fn.log_gradient if isinstance(cost_fn, _DefaultCost) else None,
-        method="SLSQP",
-        bounds=log_bounds,
-        constraints=[{"type": "ineq", "fun": ev.constraint, "jac": ev.jacobian}],
-        options={"maxiter": 200, "ftol": 1e-6},
-    )
-    x = sol.x if np.all(ev.constraint(sol.x) >= -1e-6) else x0  # never return an infeasible point
+    sol, x = _solve(problem, ev, cost_fn, uniform.scale, bounds, n_vars)
     rot, trans = problem.factors(x)
     pf, se = problem.pf(x)
     spec = allocated_spec(mechanism.clearance or ClearanceSpec(), states[0].clearances, rot, trans)
