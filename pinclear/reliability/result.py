@@ -175,3 +175,37 @@ class ReliabilityResult:
             "extras": {k: _jsonable(v) for k, v in self.extras.items()},
             "clearance": self.clearance.to_dict() if hasattr(self.clearance, "to_dict") else None,
         }
+
+
+def approximation_result(
+    method: str,
+    p_f: float,
+    counting,
+    *,
+    n_evaluations: int,
+    seconds: float,
+    seed,
+    design_points,
+    diagnostics: Diagnostics,
+    extras: dict,
+) -> ReliabilityResult:
+    """The result of an approximation (FORM, SORM): no samples, no error bar, ``beta`` from
+    ``p_f``; ``counting`` is the (counting) limit state it ran on."""
+    from statistics import NormalDist
+
+    return ReliabilityResult(
+        method=method,
+        p_f=p_f,
+        std_error=None,
+        ci95=None,
+        n_samples=0,
+        n_evaluations=n_evaluations,
+        seconds=seconds,
+        seed=seed,
+        e_max=counting.e_max,
+        component=counting.component,
+        beta=float(-NormalDist().inv_cdf(p_f)) if 0.0 < p_f < 1.0 else None,
+        design_points=design_points,
+        diagnostics=diagnostics,
+        extras=extras,
+    )

@@ -56,7 +56,7 @@ from .form import (
     union_of_points,
 )
 from .form.paper_fd import fd_values, prepare
-from .result import DesignPoint, Diagnostics, ReliabilityResult
+from .result import DesignPoint, Diagnostics, ReliabilityResult, approximation_result
 
 __all__ = ["FORMULAS", "breitung", "combine_all", "hohenbichler", "sorm", "tvedt", "with_curvatures"]
 
@@ -367,18 +367,13 @@ def sorm(
     p_multi_form, _ = union_of_points(points)
     diag = _diagnostics(points, so, variant, probe)
     p = so.p
-    return ReliabilityResult(
-        method="sorm",
-        p_f=p,
-        std_error=None,
-        ci95=None,
-        n_samples=0,
+    return approximation_result(
+        "sorm",
+        p,
+        ls,
         n_evaluations=ls.total + fd_values(inner),
         seconds=time.perf_counter() - start,
         seed=seed_used,
-        e_max=ls.e_max,
-        component=ls.component,
-        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
         design_points=points,
         diagnostics=diag,
         extras={

@@ -29,7 +29,7 @@ from scipy.stats import norm
 
 from ..._validate import choice, resolve_seed
 from ..diagnostics import wrap
-from ..result import DesignPoint, Diagnostics, ReliabilityResult
+from ..result import DesignPoint, Diagnostics, ReliabilityResult, approximation_result
 from .paper_fd import fd_values, prepare
 from .search import search_with_probe
 from .series import union_of_points
@@ -106,18 +106,13 @@ def form(
     )
     n_search = ls.total
     p, answers, diag = _answer(points, variant, probe)
-    return ReliabilityResult(
-        method="form",
-        p_f=p,
-        std_error=None,
-        ci95=None,
-        n_samples=0,
+    return approximation_result(
+        "form",
+        p,
+        ls,
         n_evaluations=ls.total + fd_values(inner),
         seconds=time.perf_counter() - start,
         seed=seed_used,
-        e_max=ls.e_max,
-        component=ls.component,
-        beta=float(-norm.ppf(p)) if 0.0 < p < 1.0 else None,
         design_points=points,
         diagnostics=diag,
         extras={
