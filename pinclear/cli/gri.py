@@ -446,6 +446,17 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _gri_options(args, s: dict) -> dict:
+    """The ``workspace_gri`` options every way of running takes from the command line."""
+    return {
+        "method": s["method"],
+        "n_samples": s["samples"],
+        "seed": s["seed"],
+        "on_unreachable": s["on_unreachable"],
+        "dtype": np.float64 if args.float64 else np.float32,
+    }
+
+
 def _run_in_process(args, mech, region, s: dict):
     from ..workspace.indices import workspace_gri
 
@@ -460,16 +471,7 @@ def _run_in_process(args, mech, region, s: dict):
             bar.n = k
             bar.refresh()
 
-    result = workspace_gri(
-        mech,
-        region,
-        method=s["method"],
-        n_samples=s["samples"],
-        seed=s["seed"],
-        on_unreachable=s["on_unreachable"],
-        dtype=np.float64 if args.float64 else np.float32,
-        progress=progress,
-    )
+    result = workspace_gri(mech, region, progress=progress, **_gri_options(args, s))
     if bar is not None:
         bar.close()
     return result
@@ -514,12 +516,8 @@ def _run_chunked(args, mech, region, s: dict, spec):
         result = workspace_gri(
             mech,
             region,
-            method=s["method"],
-            n_samples=s["samples"],
-            seed=s["seed"],
-            on_unreachable=s["on_unreachable"],
-            dtype=np.float64 if args.float64 else np.float32,
             progress=progress,
+            **_gri_options(args, s),
             client=client,
             chunk_size=args.chunk_size,
             store=store,
