@@ -1,12 +1,20 @@
 """The axisymmetric joint-clearance model with random parameters (paper Eq. 1-4).
 
 Per joint, five random parameters ``(Bz, Bxy, g, bxy, bz)`` (CONVENTIONS section 3),
-each ``mean * (1 + cov * xi)`` with independent ``xi ~ N(0, 1)``, give the error screw
+each ``mean * (1 + cov * xi)`` with ``xi ~ N(0, 1)``, give the error screw
 (CONVENTIONS section 2, angular part first as in the paper)::
 
     de = [Bxy cos g, Bxy sin g, Bz, bxy cos g, bxy sin g, bz]
 
 expressed in the joint's clearance frame (see :mod:`pinclear.mechanisms.serial.propagation`).
+
+Eq. 3 writes one ``xi(Omega)`` for all five parameters; which ``xi`` are shared is a
+reading (:data:`XI_READINGS`): ``"independent"`` (the default, five independent
+normals per joint) or ``"per_joint"`` (one normal shared by a joint's five
+parameters, so its magnitudes and its angle move together). Standard-normal space
+holds one block per joint, base to tip (5 normals, or 1 for ``"per_joint"``), then the
+actuator errors; :meth:`ResolvedClearances.expand` maps it onto the five-per-joint
+layout every formula below is written in.
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
 
@@ -29,6 +38,7 @@ else:  # pragma: no cover
 
 __all__ = [
     "DEFAULT_COV",
+    "XI_READINGS",
     "ClearanceSpec",
     "JointClearance",
     "ResolvedClearances",
@@ -43,6 +53,10 @@ DEFAULT_COV = 1.0 / 3.0
 
 #: Order of the five random parameters of a joint in standard-normal space.
 PARAMETER_ORDER = ("beta_z", "beta_xy", "gamma", "b_xy", "b_z")
+
+#: Readings of Eq. 3's ``xi``: five independent normals per joint, or one shared by
+#: the joint's five parameters.
+XI_READINGS = ("independent", "per_joint")
 
 _ANGLE_KEYS = ("beta_xy", "beta_z", "gamma")
 _LENGTH_KEYS = ("b_xy", "b_z")
@@ -66,6 +80,8 @@ class JointClearance:
         active: Whether the joint is actuated; None (default) follows the mechanism
             (serial arms: active; closed chains: the sidecar's active joints). A
             passive joint never has axial rotation clearance (paper section 2.2.2).
+        xi: Reading of Eq. 3's ``xi`` for this joint: ``"independent"`` (five
+            independent normals) or ``"per_joint"`` (one normal shared by the five).
     """
 
     beta_xy: float = math.radians(0.1)
@@ -75,8 +91,14 @@ class JointClearance:
     b_z: float = 5e-5
     cov: float = DEFAULT_COV
     active: bool | None = None
+    xi: str = "independent"
 
     def __post_init__(self) -> None:
+        if self.xi not in XI_READINGS:
+            raise ClearanceSpecError(
+                f"clearance xi={self.xi!r} is not a reading of Eq. 3; valid: {list(XI_READINGS)} "
+                "(five independent normals per joint, or one shared by its five parameters)"
+            )
         if self.active is not None and not isinstance(self.active, bool):
             raise ClearanceSpecError(f"clearance active={self.active!r} must be True, False or None")
         if self.beta_z is None:
@@ -165,6 +187,20 @@ class ClearanceSpec:
             sigma_q=self.sigma_q,
         )
 
+    def with_xi(self, xi: str) -> ClearanceSpec:
+        """The same spec with every joint's reading of Eq. 3's ``xi`` set to ``xi``."""
+        return ClearanceSpec(
+            default=replace(self.default, xi=xi),
+            joints={k: replace(v, xi=xi) for k, v in self.joints.items()},
+            sigma_q=self.sigma_q,
+        )
+
+    @property
+    def xi(self) -> str:
+        """``"independent"``, ``"per_joint"``, or ``"mixed"`` when overrides differ."""
+        found = {self.default.xi, *(jc.xi for jc in self.joints.values())}
+        return found.pop() if len(found) == 1 else "mixed"
+
     def resolve(
         self,
         joint_names: Sequence[str],
@@ -207,6 +243,7 @@ class ClearanceSpec:
             means=np.array([jc.means() for jc in per_joint]).reshape(len(names), 5),
             cov=np.array([jc.cov for jc in per_joint]),
             active=tuple(jc.active for jc in per_joint),
+            shared=tuple(jc.xi == "per_joint" for jc in per_joint),
             actuated_names=tuple(actuated_names),
             sigma_q=np.full(len(actuated_names), self.sigma_q),
             spec=self,
@@ -229,12 +266,18 @@ class ClearanceSpec:
             "default": one(self.default),
             "joints": {k: one(v) for k, v in self.joints.items()},
             "sigma_q": self.sigma_q,
+            "xi": self.xi,
         }
 
 
 @dataclass(frozen=True)
 class ResolvedClearances:
     """Clearance means of a mechanism's joints as arrays, ready for sampling.
+
+    Standard-normal space ``u`` holds one block per joint, base to tip: five normals
+    ``(Bz, Bxy, g, bxy, bz)``, or one shared by the five when the joint's ``xi`` is
+    ``"per_joint"``; then the actuator errors. :meth:`expand` maps ``u`` onto the
+    five-per-joint layout (the identity when no joint shares its normal).
 
     Attributes:
         joint_names: Joints with clearance screws, in standard-normal order.
@@ -245,6 +288,8 @@ class ResolvedClearances:
         sigma_q: ``(n_a,)`` standard deviations of the actuator errors.
         spec: The :class:`ClearanceSpec` these arrays were resolved from (None when
             built by hand); results record it.
+        shared: Per joint, whether its five parameters share one normal (Eq. 3 read
+            as one ``xi`` per joint); empty means none does.
     """
 
     joint_names: tuple[str, ...]
@@ -254,6 +299,15 @@ class ResolvedClearances:
     actuated_names: tuple[str, ...] = ()
     sigma_q: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     spec: ClearanceSpec | None = field(default=None, repr=False, compare=False)
+    shared: tuple[bool, ...] = ()
+
+    def __post_init__(self) -> None:
+        shared = tuple(bool(v) for v in self.shared) or (False,) * len(self.joint_names)
+        if len(shared) != len(self.joint_names):
+            raise ClearanceSpecError(
+                f"shared flags ({len(shared)}) must match the joints ({len(self.joint_names)})"
+            )
+        object.__setattr__(self, "shared", shared)
 
     @property
     def n_joints(self) -> int:
@@ -261,13 +315,77 @@ class ResolvedClearances:
         return len(self.joint_names)
 
     @property
+    def xi(self) -> str:
+        """``"independent"``, ``"per_joint"`` or ``"mixed"`` (Eq. 3 reading in force)."""
+        if not any(self.shared):
+            return "independent"
+        return "per_joint" if all(self.shared) else "mixed"
+
+    @property
+    def n_clearance_normals(self) -> int:
+        """Standard normals of the clearance part: 5 per joint, 1 per shared joint."""
+        return sum(1 if s else 5 for s in self.shared)
+
+    @property
     def dim(self) -> int:
-        """Dimension of standard-normal space: 5 per joint plus the actuators."""
-        return 5 * self.n_joints + len(self.actuated_names)
+        """Dimension of standard-normal space: the clearance normals plus the actuators."""
+        return self.n_clearance_normals + len(self.actuated_names)
+
+    @cached_property
+    def joint_offsets(self) -> np.ndarray:
+        """``(n,)`` position in ``u`` of each joint's first normal."""
+        sizes = [1 if s else 5 for s in self.shared]
+        return np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int) if sizes else np.zeros(0, int)
+
+    @cached_property
+    def angle_positions(self) -> np.ndarray:
+        """``(n,)`` position in ``u`` of the normal that moves each joint's angle ``g``."""
+        return self.joint_offsets + np.where(self.shared, 0, 2).astype(int)
+
+    @cached_property
+    def expansion_index(self) -> np.ndarray | None:
+        """``(5n + n_a,)`` source position in ``u`` of each five-per-joint input, or
+        None when the layouts coincide (no shared joint)."""
+        if not any(self.shared):
+            return None
+        parts = [
+            np.full(5, o) if s else o + np.arange(5)
+            for o, s in zip(self.joint_offsets, self.shared, strict=True)
+        ]
+        parts.append(self.n_clearance_normals + np.arange(len(self.actuated_names)))
+        return np.concatenate(parts).astype(int)
+
+    def expand(self, u: np.ndarray) -> np.ndarray:
+        """``u`` ``(..., dim)`` on the five-per-joint layout ``(..., 5n + n_a)``."""
+        idx = self.expansion_index
+        u = np.asarray(u, dtype=float)
+        return u if idx is None else u[..., idx]
+
+    def contract(self, grad5: np.ndarray) -> np.ndarray:
+        """A gradient ``(..., 5n + n_a)`` on the expanded layout pulled back to ``u``."""
+        grad5 = np.asarray(grad5, dtype=float)
+        return grad5 if self.expansion_index is None else grad5 @ self.expansion_matrix
+
+    @cached_property
+    def expansion_matrix(self) -> np.ndarray:
+        """``E`` ``(5n + n_a, dim)`` with ``expand(u) = E u`` (0/1 entries)."""
+        idx = self.expansion_index
+        size = 5 * self.n_joints + len(self.actuated_names)
+        if idx is None:
+            return np.eye(size)
+        e = np.zeros((size, self.dim))
+        e[np.arange(size), idx] = 1.0
+        return e
+
+    def independent(self) -> ResolvedClearances:
+        """The same clearances on the five-per-joint layout (no shared normals)."""
+        if not any(self.shared):
+            return self
+        return replace(self, shared=(False,) * self.n_joints)
 
     def parameters(self, u: np.ndarray) -> np.ndarray:
         """Clearance parameters ``(..., n, 5)`` from standard normals ``(..., dim)``."""
-        return clearance_parameters(u, self.means, self.cov)
+        return clearance_parameters(self.expand(u), self.means, self.cov)
 
     def angles(self, angle_u: np.ndarray) -> np.ndarray:
         """Clearance angles ``g`` ``(..., n)`` [rad] from their standard normals ``(..., n)``."""
@@ -275,11 +393,11 @@ class ResolvedClearances:
 
     def screws(self, u: np.ndarray) -> np.ndarray:
         """Error screws ``(..., n, 6)`` (angular first) from standard normals."""
-        return screws_from_normals(u, self.means, self.cov)
+        return screws_from_normals(self.expand(u), self.means, self.cov)
 
     def actuator_errors(self, u: np.ndarray) -> np.ndarray:
         """Actuator errors ``(..., n_a)`` from the trailing standard normals."""
-        return np.asarray(u)[..., 5 * self.n_joints :] * self.sigma_q
+        return np.asarray(u)[..., self.n_clearance_normals :] * self.sigma_q
 
     def sample_normals(self, n_samples: int, rng: np.random.Generator) -> np.ndarray:
         """Standard normals ``(n_samples, dim)``: row-major, so chunking is invisible."""
@@ -337,6 +455,7 @@ _ALLOWED_KEYS = {
     "b_xy",
     "b_z",
     "cov",
+    "xi",
     "active",
     "passive",
 }
@@ -358,6 +477,13 @@ def _joint_from_table(table: Mapping, where: str, base: JointClearance | None) -
             if not isinstance(value, bool):
                 raise ClearanceSpecError(f"[{where}] {key}={value!r} must be true or false")
             kw["active"] = value if key == "active" else not value
+            continue
+        if key == "xi":
+            if value not in XI_READINGS:
+                raise ClearanceSpecError(
+                    f"[{where}] xi={value!r} is not a reading of Eq. 3; valid: {list(XI_READINGS)}"
+                )
+            kw["xi"] = value
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ClearanceSpecError(f"[{where}] {key}={value!r} must be a number")
@@ -391,6 +517,7 @@ def parse_clearance_toml(text: str, *, source: str = "<string>") -> ClearanceSpe
         b_xy = 5e-5
         b_z = 5e-5
         cov = 0.3333
+        xi = "independent"      # or "per_joint": one normal shared by a joint's 5
         [joints.joint2]          # overrides, merged onto [default]
         b_xy = 1e-4
         passive = true

@@ -11,6 +11,14 @@ with ``M`` from :func:`pinclear.mechanisms.serial.propagation.error_map` (or a l
 for parallel mechanisms). Values, exact gradients and exact Hessians follow from the chain
 rule through the screw model (no finite-difference steps), and given the clearance
 angles the error is Gaussian (:meth:`ClearanceLimitState.conditional_gaussian`).
+
+When Eq. 3 is read with one ``xi`` per joint (``ClearanceSpec`` ``xi="per_joint"``),
+``u`` holds one normal per such joint; every formula is evaluated on the
+five-per-joint layout ``E u`` (:meth:`pinclear.clearance.ResolvedClearances.expand`)
+and derivatives are pulled back, ``grad = E^T grad_5``, ``Hess = E^T Hess_5 E``. The
+conditional-Gaussian structure is then gone (the angle's normal also moves the
+magnitudes), and ``conditional_gaussian`` / ``angle_periods`` are absent, so
+``method="exact"`` refuses such a limit state; MC, IS, FORM and SORM apply.
 """
 
 from __future__ import annotations
@@ -22,12 +30,13 @@ from functools import cached_property
 import numpy as np
 
 from .clearance import ClearanceSpec, ResolvedClearances
-from .errors import InvalidParameterError
+from .errors import InvalidParameterError, ReliabilityError
 
 __all__ = [
     "COMPONENTS",
     "ClearanceLimitState",
     "LinearErrorModel",
+    "NoConditionalStructureError",
     "check_component",
     "check_e_max",
 ]
@@ -101,6 +110,15 @@ class LinearErrorModel:
         return out
 
 
+class NoConditionalStructureError(ReliabilityError, AttributeError):
+    """The conditional-Gaussian structure is absent (shared ``xi`` per joint).
+
+    An :class:`AttributeError` too, so that the structural protocol checks
+    (``hasattr``, :func:`pinclear.reliability.protocols.require`) see the attribute as
+    missing and say which methods apply instead.
+    """
+
+
 @dataclass(frozen=True)
 class ClearanceLimitState:
     """``g(u) = e_max - e_T(u)`` with exact derivatives.
@@ -147,8 +165,18 @@ class ClearanceLimitState:
 
     @property
     def angle_indices(self) -> np.ndarray:
-        """Positions in ``u`` of the clearance angles ``g_j`` (one per joint)."""
-        return 5 * np.arange(self.clearances.n_joints) + 2
+        """Positions in ``u`` of the normals that move the clearance angles ``g_j`` (one
+        per joint; with a shared ``xi`` that normal moves the joint's magnitudes too)."""
+        return self.clearances.angle_positions
+
+    def _require_conditional(self, name: str) -> None:
+        xi = self.clearances.xi
+        if xi != "independent":
+            raise NoConditionalStructureError(
+                f"{name} is not available with clearance xi={xi!r}: one normal moves a joint's "
+                "angle and its magnitudes together, so the error is not Gaussian given the "
+                "angles; use method 'mc', 'is', 'form' or 'sorm' (or xi='independent')"
+            )
 
     @property
     def angle_periods(self) -> np.ndarray:
@@ -158,6 +186,7 @@ class ClearanceLimitState:
         conditional law of the error repeats every ``2 pi / |gamma cov|`` in ``u``
         (6 for the paper's ``gamma = pi``, ``cov = 1/3``; ``inf`` for ``cov = 0``).
         """
+        self._require_conditional("angle_periods")
         res = self.clearances
         step = np.abs(res.means[:, 2] * res.cov)
         with np.errstate(divide="ignore"):
@@ -166,6 +195,7 @@ class ClearanceLimitState:
     @property
     def gaussian_indices(self) -> np.ndarray:
         """Positions in ``u`` of the inputs the error is linear in, given the angles."""
+        self._require_conditional("gaussian_indices")
         mask = np.ones(self.dim, dtype=bool)
         mask[self.angle_indices] = False
         return np.flatnonzero(mask)
@@ -190,7 +220,7 @@ class ClearanceLimitState:
                 (b[:, :, 4] * m[:, 3]).T,
             ]
         )
-        gmat = np.zeros((self.dim, 3))
+        gmat = np.zeros((5 * n + len(res.actuated_names), 3))
         gmat[5 * np.arange(n)] = (b[:, :, 2] * k[:, 0]).T
         gmat[5 * np.arange(n) + 4] = (b[:, :, 5] * k[:, 4]).T
         gmat[5 * n :] = (self.actuator_rows * res.sigma_q).T
@@ -199,7 +229,7 @@ class ClearanceLimitState:
 
     def errors(self, u: np.ndarray) -> np.ndarray:
         """The measured error vector ``(N, 3)`` for ``u`` of shape ``(N, dim)``."""
-        u = np.atleast_2d(np.asarray(u, dtype=float))
+        u = self.clearances.expand(np.atleast_2d(np.asarray(u, dtype=float)))
         kmat, gmat, const, g_mean, g_scale, cov = self._folded
         n = self.clearances.n_joints
         x = u[:, : 5 * n].reshape(u.shape[0], n, 5)
@@ -226,7 +256,8 @@ class ClearanceLimitState:
 
     # -- derivatives -----------------------------------------------------------
     def _screw_jacobian(self, u: np.ndarray) -> np.ndarray:
-        """``d de / d u`` per joint: ``(n, 6, 5)`` at one point ``u`` (dim,)."""
+        """``d de / d xi`` per joint: ``(n, 6, 5)`` at one point ``u`` (dim,), on the
+        five-per-joint layout."""
         res = self.clearances
         n = res.n_joints
         scale = res.means * res.cov[:, None]  # dp_k / dxi_k
@@ -252,11 +283,11 @@ class ClearanceLimitState:
         n = res.n_joints
         d = self._screw_jacobian(u)
         b = self.rows.reshape(3, n, 6)
-        jac = np.zeros((3, self.dim))
+        jac = np.zeros((3, 5 * n + len(res.actuated_names)))
         jac[:, : 5 * n] = np.einsum("rjk,jkl->rjl", b, d).reshape(3, 5 * n)
         if self.actuator_rows.shape[1]:
             jac[:, 5 * n :] = self.actuator_rows * res.sigma_q
-        return jac
+        return res.contract(jac)
 
     def gradient(self, u: np.ndarray) -> np.ndarray:
         """``grad g(u)`` ``(dim,)`` (exact, from the chain rule)."""
@@ -284,7 +315,8 @@ class ClearanceLimitState:
         c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
         b = self.rows.reshape(3, n, 6)
         w = np.einsum("r,rjk->jk", e, b)  # e^T B_j, (n, 6)
-        second = np.zeros((self.dim, self.dim))
+        size = 5 * n + len(res.actuated_names)
+        second = np.zeros((size, size))
         for j in range(n):
             h = np.zeros((5, 5))
             s1, s2, s3 = scale[j, 1], scale[j, 2], scale[j, 3]
@@ -297,11 +329,21 @@ class ClearanceLimitState:
                 -p[j, 1] * (w[j, 0] * c[j] + w[j, 1] * s[j]) - p[j, 3] * (w[j, 3] * c[j] + w[j, 4] * s[j])
             )
             second[5 * j : 5 * j + 5, 5 * j : 5 * j + 5] = h
+        if res.expansion_index is not None:
+            second = res.expansion_matrix.T @ second @ res.expansion_matrix
         je = jac.T @ e
         hess_et = (jac.T @ jac + second) / norm - np.outer(je, je) / norm**3
         return -hess_et
 
     # -- conditional structure (exact method) ------------------------------------
+    @property
+    def conditional_gaussian(self):
+        """``conditional_gaussian(angle_u) -> (mean (N, 3), cov (N, 3, 3))``: the error's
+        law given the clearance angles (absent with a shared ``xi``; see
+        :meth:`_conditional_gaussian`)."""
+        self._require_conditional("conditional_gaussian")
+        return self._conditional_gaussian
+
     @cached_property
     def _conditional_pieces(self) -> tuple[np.ndarray, ...]:
         """Angle-independent parts of :meth:`conditional_gaussian`, computed once.
@@ -337,7 +379,7 @@ class ClearanceLimitState:
         ccs = np.concatenate([cc, ss, cs]).reshape(3 * n, 9)
         return mean0, mcs, cov0, ccs
 
-    def conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean ``(N, 3)`` and covariance ``(N, 3, 3)`` of the error given the angles.
 
         Given the clearance angles ``g_j`` (through their standard normals

@@ -165,5 +165,19 @@ def require(limit_state: Any, protocol: type, method_name: str, hint: str = "") 
     needs = ", ".join(f"{name}(u)" if name in methods else name for name in members)
     raise ReliabilityError(
         f"method {method_name!r} needs a limit state with {needs} ({protocol.__name__}); "
-        f"{type(limit_state).__name__} lacks {missing}" + (f": {hint}" if hint else "")
+        f"{type(limit_state).__name__} lacks {missing}"
+        + (_absence_reason(limit_state, missing) or (f": {hint}" if hint else ""))
     )
+
+
+def _absence_reason(limit_state: Any, missing: list[str]) -> str:
+    """``": <why>"`` when the limit state says why it withholds an attribute (it raises a
+    :class:`ReliabilityError` that is also an ``AttributeError``), else ``""``."""
+    for name in missing:
+        try:
+            getattr(limit_state, name)
+        except ReliabilityError as exc:
+            return f": {exc}"
+        except AttributeError:
+            continue
+    return ""
