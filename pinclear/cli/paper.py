@@ -12,7 +12,7 @@ from pathlib import Path
 from ..errors import InvalidParameterError, PinclearError
 from ..reliability import METHODS
 
-STUDIES = {"3r": "paper_3r", "5r": "paper_5r", "cpm": "paper_cpm"}
+STUDIES = {"3r": "paper_3r", "5r": "paper_5r", "cpm": "paper_cpm", "readings": "readings"}
 
 
 def add_parser(sub) -> None:

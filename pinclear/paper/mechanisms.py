@@ -11,7 +11,9 @@ passive joint at ``B_i`` and a link ``L2`` to ``P``. Table 3's row ``P`` (angle
 to the second chain"). Chain 1 ends in the frame ``chain1_P`` on its distal link; the
 loop is closed by a *frame* closure ``chain1_P == chain2_P`` (the pin's child body is
 chain 1's distal link), which also fixes the pin angle. The reference configuration
-is the "+-" working mode (both elbows outward) with ``P`` above ``B1 B2``.
+is the "+-" working mode (both elbows outward) with ``P`` above ``B1 B2``. The other
+reading of "this length is defined as L3" (``L3 = |A1 A2|``, so ``|O A_i| = L3/2``) is
+``oa="L3/2"`` (:data:`pinclear.paper.readings.FIVE_R_BASE_READINGS`).
 
 **Cartesian parallel manipulator** (Table 4, Fig. 13). Each chain ``j`` is a
 prismatic actuator followed by three revolute joints (Table 4: links ``l1``, ``l2``
@@ -46,6 +48,7 @@ __all__ = [
     "PAPER_MECHANISMS",
     "cpm_home",
     "paper_5r",
+    "paper_5r_half_base",
     "paper_5r_ik",
     "paper_5r_sidecar",
     "paper_5r_urdf",
@@ -88,13 +91,31 @@ def _rev(a: float, name: str, joint: str = "revolute") -> DHRow:
 
 
 # -- 5R ------------------------------------------------------------------------------
-def paper_5r_urdf(L1: float = 0.12, L2: float = 0.10, L3: float = 0.08) -> str:
-    """URDF text of the 5R five-bar tree (Table 3 for each chain), lengths in [m]."""
+#: Readings of the 5R base length: ``|O A_i|`` as a multiple of ``L3``.
+_5R_OA = {"L3": 1.0, "L3/2": 0.5}
+
+
+def paper_5r_half_base(L3: float, oa: str = "L3") -> float:
+    """``|O A_i|`` [m] of the 5R under base reading ``oa`` (``"L3"`` or ``"L3/2"``)."""
+    if oa not in _5R_OA:
+        raise InvalidParameterError(
+            f'5R base reading oa={oa!r} is not valid; valid: {sorted(_5R_OA)} ("L3": |O A_i| = L3, '
+            'Table 3\'s a_0 = -L3; "L3/2": |A1 A2| = L3)'
+        )
+    return _5R_OA[oa] * L3
+
+
+def paper_5r_urdf(L1: float = 0.12, L2: float = 0.10, L3: float = 0.08, *, oa: str = "L3") -> str:
+    """URDF text of the 5R five-bar tree (Table 3 for each chain), lengths in [m].
+
+    ``oa``: base reading, ``|O A_i| = L3`` (default) or ``L3/2``.
+    """
     _check_lengths(L1=L1, L2=L2, L3=L3)
+    h = paper_5r_half_base(L3, oa)
     links = [yourdfpy.Link(name="base")]
     joints = []
-    rows1 = [_rev(L3, "active"), _rev(L1, "passive"), _rev(L2, "P_joint", "fixed")]
-    rows2 = [_rev(-L3, "active"), _rev(L1, "passive"), _rev(L2, "pin_P")]
+    rows1 = [_rev(h, "active"), _rev(L1, "passive"), _rev(L2, "P_joint", "fixed")]
+    rows2 = [_rev(-h, "active"), _rev(L1, "passive"), _rev(L2, "pin_P")]
     for prefix, rows in (("chain1_", rows1), ("chain2_", rows2)):
         lk, jt = dh_chain_joints(rows, parent="base", prefix=prefix, ee_link=prefix + "P")
         links += lk
@@ -103,7 +124,13 @@ def paper_5r_urdf(L1: float = 0.12, L2: float = 0.10, L3: float = 0.08) -> str:
 
 
 def paper_5r_ik(
-    point: Sequence[float], L1: float, L2: float, L3: float, mode: tuple[int, int] = (-1, 1)
+    point: Sequence[float],
+    L1: float,
+    L2: float,
+    L3: float,
+    mode: tuple[int, int] = (-1, 1),
+    *,
+    oa: str = "L3",
 ) -> np.ndarray | None:
     """Closed-form inverse kinematics of the 5R: configuration ``(nq,)`` or None.
 
@@ -114,11 +141,13 @@ def paper_5r_ik(
         point: ``(x, y)`` of ``P`` in [m].
         mode: Elbow sign per chain (``-1`` clockwise from ``A_i P``); ``(-1, 1)`` puts
             both elbows outward (the "+-" working mode).
+        oa: Base reading, ``|O A_i| = L3`` (default) or ``L3/2``.
     """
     x, y = float(point[0]), float(point[1])
+    h = paper_5r_half_base(L3, oa)
     out = []
     dirs = []
-    for base_x, s in ((L3, mode[0]), (-L3, mode[1])):
+    for base_x, s in ((h, mode[0]), (-h, mode[1])):
         dx, dy = x - base_x, y
         d = math.hypot(dx, dy)
         if d > L1 + L2 or d < abs(L1 - L2) or d == 0.0:
@@ -138,17 +167,17 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % _TWO_PI - math.pi
 
 
-def paper_5r_sidecar(L1: float = 0.12, L2: float = 0.10, L3: float = 0.08) -> str:
+def paper_5r_sidecar(L1: float = 0.12, L2: float = 0.10, L3: float = 0.08, *, oa: str = "L3") -> str:
     """Sidecar TOML text of the 5R (closure, actuators, end effector, reference)."""
-    model = pin.buildModelFromXML(paper_5r_urdf(L1, L2, L3))
-    return sidecar_text(_5r_kwargs(model, L1, L2, L3), model=model)
+    model = pin.buildModelFromXML(paper_5r_urdf(L1, L2, L3, oa=oa))
+    return sidecar_text(_5r_kwargs(model, L1, L2, L3, oa), model=model)
 
 
-def _5r_kwargs(model: pin.Model, L1: float, L2: float, L3: float) -> dict:
+def _5r_kwargs(model: pin.Model, L1: float, L2: float, L3: float, oa: str = "L3") -> dict:
     h = _5R_REF_HEIGHT * (L1 + L2)
     q = None
     for frac in (1.0, 0.8, 0.6, 0.4):  # a reachable point on the symmetry axis
-        q = paper_5r_ik((0.0, frac * h), L1, L2, L3)
+        q = paper_5r_ik((0.0, frac * h), L1, L2, L3, oa=oa)
         if q is not None:
             break
     if q is None:
@@ -168,15 +197,24 @@ def _5r_kwargs(model: pin.Model, L1: float, L2: float, L3: float) -> dict:
         task=(0, 1),
         chain_ends=("chain1_P", "chain2_P"),
         q_reference=qref,
-        parameters={"L1": L1, "L2": L2, "L3": L3},
+        parameters={
+            "L1": L1,
+            "L2": L2,
+            "L3": L3,
+            **({} if oa == "L3" else {"OA": paper_5r_half_base(L3, oa)}),
+        },
     )
 
 
-def paper_5r(L1: float = 0.12, L2: float = 0.10, L3: float = 0.08) -> ClosedChain:
-    """The paper's 5R five-bar as a :class:`ClosedChain` (lengths in [m])."""
-    xml = paper_5r_urdf(L1, L2, L3)
+def paper_5r(L1: float = 0.12, L2: float = 0.10, L3: float = 0.08, *, oa: str = "L3") -> ClosedChain:
+    """The paper's 5R five-bar as a :class:`ClosedChain` (lengths in [m]).
+
+    ``oa``: base reading, ``|O A_i| = L3`` (default, Table 3) or ``"L3/2"``
+    (``L3 = |A1 A2|``); ``parameters["OA"]`` records ``|O A_i|`` under the latter.
+    """
+    xml = paper_5r_urdf(L1, L2, L3, oa=oa)
     model = pin.buildModelFromXML(xml)
-    return ClosedChain(model=model, urdf_xml=xml, **_5r_kwargs(model, L1, L2, L3))
+    return ClosedChain(model=model, urdf_xml=xml, **_5r_kwargs(model, L1, L2, L3, oa))
 
 
 # -- CPM ------------------------------------------------------------------------------
