@@ -107,3 +107,11 @@ def test_reading_names_lists_defaults_first():
     names = reading_names()
     assert names["xi"][0] == "independent" and names["torus_branch"][0] == "a2>=d4"
     assert names["5r_base"][0] == "L3" and names["cpm_sliders"][0] == "none"
+
+
+def test_readings_study_is_registered():
+    import importlib
+
+    from pinclear.cli.paper import STUDIES
+
+    assert callable(importlib.import_module(f"pinclear.paper.studies.{STUDIES['readings']}").run)
