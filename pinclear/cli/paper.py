@@ -15,7 +15,7 @@ from ..errors import InvalidParameterError, PinclearError
 from ..reliability import METHODS
 from .common import add_budget_arg, add_execution_args, float_type, int_type
 
-STUDIES = {"3r": "paper_3r", "5r": "paper_5r", "cpm": "paper_cpm"}
+STUDIES = {"3r": "paper_3r", "5r": "paper_5r", "cpm": "paper_cpm", "readings": "readings"}
 
 
 def add_parser(sub) -> None:
