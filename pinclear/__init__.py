@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 #: first access (PEP 562), so ``import pinclear`` costs little more than numpy and
 #: Pinocchio and the CLI loads only what its command needs.
 _EXPORTS: dict[str, str] = {
+    "XI_READINGS": ".clearance",
     "batch_conditional_exact": ".reliability.exact.batch",
     "MemoryBudgetError": "._budget",
     "OptimizationResult": ".decisions",
@@ -116,6 +117,7 @@ if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
     from .api import failure_probability, pf_batch
     from .clearance import (
         DEFAULT_COV,
+        XI_READINGS,
         ClearanceSpec,
         JointClearance,
         ResolvedClearances,
@@ -252,6 +254,7 @@ __all__ = [
     "UnsupportedJointError",
     "UrdfError",
     "VisualizationError",
+    "XI_READINGS",
     "__version__",
     "allocate",
     "available_methods",

@@ -144,3 +144,29 @@ def test_closed_chain_per_joint_space_and_sampling_method():
     assert ls.dim == 5 + 2
     r = estimate(ls, "mc", n_samples=20_000, seed=0)
     assert 0.0 < r.p_f < 1.0 and r.clearance.xi == "per_joint"
+
+
+def test_score_function_sensitivities_refuse_a_shared_xi():
+    """The likelihood-ratio weights assume five independent normals per joint."""
+    import pinclear
+    from pinclear.errors import ReliabilityError
+    from pinclear.reliability.sensitivity import mc_sensitivities
+
+    spec = pinclear.ClearanceSpec().with_xi("per_joint")
+    ls = pinclear.load_mechanism("paper_3r", clearance=spec).limit_state_at([0.3, -1.0, -1.2])
+    with pytest.raises(ReliabilityError, match="per_joint"):
+        mc_sensitivities(ls, n_samples=1000)
+
+
+def test_an_allocated_spec_keeps_the_reading_of_xi():
+    import numpy as np
+
+    import pinclear
+    from pinclear.decisions.allocate import allocated_spec
+
+    spec = pinclear.ClearanceSpec().with_xi("per_joint")
+    res = spec.resolve(["joint1", "joint2", "joint3"])
+    out = allocated_spec(spec, res, np.ones(3), np.ones(3))
+    assert out.xi == "per_joint"
+    # same means: the allocated spec resolves to the arrays it was built from
+    np.testing.assert_array_equal(out.resolve(["joint1", "joint2", "joint3"]).means, res.means)

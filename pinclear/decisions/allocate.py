@@ -217,7 +217,8 @@ def allocated_spec(spec: ClearanceSpec, res, rotation: np.ndarray, translation: 
     Args:
         spec: The spec the allocation started from (its default and ``sigma_q`` kept).
         res: The :class:`~pinclear.clearance.ResolvedClearances` of the mechanism.
-        rotation, translation: ``(n,)`` factors.
+        rotation: ``(n,)`` factors of the rotational clearances.
+        translation: ``(n,)`` factors of the translational clearances.
     """
     joints = {}
     for j, name in enumerate(res.joint_names):
@@ -229,6 +230,7 @@ def allocated_spec(spec: ClearanceSpec, res, rotation: np.ndarray, translation: 
             b_xy=sxy * translation[j],
             b_z=sz * translation[j],
             cov=float(res.cov[j]),
+            xi="per_joint" if res.shared and res.shared[j] else "independent",
         )
     return ClearanceSpec(default=spec.default, joints=joints, sigma_q=spec.sigma_q)
 

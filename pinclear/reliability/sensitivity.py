@@ -177,6 +177,21 @@ def _score_sums(u, value, res):
     )
 
 
+def _independent_normals(limit_state, what: str) -> None:
+    """The score-function weights assume five independent normals per joint (Eq. 3 read
+    as independent); a shared ``xi`` is refused with a message saying so."""
+    from ..errors import ReliabilityError
+
+    states = limit_state if isinstance(limit_state, (list, tuple)) else [limit_state]
+    for ls in states:
+        if any(ls.clearances.shared):
+            raise ReliabilityError(
+                f"{what} needs five independent normals per joint; this clearance spec reads Eq. 3 "
+                'with xi = "per_joint" (one normal per joint): use xi = "independent", or finite '
+                "differences of p_f"
+            )
+
+
 def mc_sensitivities(
     limit_state,
     *,
@@ -201,6 +216,7 @@ def mc_sensitivities(
         seed, rng: Randomness (``rng`` wins).
         chunk_size: Samples per vectorised chunk (does not change the answer).
     """
+    _independent_normals(limit_state, "sensitivity (mc)")
     from .batch import check_common_model
 
     states = [limit_state] if not isinstance(limit_state, (list, tuple)) else list(limit_state)
