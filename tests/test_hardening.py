@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -275,9 +276,11 @@ def test_row9_bound_is_above_a_monte_carlo_estimate():
 
 
 def test_row10_huge_samples_need_yes(capsys):
-    one_line_error(
-        capsys, ["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--samples", "1000000000000"], "--yes", "days"
+    err = one_line_error(
+        capsys, ["pf", "paper_3r", "--q", "0.3,-1.0,-1.2", "--samples", "1000000000000"], "--yes"
     )
+    # 1e12 samples at >= 0.1 us each is over a day on any machine; the unit follows the size
+    assert re.search(r"about [0-9.]+ (h|days)\b", err), err
 
 
 # --- rows 11, 12, 17: all-prismatic arm, joint without limits, floating base -----------------
