@@ -232,6 +232,13 @@ def _check_args(args) -> None:
         raise _err("--force applies to --html output, not to --open")
 
 
+def _is_closed(mech) -> bool:
+    """Whether ``mech`` is a closed chain (imported here: the CLI loads Pinocchio on use)."""
+    from ..mechanisms.closed.mechanism import ClosedChainMechanism
+
+    return isinstance(mech, ClosedChainMechanism)
+
+
 def _html_path(args, robot_name: str) -> Path | None:
     """The page to write, checked before any computation (None with --open)."""
     from .._io import check_output_file
@@ -281,7 +288,7 @@ def _drawing(args, mech):
 
     import pinocchio as pin
 
-    if hasattr(mech, "mechanism"):
+    if _is_closed(mech):
         chain = mech.mechanism
         return chain.model, None, [(c.frame1, c.frame2) for c in chain.closures], mech.pose().q
     from ..mechanisms.robots import load_robot
@@ -301,7 +308,7 @@ def _clouds(args, mech, model, say):
     from ..viz.clouds import mechanism_cloud
 
     qs = None
-    if not hasattr(mech, "mechanism"):
+    if not _is_closed(mech):
         qs = _grid(model, args.q_grid) if args.q_grid is not None else None
         if qs is None:
             qs = viz.sample_configurations(model, args.points, seed=args.seed)
@@ -311,7 +318,7 @@ def _clouds(args, mech, model, say):
     if args.compare is None:
         return first, None
     other = replace(mech, clearance=_spec(args.compare, args.cov))
-    if hasattr(mech, "mechanism"):
+    if _is_closed(mech):
         opts["axes"] = first.field.axes
     return first, mechanism_cloud(other, first.qs if qs is not None else None, **opts)
 
@@ -319,7 +326,7 @@ def _clouds(args, mech, model, say):
 def _dexterity_scene(args, mech, model, visual, closures, q_show, scene_kw):
     from .. import viz
 
-    if hasattr(mech, "mechanism"):
+    if _is_closed(mech):
         raise _err("--color-by dexterity is for serial arms; closed chains are coloured by p_f")
     qs = _grid(model, args.q_grid) if args.q_grid is not None else None
     if qs is None:
@@ -371,10 +378,10 @@ def _pf_scene(args, mech, model, visual, closures, q_show, scene_kw, say):
             f"left: {name_a} (max p_f {first.p_f.max():.3g}); "
             f"right, +x: {args.compare.name} (max p_f {other.p_f.max():.3g}); same poses and samples"
         ]
-    if args.poses and not hasattr(mech, "mechanism"):
+    if args.poses and not _is_closed(mech):
         scene.animate(first.qs[: args.poses])
     frame = model.frames[scene.frame_id].name
-    what = "task-grid points" if hasattr(mech, "mechanism") else "poses"
+    what = "task-grid points" if _is_closed(mech) else "poses"
     method = f"Monte Carlo, {args.samples} samples/pose"
     cov = args.cov if args.cov is not None else DEFAULT_COV
     lines = scene.legend_lines(

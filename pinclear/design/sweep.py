@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_path
+from ..clearance import ClearanceSpec
 from ..errors import InvalidParameterError
 from ..workspace.indices import GriResult, workspace_gri
 
@@ -204,7 +205,9 @@ class _DesignTask:
                     "region": str(getattr(region, "label", type(region).__name__)),
                     "e_max": float(mech.e_max),
                     "component": str(mech.component),
-                    "clearance": clearance.to_dict() if hasattr(clearance, "to_dict") else repr(clearance),
+                    "clearance": clearance.to_dict()
+                    if isinstance(clearance, ClearanceSpec)
+                    else repr(clearance),
                 }
             )
         return {

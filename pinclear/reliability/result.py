@@ -173,7 +173,7 @@ class ReliabilityResult:
             },
             "diagnostics": self.diagnostics.to_dict(),
             "extras": {k: _jsonable(v) for k, v in self.extras.items()},
-            "clearance": self.clearance.to_dict() if hasattr(self.clearance, "to_dict") else None,
+            "clearance": None if self.clearance is None else self.clearance.to_dict(),
         }
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import VisualizationError
+from ..mechanisms.closed.mechanism import ClosedChainMechanism
 from .fields import TaskField, field_from_cloud
 
 __all__ = ["MechanismCloud", "closed_chain_cloud", "mechanism_cloud", "serial_cloud"]
@@ -117,7 +118,7 @@ def closed_chain_cloud(
 
 def mechanism_cloud(mech, qs=None, **options) -> MechanismCloud:
     """:func:`closed_chain_cloud` for a closed chain, else :func:`serial_cloud` at ``qs``."""
-    if hasattr(mech, "mechanism"):
+    if isinstance(mech, ClosedChainMechanism):
         return closed_chain_cloud(mech, **options)
     if qs is None:
         raise VisualizationError("a serial cloud needs configurations qs (P, nq)")

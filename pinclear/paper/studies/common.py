@@ -169,9 +169,12 @@ def gri_of(pf, se):
     With common random numbers the per-point estimates are positively correlated, so
     the mean of the standard errors (perfect correlation) bounds the GRI's error.
     """
+    from ...workspace.indices import weighted_average
+
     if len(pf) == 0:
         return math.nan, math.nan
-    return float(np.mean(pf)), float(np.mean(se))
+    equal = np.ones(len(pf))  # the task grid's cells have equal areas
+    return weighted_average(pf, equal), weighted_average(se, equal)
 
 
 def header_lines(meta: FigureMeta | None) -> list[str]:
