@@ -24,6 +24,7 @@ from _analytic import Linear  # noqa: E402
 from pinclear.errors import InvalidParameterError  # noqa: E402
 from pinclear.reliability.diagnostics import (  # noqa: E402
     CountingLimitState,
+    first_crossings,
     ray_scan,
     subset_probe,
     wrap,
@@ -194,3 +195,36 @@ def test_ray_scan_finds_the_half_space_boundary():
     cos = float(np.dot([1.0, 0.0, 1.0], ls.inner.a) / math.sqrt(2.0))
     assert first[2] == pytest.approx(2.7 / cos, abs=1e-8)
     assert not scan.failed_at_origin
+
+
+class _Sphere:
+    """``g = r0^2 - |u|^2``: every ray first crosses at ``r0`` (quadratic along the ray)."""
+
+    dim = 4
+    e_max = 1.0
+    clearance = None  # not built from a clearance spec
+
+    def __init__(self, r0: float):
+        self.r0 = r0
+
+    def value(self, u):
+        return self.r0**2 - np.sum(np.asarray(u) ** 2, axis=-1)
+
+    def gradient(self, u):
+        return -2.0 * np.asarray(u)
+
+
+@pytest.mark.parametrize("secant", [False, True])
+def test_first_crossings_on_a_coarse_grid_match_closed_forms(secant):
+    # half-space: the crossing along d is beta / (a . d); sphere: r0 on every ray
+    lin = wrap(Linear(2.7, [1.0, -2.0, 0.5]))
+    dirs = np.vstack([lin.inner.a, -lin.inner.a, [1.0, 0.0, 1.0]])
+    _, r = first_crossings(lin, dirs, r_max=9.0, step=1.0, bisections=8 if secant else 40, secant=secant)
+    cos = float(np.dot([1.0, 0.0, 1.0], lin.inner.a) / math.sqrt(2.0))
+    assert r[0] == pytest.approx(2.7, abs=1e-8) and r[1] == np.inf
+    assert r[2] == pytest.approx(2.7 / cos, abs=1e-8)
+    sph = wrap(_Sphere(3.3))
+    z = np.random.default_rng(0).standard_normal((20, 4))
+    _, r = first_crossings(sph, z, r_max=9.0, step=1.0, keep=5, bisections=8 if secant else 40, secant=secant)
+    assert np.sum(np.isfinite(r)) >= 5
+    assert np.allclose(r[np.isfinite(r)], 3.3, atol=1e-8)

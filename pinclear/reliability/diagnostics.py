@@ -263,6 +263,38 @@ def _bisect(
     return lo, hi
 
 
+def _illinois(
+    ls: CountingLimitState,
+    d: np.ndarray,
+    bracket: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    n: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` Illinois steps on the brackets ``(lo, hi, g_lo, g_hi, side)`` of rays ``d``.
+
+    The trial radius interpolates ``g`` linearly between the bracket ends; the end
+    kept twice in a row has its ``g`` halved (the Illinois rule), so both ends
+    converge, superlinearly where ``g`` is smooth along the ray. The bracket (a sign
+    change of ``g``) is kept throughout, as in bisection. ``side`` (+1 where the last
+    step moved ``lo``, -1 where it moved ``hi``, 0 before any) carries the rule over
+    calls.
+    """
+    lo, hi, glo, ghi = (np.array(a, dtype=float) for a in bracket[:4])
+    side = np.array(bracket[4], dtype=int)
+    for _ in range(n if d.shape[0] else 0):
+        denom = glo - ghi
+        t = np.where(denom != 0.0, glo / np.where(denom != 0.0, denom, 1.0), 0.5)
+        mid = lo + np.clip(t, 0.0, 1.0) * (hi - lo)
+        gm = ls.value(d * mid[:, None])
+        at_lo = np.sign(gm) == np.sign(glo)
+        lo, glo = np.where(at_lo, mid, lo), np.where(at_lo, gm, glo)
+        hi, ghi = np.where(at_lo, hi, mid), np.where(at_lo, ghi, gm)
+        # the end not moved twice in a row: halve its g (Illinois)
+        ghi = np.where(at_lo & (side == 1), 0.5 * ghi, ghi)
+        glo = np.where(~at_lo & (side == -1), 0.5 * glo, glo)
+        side = np.where(at_lo, 1, -1)
+    return lo, hi, glo, ghi, side
+
+
 def first_crossings(
     ls: CountingLimitState,
     directions: np.ndarray,
@@ -273,14 +305,15 @@ def first_crossings(
     g0: float | None = None,
     bisections: int = BISECTIONS,
     block: int = 4,
+    secant: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The first crossing radius of each ray, found by marching outwards.
 
     The same grid and bisection as :func:`ray_scan` (so the same radii), but each
     ray is evaluated only until its first sign change, ``block`` grid radii per
-    call, and only that crossing is bisected. With ``keep``, the march stops as
+    call, and only that crossing is refined. With ``keep``, the march stops as
     soon as ``keep`` rays have crossed (every other ray crosses later) and only
-    the rays that can still be among the ``keep`` soonest are bisected to the end.
+    the rays that can still be among the ``keep`` soonest are refined to the end.
 
     Args:
         ls: Wrapped limit state.
@@ -289,8 +322,11 @@ def first_crossings(
         step: Grid step.
         keep: Only the ``keep`` soonest crossings are wanted (None: all).
         g0: ``g(0)`` when known (saves one evaluation).
-        bisections: Bisection iterations per crossing.
+        bisections: Refinement iterations per crossing.
         block: Grid radii evaluated per call.
+        secant: Refine by Illinois steps (:func:`_illinois`: superlinear where ``g``
+            is smooth along the ray, so a few steps reach what bisection needs 10-30
+            for) instead of bisection.
 
     Returns:
         ``(unit directions (k, dim), radii (k,))``; ``inf`` where a ray does not
@@ -303,14 +339,21 @@ def first_crossings(
     origin_fail = bool(g0 < 0.0)
     rgrid = np.concatenate([[0.0], np.arange(1, int(math.ceil(r_max / step)) + 1) * step])
     lo, hi = np.full(k, np.inf), np.full(k, np.inf)
+    glo, ghi, glast = np.full(k, g0), np.full(k, g0), np.full(k, g0)
+    side = np.zeros(k, dtype=int)
     active = np.arange(k)
     for i in range(1, rgrid.size, block):
         r = rgrid[i : i + block]
-        fail = ls.value((d[active][:, None, :] * r[None, :, None]).reshape(-1, d.shape[1])) < 0.0
-        changed = fail.reshape(active.size, r.size) != origin_fail
+        g = ls.value((d[active][:, None, :] * r[None, :, None]).reshape(-1, d.shape[1]))
+        g = g.reshape(active.size, r.size)
+        changed = (g < 0.0) != origin_fail
         hit = changed.any(axis=1)
         j = np.argmax(changed, axis=1)[hit]
         lo[active[hit]], hi[active[hit]] = rgrid[i + j - 1], rgrid[i + j]
+        rows = np.flatnonzero(hit)
+        ghi[active[hit]] = g[rows, j]
+        glo[active[hit]] = np.where(j > 0, g[rows, np.maximum(j - 1, 0)], glast[active[hit]])
+        glast[active] = g[:, -1]
         active = active[~hit]
         if not active.size or (keep is not None and np.isfinite(hi).sum() >= keep):
             break
@@ -322,7 +365,15 @@ def first_crossings(
             late = crossed[lo[crossed] > cut]
             lo[late] = hi[late] = np.inf
             crossed = crossed[lo[crossed] <= cut]
-        lo[crossed], hi[crossed] = _bisect(ls, d[crossed], lo[crossed], hi[crossed], origin_fail, 1)
+        c = crossed
+        if secant:
+            state = _illinois(ls, d[c], (lo[c], hi[c], glo[c], ghi[c], side[c]), 1)
+            lo[c], hi[c], glo[c], ghi[c], side[c] = state
+        else:
+            lo[c], hi[c] = _bisect(ls, d[c], lo[c], hi[c], origin_fail, 1)
+    if secant:
+        # the bracket end nearer the surface (one end may stay put under regula falsi)
+        return d, np.where(np.abs(glo) <= np.abs(ghi), lo, hi)
     return d, 0.5 * (lo + hi)
 
 

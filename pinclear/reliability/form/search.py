@@ -47,9 +47,20 @@ PROBE_STARTS = 16
 #: Design points within this margin of the smallest beta found seed the single-angle
 #: mirror starts (``Phi(-beta)`` falls by ~1e-3 to 1e-4 over it at betas of 3-5).
 SYMMETRY_BETA_MARGIN = 2.0
-#: Bisections placing a start on the failure boundary along its ray (0.25 / 2^12 ~ 6e-5:
-#: a start needs no more; the search converges from it to ``tol``).
-START_BISECTIONS = 12
+#: Illinois steps placing a start on the failure boundary along its ray (superlinear
+#: from a bracket of one grid step: ~1e-6 and below; a start needs no more, the search
+#: converges from it to ``tol``). Bisection needed 12 (mirror rays) to 30 (random rays).
+START_REFINEMENTS = 5
+#: Grid step of the ray walks placing starts [-] (was 0.25 on mirror rays and 0.5 on
+#: random rays: half to a quarter of the evaluations, the same design points at the
+#: benchmark poses over seeds 0-3; a failure interval thinner than a step along a ray
+#: can be stepped over, which only moves that ray's start outwards).
+START_RAY_STEP = 1.0
+#: Random rays walked per random start (the ``n_starts`` soonest crossings are kept).
+RAYS_PER_START = 8
+#: An iHLRF run stops once within this relative distance of a known design point and
+#: this fraction of ``e_max`` of the surface (it would only converge to it again).
+KNOWN_RADIUS = 0.05
 #: Floor of the tangent-plane eigenvalues ``1 + beta kappa_j`` in the SQP step (a
 #: smaller one lets the step run far along a nearly flat, sphere-like direction).
 SQP_FLOOR = 0.1
@@ -82,9 +93,9 @@ def ihlrf(
         if gn == 0.0:
             return u, False, it
         un = float(np.linalg.norm(u))
-        if known and abs(g) <= 1e-2 * scale:
+        if known and abs(g) <= KNOWN_RADIUS * scale:
             for k in known:
-                if np.linalg.norm(u - k) <= 1e-2 * max(1.0, un):
+                if np.linalg.norm(u - k) <= KNOWN_RADIUS * max(1.0, un):
                     return k.copy(), True, it
         normal = grad / gn
         kkt = float(np.linalg.norm(u - (u @ normal) * normal)) / max(un, 1.0)
@@ -240,10 +251,18 @@ def principal_curvatures(
 
 
 def _ray_start(ls: CountingLimitState, direction: np.ndarray, r_max: float) -> np.ndarray | None:
-    """First failure-boundary point along ``direction`` (to ``START_BISECTIONS``), or None."""
+    """First failure-boundary point along ``direction`` (to ``START_REFINEMENTS``), or None."""
     if not np.any(direction):
         return None
-    d, c = first_crossings(ls, direction[None], r_max=r_max, step=0.25, bisections=START_BISECTIONS, block=4)
+    d, c = first_crossings(
+        ls,
+        direction[None],
+        r_max=r_max,
+        step=START_RAY_STEP,
+        bisections=START_REFINEMENTS,
+        block=2,
+        secant=True,
+    )
     return None if not np.isfinite(c[0]) else d[0] * c[0]
 
 
@@ -300,8 +319,18 @@ def _initial_starts(
     if s is not None:
         queue.append(s)
     if n_starts:
-        z = gen.standard_normal((8 * n_starts, dim))
-        d, first = first_crossings(ls, z, r_max=r_max, step=0.5, keep=n_starts, g0=g0)
+        z = gen.standard_normal((RAYS_PER_START * n_starts, dim))
+        d, first = first_crossings(
+            ls,
+            z,
+            r_max=r_max,
+            step=START_RAY_STEP,
+            keep=n_starts,
+            g0=g0,
+            bisections=START_REFINEMENTS,
+            block=1,
+            secant=True,
+        )
         for i in np.argsort(first)[:n_starts]:
             if np.isfinite(first[i]):
                 queue.append(d[i] * first[i])
