@@ -5,6 +5,9 @@ Design variables (a study file's ``[design.variables]``, see ``docs/decisions_de
 - the paper's 3R family (``family = "paper_3r"``): ``t`` with ``a2 + d4`` fixed
   (:mod:`pinclear.paper.family`); its region is the design's own torus part (Eq. 18,
   :func:`pinclear.paper.torus.paper_3r_torus`) unless ``[region]`` fixes one;
+- the 5R's ``L1, L2, L3`` (``family = "paper_5r"``, over a fixed box or
+  ``region = "miw"``) and the CPM's ``l1, l2`` (``family = "paper_cpm"``, fixed box), with
+  the sum fixed by a linear equality (:mod:`pinclear.decisions.families`);
 - any URDF: joint-origin offsets ``name = { joint = "elbow_joint", origin = "xyz[0]",
   bounds = [0.3, 0.5] }`` written into a copy of the ``pin.Model``'s
   ``jointPlacements`` (no re-parsing), over a fixed ``[region]``.
@@ -36,7 +39,7 @@ from ..errors import BadRegionError, InvalidParameterError
 from ..workspace.indices import gci, local_dexterities, workspace_gri
 from .crn import AngleSamples
 
-__all__ = ["DesignVariable", "OptimizationResult", "design_builder", "optimize"]
+__all__ = ["DesignVariable", "OptimizationResult", "design_builder", "design_objective", "optimize"]
 
 OBJECTIVES = ("gri", "gci", "weighted")
 
@@ -179,24 +182,10 @@ def design_builder(study: Mapping, variables: Sequence[DesignVariable]):
 
         region = region_from_table(fixed_region)
     e_max = study.get("e_max", 1e-3)
-    if design.get("family") == "paper_3r":
-        from ..paper.family import paper_3r_family
-
-        if [v.name for v in variables] != ["t"]:
-            raise InvalidParameterError('family "paper_3r" has one design variable, t')
-        fam = paper_3r_family(
-            total=design.get("total", 0.25), e_max=e_max, region_n=design.get("region_n", (3, 8, 12))
-        )
-
-        def build_family(values):
-            mech, torus, _ = fam(float(values[0]))
-            return mech, torus if region is None else region
-
-        return build_family
     if design.get("family") is not None:
-        raise InvalidParameterError(
-            f"design family={design['family']!r} is not valid; valid: ['paper_3r'] or none"
-        )
+        from .families import family_builder
+
+        return family_builder(design, variables, region, e_max)
     if region is None:
         raise BadRegionError("a URDF design study needs a fixed [region]")
     base = load_mechanism(study["robot"], frame=study.get("frame"), e_max=e_max)
@@ -252,6 +241,26 @@ class _Objective:
         if self.kind == "gci":
             return -gci_value
         return self.weights[0] * gri_value - self.weights[1] * gci_value
+
+
+def design_objective(study: Mapping) -> _Objective:
+    """The objective :func:`optimize` minimises, on the study's common random numbers.
+
+    ``design_objective(study).indices(values)`` is ``(gri, gri_std_error, gci)`` of the
+    design ``values`` (in ``[design.variables]`` order) and ``.value(gri, gci)`` the
+    objective; the same numbers for the same study, so a brute-force grid of it is the
+    optimiser's own landscape.
+
+    Raises:
+        InvalidParameterError, BadRegionError: bad study tables.
+    """
+    variables, kind, max_gri, weights = _parse(study)
+    build = design_builder(study, variables)
+    seed = int(study.get("seed", 0))
+    mech0, _ = build([v.start if v.start is not None else sum(v.bounds) / 2 for v in variables])
+    n_angles = mech0.limit_state_at(mech0.pose().q).clearances.n_joints
+    samples = AngleSamples.nominal(int(study.get("samples", 256)), n_angles, np.random.default_rng(seed))
+    return _Objective(build, samples, kind, max_gri, weights)
 
 
 def _parse(study: Mapping):
@@ -345,13 +354,9 @@ def optimize(study: Mapping, *, sweep_values: int = 15, compare_sweep: bool = Tr
         InvalidParameterError, BadRegionError: bad study tables, unreachable points.
     """
     start = time.perf_counter()
-    variables, kind, max_gri, weights = _parse(study)
-    build = design_builder(study, variables)
-    seed = int(study.get("seed", 0))
-    mech0, _ = build([v.start if v.start is not None else sum(v.bounds) / 2 for v in variables])
-    n_angles = mech0.limit_state_at(mech0.pose().q).clearances.n_joints
-    samples = AngleSamples.nominal(int(study.get("samples", 256)), n_angles, np.random.default_rng(seed))
-    objective = _Objective(build, samples, kind, max_gri, weights)
+    variables, kind, max_gri, _ = _parse(study)
+    objective = design_objective(study)
+    build, seed = objective.build, int(study.get("seed", 0))
     rec = _Recorder(objective)
     x0 = np.array([v.start if v.start is not None else sum(v.bounds) / 2 for v in variables])
     bounds = [v.bounds for v in variables]
