@@ -128,3 +128,30 @@ def test_cli_errors_exit_2(tmp_path, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "target_pf" in err
+
+
+def test_closed_chain_5r_at_two_poses():
+    """5R at two points: the allocated spec meets the target under an independent, much
+    larger plain Monte Carlo, and the uniform factor obeys the e_max scaling identity."""
+    from pinclear.reliability.mc import monte_carlo
+
+    mech = load_mechanism("paper_5r", e_max=3e-4)
+    qs = [mech.pose({"point": p}).q for p in ([0.0, 0.15], [0.03, 0.17])]
+    target = 0.05
+    res = allocate(mech, qs, target_pf=target, n_samples=1024, seed=2)
+    assert res.cost <= res.uniform.cost * (1 + 1e-9)
+    allocated = load_mechanism("paper_5r", e_max=3e-4, clearance=res.clearance)
+    n = 200_000
+    pfs = [monte_carlo(allocated.limit_state_at(q), n_samples=n, seed=9).p_f for q in qs]
+    ses = [np.sqrt(p * (1 - p) / n) for p in pfs]
+    assert all(p - 3 * s <= target for p, s in zip(pfs, ses, strict=True))
+    # the exact-method verification agrees with the independent Monte Carlo
+    for p, s, v, vs in zip(pfs, ses, res.verification.p_f, res.verification.std_error, strict=True):
+        assert abs(p - v) <= 3 * np.hypot(s, vs)
+    worst = int(np.argmax(pfs))  # the binding pose sits on the target within the CRN error
+    assert abs(pfs[worst] - target) <= 3 * np.hypot(ses[worst], res.p_f_std_error[worst])
+    # uniform factor s: all magnitudes x s  <=>  e_max / s with the original clearances
+    s = res.uniform.scale
+    scaled = load_mechanism("paper_5r", e_max=3e-4 / s)
+    worst_u = max(monte_carlo(scaled.limit_state_at(q), n_samples=n, seed=4).p_f for q in qs)
+    assert abs(worst_u - target) <= 4 * np.sqrt(target / n) + 0.03 * target
