@@ -154,4 +154,5 @@ def test_closed_chain_5r_at_two_poses():
     s = res.uniform.scale
     scaled = load_mechanism("paper_5r", e_max=3e-4 / s)
     worst_u = max(monte_carlo(scaled.limit_state_at(q), n_samples=n, seed=4).p_f for q in qs)
-    assert abs(worst_u - target) <= 4 * np.sqrt(target / n) + 0.03 * target
+    # (the factor was bracketed on the same common numbers: their standard error applies)
+    assert abs(worst_u - target) <= 3 * np.hypot(np.sqrt(target / n), max(res.p_f_std_error))
