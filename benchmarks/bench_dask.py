@@ -4,15 +4,22 @@ The paper's 3R family (:func:`pinclear.paper.family.paper_3r_family`, torus part
 Eq. 18 with ``region_n`` points, ``a2 + d4 = 0.25 m``) is swept over ``--designs``
 values of ``t`` at ``--samples`` samples per pose (default 1e6), one design per chunk:
 
-1. in-process (the baseline, measured in the same run);
-2. on a 2-worker ``distributed.LocalCluster`` (``client=``), one thread per worker;
-3. through ``--scheduler``: a separately started ``dask scheduler`` and two
-   ``dask worker`` processes (``--nthreads 1``), stopped afterwards by their handles.
+1. in-process with the BLAS's default threads (this process: the float32 products of
+   the batched Monte Carlo kernel already use every core through a multi-threaded BLAS);
+2. in-process with BLAS pinned to one thread (a subprocess with ``OMP_NUM_THREADS``,
+   ``OPENBLAS_NUM_THREADS``, ``MKL_NUM_THREADS`` = 1): the baseline of the speed-up goal,
+   since a Dask worker runs one thread;
+3. on a 2-worker ``LocalCluster`` (what ``--workers 2`` starts: one task thread and
+   ``cores // 2`` BLAS threads per worker);
+4. through ``--scheduler``: a separately started ``dask scheduler`` and two
+   ``dask worker`` processes (``--nthreads 1``), stopped afterwards by their handles;
+5. (``--one-worker``) a 1-worker ``LocalCluster`` with 1 and with ``cores`` BLAS threads:
+   whether a worker should keep the idle cores' BLAS threads.
 
-Per-chunk overhead = ``(wall x workers - sum of the chunks' own compute time) / chunks``,
-as a fraction of the mean chunk compute time (the work a worker does inside
-``workspace_gri``, timed on the worker). Every distributed result is checked equal,
-bit for bit, to the in-process one. Run::
+Speed-ups are printed against both in-process runs, measured in the same run. Per-chunk
+overhead = ``(wall x workers - sum of the chunks' own compute time) / chunks``, as a
+fraction of the mean chunk compute time (timed on the worker, inside ``workspace_gri``).
+Every Dask result is checked equal, bit for bit, to the in-process one. Run::
 
     PYTHONPATH=. python benchmarks/bench_dask.py [--designs 35] [--samples 1e6] [--region-n 3,8,16]
 
@@ -22,6 +29,7 @@ Timings on a machine loaded by other work are noisy: read the ratios, not the se
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import socket
 import subprocess
@@ -41,27 +49,46 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _run(label, ts, fam, samples, baseline=None, **kw):
+BLAS_ONE = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _sweep(ts, fam, samples, **kw):
     t0 = time.perf_counter()
     res = sweep("t", ts, fam, n_samples=samples, seed=0, **kw)
     wall = time.perf_counter() - t0
-    compute = float(sum(r.seconds for r in res.results))
-    if baseline is not None:
-        same = all(
-            a.gri == b.gri and a.std_error == b.std_error and np.array_equal(a.p_f, b.p_f)
-            for a, b in zip(res.results, baseline[0].results, strict=True)
-        )
-        workers = 2
-        overhead = (wall * workers - compute) / len(ts)
-        mean_chunk = compute / len(ts)
-        print(
-            f"{label:<28} wall {wall:8.2f} s  speed-up {baseline[1] / wall:5.2f}x  "
-            f"chunk {mean_chunk:6.2f} s  overhead/chunk {overhead:6.3f} s "
-            f"({100 * overhead / mean_chunk:5.1f}% of a chunk)  identical: {same}"
-        )
-    else:
-        print(f"{label:<28} wall {wall:8.2f} s  (baseline)  chunk {compute / len(ts):6.2f} s")
-    return res, wall
+    return res, wall, float(sum(r.seconds for r in res.results))
+
+
+def _report(label, wall, compute, n, baselines, workers=None, same=None):
+    chunk = compute / n
+    text = f"{label:<34} wall {wall:7.2f} s  chunk {chunk:5.2f} s"
+    for name, base in baselines.items():
+        text += f"  x{base / wall:4.2f} vs {name}"
+    if workers is not None:
+        overhead = (wall * workers - compute) / n
+        text += f"  overhead/chunk {overhead:6.3f} s ({100 * overhead / chunk:4.1f}%)"
+    if same is not None:
+        text += f"  identical: {same}"
+    print(text, flush=True)
+
+
+def _same(res, base) -> bool:
+    return all(
+        a.gri == b.gri and a.std_error == b.std_error and np.array_equal(a.p_f, b.p_f)
+        for a, b in zip(res.results, base.results, strict=True)
+    )
+
+
+def _one_thread_in_process(argv) -> tuple[float, float]:
+    """Wall and compute seconds of the in-process sweep with BLAS pinned to one thread."""
+    env = {**os.environ, **BLAS_ONE}
+    out = subprocess.run(
+        [sys.executable, __file__, *argv, "--in-process-only"], env=env, capture_output=True, text=True
+    )
+    if out.returncode != 0:
+        raise SystemExit(f"one-thread in-process run failed: {out.stderr.strip().splitlines()[-1:]}")
+    rec = json.loads(out.stdout.strip().splitlines()[-1])
+    return rec["wall"], rec["compute"]
 
 
 def _scheduler_processes(env):
@@ -86,39 +113,19 @@ def _scheduler_processes(env):
     return addr, sched, workers
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--designs", type=int, default=35)
-    ap.add_argument("--samples", type=float, default=1e6)
-    ap.add_argument("--region-n", default="3,8,16")
-    args = ap.parse_args(argv)
-    import distributed
-
-    samples = int(args.samples)
-    region_n = tuple(int(v) for v in args.region_n.split(","))
-    t_max = np.sqrt(2.0) * PAPER_3R_TOTAL
-    ts = np.linspace(0.02 * t_max, 0.98 * t_max, args.designs)
-    fam = paper_3r_family(region_n=region_n)
-    print(
-        f"Fig. 8 sweep: {args.designs} designs x {int(np.prod(region_n))} poses x {samples:.0e} samples, "
-        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
-    )
-    base = _run("in-process", ts, fam, samples)
-    with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
+def _cluster_runs(args, ts, fam, samples, base, baselines):
+    n = len(ts)
+    with dask_client(workers=2) as client:  # what --workers 2 starts
         client.wait_for_workers(2, timeout=120)
-        _run("LocalCluster, 2 workers", ts, fam, samples, baseline=base, client=client)
-    env = dict(os.environ)
-    addr, sched, workers = _scheduler_processes(env)
+        res, wall, compute = _sweep(ts, fam, samples, client=client)
+        _report("--workers 2 (LocalCluster)", wall, compute, n, baselines, 2, _same(res, base))
+    addr, sched, workers = _scheduler_processes(dict(os.environ))
     time.sleep(3)  # let the scheduler bind its port
     try:
         with dask_client(scheduler=addr) as client:  # what --scheduler does
             client.wait_for_workers(2, timeout=120)
-            _run("--scheduler, 2 dask workers", ts, fam, samples, baseline=base, client=client)
+            res, wall, compute = _sweep(ts, fam, samples, client=client)
+            _report("--scheduler, 2 dask workers", wall, compute, n, baselines, 2, _same(res, base))
     finally:
         for p in [*workers, sched]:
             p.terminate()
@@ -128,6 +135,48 @@ def main(argv=None) -> int:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait(30)
+    if not args.one_worker:
+        return
+    cores = len(os.sched_getaffinity(0))
+    for threads in sorted({1, cores}):
+        with dask_client(workers=1, blas_threads=threads) as client:
+            client.wait_for_workers(1, timeout=120)
+            res, wall, compute = _sweep(ts, fam, samples, client=client)
+            label = f"1 worker, {threads} BLAS thread(s)"
+            _report(label, wall, compute, n, baselines, 1, _same(res, base))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--designs", type=int, default=35)
+    ap.add_argument("--samples", type=float, default=1e6)
+    ap.add_argument("--region-n", default="3,8,16")
+    ap.add_argument("--one-worker", action="store_true", help="also 1 worker with 1 and all BLAS threads")
+    ap.add_argument("--in-process-only", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    samples = int(args.samples)
+    region_n = tuple(int(v) for v in args.region_n.split(","))
+    t_max = np.sqrt(2.0) * PAPER_3R_TOTAL
+    ts = np.linspace(0.02 * t_max, 0.98 * t_max, args.designs)
+    fam = paper_3r_family(region_n=region_n)
+    if args.in_process_only:
+        _, wall, compute = _sweep(ts, fam, samples)
+        print(json.dumps({"wall": wall, "compute": compute}))
+        return 0
+    print(
+        f"Fig. 8 sweep: {args.designs} designs x {int(np.prod(region_n))} poses x {samples:.0e} samples, "
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
+        flush=True,
+    )
+    n = len(ts)
+    base, wall_default, compute = _sweep(ts, fam, samples)
+    _report("in-process, default BLAS threads", wall_default, compute, n, {})
+    sub_argv = ["--designs", str(args.designs), "--samples", str(args.samples), "--region-n", args.region_n]
+    wall_one, compute_one = _one_thread_in_process(sub_argv)
+    _report("in-process, 1 BLAS thread", wall_one, compute_one, n, {"default": wall_default})
+    baselines = {"1-thread": wall_one, "default": wall_default}
+    _cluster_runs(args, ts, fam, samples, base, baselines)
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
     return 0
 
 

@@ -17,18 +17,28 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import os
 import pickle
 from collections.abc import Callable, Iterator, Mapping
 
 from .._validate import integer
 from ..errors import PinclearError
 
-__all__ = ["DASK_INSTALL", "ExecutionError", "dask_client", "dashboard_address", "run_chunks"]
+__all__ = [
+    "DASK_INSTALL",
+    "ExecutionError",
+    "blas_threads_per_worker",
+    "dask_client",
+    "dashboard_address",
+    "run_chunks",
+]
 
 #: What to install for the Dask backend.
 DASK_INSTALL = 'pip install "pinclear[dask]"'
 #: Times the scheduler reruns a chunk whose worker died or that raised a non-pinclear error.
 RETRIES = 3
+#: The BLAS / OpenMP thread-count variables a LocalCluster's nanny sets before it spawns a worker.
+BLAS_ENVIRON = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 class ExecutionError(PinclearError):
@@ -158,12 +168,53 @@ def dashboard_address(client) -> str | None:
     return client.dashboard_link
 
 
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def blas_threads_per_worker(workers: int, cores: int | None = None) -> int:
+    """BLAS threads each of ``workers`` single-threaded worker processes may use: ``cores // workers``.
+
+    Dask's nanny pins every worker to one BLAS thread
+    (``distributed.nanny.pre-spawn-environ``); that is right when the workers fill the
+    cores, but a cluster of fewer workers than cores would leave cores idle that the
+    float32 matrix products of the batched Monte Carlo kernel use in-process.
+    """
+    integer("workers", workers)
+    return max(1, (cores or _cores()) // workers)
+
+
 @contextlib.contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[object | None]:
+def _local_cluster(distributed, workers: int, blas_threads: int | None):
+    import dask
+
+    n = blas_threads_per_worker(workers) if blas_threads is None else integer("blas_threads", blas_threads)
+    environ = {f"distributed.nanny.pre-spawn-environ.{k}": n for k in BLAS_ENVIRON}
+    with dask.config.set(environ):  # read when the nannies are built, i.e. in LocalCluster()
+        cluster = distributed.LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=50,
+        )
+    with cluster, distributed.Client(cluster) as client:
+        yield client
+
+
+@contextlib.contextmanager
+def dask_client(
+    scheduler: str | None = None, workers: int | None = None, *, blas_threads: int | None = None
+) -> Iterator[object | None]:
     """The ``distributed.Client`` of ``scheduler`` or of a fresh ``LocalCluster`` of ``workers``.
 
     Yields None when neither is given (in-process). A cluster started here has
-    ``workers`` processes with one thread each, and is closed on exit.
+    ``workers`` processes with one task thread each, each allowed ``blas_threads`` BLAS
+    threads (default :func:`blas_threads_per_worker`: ``cores // workers``, so one
+    worker on two cores keeps both), and is closed on exit.
 
     Raises:
         ExecutionError: Dask not installed, both options given, or the scheduler unreachable.
@@ -176,16 +227,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     distributed = _import_distributed()
     if workers is not None:
         integer("--workers", workers)
-        with (
-            distributed.LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=":0",
-                silence_logs=50,
-            ) as cluster,
-            distributed.Client(cluster) as client,
-        ):
+        with _local_cluster(distributed, workers, blas_threads) as client:
             yield client
         return
     if not str(scheduler).startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
