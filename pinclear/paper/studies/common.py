@@ -234,3 +234,46 @@ def view_html(path: Path, mech, points, values, title: str) -> None:
         )
     except Exception as exc:  # the viewer is optional; never fail the study for it
         print(f"(view.html not written: {exc})")
+
+
+class _InOrder:
+    """``run_chunks`` callback: results by chunk index, and the progress count."""
+
+    def __init__(self, n: int, progress):
+        self.results = [None] * n
+        self.done = 0
+        self.progress = progress
+
+    def __call__(self, index: int, result) -> None:
+        self.results[index] = result
+        self.done += 1
+        if self.progress is not None:
+            self.progress(self.done, len(self.results))
+
+
+def map_designs(fn, payloads, *, client=None, progress=None) -> list:
+    """``[fn(p) for p in payloads]`` through :func:`pinclear.execution.run_chunks`, one chunk each.
+
+    In-process when ``client`` is None, else on the ``distributed.Client``'s workers;
+    the results come back in payload order whatever order the chunks finish in, so the
+    study's outputs are the same either way.
+
+    Args:
+        fn: A module-level function of one payload (it runs on the workers).
+        payloads: One payload per design.
+        client: A ``distributed.Client``, or None.
+        progress: Called with ``(designs done, designs)``, or None.
+    """
+    from ...execution import run_chunks
+
+    payloads = list(payloads)
+    collect = _InOrder(len(payloads), progress)
+    run_chunks(fn, dict(enumerate(payloads)), collect, client=client, name="pinclear-paper")
+    return collect.results
+
+
+def study_execution(args, desc: str):
+    """``(client, progress)`` of the run's ``--scheduler`` / ``--workers`` (a context manager)."""
+    from ...cli.common import execution_from_args
+
+    return execution_from_args(args, desc=desc)

@@ -32,7 +32,17 @@ from ...plots.style import (
     zero_floor_legend,
 )
 from ..mechanisms import paper_5r
-from .common import gri_of, pf_over, save_fig, say, settings_from_args, view_html, write_csv
+from .common import (
+    gri_of,
+    map_designs,
+    pf_over,
+    save_fig,
+    say,
+    settings_from_args,
+    study_execution,
+    view_html,
+    write_csv,
+)
 
 #: The nominal lengths (L1, L2, L3) [m] of the maps.
 NOMINAL = (0.12, 0.10, 0.08)
@@ -189,25 +199,50 @@ def simplex_designs(step: float, total: float = TOTAL) -> list[tuple[float, floa
     ]
 
 
-def _simplex(s, args) -> tuple[list, list]:
-    """GRI (exact method) and GCI over the simplex designs; skipped designs reported."""
-    designs = simplex_designs(STEP_QUICK if s.quick else STEP)
-    nd = 11
-    method = s.method or SIMPLEX_METHOD
-    if s.model == "nonlinear":
-        method = "mc"
-    say(args, f"5R: GRI/GCI over {len(designs)} designs of the simplex ({method})")
+def _simplex_design(payload) -> tuple[list, dict | None]:
+    """One simplex design's row ``[L1, L2, L3, GRI, GRI_se, GCI, n_points]`` (a chunk).
+
+    An unassemblable design gives NaNs and ``{"lengths", "reason", "kind"}``.
+    """
+    lengths, nd, s, method, samples = payload
+    try:
+        _, _, _, ins, gri, gse, gci = _design(lengths, nd, s, method, samples)
+    except PinclearError as exc:  # unassemblable designs are reported, not fatal
+        skip = {"lengths": list(lengths), "reason": str(exc), "kind": type(exc).__name__}
+        return [*lengths, np.nan, np.nan, np.nan, 0], skip
+    return [*lengths, gri, gse, gci, int(ins.sum())], None
+
+
+def simplex_table(s, designs, *, client=None, progress=None) -> tuple[list, list]:
+    """GRI (exact method) and GCI of ``designs``, one chunk per design; skipped designs reported.
+
+    Args:
+        s: The run's :class:`~pinclear.paper.studies.common.StudySettings`.
+        designs: ``(L1, L2, L3)`` triples.
+        client: A ``distributed.Client`` (None: in-process).
+        progress: Called with ``(designs done, designs)``.
+    """
+    method = "mc" if s.model == "nonlinear" else (s.method or SIMPLEX_METHOD)
+    payloads = [(tuple(d), 11, s, method, max(1000, s.samples // 5)) for d in designs]
     sims, skipped = [], []
-    for lengths in designs:
-        try:
-            _, _, _, ins, gri, gse, gci = _design(lengths, nd, s, method, max(1000, s.samples // 5))
-        except PinclearError as exc:  # unassemblable designs are reported, not fatal
-            print(f"  5R design {lengths}: skipped ({type(exc).__name__}: {exc})", file=sys.stderr)
-            skipped.append({"lengths": list(lengths), "reason": str(exc)})
-            gri = gse = gci = np.nan
-            ins = np.zeros(1, bool)
-        sims.append([*lengths, gri, gse, gci, int(ins.sum())])
+    for row, skip in map_designs(_simplex_design, payloads, client=client, progress=progress):
+        if skip is not None:
+            kind = skip.pop("kind")
+            print(
+                f"  5R design {tuple(skip['lengths'])}: skipped ({kind}: {skip['reason']})", file=sys.stderr
+            )
+            skipped.append(skip)
+        sims.append(row)
     return sims, skipped
+
+
+def _simplex(s, args) -> tuple[list, list]:
+    """The simplex table on the run's ``--scheduler`` / ``--workers`` (or in-process)."""
+    designs = simplex_designs(STEP_QUICK if s.quick else STEP)
+    method = "mc" if s.model == "nonlinear" else (s.method or SIMPLEX_METHOD)
+    say(args, f"5R: GRI/GCI over {len(designs)} designs of the simplex ({method})")
+    with study_execution(args, desc="5R designs") as (client, progress):
+        return simplex_table(s, designs, client=client, progress=progress)
 
 
 def _fig12(arr: np.ndarray, meta: FigureMeta, path: Path) -> None:
@@ -274,8 +309,6 @@ def _summary(s, m: dict, sims: list, skipped: list, seconds: float) -> dict:
 
 def run(out_dir: Path, args) -> int:
     """Write the 5R study's figures, CSVs and summary into ``out_dir``."""
-    if getattr(args, "scheduler", None) or getattr(args, "workers", None):
-        raise PinclearError("pinclear paper 5r runs in-process only: drop --scheduler / --workers")
     out_dir = Path(out_dir)
     s = settings_from_args(args, quick_samples=4000, samples=20000)
     t0 = time.perf_counter()

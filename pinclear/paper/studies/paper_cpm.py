@@ -22,11 +22,20 @@ from pathlib import Path
 import numpy as np
 
 from ..._io import write_text_atomic
-from ...errors import PinclearError
 from ...mechanisms.closed.grids import solve_task_grid
 from ...plots.style import caption, draw_zero_and_floor, legend_outside, pf_scale, pyplot, zero_floor_legend
 from ..mechanisms import cpm_home, paper_cpm
-from .common import gri_of, pf_over, save_fig, say, settings_from_args, view_html, write_csv
+from .common import (
+    gri_of,
+    map_designs,
+    pf_over,
+    save_fig,
+    say,
+    settings_from_args,
+    study_execution,
+    view_html,
+    write_csv,
+)
 
 #: Extra, lower threshold [m] (not the paper's): with the paper's clearances the CPM's
 #: errors stay well below e_max = 1e-3, so p_f is 0 there; this one shows the trends.
@@ -124,6 +133,26 @@ def _design_row(s, l1: float, nc: int, samples: int) -> list:
     return [float(l1), float(l2), float(lp), t, gri, gse, gci, int(ok.sum()), int(ok.size), gri2, gse2]
 
 
+def _design_chunk(payload) -> list:
+    """:func:`_design_row` of one ``(settings, l1, nc, samples)`` payload (a chunk)."""
+    return _design_row(*payload)
+
+
+def gri_table(s, l1s, nc: int, samples: int, *, client=None, progress=None) -> list[list]:
+    """The rows of the ``l1 + l2 = 0.15`` sweep (Fig. 14b), one chunk per design.
+
+    Args:
+        s: The run's :class:`~pinclear.paper.studies.common.StudySettings`.
+        l1s: The ``l1`` values [m].
+        nc: Grid points per side of each design's cuboid.
+        samples: Samples per pose.
+        client: A ``distributed.Client`` (None: in-process).
+        progress: Called with ``(designs done, designs)``.
+    """
+    payloads = [(s, float(l1), int(nc), int(samples)) for l1 in l1s]
+    return map_designs(_design_chunk, payloads, client=client, progress=progress)
+
+
 def _own_range(ax, v, label: str) -> None:
     """A linear axis on the spread of ``v`` (a constant shown as one, not as noise)."""
     v = np.asarray(v, float)
@@ -179,18 +208,16 @@ def _fig14b(s, arr: np.ndarray, samples: int, path: Path) -> None:
 
 def run(out_dir: Path, args) -> int:
     """Write the CPM study's figures, CSVs and summary into ``out_dir``."""
-    if getattr(args, "scheduler", None) or getattr(args, "workers", None):
-        raise PinclearError("pinclear paper cpm runs in-process only: drop --scheduler / --workers")
     out_dir = Path(out_dir)
     s = settings_from_args(args, quick_samples=4000, samples=20000)
     t0 = time.perf_counter()
     p = _plane(s, out_dir)
     _fig14a(s, p, out_dir / "fig14a_pf.png")
     samples = max(2000, s.samples // 2)
-    sweep = []
-    for l1 in np.linspace(0.04, 0.11, 8 if s.quick else 11):
-        sweep.append(_design_row(s, float(l1), 3 if s.quick else 4, samples))
-        r = sweep[-1]
+    l1s = np.linspace(0.04, 0.11, 8 if s.quick else 11)
+    with study_execution(args, desc="CPM designs") as (client, progress):
+        sweep = gri_table(s, l1s, 3 if s.quick else 4, samples, client=client, progress=progress)
+    for r in sweep:
         say(args, f"CPM l1={r[0]:.4f} l2={r[1]:.4f}: GRI={r[4]:.4g} (+-{r[5]:.2g}), GCI={r[6]:.6f}")
     head = [
         "l1",
