@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from pinclear.cli import main  # noqa: E402
-from pinclear.execution import dask_client  # noqa: E402
+from pinclear.execution import blas_threads_per_worker, dask_client  # noqa: E402
 from pinclear.paper.studies.common import settings_from_args  # noqa: E402
 from pinclear.paper.studies.paper_5r import simplex_table  # noqa: E402
 from pinclear.paper.studies.paper_cpm import gri_table  # noqa: E402
@@ -37,8 +38,13 @@ def test_paper_5r_and_cpm_tables_on_two_workers_equal_in_process():
     seen = []
     with dask_client(workers=2) as client:
         client.wait_for_workers(2, timeout=120)
-        remote_5r, remote_skip = simplex_table(s, designs, client=client, progress=lambda d, n: seen.append(d))
+        remote_5r, remote_skip = simplex_table(
+            s, designs, client=client, progress=lambda d, n: seen.append(d)
+        )
         remote_cpm = gri_table(s, l1s, 3, 2000, client=client)
+        blas = client.run(os.environ.get, "OPENBLAS_NUM_THREADS")
+    # each worker got cores // 2 BLAS threads (1 on a 2-core machine), set before it started
+    assert sorted(blas.values()) == [str(blas_threads_per_worker(2))] * 2
     assert _bits(remote_5r) == _bits(local_5r) and remote_skip == local_skip
     assert _bits(remote_cpm) == _bits(local_cpm)
     assert sorted(seen) == [1, 2, 3]

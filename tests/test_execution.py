@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from pinclear.errors import OutputError
+from pinclear.errors import OutputError, PinclearError
 from pinclear.execution import (
     ChunkPlan,
     ExecutionError,
@@ -170,3 +170,12 @@ def test_cli_unwritable_out_fails_before_work(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "results store" in err
+
+
+def test_blas_threads_per_worker_share_the_cores():
+    from pinclear.execution import blas_threads_per_worker
+
+    assert [blas_threads_per_worker(w, cores=2) for w in (1, 2, 3)] == [2, 1, 1]
+    assert [blas_threads_per_worker(w, cores=16) for w in (1, 3, 16)] == [16, 5, 1]
+    with pytest.raises(PinclearError):
+        blas_threads_per_worker(0, cores=2)

@@ -4,7 +4,8 @@
   seed of each fixed by its index alone);
 * :mod:`~pinclear.execution.executors`: :func:`run_chunks` in-process, on a
   ``concurrent.futures.Executor`` or on a ``distributed.Client``; :func:`dask_client`
-  for ``--scheduler`` / ``--workers``;
+  for ``--scheduler`` / ``--workers`` (:func:`blas_threads_per_worker`: BLAS threads per
+  worker of a local cluster);
 * :mod:`~pinclear.execution.store`: :class:`ResultStore`, one atomically written file
   per finished chunk under the run's spec;
 * :mod:`~pinclear.execution.runner`: :func:`run_plan` (store + executor);
@@ -15,7 +16,14 @@ workspace and design layers call it. See ``docs/distributed.md``.
 """
 
 from .chunks import DEFAULT_CHUNK_POSES, Chunk, ChunkPlan, chunk_seed
-from .executors import DASK_INSTALL, ExecutionError, dashboard_address, dask_client, run_chunks
+from .executors import (
+    DASK_INSTALL,
+    ExecutionError,
+    blas_threads_per_worker,
+    dashboard_address,
+    dask_client,
+    run_chunks,
+)
 from .progress import ChunkProgress
 from .runner import PlanOutputs, run_plan
 from .store import ResultStore, StoreMismatchError, spec_difference
@@ -30,6 +38,7 @@ __all__ = [
     "PlanOutputs",
     "ResultStore",
     "StoreMismatchError",
+    "blas_threads_per_worker",
     "chunk_seed",
     "dashboard_address",
     "dask_client",
