@@ -137,16 +137,18 @@ def test_killed_client_resumes_recomputing_only_missing_chunks(client, tmp_path)
     try:
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and proc.poll() is None:
-            if chunks.is_dir() and len(list(chunks.glob("*.npz"))) >= 3:
+            if chunks.is_dir() and len(list(chunks.glob("[0-9]*.npz"))) >= 3:
                 break
             time.sleep(0.02)
         assert proc.poll() is None, proc.stderr.read().decode()
     finally:
         proc.kill()
         proc.wait(60)
-    stored = len(list(chunks.glob("*.npz")))
+    # finished chunks only: a chunk being written when the client died is a hidden
+    # ".000007.xxxx.tmp.npz" (pathlib's "*" matches it), removed by the rerun
+    stored = len(list(chunks.glob("[0-9]*.npz")))
     assert 3 <= stored < 12
-    for p in chunks.glob("*.npz"):  # every stored chunk is whole
+    for p in chunks.glob("[0-9]*.npz"):  # every stored chunk is whole
         with np.load(p) as npz:
             assert npz["a_p_f"].shape == (1,)
     rerun = subprocess.run(
