@@ -46,6 +46,7 @@ from .common import (
     print_json,
     progress_enabled,
 )
+from .duration import add_yes_arg, check_duration, gri_pilot
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -296,6 +297,7 @@ def add_parser(sub) -> None:
     add_clearance_args(p)
     add_model_arg(p)
     add_budget_arg(p)
+    add_yes_arg(p)
     add_output_args(p)
     add_execution_args(p, chunk_size=True, out=True)
     p.set_defaults(run=run)
@@ -414,6 +416,7 @@ def run(args: argparse.Namespace) -> int:
     s = settings(args, study)
     mech, spec = mechanism_from(s, args, study)
     mech = _with_model(mech, s["method"], getattr(args, "model", "linear"))
+    check_gri_duration(args, mech, region, s)
     if execution_requested(args):
         result = _run_chunked(args, mech, region, s, spec)
     else:
@@ -453,8 +456,42 @@ def _gri_options(args, s: dict) -> dict:
         "n_samples": s["samples"],
         "seed": s["seed"],
         "on_unreachable": s["on_unreachable"],
-        "dtype": np.float64 if args.float64 else np.float32,
+        "dtype": np.float64 if getattr(args, "float64", False) else np.float32,
     }
+
+
+def check_gri_duration(
+    args,
+    mech,
+    region,
+    s: dict,
+    *,
+    designs: int = 1,
+    command: str = "gri",
+    hint: str = "ask for fewer samples or a coarser region (--n)",
+) -> float | None:
+    """The timed pilot of ``workspace_gri`` on a few of the region's poses, extrapolated to
+    ``designs`` x poses x samples (see :mod:`pinclear.cli.duration`)."""
+    from ..reliability import METHODS
+    from ..workspace.indices import workspace_gri
+
+    info = METHODS.get(s["method"])
+    if info is None or not info.sampling:
+        return None
+    options = {**_gri_options(args, s), "on_unreachable": "skip"}
+
+    def run(mechanism, quad, n: int):
+        return workspace_gri(mechanism, quad, **{**options, "n_samples": n}, with_gci=False)
+
+    poses, pilot = gri_pilot(mech, region, run)
+    return check_duration(
+        pilot,
+        poses=designs * poses,
+        samples=s["samples"] or 100_000,
+        yes=getattr(args, "yes", False),
+        command=command,
+        hint=hint,
+    )
 
 
 def _run_in_process(args, mech, region, s: dict):

@@ -20,6 +20,7 @@ from .common import (
     print_json,
     progress_enabled,
 )
+from .duration import add_yes_arg, check_duration
 
 __all__ = ["add_parser", "run"]
 
@@ -90,7 +91,7 @@ def add_parser(sub) -> None:
         default=None,
         help="closed chains only: error propagation rule (CONVENTIONS 6; default closure)",
     )
-    p.add_argument("--yes", action="store_true", help="run even when the pilot estimates over an hour")
+    add_yes_arg(p)
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -248,60 +249,25 @@ def _summary(res: ReliabilityResult, info: dict, q, spec) -> str:
     return "\n".join(lines)
 
 
-#: Samples of the pilot run that times a large request, and the request size from which
-#: a pilot is worth running.
-PILOT_SAMPLES = 5_000
-PILOT_FROM = 100 * PILOT_SAMPLES
-#: Estimated seconds above which a run needs --yes, and above which it is announced.
-CONFIRM_SECONDS = 3600.0
-ANNOUNCE_SECONDS = 60.0
-
-
-def _duration(seconds: float) -> str:
-    if seconds < 120:
-        return f"{seconds:.0f} s"
-    if seconds < 7200:
-        return f"{seconds / 60:.0f} min"
-    if seconds < 2 * 86400:
-        return f"{seconds / 3600:.1f} h"
-    return f"{seconds / 86400:.1f} days"
-
-
-def check_duration(ls, method: str, options: dict, *, yes: bool, flag: str = "--samples") -> float | None:
-    """Time a short pilot and extrapolate to the requested sample count.
-
-    Returns the estimated seconds (None when no pilot ran). A run estimated over
-    :data:`CONFIRM_SECONDS` is refused unless ``yes``; one over :data:`ANNOUNCE_SECONDS`
-    is announced on stderr.
-
-    Raises:
-        InvalidParameterError: over an hour without ``yes``.
-    """
-    import sys
-    import time
-
+def _check_duration(ls, method: str, options: dict, *, yes: bool, flag: str) -> float | None:
+    """The shared pilot (:func:`pinclear.cli.duration.check_duration`) on one pose."""
     n = options.get("n_samples") or options.get("max_samples")
-    if not n or n < PILOT_FROM or not METHODS[method].sampling:
+    if not n or not METHODS[method].sampling:
         return None
-    pilot = {k: v for k, v in options.items() if k not in ("progress", "target_cov", "max_samples")}
-    timings = []
-    for size in (PILOT_SAMPLES, 4 * PILOT_SAMPLES):  # the slope leaves the fixed overhead out
-        start = time.perf_counter()
-        estimate(ls, method, **{**pilot, "n_samples": size})
-        timings.append(time.perf_counter() - start)
-    per_sample = max(timings[1] - timings[0], 0.25 * timings[1]) / (3 * PILOT_SAMPLES)
-    seconds = timings[0] + per_sample * (n - PILOT_SAMPLES)
-    if seconds > CONFIRM_SECONDS and not yes:
-        raise InvalidParameterError(
-            f"{flag} {n} would take about {_duration(seconds)} (from a pilot); pass --yes to run "
-            "it anyway, or ask for fewer samples (or --target-cov)"
-        )
-    if seconds > ANNOUNCE_SECONDS:
-        print(
-            f"pinclear pf: estimated time {_duration(seconds)} (pilot of {PILOT_SAMPLES} samples)",
-            file=sys.stderr,
-        )
-    return seconds
+    pilot_options = {k: v for k, v in options.items() if k not in ("progress", "target_cov", "max_samples")}
+
+    def pilot(p: int, s: int):
+        return estimate(ls, method, **{**pilot_options, "n_samples": s})
+
+    return check_duration(
+        pilot,
+        poses=1,
+        samples=n,
+        yes=yes,
+        command="pf",
+        flag=flag,
+        hint="ask for fewer samples (or --target-cov)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -321,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
     info = dict(pose.info)
     info["model"] = args.model
     if args.model == "linear":
-        check_duration(
+        _check_duration(
             mech.limit_state_at(pose.q),
             args.method,
             options,

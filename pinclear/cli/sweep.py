@@ -43,6 +43,7 @@ from .common import (
     print_json,
     progress_enabled,
 )
+from .duration import add_yes_arg
 from .gri import _counts, load_study
 
 __all__ = ["add_parser", "run"]
@@ -70,6 +71,7 @@ def add_parser(sub) -> None:
     add_clearance_args(p)
     add_model_arg(p)
     add_budget_arg(p)
+    add_yes_arg(p)
     add_output_args(p)
     add_execution_args(p)
     p.set_defaults(run=run)
@@ -205,7 +207,9 @@ def run(args: argparse.Namespace) -> int:
         _with_model(None, method, "nonlinear")  # refuses methods other than mc
         family = partial(_nonlinear_design, family)
     on_unreachable = study.get("on_unreachable", "error")
+    chosen = {"method": method, "samples": samples, "seed": seed, "on_unreachable": on_unreachable}
     if args.scheduler is not None or args.workers is not None:  # OUT/store keeps every design: reruns resume
+        _check_duration(args, family, ts, chosen)
         result, written = _sweep_chunked(
             args,
             sweep,
@@ -224,6 +228,7 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         outputs = _outputs(args, table, study, method=method, samples=samples, seed=seed)
+        _check_duration(args, family, ts, chosen)
         result = _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreachable)
         written = _write(outputs, result) if outputs else []
     if args.json:
@@ -298,6 +303,22 @@ def _sweep_chunked(
             )
         )
     return result, written
+
+
+def _check_duration(args, family, ts, chosen: dict) -> float | None:
+    """The timed pilot on the first design's region, extrapolated to designs x poses x samples."""
+    from .gri import check_gri_duration
+
+    mech, region, _ = family(float(ts[0]))
+    return check_gri_duration(
+        args,
+        mech,
+        region,
+        chosen,
+        designs=len(ts),
+        command="sweep",
+        hint="ask for fewer samples, fewer designs or a coarser region_n in the study",
+    )
 
 
 def _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreachable):

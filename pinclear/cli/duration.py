@@ -1,0 +1,160 @@
+"""How long a request would run: a timed pilot of the real computation, extrapolated.
+
+Every command that takes a sample count over many poses (``pf``, ``gri``, ``sweep``,
+``view``, ``task``, ``sensitivity``) times a small pilot of its own computation (a few
+poses at two sample counts) and extrapolates linearly in poses x samples. A run estimated
+over :data:`CONFIRM_SECONDS` is refused unless ``--yes``; one over
+:data:`ANNOUNCE_SECONDS` is announced on stderr.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..errors import InvalidParameterError, PinclearError
+
+__all__ = [
+    "ANNOUNCE_SECONDS",
+    "CONFIRM_SECONDS",
+    "PILOT_FROM",
+    "PILOT_POSES",
+    "PILOT_SAMPLES",
+    "add_yes_arg",
+    "check_duration",
+    "format_duration",
+    "gri_pilot",
+    "time_pilot",
+]
+
+#: Samples per pose of the pilot (it also runs at 4 times this), and poses it covers.
+PILOT_SAMPLES = 5_000
+PILOT_POSES = 4
+#: Request size (poses x samples) from which a pilot is worth running.
+PILOT_FROM = 100 * PILOT_SAMPLES
+#: Estimated seconds above which a run needs --yes, and above which it is announced.
+CONFIRM_SECONDS = 3600.0
+ANNOUNCE_SECONDS = 60.0
+
+
+def add_yes_arg(p) -> None:
+    """``--yes``: run even when the pilot estimates over an hour."""
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="run even when a short timed pilot estimates the request at over an hour",
+    )
+
+
+def format_duration(seconds: float) -> str:
+    """``5400`` -> ``"90 min"``."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400:.1f} days"
+
+
+def time_pilot(pilot: Callable[[int, int], object], poses: int, samples: int) -> float:
+    """Seconds ``pilot(poses, samples)`` takes (tests replace this to fake timings)."""
+    start = time.perf_counter()
+    pilot(poses, samples)
+    return time.perf_counter() - start
+
+
+def check_duration(
+    pilot: Callable[[int, int], object],
+    *,
+    poses: int,
+    samples: int | None,
+    yes: bool,
+    command: str,
+    flag: str = "--samples",
+    hint: str = "ask for fewer samples",
+) -> float | None:
+    """Time ``pilot(p, s)`` (the real computation on ``p`` poses, ``s`` samples each) and
+    extrapolate to ``poses`` x ``samples``.
+
+    Args:
+        pilot: Runs the computation on its first ``p`` poses with ``s`` samples per pose.
+        poses: Poses of the whole request (designs x poses for a sweep).
+        samples: Samples per pose of the request (None: the method takes none, no pilot).
+        yes: The user's ``--yes``.
+        command: The command's name, for messages.
+        flag: The option that sets the sample count.
+        hint: What to change besides ``--yes``.
+
+    Returns:
+        The estimated seconds, or None when no pilot ran (a small request, or the pilot
+        itself failed: the real run then reports the error).
+
+    Raises:
+        InvalidParameterError: estimated over :data:`CONFIRM_SECONDS` without ``yes``.
+    """
+    if not samples or poses < 1 or poses * samples < PILOT_FROM:
+        return None
+    p = min(PILOT_POSES, poses)
+    s1 = min(PILOT_SAMPLES, samples)
+    s2 = min(4 * s1, samples)
+    try:
+        t1 = time_pilot(pilot, p, s1)
+        t2 = time_pilot(pilot, p, s2) if s2 > s1 else t1
+    except PinclearError:
+        return None
+    # the slope in samples leaves the fixed per-pose overhead out of the per-sample cost
+    per_sample = max(t2 - t1, 0.25 * t2) / (s2 - s1) if s2 > s1 else 0.0
+    seconds = (t1 + per_sample * (samples - s1)) * poses / p
+    if seconds > CONFIRM_SECONDS and not yes:
+        raise InvalidParameterError(
+            f"{command} with {flag} {samples} over {poses} pose{'s' if poses != 1 else ''} would take about "
+            f"{format_duration(seconds)} (from a timed pilot); pass --yes to run it anyway, or {hint}"
+        )
+    if seconds > ANNOUNCE_SECONDS:
+        print(
+            f"pinclear {command}: estimated time {format_duration(seconds)} "
+            f"(pilot of {p} poses x {s2} samples)",
+            file=sys.stderr,
+        )
+    return seconds
+
+
+def _quadrature(mechanism, region):
+    """The region's quadrature before any inverse kinematics (as ``workspace_gri`` builds it)."""
+    from ..workspace.regions import Quadrature
+
+    if isinstance(region, Quadrature):
+        return region
+    if getattr(region, "space", "task") == "joint":
+        model = mechanism.model
+        return region.quadrature(model=model, data=model.createData(), frame=mechanism.frame)
+    return region.quadrature()
+
+
+def gri_pilot(mechanism, region, run: Callable) -> tuple[int, Callable[[int, int], object]]:
+    """``(poses, pilot)`` of a computation over a region's poses.
+
+    ``run(mechanism, quadrature, s)`` is the real computation on a quadrature (e.g.
+    ``workspace_gri``); the pilot runs it on the region's first ``p`` poses.
+    """
+    from ..workspace.regions import Quadrature
+
+    try:
+        quad = _quadrature(mechanism, region)
+    except (PinclearError, AttributeError):
+        return 0, lambda p, s: None
+    n = int(np.asarray(quad.weights).size)
+
+    def pilot(p: int, s: int):
+        cut = {
+            name: None if getattr(quad, name) is None else np.asarray(getattr(quad, name))[:p]
+            for name in ("points", "configurations")
+        }
+        sub = Quadrature(weights=np.ones(p), label=f"pilot of {p} poses", **cut)
+        return run(mechanism, sub, s)
+
+    return n, pilot
