@@ -10,7 +10,7 @@ and a bar chart of the factors beside the uniform scaling.
 
 from __future__ import annotations
 
-import sys
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -51,5 +51,18 @@ def main(out: Path) -> None:
     fig.savefig(out / "allocation.png", dpi=110)
 
 
+def _args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "out",
+        nargs="?",
+        type=Path,
+        default=Path("out/allocate_ur5"),
+        metavar="OUT_DIR",
+        help="directory for allocated.toml, the JSON report and the bar chart (default out/allocate_ur5)",
+    )
+    return parser.parse_args(argv)
+
+
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "out/allocate_ur5"))
+    main(_args().out)

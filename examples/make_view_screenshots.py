@@ -50,10 +50,26 @@ VIEWS = (
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out-dir", type=Path, default=ROOT / "docs", help="where the PNGs go")
-    parser.add_argument("--html-dir", type=Path, default=None, help="also keep the pages here")
-    parser.add_argument("--samples", type=int, default=20000, help="Monte Carlo samples per pose")
-    parser.add_argument("--size", type=int, nargs=2, default=(1280, 800), metavar=("W", "H"), help="[px]")
+    parser.add_argument(
+        "--out-dir",
+        type=Path,
+        default=ROOT / "docs",
+        help="directory the PNG screenshots are written to (default docs/)",
+    )
+    parser.add_argument(
+        "--html-dir", type=Path, default=None, help="also keep the standalone HTML pages in this directory"
+    )
+    parser.add_argument(
+        "--samples", type=int, default=20000, help="Monte Carlo samples per pose, a count (default 20000)"
+    )
+    parser.add_argument(
+        "--size",
+        type=int,
+        nargs=2,
+        default=(1280, 800),
+        metavar=("W", "H"),
+        help="width and height of each screenshot [px] (default 1280 800)",
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         html_dir = args.html_dir or Path(tmp)

@@ -17,13 +17,30 @@ from pinclear.paper.studies import paper_3r
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("out", nargs="?", type=Path, default=Path("out/paper_3r"))
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--samples", type=int, default=None)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--method", default=None)
-    ap.add_argument("--quiet", action="store_true")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument(
+        "out",
+        nargs="?",
+        type=Path,
+        default=Path("out/paper_3r"),
+        metavar="OUT_DIR",
+        help="directory for the figures and CSV files (default out/paper_3r)",
+    )
+    ap.add_argument("--quick", action="store_true", help="coarse grids and fewer samples, for a fast look")
+    ap.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Monte Carlo samples per pose, a count (default 100000; 20000 with --quick)",
+    )
+    ap.add_argument(
+        "--seed", type=int, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
+    )
+    ap.add_argument(
+        "--method", default=None, help="reliability method for p_f: mc, form, sorm, is, exact (default mc)"
+    )
+    ap.add_argument("--quiet", action="store_true", help="no progress output on stderr")
     args = ap.parse_args()
     return paper_3r.run(args.out, args)
 

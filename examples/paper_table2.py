@@ -229,9 +229,12 @@ def main(argv=None) -> int:
         help="path of the CSV file to write (default: out/paper_table2.csv; its folder is created)",
     )
     parser.add_argument(
-        "--samples", type=int, default=1_000_000, help="Monte Carlo samples per pose (default 1e6)"
+        "--samples",
+        type=int,
+        default=1_000_000,
+        help="Monte Carlo samples per pose, a count (default 1000000)",
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     args = parser.parse_args(argv)
     rows = run(args.samples, args.quiet)
     write_csv(rows, args.out)

@@ -148,6 +148,7 @@ def region_from_table(table: dict, *, source: str = "[region]"):
     if kind == "points":
         if "file" in table:
             path = Path(table["file"])
+            _check_csv_size(path)
             try:
                 pts = np.loadtxt(path, delimiter=",", ndmin=2)
             except (OSError, ValueError) as exc:
@@ -177,6 +178,30 @@ def region_from_table(table: dict, *, source: str = "[region]"):
         upper=None if hi is None else np.radians(_floats(hi, "upper_deg")),
         rule=table.get("rule", "midpoint"),
     )
+
+
+def _check_csv_size(path: Path) -> int:
+    """Rows of a CSV point file, counted in bounded memory and sized against the memory
+    budget before the file is parsed.
+
+    Raises:
+        MemoryBudgetError: the points would not fit the budget.
+    """
+    from .._budget import check_budget
+    from ..workspace.regions import POSE_BYTES
+
+    rows = 0
+    try:
+        with open(path, "rb") as fh:
+            while block := fh.read(1 << 20):
+                rows += block.count(b"\n")
+    except OSError:
+        return 0  # np.loadtxt reports the unreadable file in its own words
+    rows += 1  # a last line without a newline
+    check_budget(
+        rows * (POSE_BYTES + 1024), f'the points file "{path}" of about {rows} rows', "use fewer points"
+    )
+    return rows
 
 
 STUDY_KEYS = {

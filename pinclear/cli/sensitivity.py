@@ -14,7 +14,16 @@ import numpy as np
 
 from ..errors import BadRegionError, InvalidParameterError
 from . import gri as gri_cli
-from .common import add_clearance_args, add_output_args, clearance_from_args, option, parse_floats, print_json
+from .common import (
+    add_clearance_args,
+    add_output_args,
+    clearance_from_args,
+    int_type,
+    option,
+    parse_floats,
+    print_json,
+)
+from .duration import add_yes_arg
 
 __all__ = ["add_parser", "run"]
 
@@ -53,14 +62,19 @@ def add_parser(sub) -> None:
     add_clearance_args(p)
     p.add_argument("--method", choices=["mc", "exact"], default="mc", help="mc (default) or exact")
     p.add_argument(
-        "--samples", type=int, default=None, help="samples (mc: 100000; exact: 4096 angle samples)"
+        "--samples",
+        type=int_type(2),
+        metavar="N",
+        default=None,
+        help="samples (mc: 100000; exact: 4096 angle samples)",
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int_type(0), metavar="S", default=0, help="random seed (default 0)")
     p.add_argument("--form", action="store_true", help="also the FORM importance factors (one pose)")
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="bar chart of the elasticities")
     g = p.add_argument_group("region (instead of --q; the options of pinclear gri)")
     for action in _region_actions():
         g._add_action(action)
+    add_yes_arg(p)
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -144,6 +158,25 @@ def plot_sensitivity(path, r) -> Path:
     return out
 
 
+def _check_duration(args, mech, region, common: dict) -> float | None:
+    """The timed pilot of the sensitivities on one pose (``--q``) or a few of the region's."""
+    from ..decisions import region_sensitivity, sensitivity
+    from .duration import check_duration, gri_pilot
+
+    samples = args.samples or (100_000 if args.method == "mc" else 4096)
+    if region is None:
+        q = parse_floats(args.q, "--q")
+        poses, pilot = 1, lambda p, s: sensitivity(mech, q, **{**common, "n_samples": s})
+    else:
+
+        def run(mechanism, quad, s: int):
+            return region_sensitivity(mechanism, quad, on_unreachable="skip", **{**common, "n_samples": s})
+
+        poses, pilot = gri_pilot(mech, region, run)
+    hint = "ask for fewer samples" + ("" if region is None else " or a coarser region (--n)")
+    return check_duration(pilot, poses=poses, samples=samples, yes=args.yes, command="sensitivity", hint=hint)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..decisions import region_sensitivity, sensitivity
     from ..mechanisms import load_mechanism
@@ -164,6 +197,7 @@ def run(args: argparse.Namespace) -> int:
         component=option(args, "component"),
     )
     common = {"method": args.method, "n_samples": args.samples, "seed": args.seed}
+    _check_duration(args, mech, region, common)
     if region is None:
         r = sensitivity(mech, parse_floats(args.q, "--q"), with_form=args.form, **common)
     else:

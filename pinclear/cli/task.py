@@ -21,9 +21,11 @@ from .common import (
     add_output_args,
     clearance_from_args,
     execution_from_args,
+    int_type,
     option,
     print_json,
 )
+from .duration import add_yes_arg, check_duration
 
 __all__ = ["add_parser", "run"]
 
@@ -41,7 +43,11 @@ def add_parser(sub) -> None:
     add_clearance_args(p)
     p.add_argument("--assumption", choices=["fixed", "independent"], default="fixed")
     p.add_argument(
-        "--samples", type=int, default=100_000, help="samples shared by all poses (default 100000)"
+        "--samples",
+        type=int_type(1),
+        metavar="N",
+        default=100_000,
+        help="samples shared by all poses (default 100000)",
     )
     p.add_argument(
         "--fixed-method",
@@ -51,10 +57,15 @@ def add_parser(sub) -> None:
         "(importance sampling when MC sees fewer than 100 failures; default)",
     )
     p.add_argument(
-        "--is-samples", type=int, default=20_000, help="importance samples of the union (default 20000)"
+        "--is-samples",
+        type=int_type(2),
+        metavar="N",
+        default=20_000,
+        help="importance samples of the union (default 20000)",
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int_type(0), metavar="S", default=0, help="random seed (default 0)")
     p.add_argument("--plot", type=Path, metavar="FILE.png", help="per-pose p_f along the path")
+    add_yes_arg(p)
     add_execution_args(p)
     add_output_args(p)
     p.set_defaults(run=run)
@@ -103,6 +114,24 @@ def plot_task(path, r, *, robot: str, kind: str) -> Path:
     return out
 
 
+def _check_duration(args, mech, qs) -> float | None:
+    """The timed pilot of ``task_reliability`` on the trajectory's first poses."""
+    from ..decisions import task_reliability
+
+    def pilot(p: int, s: int):
+        return task_reliability(
+            mech,
+            qs[:p],
+            assumption=args.assumption,
+            n_samples=s,
+            seed=args.seed,
+            fixed_method="mc",
+        )
+
+    hint = "ask for fewer samples or a shorter trajectory"
+    return check_duration(pilot, poses=len(qs), samples=args.samples, yes=args.yes, command="task", hint=hint)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..decisions import read_trajectory, task_reliability
     from ..mechanisms import load_mechanism
@@ -122,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
         component=option(args, "component"),
     )
     qs, kind = read_trajectory(args.trajectory, mech)
+    _check_duration(args, mech, qs)
     with execution_from_args(args, desc="sample chunks") as (client, _progress):
         r = task_reliability(
             mech,

@@ -14,7 +14,8 @@ import math
 import sys
 from pathlib import Path
 
-from .common import float_type, int_type
+from .common import add_budget_arg, float_type, int_type
+from .duration import add_yes_arg
 
 __all__ = ["add_parser", "run"]
 
@@ -131,6 +132,8 @@ def _add_reliability_args(p: argparse.ArgumentParser) -> None:
         "--timeout", type=float_type(), default=10.0, metavar="S", help="seconds to wait for a meshcat server"
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+    add_yes_arg(p)
+    add_budget_arg(p)
     p.add_argument(
         "--clearances",
         type=Path,
@@ -187,10 +190,33 @@ def _grid(model, k: int):
     hi = np.array(model.upperPositionLimit, dtype=float)
     bad = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo > 2 * math.pi)
     lo[bad], hi[bad] = -math.pi, math.pi
-    if k**model.nq > 200_000:
-        raise _err(f"--q-grid {k} gives {k}**{model.nq} = {k**model.nq} points; keep it <= 200000")
+    from ..workspace.regions import check_points
+
+    check_points([k] * model.nq, "--q-grid", f"lower --q-grid {k} (the grid has K**{model.nq} points)")
     axes = [np.linspace(a, b, k) for a, b in zip(lo, hi, strict=True)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, model.nq)
+
+
+def _random_configurations(model, n: int, seed: int):
+    """``n`` random configurations, sized against the memory budget first."""
+    from .. import viz
+    from .._budget import check_budget
+    from ..workspace.regions import POSE_BYTES
+
+    check_budget(n * (POSE_BYTES + 8 * model.nq), f"--points {n} configurations", "lower --points")
+    return viz.sample_configurations(model, n, seed=seed)
+
+
+def _check_cloud_duration(args, mech, qs) -> None:
+    """The timed pilot of the p_f cloud on a few of its poses (serial arms)."""
+    from ..viz.clouds import mechanism_cloud
+    from .duration import check_duration
+
+    def pilot(p: int, s: int):
+        return mechanism_cloud(mech, qs[:p], n_samples=s, seed=args.seed)
+
+    hint = "ask for fewer samples or fewer points (--points, --q-grid)"
+    check_duration(pilot, poses=len(qs), samples=args.samples, yes=args.yes, command="view", hint=hint)
 
 
 def _err(msg: str):
@@ -297,14 +323,14 @@ def _clouds(args, mech, model, say):
     """The p_f cloud(s): the mechanism's, and the --compare spec's on the same poses and samples."""
     from dataclasses import replace
 
-    from .. import viz
     from ..viz.clouds import mechanism_cloud
 
     qs = None
     if not hasattr(mech, "mechanism"):
         qs = _grid(model, args.q_grid) if args.q_grid is not None else None
         if qs is None:
-            qs = viz.sample_configurations(model, args.points, seed=args.seed)
+            qs = _random_configurations(model, args.points, args.seed)
+        _check_cloud_duration(args, mech, qs)
     opts = dict(n_samples=args.samples, seed=args.seed, n=args.grid)
     say(f"computing p_f ({args.samples} samples per pose)...")
     first = mechanism_cloud(mech, qs, **opts)
@@ -323,7 +349,7 @@ def _dexterity_scene(args, mech, model, visual, closures, q_show, scene_kw):
         raise _err("--color-by dexterity is for serial arms; closed chains are coloured by p_f")
     qs = _grid(model, args.q_grid) if args.q_grid is not None else None
     if qs is None:
-        qs = viz.sample_configurations(model, args.points, seed=args.seed)
+        qs = _random_configurations(model, args.points, args.seed)
     scene = viz.ViewerScene(model, visual, closures=closures, **scene_kw)
     scene.show_pose(q_show)
     scene.add_cloud(

@@ -373,6 +373,7 @@ class PointSet(Region):
             raise BadRegionError(f"PointSet points have shape {pts.shape}; expected (P >= 1, 3) [m]")
         if not np.all(np.isfinite(pts)):
             raise BadRegionError("PointSet points must be finite")
+        check_points([pts.shape[0]], "a PointSet", "use fewer points")
         object.__setattr__(self, "points", pts)
         if self.weights is not None:
             w = np.asarray(self.weights, dtype=float).ravel()
