@@ -117,7 +117,7 @@ def check_duration(
     if seconds > ANNOUNCE_SECONDS:
         print(
             f"pinclear {command}: estimated time {format_duration(seconds)} "
-            f"(pilot of {p} poses x {s2} samples)",
+            f"(pilot of {p} pose{'s' if p != 1 else ''} x {s2} samples)",
             file=sys.stderr,
         )
     return seconds
