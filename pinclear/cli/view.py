@@ -209,11 +209,11 @@ def _random_configurations(model, n: int, seed: int):
 
 def _check_cloud_duration(args, mech, qs) -> None:
     """The timed pilot of the p_f cloud on a few of its poses (serial arms)."""
-    from ..viz.clouds import mechanism_cloud
+    from ..viz.clouds import _pf
     from .duration import check_duration
 
-    def pilot(p: int, s: int):
-        return mechanism_cloud(mech, qs[:p], n_samples=s, seed=args.seed)
+    def pilot(p: int, s: int):  # the p_f of the cloud's poses: the part that grows with P x S
+        return _pf(mech, qs[:p], s, args.seed, None)
 
     hint = "ask for fewer samples or fewer points (--points, --q-grid)"
     check_duration(pilot, poses=len(qs), samples=args.samples, yes=args.yes, command="view", hint=hint)
