@@ -617,3 +617,15 @@ def test_cli_closed_chain_and_compare(tmp_path, capsys):
     assert _cli(["paper_3r", "--layers", "cloud,nope", "--html", str(out)]) == 2
     assert "not layers" in capsys.readouterr().err
     assert _cli(["paper_3r", "--slice", "w=1", "--points", "20", "--samples", "100", "--html", str(out)]) == 2
+
+
+def test_a_sparse_cloud_keeps_the_grid_at_n_cubed_nodes_and_no_surface_is_no_error():
+    """Two far-apart poses: the kernel is wide, but the grid stays n nodes along its
+    longest side; a threshold the field never crosses gives an empty surface."""
+    from pinclear.viz.fields import field_from_cloud, isosurface
+
+    pts = np.array([[0.0, 0.0, 0.0], [0.3, 0.1, 0.0]])
+    field = field_from_cloud(pts, np.array([1e-3, 1e-2]), floor=1e-5, n=12)
+    assert max(a.size for a in field.axes) <= 13
+    verts, faces = isosurface(field, 0.5)
+    assert verts.shape == (0, 3) and faces.shape == (0, 3)

@@ -137,6 +137,10 @@ def field_from_cloud(
     step = max(float((hi - lo).max()) / (int(n) - 1), 1e-6)
     h = bandwidth if bandwidth is not None else max(2.0 * point_spacing(pts), step)
     lo, hi = lo - 1.5 * h, hi + 1.5 * h
+    # n nodes along the longest side of the padded box: a sparse cloud (wide kernel) keeps
+    # the grid at n^3 nodes instead of growing with the padding
+    step = max(step, float((hi - lo).max()) / (int(n) - 1))
+    h = max(h, step)
     axes = tuple(np.arange(lo[k], hi[k] + 0.5 * step, step) for k in range(3))
     mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     logv = np.log10(np.maximum(vals, floor))
@@ -176,7 +180,10 @@ def isosurface(f: TaskField, threshold: float) -> tuple[np.ndarray, np.ndarray]:
     if not (v.max() > level > v.min()):
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=int)
     pad = np.pad(v, 1, constant_values=v.min())  # closes surfaces cut by the grid's box
-    verts, faces, _, _ = measure.marching_cubes(pad, level=level, spacing=tuple(f.spacing))
+    try:
+        verts, faces, _, _ = measure.marching_cubes(pad, level=level, spacing=tuple(f.spacing))
+    except RuntimeError:  # "No surface found": the level falls between grid values only
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=int)
     origin = np.array([a[0] for a in f.axes]) - f.spacing
     return f.world(verts + origin), faces.astype(int)
 
