@@ -41,8 +41,8 @@ import numpy as np
 from scipy.special import erfcx
 from scipy.stats import norm
 
-from .._validate import choice, resolve_seed
-from .diagnostics import CountingLimitState, wrap
+from .._validate import choice
+from .diagnostics import CountingLimitState
 from .form import (
     DEFAULT_CHECK,
     TRUST_RATIO,
@@ -51,11 +51,11 @@ from .form import (
     principal_curvatures,
     probe_check,
     ratio_off,
-    search_with_probe,
     series_system,
     union_of_points,
 )
-from .form.paper_fd import fd_values, prepare
+from .form.method import searched
+from .form.paper_fd import fd_values
 from .result import DesignPoint, Diagnostics, ReliabilityResult, approximation_result
 
 __all__ = ["FORMULAS", "breitung", "combine_all", "hohenbichler", "sorm", "tvedt", "with_curvatures"]
@@ -349,19 +349,10 @@ def sorm(
     formula = choice("formula", formula, (*FORMULAS, "all"))
     variant = choice("variant", variant, VARIANTS)
     start = time.perf_counter()
-    inner, tol, derivatives = prepare(limit_state, variant, tol, design_points)
-    ls = wrap(inner, hessian=True)
-    gen, seed_used = resolve_seed(seed, rng)
-    points, probe = search_with_probe(
-        ls,
-        design_points,
-        multi=variant in ("multi", "nearest"),
-        n_starts=n_starts,
-        gen=gen,
-        tol=tol,
-        max_iter=max_iter,
-        check=check,
+    run = searched(
+        limit_state, variant, n_starts, seed, rng, tol, max_iter, check, design_points, hessian=True
     )
+    ls, inner, derivatives, points, probe, seed_used = run
     points = with_curvatures(ls, points)
     so = _second_order(points, variant, formula)
     p_multi_form, _ = union_of_points(points)

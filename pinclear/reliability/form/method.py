@@ -41,6 +41,32 @@ __all__ = ["VARIANTS", "form"]
 VARIANTS = ("multi", "nearest", "single", "paper-fd")
 
 
+def searched(
+    limit_state, variant, n_starts, seed, rng, tol, max_iter, check, design_points, *, hessian: bool = False
+):
+    """The design-point search FORM and SORM share: the (finite-difference, for
+    ``"paper-fd"``) counting limit state, its design points and the probe.
+
+    Returns:
+        ``(counting limit state, inner limit state, derivatives note, design points,
+        probe, seed used)``.
+    """
+    inner, tol, derivatives = prepare(limit_state, variant, tol, design_points)
+    ls = wrap(inner, hessian=hessian)
+    gen, seed_used = resolve_seed(seed, rng)
+    points, probe = search_with_probe(
+        ls,
+        design_points,
+        multi=variant in ("multi", "nearest"),
+        n_starts=n_starts,
+        gen=gen,
+        tol=tol,
+        max_iter=max_iter,
+        check=check,
+    )
+    return ls, inner, derivatives, points, probe, seed_used
+
+
 def form(
     limit_state,
     *,
@@ -91,19 +117,8 @@ def form(
     """
     variant = choice("variant", variant, VARIANTS)
     start = time.perf_counter()
-    inner, tol, derivatives = prepare(limit_state, variant, tol, design_points)
-    ls = wrap(inner)
-    gen, seed_used = resolve_seed(seed, rng)
-    points, probe = search_with_probe(
-        ls,
-        design_points,
-        multi=variant in ("multi", "nearest"),
-        n_starts=n_starts,
-        gen=gen,
-        tol=tol,
-        max_iter=max_iter,
-        check=check,
-    )
+    run = searched(limit_state, variant, n_starts, seed, rng, tol, max_iter, check, design_points)
+    ls, inner, derivatives, points, probe, seed_used = run
     n_search = ls.total
     p, answers, diag = _answer(points, variant, probe)
     return approximation_result(
