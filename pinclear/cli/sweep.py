@@ -210,26 +210,13 @@ def run(args: argparse.Namespace) -> int:
     chosen = {"method": method, "samples": samples, "seed": seed, "on_unreachable": on_unreachable}
     if args.scheduler is not None or args.workers is not None:  # OUT/store keeps every design: reruns resume
         _check_duration(args, family, ts, chosen)
-        result, written = _sweep_chunked(
-            args,
-            sweep,
-            table,
-            ts,
-            family,
-            family_name,
-            total,
-            d3,
-            region_n,
-            spec,
-            method,
-            samples,
-            seed,
-            on_unreachable,
-        )
+        family_spec = {"family": family_name, "total": float(total), "d3": float(d3), "region_n": region_n}
+        store_spec = {"family": family_spec, "clearance": spec.to_dict()}
+        result, written = _sweep_chunked(args, sweep, table, ts, family, store_spec, chosen)
     else:
         outputs = _outputs(args, table, study, method=method, samples=samples, seed=seed)
         _check_duration(args, family, ts, chosen)
-        result = _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreachable)
+        result = _sweep_in_process(args, sweep, ts, family, chosen)
         written = _write(outputs, result) if outputs else []
     if args.json:
         print_json({**result.to_dict(), "method": method, "files": [str(p) for p in written]})
@@ -246,25 +233,9 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_chunked(
-    args,
-    sweep,
-    table,
-    ts,
-    family,
-    family_name,
-    total,
-    d3,
-    region_n,
-    spec,
-    method,
-    samples,
-    seed,
-    on_unreachable,
-):
+def _sweep_chunked(args, sweep, table, ts, family, store_spec: dict, chosen: dict):
     """The sweep through the execution layer, every finished design kept in ``OUT/store``
     (a rerun resumes); the CSV (and the plot the study names) are built from the store."""
-    family_spec = {"family": family_name, "total": float(total), "d3": float(d3), "region_n": region_n}
     out = None
     if args.out is not None:
         out = Path(args.out).expanduser()
@@ -277,14 +248,11 @@ def _sweep_chunked(
             "t",
             ts,
             family,
-            method=method,
-            n_samples=samples,
-            seed=seed,
-            on_unreachable=on_unreachable,
+            **_sweep_options(chosen),
             progress=progress,
             client=client,
             store=None if out is None else out / "store",
-            store_spec={"family": family_spec, "clearance": spec.to_dict()},
+            store_spec=store_spec,
         )
     if out is None:
         return result, []
@@ -321,7 +289,17 @@ def _check_duration(args, family, ts, chosen: dict) -> float | None:
     )
 
 
-def _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreachable):
+def _sweep_options(chosen: dict) -> dict:
+    """The :func:`~pinclear.design.sweep` options of the study and command line."""
+    return {
+        "method": chosen["method"],
+        "n_samples": chosen["samples"],
+        "seed": chosen["seed"],
+        "on_unreachable": chosen["on_unreachable"],
+    }
+
+
+def _sweep_in_process(args, sweep, ts, family, chosen: dict):
     bar = None
     if progress_enabled(args):
         from tqdm import tqdm
@@ -331,10 +309,7 @@ def _sweep_in_process(args, sweep, ts, family, method, samples, seed, on_unreach
         "t",
         ts,
         family,
-        method=method,
-        n_samples=samples,
-        seed=seed,
-        on_unreachable=on_unreachable,
+        **_sweep_options(chosen),
         progress=(lambda k: bar.update(1)) if bar else None,
     )
     if bar:
