@@ -25,14 +25,19 @@ __all__ = [
     "PILOT_SAMPLES",
     "add_yes_arg",
     "check_duration",
+    "confirm_duration",
     "format_duration",
     "gri_pilot",
+    "pilot_estimate",
+    "plural",
     "time_pilot",
 ]
 
 #: Samples per pose of the pilot (it also runs at 4 times this), and poses it covers.
 PILOT_SAMPLES = 5_000
 PILOT_POSES = 4
+#: Samples of the untimed warm-up call that precedes the timed pilot.
+WARM_UP_SAMPLES = 16
 #: Request size (poses x samples) from which a pilot is worth running.
 PILOT_FROM = 100 * PILOT_SAMPLES
 #: Estimated seconds above which a run needs --yes, and above which it is announced.
@@ -67,6 +72,61 @@ def time_pilot(pilot: Callable[[int, int], object], poses: int, samples: int) ->
     return time.perf_counter() - start
 
 
+def pilot_estimate(
+    pilot: Callable[[int, int], object], *, poses: int, samples: int, pilot_poses: int = PILOT_POSES
+) -> tuple[float, int, int]:
+    """``(seconds, p, s)``: ``pilot`` timed on ``p`` poses at two sample counts (the larger
+    is ``s``), extrapolated linearly to ``poses`` x ``samples``.
+
+    A first untimed call on one pose at a few samples pays the one-time costs (imports,
+    caches) that a linear extrapolation would otherwise multiply by ``poses / p``.
+
+    Raises:
+        PinclearError: whatever the pilot raised.
+    """
+    p = min(pilot_poses, poses)
+    s1 = min(PILOT_SAMPLES, samples)
+    s2 = min(4 * s1, samples)
+    pilot(1, min(WARM_UP_SAMPLES, s1))
+    t1 = time_pilot(pilot, p, s1)
+    t2 = time_pilot(pilot, p, s2) if s2 > s1 else t1
+    # the slope in samples leaves the fixed per-pose overhead out of the per-sample cost
+    per_sample = max(t2 - t1, 0.25 * t2) / (s2 - s1) if s2 > s1 else 0.0
+    return (t1 + per_sample * (samples - s1)) * poses / p, p, s2
+
+
+def confirm_duration(seconds: float, *, yes: bool, command: str, request: str, pilot: str, hint: str) -> None:
+    """Refuse ``seconds`` over :data:`CONFIRM_SECONDS` without ``yes``; announce it on stderr
+    when over :data:`ANNOUNCE_SECONDS`.
+
+    Args:
+        seconds: The estimate.
+        yes: The user's ``--yes``.
+        command: The command's name (``"gri"``, ``"paper 5r"``).
+        request: What was asked for (``"with --samples 100 over 24 poses"``).
+        pilot: What the pilot ran (``"4 poses x 20000 samples"``).
+        hint: What to change besides ``--yes``.
+
+    Raises:
+        InvalidParameterError: over an hour without ``yes``.
+    """
+    if seconds > CONFIRM_SECONDS and not yes:
+        raise InvalidParameterError(
+            f"{command} {request} would take about {format_duration(seconds)} (from a timed pilot); "
+            f"pass --yes to run it anyway, or {hint}"
+        )
+    if seconds > ANNOUNCE_SECONDS:
+        print(
+            f"pinclear {command}: estimated time {format_duration(seconds)} (pilot of {pilot})",
+            file=sys.stderr,
+        )
+
+
+def plural(n: int, word: str) -> str:
+    """``plural(1, "pose")`` -> ``"1 pose"``, ``plural(4, "pose")`` -> ``"4 poses"``."""
+    return f"{n} {word}{'s' if n != 1 else ''}"
+
+
 def check_duration(
     pilot: Callable[[int, int], object],
     *,
@@ -98,28 +158,18 @@ def check_duration(
     """
     if not samples or poses < 1 or poses * samples < PILOT_FROM:
         return None
-    p = min(PILOT_POSES, poses)
-    s1 = min(PILOT_SAMPLES, samples)
-    s2 = min(4 * s1, samples)
     try:
-        t1 = time_pilot(pilot, p, s1)
-        t2 = time_pilot(pilot, p, s2) if s2 > s1 else t1
+        seconds, p, s2 = pilot_estimate(pilot, poses=poses, samples=samples)
     except PinclearError:
         return None
-    # the slope in samples leaves the fixed per-pose overhead out of the per-sample cost
-    per_sample = max(t2 - t1, 0.25 * t2) / (s2 - s1) if s2 > s1 else 0.0
-    seconds = (t1 + per_sample * (samples - s1)) * poses / p
-    if seconds > CONFIRM_SECONDS and not yes:
-        raise InvalidParameterError(
-            f"{command} with {flag} {samples} over {poses} pose{'s' if poses != 1 else ''} would take about "
-            f"{format_duration(seconds)} (from a timed pilot); pass --yes to run it anyway, or {hint}"
-        )
-    if seconds > ANNOUNCE_SECONDS:
-        print(
-            f"pinclear {command}: estimated time {format_duration(seconds)} "
-            f"(pilot of {p} pose{'s' if p != 1 else ''} x {s2} samples)",
-            file=sys.stderr,
-        )
+    confirm_duration(
+        seconds,
+        yes=yes,
+        command=command,
+        request=f"with {flag} {samples} over {plural(poses, 'pose')}",
+        pilot=f"{plural(p, 'pose')} x {s2} samples",
+        hint=hint,
+    )
     return seconds
 
 

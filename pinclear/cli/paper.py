@@ -1,8 +1,18 @@
-"""``pinclear paper 3r|5r|cpm --out DIR``: the paper's studies, figures and CSVs.
+"""``pinclear paper 3r|5r|cpm|readings --out DIR``: the paper's studies, figures and CSVs.
 
-Each study lives in :mod:`pinclear.paper.studies` as a module with ``run(out_dir, args)``.
-The study writes into a temporary sibling of ``DIR`` that is renamed onto ``DIR`` when it
-is complete, so Ctrl-C or a crash leaves the previous complete result or nothing.
+Every finished chunk of work (a design, a map) is kept in a results store, and the
+figures, CSVs and summary are built from it:
+
+* a new run keeps its chunks in DIR.partial/ while it runs; after Ctrl-C or a crash the
+  same command resumes from them;
+* the outputs are written into a temporary sibling of DIR renamed onto DIR when they are
+  complete (with the store in DIR/store): DIR is the previous complete result or nothing;
+* the same command on a complete DIR rebuilds its outputs from DIR/store, recomputing
+  nothing; a different spec (samples, seed, cov, ...) is refused in one line naming the
+  difference, unless --force (recompute everything).
+
+A short timed pilot estimates the run first: over a minute it is announced, over an
+hour it needs --yes.
 """
 
 from __future__ import annotations
@@ -10,10 +20,10 @@ from __future__ import annotations
 import argparse
 import importlib
 
-from .._io import check_output_dir, staged_directory
 from ..errors import InvalidParameterError, PinclearError
 from ..reliability import METHODS
 from .common import add_budget_arg, add_execution_args, float_type, int_type
+from .duration import add_yes_arg
 
 STUDIES = {"3r": "paper_3r", "5r": "paper_5r", "cpm": "paper_cpm", "readings": "readings"}
 
@@ -30,9 +40,14 @@ def add_parser(sub) -> None:
         "--out",
         required=True,
         metavar="DIR",
-        help="output directory (created; written whole at the end; an existing result needs --force)",
+        help="output directory (created; written whole at the end; the same command on a complete "
+        "result rebuilds it from DIR/store, an unfinished one resumes from DIR.partial)",
     )
-    p.add_argument("--force", action="store_true", help="replace an existing result in --out")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="recompute everything, replacing a result (or an unfinished run) of another spec",
+    )
     p.add_argument(
         "--samples",
         type=int_type(1),
@@ -75,12 +90,13 @@ def add_parser(sub) -> None:
         default=None,
         help="closed chains: standard deviation of the actuator errors [m or rad] (default 0)",
     )
+    add_yes_arg(p)
     add_execution_args(p)
     p.set_defaults(run=run)
 
 
 #: Options that are not part of a study's spec (how it runs, not what it computes).
-_NOT_SPEC = {"run", "out", "force", "quiet", "command", "memory_budget", "scheduler", "workers"}
+_NOT_SPEC = {"run", "out", "force", "quiet", "command", "memory_budget", "scheduler", "workers", "yes"}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -90,8 +106,6 @@ def run(args: argparse.Namespace) -> int:
         )
     if getattr(args, "model", None) == "nonlinear" and args.method not in (None, "mc"):
         raise InvalidParameterError(f'--model nonlinear takes --method mc; got "{args.method}"')
-    spec = {"command": "paper", **{k: v for k, v in sorted(vars(args).items()) if k not in _NOT_SPEC}}
-    out = check_output_dir(args.out, spec, force=args.force)
     name = STUDIES[args.study]
     try:
         mod = importlib.import_module(f"pinclear.paper.studies.{name}")
@@ -99,6 +113,17 @@ def run(args: argparse.Namespace) -> int:
         if exc.name and exc.name.startswith("pinclear"):
             raise PinclearError(f'the "{args.study}" study is not available in this build') from None
         raise
-    with staged_directory(out, spec) as tmp:
-        status = int(mod.run(tmp, args) or 0)
-    return status
+    from ..paper.studies.staged import run_study
+
+    return run_study(mod, args, study_spec(args), command=f"paper {args.study}")
+
+
+def study_spec(args: argparse.Namespace) -> dict:
+    """Everything that determines a study's result: its options, the clearance spec they
+    resolve to (a ``--clearances`` file's contents, not only its path) and the version."""
+    from .. import __version__
+    from ..paper.studies.common import settings_from_args
+
+    spec = {"command": "paper", **{k: v for k, v in sorted(vars(args).items()) if k not in _NOT_SPEC}}
+    clearance = settings_from_args(args, quick_samples=1, samples=1).clearance
+    return {**spec, "clearance_spec": clearance.to_dict(), "pinclear_version": __version__}

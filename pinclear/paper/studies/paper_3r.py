@@ -38,8 +38,9 @@ from ..family import paper_3r_family
 from ..models import paper_3r_urdf
 from ..torus import paper_3r_torus
 from .common import prepend_header, settings_from_args
+from .staged import Part, StudyPlan, run_without_store
 
-__all__ = ["NOMINAL", "run"]
+__all__ = ["NOMINAL", "build", "plan", "run"]
 
 #: The paper's nominal lengths [m].
 NOMINAL = {"a2": 0.15, "d3": 0.01, "d4": 0.10}
@@ -154,12 +155,27 @@ def _mechanism(st):
     return model, with_model(mech, st.model)
 
 
-def _maps(mech, s, out_dir: Path, say) -> dict:
+def _maps_chunk(payload) -> tuple[dict, dict]:
+    """The two slices' p_f and dexterity (a chunk)."""
+    (s,) = payload
+    t0 = time.perf_counter()
+    _, mech = _mechanism(s["study"])
+    sl = _slices(mech, s)
+    arrays = {f"{k}_{name}": v for k in ("a", "b") for name, v in sl[k].items() if name != "unreachable"}
+    arrays["b_unreachable"] = np.array(sl["b"]["unreachable"])
+    return arrays, {"seconds": time.perf_counter() - t0}
+
+
+def _slices_from(arrays: dict) -> dict:
+    sl = {k: {name[2:]: v for name, v in arrays.items() if name.startswith(k + "_")} for k in ("a", "b")}
+    sl["b"]["unreachable"] = int(sl["b"]["unreachable"])
+    return sl
+
+
+def _maps(sl: dict, s, out_dir: Path) -> None:
     """Fig. 5 and 6: p_f and dexterity over the two slices."""
     from ...plots import plot_slice_maps
 
-    say(f"3R study: maps of p_f and dexterity ({s['method']}, {s['samples']} samples)")
-    sl = _slices(mech, s)
     common = {
         "a": {"xlabel": "x [m]", "ylabel": "z [m]", "title": "(a) plane y = d3"},
         "b": {"xlabel": "x [m]", "ylabel": "y [m]", "title": "(b) plane z = 0"},
@@ -182,7 +198,6 @@ def _maps(mech, s, out_dir: Path, say) -> dict:
             f"{label} over the usable workspace",
             meta=meta,
         )
-    return sl
 
 
 def _family(s):
@@ -205,29 +220,56 @@ class _NonlinearFamily:
         return with_model(mech, self.model), region, lengths
 
 
-def _sweep(s, args, out_dir: Path, say):
-    """Fig. 8: GRI and GCI over the torus part of Eq. 18 along a2 + d4 = 0.25 m."""
-    from ...cli.common import execution_from_args, progress_enabled
-    from ...plots import plot_design_sweep
-
+def _ts(s) -> np.ndarray:
     t_max = math.sqrt(2.0) * 0.25
-    ts = np.linspace(0.02 * t_max, 0.98 * t_max, s["designs"])
-    say(f"3R study: GRI/GCI sweep over {ts.size} designs")
-    opts = dict(
+    return np.linspace(0.02 * t_max, 0.98 * t_max, s["designs"])
+
+
+def _gri_options(s) -> dict:
+    return dict(
         method=s["method"], n_samples=s["samples"] if s["method"] in ("mc", "is") else None, seed=s["seed"]
     )
-    if getattr(args, "scheduler", None) or getattr(args, "workers", None):
-        with execution_from_args(args, desc="designs") as (client, progress):
-            swept = sweep("t", ts, _family(s), client=client, progress=progress, **opts)
-    else:
-        bar = None
-        if progress_enabled(args):
-            from tqdm import tqdm
 
-            bar = tqdm(total=ts.size, desc="designs", unit="design", file=sys.stderr)
-        swept = sweep("t", ts, _family(s), progress=(lambda k: bar.update(1)) if bar else None, **opts)
-        if bar:
-            bar.close()
+
+@dataclass(frozen=True)
+class _SweepPart:
+    """Fig. 8's designs through :func:`pinclear.design.sweep` (its results store under ``store``)."""
+
+    s: dict
+
+    def __call__(self, store, client, progress, spec=None):
+        opts = _gri_options(self.s)
+        if store is None and client is None:
+            return sweep("t", _ts(self.s), _family(self.s), **opts)
+        return sweep(
+            "t",
+            _ts(self.s),
+            _family(self.s),
+            client=client,
+            progress=progress,
+            store=store,
+            store_spec={"paper": spec} if spec is not None else None,
+            **opts,
+        )
+
+
+def _nominal_region(s):
+    return paper_3r_torus(NOMINAL["a2"], NOMINAL["d4"], n=s["region_n"])
+
+
+def _nominal_chunk(payload) -> tuple[dict, dict]:
+    """The nominal arm's GRI over the torus part of Eq. 18 (a chunk)."""
+    from ...design.sweep import gri_result_record
+
+    (s,) = payload
+    _, mech = _mechanism(s["study"])
+    return gri_result_record(workspace_gri(mech, _nominal_region(s), **_gri_options(s)))
+
+
+def _write_sweep(s, swept, out_dir: Path) -> None:
+    """Fig. 8 and ``gri_vs_t.csv``: GRI and GCI over the torus part along a2 + d4 = 0.25 m."""
+    from ...plots import plot_design_sweep
+
     meta = s["study"].meta("paper_3r (a2 + d4 = 0.25 m)", method=s["method"], rule=None)
     swept.write_csv(out_dir / "gri_vs_t.csv", ["t", "a2", "d4", "gri", "gri_std_error", "gci"])
     prepend_header(out_dir / "gri_vs_t.csv", meta)
@@ -242,7 +284,59 @@ def _sweep(s, args, out_dir: Path, say):
         marks=[(0.25 / math.sqrt(2.0), "a2 = d4")],
         meta=meta,
     )
-    return ts, swept
+
+
+def _gri_pilot(s, mech, region):
+    """``(poses, pilot)`` of ``workspace_gri`` over a few of the region's poses."""
+    from ...cli.duration import gri_pilot
+
+    opts = {**_gri_options(s), "on_unreachable": "skip", "with_gci": False}
+
+    def run(mechanism, quad, n: int):
+        return workspace_gri(mechanism, quad, **{**opts, "n_samples": n})
+
+    return gri_pilot(mech, region, run)
+
+
+def _maps_pilot(s, mech):
+    """``(poses, pilot)`` of the maps: p_f at the (a) slice's first poses."""
+    model = mech.model
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    qs = [np.array([0.0, lo[1] + (hi[1] - lo[1]) * k / 7, lo[2] + (hi[2] - lo[2]) * k / 7]) for k in range(8)]
+    poses = s["grid_xz"] ** 2 + s["grid_xy"][0] * s["grid_xy"][1]
+
+    def pilot(p: int, n: int) -> None:
+        _pf(mech, (qs * p)[:p], {**s, "samples": n})
+
+    return poses, pilot
+
+
+def plan(args) -> StudyPlan:
+    """The 3R study's parts: the maps (one chunk), Fig. 8's sweep (one chunk per design), the
+    nominal torus (one chunk)."""
+    s = _settings(args)
+    _, mech = _mechanism(s["study"])
+    samples = s["samples"] if s["method"] in ("mc", "is") else None
+    fam_mech, fam_region, _ = _family(s)(float(_ts(s)[0]))
+    sweep_poses, sweep_pilot = _gri_pilot(s, fam_mech, fam_region)
+    nominal_poses, nominal_pilot = _gri_pilot(s, mech, _nominal_region(s))
+    maps_poses, maps_pilot = _maps_pilot(s, mech)
+    parts = (
+        Part("maps", _maps_chunk, [(s,)], pilot=maps_pilot, poses=maps_poses, samples=samples or 0),
+        Part(
+            "sweep",
+            None,
+            list(_ts(s)),
+            pilot=sweep_pilot,
+            poses=sweep_poses * s["designs"],
+            samples=samples or 0,
+            sweep=_SweepPart(s),
+        ),
+        Part(
+            "nominal", _nominal_chunk, [(s,)], pilot=nominal_pilot, poses=nominal_poses, samples=samples or 0
+        ),
+    )
+    return StudyPlan(settings=s, parts=parts, samples=s["samples"])
 
 
 def _sweep_summary(ts, swept) -> dict:
@@ -257,7 +351,7 @@ def _sweep_summary(ts, swept) -> dict:
         "t_at_max_gci": float(ts[int(np.nanargmax(gci_v))]),
         "max_gci": float(np.nanmax(gci_v)),
         "spearman_gri_gci": float(spearmanr(gri_v, gci_v).statistic) if ts.size > 2 else float("nan"),
-        "seconds": swept.seconds,
+        "seconds": float(sum(r.seconds for r in swept.results)),
         "paper": {"max_gri": 0.02974, "t_at_max_gri": 0.1768},
     }
 
@@ -282,23 +376,20 @@ def _view(out_dir: Path, model, nominal) -> None:
         pass
 
 
-def run(out_dir: Path, args) -> int:
-    """Write the 3R study's figures, CSV and summary into ``out_dir``."""
-    s = _settings(args)
+def build(out_dir: Path, plan_: StudyPlan, results: dict, args) -> int:
+    """Write the 3R study's figures, CSV and summary into ``out_dir`` from its chunks."""
+    from ...design.sweep import gri_result_from_record
+
+    s = plan_.settings
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
     say = (lambda *a: None) if s["quiet"] else (lambda *a: print(*a, file=sys.stderr))
-    model, mech = _mechanism(s["study"])
-    sl = _maps(mech, s, out_dir, say)
-    ts, swept = _sweep(s, args, out_dir, say)
-    nominal = workspace_gri(
-        mech,
-        paper_3r_torus(NOMINAL["a2"], NOMINAL["d4"], n=s["region_n"]),
-        method=s["method"],
-        n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
-        seed=s["seed"],
-    )
+    model, _ = _mechanism(s["study"])
+    (maps_arrays, maps_record), swept = results["maps"][0], results["sweep"]
+    sl = _slices_from(maps_arrays)
+    _maps(sl, s, out_dir)
+    ts = _ts(s)
+    _write_sweep(s, swept, out_dir)
+    nominal = gri_result_from_record(*results["nominal"][0])
     summary = {
         "settings": {
             **s["study"].record(),
@@ -313,10 +404,9 @@ def run(out_dir: Path, args) -> int:
         "maps": {"pf_trend": _border_trend(sl), "xy_slice_unreachable_points": sl["b"]["unreachable"]},
         "sweep": _sweep_summary(ts, swept),
         "nominal_torus": nominal.to_dict(),
-        "seconds": None,
+        "seconds": maps_record["seconds"] + sum(r.seconds for r in swept.results) + nominal.seconds,
     }
     _view(out_dir, model, nominal)
-    summary["seconds"] = time.perf_counter() - start
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
     sw = summary["sweep"]
     say(
@@ -325,5 +415,9 @@ def run(out_dir: Path, args) -> int:
         f"{sw['t_at_max_gci']:.4g} m; Spearman(GRI, GCI) = {sw['spearman_gri_gci']:.3f} "
         f"(paper: GRI max 0.02974 at t = 0.1768 m)"
     )
-    say(f"wrote {out_dir} in {summary['seconds']:.1f} s")
     return 0
+
+
+def run(out_dir: Path, args) -> int:
+    """Write the 3R study's figures, CSV and summary into ``out_dir`` (nothing stored)."""
+    return run_without_store(sys.modules[__name__], out_dir, args)

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..._io import write_text_atomic
 from ...errors import PinclearError
-from ...mechanisms.closed.grids import max_inscribed_circle, solve_task_grid
+from ...mechanisms.closed.grids import GridSolution, max_inscribed_circle, solve_task_grid
 from ...plots.style import (
     FigureMeta,
     caption,
@@ -39,10 +39,10 @@ from .common import (
     save_fig,
     say,
     settings_from_args,
-    study_execution,
     view_html,
     write_csv,
 )
+from .staged import Part, StudyPlan, run_without_store
 
 #: The nominal lengths (L1, L2, L3) [m] of the maps.
 NOMINAL = (0.12, 0.10, 0.08)
@@ -84,8 +84,10 @@ def _design(lengths, n, s, method, samples):
     return mech, g, (cx, cy, r), inside, gri, gse, float(np.nanmean(g.dexterity[inside]))
 
 
-def _maps(s, out_dir: Path) -> dict:
-    """The nominal design: grid, p_f under both rules, ``workspace.csv``."""
+def _maps_chunk(payload) -> tuple[dict, dict]:
+    """The nominal design (a chunk): grid, MIW, p_f over the usable cells under both rules."""
+    (s,) = payload
+    t0 = time.perf_counter()
     n = 31 if s.quick else 45
     mech, g, miw, inside, gri0, gse0, gci0 = _design(NOMINAL, n, s, s.method, s.samples)
     usable_q = list(g.q[g.usable])
@@ -94,6 +96,16 @@ def _maps(s, out_dir: Path) -> dict:
         mech, usable_q, rule="closure", samples=s.samples, method=s.method, model=s.model, **common
     )
     pf_p, _ = pf_over(mech, usable_q, rule="paper", samples=s.samples // 4, **common)
+    arrays = {f"grid_{k}": getattr(g, k) for k in GridSolution.__dataclass_fields__}
+    arrays.update(inside=inside, pf_c=pf_c, pf_p=pf_p, scalars=np.array([*miw, gri0, gse0, gci0], float))
+    return arrays, {"seconds": time.perf_counter() - t0}
+
+
+def _maps(s, arrays: dict, out_dir: Path) -> dict:
+    """The nominal design from its stored chunk; writes ``workspace.csv``."""
+    g = GridSolution(**{k: arrays[f"grid_{k}"] for k in GridSolution.__dataclass_fields__})
+    inside, pf_c, pf_p = arrays["inside"], arrays["pf_c"], arrays["pf_p"]
+    cx, cy, r, gri0, gse0, gci0 = (float(v) for v in arrays["scalars"])
     pf_map = np.full(g.usable.shape, np.nan)
     pf_map[g.usable] = pf_c
     pfp_map = np.full(g.usable.shape, np.nan)
@@ -111,9 +123,9 @@ def _maps(s, out_dir: Path) -> dict:
         s.meta("paper_5r", rule="closure"),
     )
     return dict(
-        mech=mech,
+        mech=paper_5r(*NOMINAL),
         g=g,
-        miw=miw,
+        miw=(cx, cy, r),
         inside=inside,
         gri=gri0,
         gse=gse0,
@@ -213,6 +225,39 @@ def _simplex_design(payload) -> tuple[list, dict | None]:
     return [*lengths, gri, gse, gci, int(ins.sum())], None
 
 
+def _simplex_chunk(payload) -> tuple[dict, dict]:
+    """:func:`_simplex_design` as a results-store chunk ``(arrays, record)``."""
+    t0 = time.perf_counter()
+    row, skip = _simplex_design(payload)
+    arrays = {"row": np.array(row[:6], float), "n_points": np.array(int(row[6]))}
+    return arrays, {"skip": skip, "seconds": time.perf_counter() - t0}
+
+
+def _simplex_rows(outputs) -> tuple[list, list]:
+    """The simplex table and its skipped designs from the stored chunks."""
+    sims, skipped = [], []
+    for arrays, record in outputs:
+        skip = record["skip"]
+        if skip is not None:
+            skip = dict(skip)
+            kind = skip.pop("kind")
+            print(
+                f"  5R design {tuple(skip['lengths'])}: skipped ({kind}: {skip['reason']})", file=sys.stderr
+            )
+            skipped.append(skip)
+        sims.append([*(float(v) for v in arrays["row"]), int(arrays["n_points"])])
+    return sims, skipped
+
+
+def _simplex_method(s) -> str:
+    return "mc" if s.model == "nonlinear" else (s.method or SIMPLEX_METHOD)
+
+
+def _simplex_payloads(s, designs) -> list:
+    method = _simplex_method(s)
+    return [(tuple(d), 11, s, method, max(1000, s.samples // 5)) for d in designs]
+
+
 def simplex_table(s, designs, *, client=None, progress=None) -> tuple[list, list]:
     """GRI (exact method) and GCI of ``designs``, one chunk per design; skipped designs reported.
 
@@ -222,27 +267,57 @@ def simplex_table(s, designs, *, client=None, progress=None) -> tuple[list, list
         client: A ``distributed.Client`` (None: in-process).
         progress: Called with ``(designs done, designs)``.
     """
-    method = "mc" if s.model == "nonlinear" else (s.method or SIMPLEX_METHOD)
-    payloads = [(tuple(d), 11, s, method, max(1000, s.samples // 5)) for d in designs]
-    sims, skipped = [], []
-    for row, skip in map_designs(_simplex_design, payloads, client=client, progress=progress):
-        if skip is not None:
-            kind = skip.pop("kind")
-            print(
-                f"  5R design {tuple(skip['lengths'])}: skipped ({kind}: {skip['reason']})", file=sys.stderr
-            )
-            skipped.append(skip)
-        sims.append(row)
-    return sims, skipped
+    outputs = map_designs(_simplex_chunk, _simplex_payloads(s, designs), client=client, progress=progress)
+    return _simplex_rows(outputs)
 
 
-def _simplex(s, args) -> tuple[list, list]:
-    """The simplex table on the run's ``--scheduler`` / ``--workers`` (or in-process)."""
-    designs = simplex_designs(STEP_QUICK if s.quick else STEP)
-    method = "mc" if s.model == "nonlinear" else (s.method or SIMPLEX_METHOD)
-    say(args, f"5R: GRI/GCI over {len(designs)} designs of the simplex ({method})")
-    with study_execution(args, desc="5R designs") as (client, progress):
-        return simplex_table(s, designs, client=client, progress=progress)
+def _maps_pilot(s):
+    """``(poses, pilot)`` of the maps: p_f under both rules at the usable cells of a coarse grid."""
+    mech = paper_5r(*NOMINAL)
+    n = 31 if s.quick else 45
+    xs, ys = _grid(mech, n)
+    step = max(1, n // 6)
+    coarse = solve_task_grid(mech, [xs[::step], ys[::step]])
+    qs = list(coarse.q[coarse.usable])
+    poses = round(xs.size * ys.size * float(coarse.usable.mean()))
+    common = dict(seed=s.seed, clearance=s.clearance, e_max=s.e_max)
+
+    def pilot(p: int, n_samples: int) -> None:
+        sub = (qs * p)[:p]
+        pf_over(mech, sub, rule="closure", samples=n_samples, method=s.method, model=s.model, **common)
+        pf_over(mech, sub, rule="paper", samples=max(1, n_samples // 4), **common)
+
+    return (poses if qs else 0), pilot
+
+
+def _design_pilot(payloads):
+    """The pilot of a sampling simplex: ``p`` designs spread over it at ``s`` samples."""
+
+    def pilot(p: int, n_samples: int) -> None:
+        for k in range(p):
+            lengths, nd, s, method, _ = payloads[round(k * (len(payloads) - 1) / max(p - 1, 1))]
+            _simplex_design((lengths, nd, s, method, n_samples))
+
+    return pilot
+
+
+def plan(args) -> StudyPlan:
+    """The 5R study's parts: the nominal maps (one chunk), one chunk per simplex design."""
+    s = settings_from_args(args, quick_samples=4000, samples=20000)
+    poses, maps_pilot = _maps_pilot(s)
+    payloads = _simplex_payloads(s, simplex_designs(STEP_QUICK if s.quick else STEP))
+    sampling = _simplex_method(s) in ("mc", "is")
+    simplex = Part(
+        "simplex",
+        _simplex_chunk,
+        payloads,
+        pilot=_design_pilot(payloads) if sampling else None,
+        poses=len(payloads),
+        samples=max(1000, s.samples // 5) if sampling else None,
+        unit="design",
+    )
+    maps = Part("maps", _maps_chunk, [(s,)], pilot=maps_pilot, poses=poses, samples=s.samples)
+    return StudyPlan(settings=s, parts=(maps, simplex), samples=s.samples)
 
 
 def _fig12(arr: np.ndarray, meta: FigureMeta, path: Path) -> None:
@@ -307,25 +382,25 @@ def _summary(s, m: dict, sims: list, skipped: list, seconds: float) -> dict:
     }
 
 
-def run(out_dir: Path, args) -> int:
-    """Write the 5R study's figures, CSVs and summary into ``out_dir``."""
+def build(out_dir: Path, plan_: StudyPlan, results: dict, args) -> int:
+    """Write the 5R study's figures, CSVs and summary into ``out_dir`` from its chunks."""
     out_dir = Path(out_dir)
-    s = settings_from_args(args, quick_samples=4000, samples=20000)
-    t0 = time.perf_counter()
-    m = _maps(s, out_dir)
+    s = plan_.settings
+    m = _maps(s, results["maps"][0][0], out_dir)
     cx, cy, r = m["miw"]
     say(args, f"5R: usable workspace {int(m['g'].usable.sum())} cells; MIW ({cx:.4f}, {cy:.4f}) r {r:.4f} m")
     meta = s.meta("paper_5r", rule="closure")
     _fig10(m, meta, out_dir / "fig10_workspace.png")
     _fig11(m, meta, out_dir / "fig11_pf.png")
-    sims, skipped = _simplex(s, args)
+    sims, skipped = _simplex_rows(results["simplex"])
     method = SIMPLEX_METHOD if s.model == "linear" and s.method is None else (s.method or "mc")
     smeta = s.meta("paper_5r (simplex)", method=method, samples=max(1000, s.samples // 5))
     write_csv(
         out_dir / "fig12_simplex.csv", ["L1", "L2", "L3", "GRI", "GRI_se", "GCI", "n_points"], sims, smeta
     )
     _fig12(np.array(sims, dtype=float), smeta, out_dir / "fig12_simplex.png")
-    summary = _summary(s, m, sims, skipped, time.perf_counter() - t0)
+    seconds = sum(rec["seconds"] for part in results.values() for _, rec in part)
+    summary = _summary(s, m, sims, skipped, seconds)
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     pts3 = np.c_[m["g"].points[m["g"].usable], np.zeros(int(m["g"].usable.sum()))]
     view_html(
@@ -336,6 +411,11 @@ def run(out_dir: Path, args) -> int:
         json.dumps({k: v for k, v in summary.items() if k != "simplex_skipped"}, indent=2, default=float),
     )
     return 0
+
+
+def run(out_dir: Path, args) -> int:
+    """Write the 5R study's figures, CSVs and summary into ``out_dir`` (nothing stored)."""
+    return run_without_store(sys.modules[__name__], out_dir, args)
 
 
 def _corr(type2, pf):

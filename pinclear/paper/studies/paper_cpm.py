@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from ..._io import write_text_atomic
-from ...mechanisms.closed.grids import solve_task_grid
+from ...mechanisms.closed.grids import GridSolution, solve_task_grid
 from ...plots.style import caption, draw_zero_and_floor, legend_outside, pf_scale, pyplot, zero_floor_legend
 from ..mechanisms import cpm_home, paper_cpm
 from .common import (
@@ -32,10 +33,10 @@ from .common import (
     save_fig,
     say,
     settings_from_args,
-    study_execution,
     view_html,
     write_csv,
 )
+from .staged import Part, StudyPlan, run_without_store
 
 #: Extra, lower threshold [m] (not the paper's): with the paper's clearances the CPM's
 #: errors stay well below e_max = 1e-3, so p_f is 0 there; this one shows the trends.
@@ -56,20 +57,44 @@ def _pf(s, mech, qs, *, rule=None, e_max=None, samples=None):
     )
 
 
-def _plane(s, out_dir: Path) -> dict:
-    """p_f over the plane z = 0.08 (the run's rule, the paper's rule, the low e_max)."""
+def _plane_grid(s):
     mech = paper_cpm()
-    n = 16 if s.quick else 21
-    xs = np.linspace(0.0, 0.12, n)
+    xs = np.linspace(0.0, 0.12, 16 if s.quick else 21)
+    return mech, xs
+
+
+#: The three maps of the plane: key -> options of :func:`_pf` (samples as a function of s).
+_PLANE_MAPS = ("run", "paper", "low")
+
+
+def _plane_options(s, key: str) -> dict:
+    return {
+        "run": {},
+        "paper": {"rule": "paper", "samples": max(1000, s.samples // 4)},
+        "low": {"e_max": E_LOW},
+    }[key]
+
+
+def _plane_chunk(payload) -> tuple[dict, dict]:
+    """p_f over the plane z = 0.08 (the run's rule, the paper's rule, the low e_max): a chunk."""
+    (s,) = payload
+    t0 = time.perf_counter()
+    mech, xs = _plane_grid(s)
     g = solve_task_grid(mech, [xs, xs.copy()], fixed={2: 0.08})
     qs = list(g.q[g.usable])
+    arrays = {f"grid_{k}": getattr(g, k) for k in GridSolution.__dataclass_fields__}
+    for key in _PLANE_MAPS:
+        arrays[f"pf_{key}"] = _pf(s, mech, qs, **_plane_options(s, key))[0]
+    return arrays, {"seconds": time.perf_counter() - t0}
+
+
+def _plane(s, arrays: dict, out_dir: Path) -> dict:
+    """The plane from its stored chunk; writes ``plane_z008.csv``."""
+    mech, xs = _plane_grid(s)
+    g = GridSolution(**{k: arrays[f"grid_{k}"] for k in GridSolution.__dataclass_fields__})
     maps = {}
-    for key, kw in (
-        ("run", {}),
-        ("paper", {"rule": "paper", "samples": max(1000, s.samples // 4)}),
-        ("low", {"e_max": E_LOW}),
-    ):
-        pf, _ = _pf(s, mech, qs, **kw)
+    for key in _PLANE_MAPS:
+        pf = arrays[f"pf_{key}"]
         grid = np.full(g.usable.shape, np.nan)
         grid[g.usable] = pf
         maps[key] = (pf, grid)
@@ -133,9 +158,20 @@ def _design_row(s, l1: float, nc: int, samples: int) -> list:
     return [float(l1), float(l2), float(lp), t, gri, gse, gci, int(ok.sum()), int(ok.size), gri2, gse2]
 
 
-def _design_chunk(payload) -> list:
+def _design_chunk(payload) -> tuple[dict, dict]:
     """:func:`_design_row` of one ``(settings, l1, nc, samples)`` payload (a chunk)."""
-    return _design_row(*payload)
+    t0 = time.perf_counter()
+    row = _design_row(*payload)
+    return {"row": np.array(row, float)}, {"seconds": time.perf_counter() - t0}
+
+
+def _rows(outputs) -> list[list]:
+    """The sweep's rows from its stored chunks (counts as integers)."""
+    rows = []
+    for arrays, _ in outputs:
+        r = [float(v) for v in arrays["row"]]
+        rows.append(r[:7] + [int(r[7]), int(r[8])] + r[9:])
+    return rows
 
 
 def gri_table(s, l1s, nc: int, samples: int, *, client=None, progress=None) -> list[list]:
@@ -150,7 +186,58 @@ def gri_table(s, l1s, nc: int, samples: int, *, client=None, progress=None) -> l
         progress: Called with ``(designs done, designs)``.
     """
     payloads = [(s, float(l1), int(nc), int(samples)) for l1 in l1s]
-    return map_designs(_design_chunk, payloads, client=client, progress=progress)
+    return _rows(map_designs(_design_chunk, payloads, client=client, progress=progress))
+
+
+def _sweep_samples(s) -> int:
+    return max(2000, s.samples // 2)
+
+
+def _plane_pilot(s):
+    """``(poses, pilot)`` of the plane's three maps, on the usable cells of a coarse grid."""
+    mech, xs = _plane_grid(s)
+    coarse = solve_task_grid(mech, [xs[::4], xs[::4]], fixed={2: 0.08})
+    qs = list(coarse.q[coarse.usable])
+    poses = round(xs.size**2 * float(coarse.usable.mean()))
+
+    def pilot(p: int, n: int) -> None:
+        sub = (qs * p)[:p]
+        for key in _PLANE_MAPS:
+            opts = _plane_options(s, key)
+            opts["samples"] = max(1, n // 4) if key == "paper" else n
+            _pf(s, mech, sub, **opts)
+
+    return (poses if qs else 0), pilot
+
+
+def _designs_pilot(payloads):
+    """``p`` designs of the sweep at ``n`` samples per pose (both thresholds)."""
+
+    def pilot(p: int, n: int) -> None:
+        for k in range(p):
+            s, l1, nc, _ = payloads[round(k * (len(payloads) - 1) / max(p - 1, 1))]
+            _design_row(s, l1, nc, n)
+
+    return pilot
+
+
+def plan(args) -> StudyPlan:
+    """The CPM study's parts: the plane (one chunk), one chunk per design of the sweep."""
+    s = settings_from_args(args, quick_samples=4000, samples=20000)
+    poses, plane_pilot = _plane_pilot(s)
+    l1s = np.linspace(0.04, 0.11, 8 if s.quick else 11)
+    payloads = [(s, float(l1), 3 if s.quick else 4, _sweep_samples(s)) for l1 in l1s]
+    plane = Part("plane", _plane_chunk, [(s,)], pilot=plane_pilot, poses=poses, samples=s.samples)
+    designs = Part(
+        "designs",
+        _design_chunk,
+        payloads,
+        pilot=_designs_pilot(payloads),
+        poses=len(payloads),
+        samples=_sweep_samples(s),
+        unit="design",
+    )
+    return StudyPlan(settings=s, parts=(plane, designs), samples=s.samples)
 
 
 def _own_range(ax, v, label: str) -> None:
@@ -206,17 +293,14 @@ def _fig14b(s, arr: np.ndarray, samples: int, path: Path) -> None:
     save_fig(fig, path)
 
 
-def run(out_dir: Path, args) -> int:
-    """Write the CPM study's figures, CSVs and summary into ``out_dir``."""
+def build(out_dir: Path, plan_: StudyPlan, results: dict, args) -> int:
+    """Write the CPM study's figures, CSVs and summary into ``out_dir`` from its chunks."""
     out_dir = Path(out_dir)
-    s = settings_from_args(args, quick_samples=4000, samples=20000)
-    t0 = time.perf_counter()
-    p = _plane(s, out_dir)
+    s = plan_.settings
+    p = _plane(s, results["plane"][0][0], out_dir)
     _fig14a(s, p, out_dir / "fig14a_pf.png")
-    samples = max(2000, s.samples // 2)
-    l1s = np.linspace(0.04, 0.11, 8 if s.quick else 11)
-    with study_execution(args, desc="CPM designs") as (client, progress):
-        sweep = gri_table(s, l1s, 3 if s.quick else 4, samples, client=client, progress=progress)
+    samples = _sweep_samples(s)
+    sweep = _rows(results["designs"])
     for r in sweep:
         say(args, f"CPM l1={r[0]:.4f} l2={r[1]:.4f}: GRI={r[4]:.4g} (+-{r[5]:.2g}), GCI={r[6]:.6f}")
     head = [
@@ -249,10 +333,15 @@ def run(out_dir: Path, args) -> int:
         if len(pf_low)
         else None,
         "gci_by_l1": {f"{r[0]:.4f}": r[6] for r in sweep},
-        "seconds": time.perf_counter() - t0,
+        "seconds": sum(rec["seconds"] for part in results.values() for _, rec in part),
     }
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
     floor = 1.0 / s.samples
     view_html(out_dir / "view.html", p["mech"], g.points[g.usable], np.maximum(pf_c, floor), "CPM z = 0.08")
     say(args, json.dumps(summary, indent=2))
     return 0
+
+
+def run(out_dir: Path, args) -> int:
+    """Write the CPM study's figures, CSVs and summary into ``out_dir`` (nothing stored)."""
+    return run_without_store(sys.modules[__name__], out_dir, args)

@@ -49,8 +49,9 @@ from ..readings import (
     reading_spec,
     torus_height,
 )
+from .staged import Part, StudyPlan, run_without_store
 
-__all__ = ["run"]
+__all__ = ["build", "plan", "run"]
 
 _T_PAPER = 0.1768
 
@@ -106,30 +107,31 @@ def _row(claim, readings, value, paper, method, samples, note="") -> dict:
 
 
 # -- 3R ------------------------------------------------------------------------------------
-def _three_r_workspace(s: dict) -> list[dict]:
+def _three_r_grid(s: dict) -> np.ndarray:
+    n = s["grid_3r"]
+    t2, t3 = np.meshgrid(np.radians(np.linspace(-90, 45, n)), np.radians(np.linspace(-90, 90, n)))
+    return np.column_stack([np.zeros(t2.size), t2.ravel(), t3.ravel()])
+
+
+def _three_r_workspace(s: dict, cov: float, xi: str) -> list[dict]:
     from ...mechanisms import load_mechanism
 
     n = s["grid_3r"]
-    t2, t3 = np.meshgrid(np.radians(np.linspace(-90, 45, n)), np.radians(np.linspace(-90, 90, n)))
-    qs = np.column_stack([np.zeros(t2.size), t2.ravel(), t3.ravel()])
-    rows = []
-    for cov in s["covs"]:
-        for xi in XI_READINGS:
-            mech = load_mechanism("paper_3r", clearance=reading_spec(cov, xi))
-            pf = _mc_pfs(mech.limit_states(list(qs)), s)
-            rows.append(
-                _row(
-                    "3r_pf_max",
-                    {"cov": cov, "xi": xi},
-                    float(pf.max()),
-                    PAPER_CLAIMS["3r_pf_range"]["max"],
-                    "mc",
-                    s["mc_samples"],
-                    f"max over a {n}x{n} joint grid of the usable workspace (theta_1 = 0); "
-                    f"min {pf.min():.3g} (MC floor {1.0 / s['mc_samples']:.1g})",
-                )
-            )
-    return rows
+    qs = _three_r_grid(s)
+    mech = load_mechanism("paper_3r", clearance=reading_spec(cov, xi))
+    pf = _mc_pfs(mech.limit_states(list(qs)), s)
+    return [
+        _row(
+            "3r_pf_max",
+            {"cov": cov, "xi": xi},
+            float(pf.max()),
+            PAPER_CLAIMS["3r_pf_range"]["max"],
+            "mc",
+            s["mc_samples"],
+            f"max over a {n}x{n} joint grid of the usable workspace (theta_1 = 0); "
+            f"min {pf.min():.3g} (MC floor {1.0 / s['mc_samples']:.1g})",
+        )
+    ]
 
 
 def _fig8_curve(s: dict, cov: float, xi: str, branch: str, placement: str) -> tuple[np.ndarray, np.ndarray]:
@@ -160,26 +162,26 @@ def _fig8_curve(s: dict, cov: float, xi: str, branch: str, placement: str) -> tu
     return ts, gri
 
 
-def _three_r_fig8(s: dict) -> list[dict]:
+def _fig8_combos(s: dict) -> list[tuple]:
     combos = [(c, xi, b, "z0") for c in s["covs"] for xi in XI_READINGS for b in TORUS_BRANCHES]
-    combos += [(COV_READINGS[0], "independent", b, "usable-mid") for b in TORUS_BRANCHES]
-    rows = []
-    for cov, xi, branch, placement in combos:
-        ts, gri = _fig8_curve(s, cov, xi, branch, placement)
-        k = int(np.nanargmax(gri))
-        at_paper = float(gri[np.argmin(np.abs(ts - _T_PAPER))])
-        rows.append(
-            _row(
-                "3r_fig8_max",
-                {"cov": cov, "xi": xi, "torus_branch": branch, "torus_placement": placement},
-                {"gri": float(gri[k]), "t": float(ts[k]), "gri_at_t_0.1768": at_paper},
-                PAPER_CLAIMS["3r_fig8_max"],
-                "mc",
-                s["mc_samples"],
-                f"{ts.size} designs incl. t = 0.1760 (a2 < d4) and 0.1768 (a2 > d4 by 4e-5 m)",
-            )
+    return combos + [(COV_READINGS[0], "independent", b, "usable-mid") for b in TORUS_BRANCHES]
+
+
+def _three_r_fig8(s: dict, cov: float, xi: str, branch: str, placement: str) -> list[dict]:
+    ts, gri = _fig8_curve(s, cov, xi, branch, placement)
+    k = int(np.nanargmax(gri))
+    at_paper = float(gri[np.argmin(np.abs(ts - _T_PAPER))])
+    return [
+        _row(
+            "3r_fig8_max",
+            {"cov": cov, "xi": xi, "torus_branch": branch, "torus_placement": placement},
+            {"gri": float(gri[k]), "t": float(ts[k]), "gri_at_t_0.1768": at_paper},
+            PAPER_CLAIMS["3r_fig8_max"],
+            "mc",
+            s["mc_samples"],
+            f"{ts.size} designs incl. t = 0.1760 (a2 < d4) and 0.1768 (a2 > d4 by 4e-5 m)",
         )
-    return rows
+    ]
 
 
 # -- 5R ------------------------------------------------------------------------------------
@@ -207,43 +209,42 @@ def _five_r_design(lengths, oa: str, s: dict) -> tuple[float, int]:
     return float(pf.mean()), int(inside.sum())
 
 
-def _five_r(s: dict) -> list[dict]:
+def _five_r(s: dict, oa: str) -> list[dict]:
     step = s["simplex_step"]
     vals = np.arange(step, 0.3, step)
     designs = [(round(a, 6), round(b, 6), round(0.3 - a - b, 6)) for a in vals for b in vals]
     designs = [d for d in designs if 0.0 < d[2] <= 0.15 + 1e-9]
     rows = []
-    for oa in FIVE_R_BASE_READINGS:
-        table = []
-        for d in designs:
-            try:
-                gri, npts = _five_r_design(d, oa, s)
-            except PinclearError:
-                gri, npts = math.nan, 0
-            table.append([*d, gri, npts])
-        arr = np.array(table, float)
-        ok = np.isfinite(arr[:, 3]) & (arr[:, 4] > 0)
-        left = ok & (arr[:, 1] > arr[:, 0] + arr[:, 2])
-        best = arr[ok][np.argmin(arr[ok, 3])] if ok.any() else None
-        rows.append(
-            _row(
-                "5r_gri_pattern",
-                {"5r_base": oa, "cov": COV_READINGS[0], "xi": "independent"},
-                {
-                    "designs_built": int(ok.sum()),
-                    "designs": len(designs),
-                    "median_gri_L2_gt_L1_plus_L3": float(np.median(arr[left, 3])) if left.any() else None,
-                    "median_gri_other": float(np.median(arr[ok & ~left, 3])) if (ok & ~left).any() else None,
-                    "best_design": None if best is None else [float(v) for v in best[:3]],
-                    "best_gri": None if best is None else float(best[3]),
-                    "table": [[float(v) for v in r] for r in arr],
-                },
-                PAPER_CLAIMS["5r_gri"],
-                "exact",
-                f"target_cov {s['exact_target_cov']}",
-                "best = lowest GRI (highest global reliability); GRI over the MIW, closure rule",
-            )
+    table = []
+    for d in designs:
+        try:
+            gri, npts = _five_r_design(d, oa, s)
+        except PinclearError:
+            gri, npts = math.nan, 0
+        table.append([*d, gri, npts])
+    arr = np.array(table, float)
+    ok = np.isfinite(arr[:, 3]) & (arr[:, 4] > 0)
+    left = ok & (arr[:, 1] > arr[:, 0] + arr[:, 2])
+    best = arr[ok][np.argmin(arr[ok, 3])] if ok.any() else None
+    rows.append(
+        _row(
+            "5r_gri_pattern",
+            {"5r_base": oa, "cov": COV_READINGS[0], "xi": "independent"},
+            {
+                "designs_built": int(ok.sum()),
+                "designs": len(designs),
+                "median_gri_L2_gt_L1_plus_L3": float(np.median(arr[left, 3])) if left.any() else None,
+                "median_gri_other": float(np.median(arr[ok & ~left, 3])) if (ok & ~left).any() else None,
+                "best_design": None if best is None else [float(v) for v in best[:3]],
+                "best_gri": None if best is None else float(best[3]),
+                "table": [[float(v) for v in r] for r in arr],
+            },
+            PAPER_CLAIMS["5r_gri"],
+            "exact",
+            f"target_cov {s['exact_target_cov']}",
+            "best = lowest GRI (highest global reliability); GRI over the MIW, closure rule",
         )
+    )
     return rows
 
 
@@ -266,61 +267,57 @@ def _spearman(a, b) -> float | None:
     return float(spearmanr(a[ok], b[ok]).statistic)
 
 
-def _cpm(s: dict) -> list[dict]:
+def _cpm(s: dict, sliders: str, sigma_q: float) -> list[dict]:
     from ...mechanisms.closed.grids import solve_task_grid
     from ..mechanisms import cpm_home, paper_cpm
 
     rows = []
     n = s["grid_cpm"]
     axis = np.linspace(0.01, 0.11, n)
-    for sliders in CPM_SLIDER_READINGS:
-        for sigma_q in CPM_SIGMA_Q_READINGS:
-            spec = cpm_clearance(reading_spec(sigma_q=sigma_q), sliders)
-            mech = paper_cpm()
-            g = solve_task_grid(mech, [axis, axis], fixed={2: 0.08})
-            # the grid's diagonal and anti-diagonal: chain 3's reach varies along both
-            cells = [(i, i) for i in range(n)] + [(i, n - 1 - i) for i in range(n) if 2 * i != n - 1]
-            cells = [c for c in cells if g.usable[c]]
-            pts = np.array([g.points[c] for c in cells])
-            pf, _, _ = _pfs(_cpm_states(mech, [g.q[c] for c in cells], spec), s, "independent")
-            reach3 = np.hypot(pts[:, 0], pts[:, 1])
-            l1s = np.linspace(0.04, 0.11, s["designs_cpm"])
-            gris = []
-            for l1 in l1s:
-                l2 = 0.15 - l1
-                m = paper_cpm(float(l1), float(l2), float(min(l1, l2) / 8.0))
-                dw, h = min(l1, l2) / 4.0, cpm_home(l1, l2)
-                # the cuboid's centre (quick) or its 8 corners
-                side = [
-                    np.array([h[k] + dw / 2]) if s["quick"] else np.array([h[k], h[k] + dw]) for k in range(3)
-                ]
-                gg = solve_task_grid(m, side)
-                p, _, _ = _pfs(_cpm_states(m, gg.q[gg.solved], spec), s, "independent")
-                gris.append(float(p.mean()) if p.size else math.nan)
-            gris = np.array(gris)
-            rows.append(
-                _row(
-                    "cpm_trends",
-                    {
-                        "cpm_sliders": sliders,
-                        "cpm_sigma_q": sigma_q,
-                        "cov": COV_READINGS[0],
-                        "xi": "independent",
-                    },
-                    {
-                        "pf_plane_min_max": [float(pf.min()), float(pf.max())],
-                        "spearman_pf_vs_chain3_reach": _spearman(pf, reach3),
-                        "spearman_pf_vs_x": _spearman(pf, pts[:, 0]),
-                        "gri_by_l1": {f"{a:.4f}": float(b) for a, b in zip(l1s, gris, strict=True)},
-                        "spearman_gri_vs_l2_minus_l1": _spearman(gris, 0.15 - 2.0 * l1s),
-                    },
-                    PAPER_CLAIMS["cpm"],
-                    "exact",
-                    f"target_cov {s['exact_target_cov']}",
-                    "e_max = 1 mm (the paper's); p_f up where chain 3 retracts <=> negative "
-                    "Spearman with its reach; GRI up for l2 > l1 <=> positive Spearman with l2 - l1",
-                )
-            )
+    spec = cpm_clearance(reading_spec(sigma_q=sigma_q), sliders)
+    mech = paper_cpm()
+    g = solve_task_grid(mech, [axis, axis], fixed={2: 0.08})
+    # the grid's diagonal and anti-diagonal: chain 3's reach varies along both
+    cells = [(i, i) for i in range(n)] + [(i, n - 1 - i) for i in range(n) if 2 * i != n - 1]
+    cells = [c for c in cells if g.usable[c]]
+    pts = np.array([g.points[c] for c in cells])
+    pf, _, _ = _pfs(_cpm_states(mech, [g.q[c] for c in cells], spec), s, "independent")
+    reach3 = np.hypot(pts[:, 0], pts[:, 1])
+    l1s = np.linspace(0.04, 0.11, s["designs_cpm"])
+    gris = []
+    for l1 in l1s:
+        l2 = 0.15 - l1
+        m = paper_cpm(float(l1), float(l2), float(min(l1, l2) / 8.0))
+        dw, h = min(l1, l2) / 4.0, cpm_home(l1, l2)
+        # the cuboid's centre (quick) or its 8 corners
+        side = [np.array([h[k] + dw / 2]) if s["quick"] else np.array([h[k], h[k] + dw]) for k in range(3)]
+        gg = solve_task_grid(m, side)
+        p, _, _ = _pfs(_cpm_states(m, gg.q[gg.solved], spec), s, "independent")
+        gris.append(float(p.mean()) if p.size else math.nan)
+    gris = np.array(gris)
+    rows.append(
+        _row(
+            "cpm_trends",
+            {
+                "cpm_sliders": sliders,
+                "cpm_sigma_q": sigma_q,
+                "cov": COV_READINGS[0],
+                "xi": "independent",
+            },
+            {
+                "pf_plane_min_max": [float(pf.min()), float(pf.max())],
+                "spearman_pf_vs_chain3_reach": _spearman(pf, reach3),
+                "spearman_pf_vs_x": _spearman(pf, pts[:, 0]),
+                "gri_by_l1": {f"{a:.4f}": float(b) for a, b in zip(l1s, gris, strict=True)},
+                "spearman_gri_vs_l2_minus_l1": _spearman(gris, 0.15 - 2.0 * l1s),
+            },
+            PAPER_CLAIMS["cpm"],
+            "exact",
+            f"target_cov {s['exact_target_cov']}",
+            "e_max = 1 mm (the paper's); p_f up where chain 3 retracts <=> negative "
+            "Spearman with its reach; GRI up for l2 > l1 <=> positive Spearman with l2 - l1",
+        )
+    )
     return rows
 
 
@@ -348,24 +345,94 @@ def _write_tables(out_dir: Path, rows: list[dict]) -> None:
     write_text_atomic(out_dir / "readings.md", "\n".join(lines) + "\n")
 
 
-def run(out_dir: Path, args) -> int:
-    """Compute every reading's headline numbers and write them into ``out_dir``."""
+#: The parts of the study: name -> function of ``(settings, *combo)`` returning rows.
+_PARTS = {"3r_workspace": _three_r_workspace, "3r_fig8": _three_r_fig8, "5r": _five_r, "cpm": _cpm}
+
+
+def _chunk(payload) -> tuple[dict, dict]:
+    """One combination of readings of one part (a chunk): its rows, as JSON text."""
+    name, s, combo = payload
+    t0 = time.perf_counter()
+    rows = _PARTS[name](s, *combo)
+    return {"rows": np.array(json.dumps(rows, default=float))}, {"seconds": time.perf_counter() - t0}
+
+
+def _combos(s: dict) -> dict[str, list[tuple]]:
+    return {
+        "3r_workspace": [(cov, xi) for cov in s["covs"] for xi in XI_READINGS],
+        "3r_fig8": _fig8_combos(s),
+        "5r": [(oa,) for oa in FIVE_R_BASE_READINGS],
+        "cpm": [(sl, sq) for sl in CPM_SLIDER_READINGS for sq in CPM_SIGMA_Q_READINGS],
+    }
+
+
+def _workspace_pilot(s: dict):
+    """``pilot(p, n)``: the 3R workspace p_f of ``p`` grid poses at ``n`` samples."""
+    from ...mechanisms import load_mechanism
+
+    qs = list(_three_r_grid(s))
+    mech = load_mechanism("paper_3r", clearance=reading_spec(COV_READINGS[0], XI_READINGS[0]))
+    return lambda p, n: _mc_pfs(mech.limit_states(qs[:p]), {**s, "mc_samples": n})
+
+
+def _fig8_pilot(s: dict):
+    """``(poses per curve, pilot)``: Monte Carlo GRI over the torus of the paper's design."""
+    import pinocchio as pin
+
+    from ...cli.duration import gri_pilot
+    from ...mechanisms.serial import SerialMechanism
+    from ...workspace.indices import workspace_gri
+    from ..family import paper_3r_lengths
+    from ..models import paper_3r_urdf
+    from ..torus import paper_3r_torus
+
+    a2, d4 = paper_3r_lengths(_T_PAPER)
+    mech = SerialMechanism(pin.buildModelFromXML(paper_3r_urdf(a2, 0.01, d4)), "ee", clearance=reading_spec())
+    region = paper_3r_torus(a2, d4, n=(3, 8, 1))
+
+    def run(mechanism, quad, n: int):
+        return workspace_gri(mechanism, quad, method="mc", n_samples=n, seed=s["seed"], on_unreachable="skip")
+
+    poses, pilot = gri_pilot(mech, region, run)
+    return poses * (s["designs_3r"] + 2), pilot
+
+
+def plan(args) -> StudyPlan:
+    """The readings' parts: one chunk per combination of readings of each part."""
     s = _settings(args)
+    combos = _combos(s)
+    fig8_poses, fig8_pilot = _fig8_pilot(s)
+    sampling = {
+        "3r_workspace": (_workspace_pilot(s), s["grid_3r"] ** 2 * len(combos["3r_workspace"])),
+        "3r_fig8": (fig8_pilot, fig8_poses * len(combos["3r_fig8"])),
+    }
+    parts = []
+    for name, cs in combos.items():
+        pilot, poses = sampling.get(name, (None, 0))
+        parts.append(
+            Part(
+                name,
+                _chunk,
+                [(name, s, c) for c in cs],
+                pilot=pilot,
+                poses=poses,
+                samples=s["mc_samples"] if pilot is not None else None,
+            )
+        )
+    return StudyPlan(settings=s, parts=tuple(parts), samples=s["mc_samples"])
+
+
+def build(out_dir: Path, plan_: StudyPlan, results: dict, args) -> int:
+    """Write the readings' summary and tables into ``out_dir`` from their chunks."""
+    s = plan_.settings
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
     rows: list[dict] = []
     seconds = {}
-    for name, part in (
-        ("3r_workspace", _three_r_workspace),
-        ("3r_fig8", _three_r_fig8),
-        ("5r", _five_r),
-        ("cpm", _cpm),
-    ):
-        t0 = time.perf_counter()
-        rows += part(s)
-        seconds[name] = time.perf_counter() - t0
-        _say(s, f"readings: {name} done in {seconds[name]:.1f} s")
+    for name in _PARTS:
+        for arrays, _ in results[name]:
+            rows += json.loads(str(arrays["rows"]))
+        seconds[name] = float(sum(rec["seconds"] for _, rec in results[name]))
+        _say(s, f"readings: {name} computed in {seconds[name]:.1f} s")
     summary = {
         "settings": {k: v for k, v in s.items() if k != "quiet"},
         "readings": reading_names(),
@@ -373,9 +440,13 @@ def run(out_dir: Path, args) -> int:
         "rows": rows,
         "clearance_default": reading_spec().to_dict(),
         "e_max": 1e-3,
-        "seconds": {**seconds, "total": time.perf_counter() - start},
+        "seconds": {**seconds, "total": sum(seconds.values())},
     }
     write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     _write_tables(out_dir, rows)
-    _say(s, f"wrote {out_dir} in {summary['seconds']['total']:.1f} s")
     return 0
+
+
+def run(out_dir: Path, args) -> int:
+    """Compute every reading's headline numbers and write them into ``out_dir`` (nothing stored)."""
+    return run_without_store(sys.modules[__name__], out_dir, args)

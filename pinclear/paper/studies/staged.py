@@ -1,0 +1,375 @@
+"""A paper study as chunks in a results store: resumed when partial, rebuilt when complete.
+
+A study module describes its computation as :class:`Part` s (chunks of one function)
+in :func:`plan` and writes its figures, CSVs and summary from the chunks' stored
+``(arrays, record)`` in ``build``. :func:`run_study` runs it for ``pinclear paper``:
+
+* ``OUT`` missing or empty: the chunks go to ``OUT.partial/`` (one results store per
+  part, :class:`~pinclear.execution.ResultStore`); an interrupted run leaves them there
+  and the same command resumes from them;
+* ``OUT`` holds the complete result of the same spec: its outputs are rebuilt from
+  ``OUT/store`` (no chunk is recomputed);
+* ``OUT`` (or ``OUT.partial``) made with another spec: refused in one line naming the
+  first difference, unless ``--force`` (which recomputes everything).
+
+The outputs are written into a staging sibling of ``OUT`` with the store beside them
+(``OUT/store``, hard links of the chunk files) and renamed into place at the end, so
+``OUT`` is always a previous complete result or nothing. Before any work a timed pilot
+of the remaining chunks estimates the run (:mod:`pinclear.cli.duration`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..._io import MANIFEST, check_output_dir, staged_directory
+from ...errors import OutputError, PinclearError
+from ...execution import ChunkPlan, ChunkProgress, ResultStore, run_plan, spec_difference
+
+__all__ = ["Part", "StudyPlan", "Target", "compute_parts", "output_target", "run_study", "run_without_store"]
+
+#: Subdirectory of ``OUT`` (and name of ``OUT.partial``'s contents) holding the stores.
+STORE_DIR = "store"
+#: Estimated size of one chunk file, for the store's free-space check [bytes].
+CHUNK_BYTES = 1 << 20
+
+
+@dataclass(frozen=True)
+class Part:
+    """One stage of a study: ``fn(payloads[i])`` for each chunk ``i``.
+
+    Attributes:
+        name: The part's name (its store's directory).
+        fn: Module-level function ``payload -> (arrays, record)`` (it may run on a worker).
+        payloads: One payload per chunk.
+        pilot: ``pilot(p, s)`` runs ``p`` poses at ``s`` samples each (None: no estimate).
+        poses: Poses of the whole part (the pilot's extrapolation), with ``samples``.
+        samples: Samples per pose; None: a chunk's cost does not depend on a sample
+            count, the pilot computes a few real chunks (kept, not recomputed).
+        sweep: For a part run by :func:`pinclear.design.sweep`: ``sweep(store, client,
+            progress, spec)`` returns its :class:`~pinclear.design.SweepResult` (``fn`` unused).
+        unit: What ``poses`` counts (``"pose"`` or ``"design"``), for messages.
+    """
+
+    name: str
+    fn: Callable | None
+    payloads: Sequence = field(repr=False)
+    pilot: Callable[[int, int], object] | None = field(default=None, repr=False)
+    poses: int = 0
+    samples: int | None = None
+    sweep: Callable | None = field(default=None, repr=False)
+    unit: str = "pose"
+
+    @property
+    def n_chunks(self) -> int:
+        """Chunks of the part."""
+        return len(self.payloads)
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    """What a study computes: its settings and parts.
+
+    Attributes:
+        settings: The study's settings (passed to its ``build``).
+        parts: The parts, in the order they run.
+        samples: The samples per pose shown in messages (``--samples``).
+        hint: What to change, besides ``--yes``, for a shorter run.
+    """
+
+    settings: object = field(repr=False)
+    parts: tuple[Part, ...]
+    samples: int
+    hint: str = "ask for fewer samples (--samples) or coarse grids (--quick)"
+
+
+@dataclass(frozen=True)
+class Target:
+    """Where a study's chunks and outputs go.
+
+    Attributes:
+        out: The output directory.
+        work: Directory of the part stores used by this run.
+        mode: ``"fresh"``, ``"resume"`` (``OUT.partial`` of the same spec) or
+            ``"rebuild"`` (``OUT/store`` of a complete result of the same spec).
+        discard: ``OUT.partial`` of an earlier run to delete first (``--force``).
+    """
+
+    out: Path
+    work: Path
+    mode: str
+    discard: bool = False
+
+
+def partial_dir(out: Path) -> Path:
+    """``OUT.partial``: the stores of an unfinished run (kept for resuming)."""
+    return out.with_name(out.name + ".partial")
+
+
+def _stored_spec(work: Path) -> dict | None:
+    """The study spec recorded in the part stores under ``work`` (None: no store)."""
+    for spec_file in sorted(work.glob("*/store.json")):
+        with contextlib.suppress(OSError, ValueError):
+            stored = json.loads(spec_file.read_text(encoding="utf-8"))
+            if isinstance(stored, dict) and "paper" in stored:
+                return stored["paper"]
+    return None
+
+
+def output_target(out, spec: dict, *, force: bool) -> Target:
+    """Decide, before any work and without writing, what a run does with ``--out``.
+
+    Raises:
+        OutputError: a bad path, or an existing result (or partial run) with another spec
+            or not made by pinclear, without ``force``.
+    """
+    out = check_output_dir(out, spec, force=True)  # the path checks; what is inside is ours to judge
+    partial = partial_dir(out)
+    if partial.exists() and not partial.is_dir():
+        raise OutputError(f'"{partial}" is a file; move it away (pinclear keeps an unfinished run there)')
+    if force:
+        return Target(out, partial, "fresh", discard=partial.exists())
+    if out.is_dir() and any(out.iterdir()):
+        try:
+            old = json.loads((out / MANIFEST).read_text(encoding="utf-8"))["spec"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise OutputError(
+                f'--out "{out}" already holds files not made by this run; pass --force to replace it, '
+                "or give another directory"
+            ) from None
+        diff = spec_difference(old, spec)
+        if diff is not None:
+            raise OutputError(
+                f'--out "{out}" holds a result made with a different spec ({diff}); pass --force to '
+                "replace it, or give another directory"
+            )
+        if not (out / STORE_DIR).is_dir():
+            raise OutputError(
+                f'--out "{out}" already holds the complete result of this same run, without a results '
+                "store to rebuild it from; pass --force to recompute it, or give another directory"
+            )
+        return Target(out, out / STORE_DIR, "rebuild")
+    if partial.is_dir() and any(partial.iterdir()):
+        old = _stored_spec(partial)
+        diff = "it holds no pinclear store" if old is None else spec_difference(old, spec)
+        if diff is not None:
+            raise OutputError(
+                f'"{partial}" holds an unfinished run of another spec ({diff}); pass --force to '
+                f"discard it, or give another --out than {out}"
+            )
+        return Target(out, partial, "resume")
+    return Target(out, partial, "fresh")
+
+
+def _done(work: Path | None, part: Part) -> set[int]:
+    """Chunks of ``part`` already stored under ``work`` (reading only; None: no store)."""
+    if work is None:
+        return set()
+    return ResultStore(work / part.name, {}, part.n_chunks).done()
+
+
+def _spread(todo: list[int], k: int) -> list[int]:
+    """``k`` indices spread evenly over ``todo`` (first, last and between)."""
+    if k >= len(todo):
+        return list(todo)
+    return sorted({todo[round(i * (len(todo) - 1) / max(k - 1, 1))] for i in range(k)})
+
+
+def _part_estimate(part: Part, todo: list[int], cache: dict) -> tuple[float, str] | None:
+    """``(seconds, what the pilot ran)`` of the chunks ``todo`` of ``part``, or None."""
+    from ...cli import duration
+
+    if part.samples is None:  # real chunks at the real settings: kept for the run
+        if part.fn is None:
+            return None
+        # a few big chunks: one of them; many: a sixteenth of them, at least 4
+        pick = _spread(todo, 1 if len(todo) <= 8 else max(duration.PILOT_POSES, len(todo) // 16))
+
+        def pilot(p: int, s: int) -> None:
+            for i in pick[:p]:
+                cache[i] = part.fn(part.payloads[i])
+
+        seconds = duration.time_pilot(pilot, len(pick), 0) * len(todo) / len(pick)
+        return seconds, duration.plural(len(pick), "design")
+    poses = _poses(part, todo)
+    if part.pilot is None or poses < 1 or part.samples < 1:
+        return None
+    if part.unit == "pose" and poses * part.samples < duration.PILOT_FROM:
+        return None  # a design is many poses: always worth a pilot
+    # a design is many poses: one is pilot enough
+    p_pilot = 1 if part.unit == "design" else duration.PILOT_POSES
+    seconds, p, s = duration.pilot_estimate(
+        part.pilot, poses=poses, samples=part.samples, pilot_poses=p_pilot
+    )
+    return seconds, f"{duration.plural(p, part.unit)} x {s} samples"
+
+
+def _poses(part: Part, todo: list[int]) -> int:
+    """Poses (or designs) of the chunks ``todo`` of ``part``."""
+    return round(part.poses * len(todo) / part.n_chunks)
+
+
+def estimate(plan: StudyPlan, work: Path | None, *, yes: bool, command: str) -> dict[str, dict]:
+    """Time a pilot of every part's remaining chunks (those not stored under ``work``);
+    refuse over an hour without ``yes``.
+
+    Returns:
+        Per part, the chunks the pilot computed (index -> output), for the run to keep.
+
+    Raises:
+        InvalidParameterError: estimated over an hour without ``yes``.
+    """
+    from ...cli import duration
+
+    caches: dict[str, dict] = {part.name: {} for part in plan.parts}
+    seconds, pilots, counts = 0.0, [], {}
+    for part in plan.parts:
+        todo = sorted(set(range(part.n_chunks)) - _done(work, part))
+        if not todo:
+            continue
+        try:
+            got = _part_estimate(part, todo, caches[part.name])
+        except PinclearError:  # the real run reports it
+            caches[part.name].clear()
+            got = None
+        if got is not None:
+            seconds += got[0]
+            pilots.append(f"{part.name}: {got[1]}")
+        unit, n = ("design", len(todo)) if part.samples is None else (part.unit, _poses(part, todo))
+        counts[unit] = counts.get(unit, 0) + n
+    if pilots:
+        what = " and ".join(duration.plural(n, unit) for unit, n in counts.items())
+        duration.confirm_duration(
+            seconds,
+            yes=yes,
+            command=command,
+            request=f"with --samples {plan.samples} over {what}",
+            pilot="; ".join(pilots),
+            hint=plan.hint,
+        )
+    return caches
+
+
+def _store_spec(spec: dict, part: Part) -> dict:
+    return {"paper": spec, "part": part.name}
+
+
+def compute_parts(plan: StudyPlan, work: Path | None, spec: dict, *, caches=None, client=None, quiet=True):
+    """Every part's chunks, from the stores under ``work`` where stored (None: no store).
+
+    Returns:
+        ``(results, computed, resumed)``: per part its outputs in chunk order (a
+        :class:`~pinclear.design.SweepResult` for a sweep part), and chunk counts.
+    """
+    from ...execution.store import StoreMismatchError
+
+    results, computed, resumed = {}, 0, 0
+    caches = caches or {}
+    for part in plan.parts:
+        progress = ChunkProgress(not quiet and sys.stderr.isatty(), desc=part.name)
+        try:
+            if part.sweep is not None:
+                store = None if work is None else work / part.name
+                res = part.sweep(store, client, progress, spec)
+                results[part.name] = res
+                computed += res.details.get("chunks_computed", part.n_chunks)
+                resumed += res.details.get("chunks_resumed", 0)
+                continue
+            store = None
+            if work is not None:
+                store = ResultStore.open(
+                    work / part.name, _store_spec(spec, part), part.n_chunks, bytes_per_chunk=CHUNK_BYTES
+                )
+                for i, out in caches.get(part.name, {}).items():
+                    if i not in store.done():
+                        store.write(i, *out)
+                        computed += 1
+            got = run_plan(
+                part.fn,
+                lambda c, part=part: part.payloads[c.index],
+                ChunkPlan(part.n_chunks, 1, seed=None),
+                store=store,
+                client=client,
+                progress=progress,
+                name=f"pinclear-paper-{part.name}",
+            )
+        except StoreMismatchError as exc:
+            raise OutputError(f"{exc}") from None
+        finally:
+            progress.close()
+        results[part.name] = list(got.outputs)
+        computed += got.computed
+        resumed += got.resumed - (len(caches.get(part.name, {})) if work is not None else 0)
+    return results, computed, resumed
+
+
+def _link_tree(src: Path, dst: Path) -> None:
+    """Copy ``src`` to ``dst`` as hard links (chunk files are never changed in place)."""
+
+    def link(a, b):
+        try:
+            os.link(a, b)
+        except OSError:
+            shutil.copy2(a, b)
+
+    shutil.copytree(src, dst, copy_function=link)
+
+
+def _say(quiet: bool, text: str) -> None:
+    if not quiet:
+        print(text, file=sys.stderr)
+
+
+def run_study(mod, args, spec: dict, *, command: str) -> int:
+    """Run study module ``mod`` for ``pinclear paper`` (see the module docstring)."""
+    from ...cli.common import execution_from_args
+
+    quiet = bool(getattr(args, "quiet", False))
+    plan = mod.plan(args)
+    target = output_target(args.out, spec, force=bool(getattr(args, "force", False)))
+    work = target.work
+    yes = bool(getattr(args, "yes", False))
+    caches = estimate(plan, None if target.discard else work, yes=yes, command=command)
+    if target.discard:
+        _say(quiet, f"pinclear {command}: --force: discarding the unfinished run in {work}")
+        shutil.rmtree(work)
+    elif target.mode == "resume":
+        kept = sum(len(_done(work, p)) for p in plan.parts)
+        _say(quiet, f"pinclear {command}: resuming from {work} ({kept} chunks already finished)")
+    created = not work.exists()
+    try:
+        with staged_directory(target.out, spec) as tmp:
+            with execution_from_args(args, desc=command) as (client, _):
+                results, computed, resumed = compute_parts(
+                    plan, work, spec, caches=caches, client=client, quiet=quiet
+                )
+            _link_tree(work, tmp / STORE_DIR)
+            status = int(mod.build(tmp, plan, results, args) or 0)
+    except KeyboardInterrupt:
+        kept = sum(len(_done(work, p)) for p in plan.parts) if work.is_dir() else 0
+        if kept and target.mode != "rebuild":
+            _say(False, f"pinclear {command}: {kept} finished chunks kept in {work}; rerun to resume")
+        elif created:
+            shutil.rmtree(work, ignore_errors=True)
+        raise
+    if target.mode != "rebuild":
+        shutil.rmtree(work, ignore_errors=True)
+    what = "rebuilt from its results store" if target.mode == "rebuild" else "written"
+    _say(quiet, f"pinclear {command}: {target.out} {what}: {computed} chunks computed, {resumed} read")
+    return status
+
+
+def run_without_store(mod, out_dir, args) -> int:
+    """A study's ``run(out_dir, args)``: every chunk computed in-process, nothing stored."""
+    plan = mod.plan(args)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results, _, _ = compute_parts(plan, None, {}, quiet=True)
+    return int(mod.build(out_dir, plan, results, args) or 0)
