@@ -165,7 +165,12 @@ def test_row4_interrupted_study_leaves_nothing(tmp_path):
     # (exit -2): what must hold either way is the message, no traceback, nothing left
     assert "interrupted" in err and "Traceback" not in err, err
     assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
-    assert list(tmp_path.iterdir()) == []  # neither the result nor its staging directory
+    # neither the result nor its staging directory; at most the finished chunks, kept for
+    # the same command to resume from (tests/test_paper_store.py)
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left in ([], ["res.partial"]), left
+    if left:
+        assert {p.name for p in (tmp_path / "res.partial").iterdir()} <= {"maps", "sweep", "nominal"}
 
 
 def test_row4_a_finished_sweep_is_whole_and_the_previous_result_survives_a_failure(tmp_path, capsys):

@@ -117,8 +117,24 @@ def test_over_an_hour_needs_yes_and_over_a_minute_is_announced(monkeypatch, caps
             ["sensitivity", "paper_3r", "--paper-torus", "0.1,0.15", "--n", "2,2,2", "--samples", "1e9"],
             "8 poses",
         ),
+        (["paper", "3r", "--quick", "--samples", "1e9", "--out", "OUT/r"], "poses"),
+        (["paper", "5r", "--quick", "--samples", "1e9", "--out", "OUT/r"], "poses and 36 designs"),
+        (["paper", "cpm", "--quick", "--samples", "1e9", "--out", "OUT/r"], "poses and 8 designs"),
+        (["paper", "readings", "--quick", "--samples", "1e9", "--out", "OUT/r"], "poses and 6 readings"),
     ],
-    ids=["pf", "gri", "sweep", "view", "task", "sensitivity-q", "sensitivity-region"],
+    ids=[
+        "pf",
+        "gri",
+        "sweep",
+        "view",
+        "task",
+        "sensitivity-q",
+        "sensitivity-region",
+        "paper-3r",
+        "paper-5r",
+        "paper-cpm",
+        "paper-readings",
+    ],
 )
 def test_every_command_asks_for_yes_over_an_hour(monkeypatch, capsys, tmp_path, argv, poses):
     calls = fake_timing(monkeypatch, 1e-4)  # >= 10^5 s for every request below
@@ -137,6 +153,20 @@ def test_gri_with_yes_runs_and_announces(monkeypatch, capsys):
     one_line(capsys, argv, "--yes", "2.7 h")
     err = one_line(capsys, [*argv, "--yes"], "estimated time 2.7 h", status=0)
     assert err.count("\n") == 1
+
+
+def test_paper_with_yes_runs_and_announces(monkeypatch, capsys, tmp_path):
+    """``paper cpm`` at its smallest with a fake estimate over an hour: refused without --yes
+    (nothing written), run and announced with it; the rebuild of the finished result runs
+    no pilot (nothing is left to compute)."""
+    fake_timing(monkeypatch, 0.5)  # 0.5 s a pose-sample: 1 design x 2000 samples = 1000 s, 8 designs
+    out = tmp_path / "r"
+    argv = ["paper", "cpm", "--quick", "--quiet", "--samples", "1000", "--out", str(out)]
+    one_line(capsys, argv, "--yes", "paper cpm with --samples 1000", "8 designs", "2.2 h", where=tmp_path)
+    err = one_line(capsys, [*argv, "--yes"], "pinclear paper cpm: estimated time 2.2 h", status=0)
+    assert err.count("\n") == 1 and (out / "summary.json").is_file()
+    calls = fake_timing(monkeypatch, 0.5)
+    assert one_line(capsys, argv, status=0) == "" and calls == []
 
 
 # --- memory: the view's clouds and CSV point sets -----------------------------------------

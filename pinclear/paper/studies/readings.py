@@ -417,6 +417,7 @@ def plan(args) -> StudyPlan:
                 pilot=pilot,
                 poses=poses,
                 samples=s["mc_samples"] if pilot is not None else None,
+                unit="pose" if pilot is not None else "reading",
             )
         )
     return StudyPlan(settings=s, parts=tuple(parts), samples=s["mc_samples"])

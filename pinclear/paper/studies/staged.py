@@ -197,7 +197,7 @@ def _part_estimate(part: Part, todo: list[int], cache: dict) -> tuple[float, str
                 cache[i] = part.fn(part.payloads[i])
 
         seconds = duration.time_pilot(pilot, len(pick), 0) * len(todo) / len(pick)
-        return seconds, duration.plural(len(pick), "design")
+        return seconds, duration.plural(len(pick), part.unit)
     poses = _poses(part, todo)
     if part.pilot is None or poses < 1 or part.samples < 1:
         return None
@@ -242,7 +242,7 @@ def estimate(plan: StudyPlan, work: Path | None, *, yes: bool, command: str) -> 
         if got is not None:
             seconds += got[0]
             pilots.append(f"{part.name}: {got[1]}")
-        unit, n = ("design", len(todo)) if part.samples is None else (part.unit, _poses(part, todo))
+        unit, n = part.unit, len(todo) if part.samples is None else _poses(part, todo)
         counts[unit] = counts.get(unit, 0) + n
     if pilots:
         what = " and ".join(duration.plural(n, unit) for unit, n in counts.items())
