@@ -81,6 +81,17 @@ def test_complete_result_is_rebuilt_from_its_store_without_recomputing(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]  # no staging or partial left
 
 
+def test_a_lost_chunk_of_a_complete_result_is_recomputed_beside_it(cpm_result, tmp_path, count_chunks):
+    out = tmp_path / "res"
+    shutil.copytree(cpm_result, out)
+    (out / "store" / "designs" / "chunks" / "000003.npz").unlink()
+    assert main([*CPM, "--out", str(out)]) == 0
+    assert count_chunks["chunks"] == 1
+    assert (out / "store" / "designs" / "chunks" / "000003.npz").is_file()
+    assert (out / "fig14b_gri.csv").read_bytes() == (cpm_result / "fig14b_gri.csv").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
 def test_changed_spec_is_refused_in_one_line_and_force_recomputes(cpm_result, tmp_path, count_chunks, capsys):
     out = tmp_path / "res"
     shutil.copytree(cpm_result, out)

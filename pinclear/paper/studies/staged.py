@@ -340,7 +340,13 @@ def run_study(mod, args, spec: dict, *, command: str) -> int:
     if target.discard:
         _say(quiet, f"pinclear {command}: --force: discarding the unfinished run in {work}")
         shutil.rmtree(work)
-    elif target.mode == "resume":
+    elif target.mode == "rebuild" and any(len(_done(work, p)) < p.n_chunks for p in plan.parts):
+        # a chunk file of the complete result is gone: recompute it beside OUT, not inside it
+        target = Target(target.out, partial_dir(target.out), "resume")
+        if not target.work.exists():
+            _link_tree(work, target.work)
+        work = target.work
+    if target.mode == "resume":
         kept = sum(len(_done(work, p)) for p in plan.parts)
         _say(quiet, f"pinclear {command}: resuming from {work} ({kept} chunks already finished)")
     created = not work.exists()
@@ -352,12 +358,12 @@ def run_study(mod, args, spec: dict, *, command: str) -> int:
                 )
             _link_tree(work, tmp / STORE_DIR)
             status = int(mod.build(tmp, plan, results, args) or 0)
-    except KeyboardInterrupt:
+    except BaseException as exc:
         kept = sum(len(_done(work, p)) for p in plan.parts) if work.is_dir() else 0
-        if kept and target.mode != "rebuild":
-            _say(False, f"pinclear {command}: {kept} finished chunks kept in {work}; rerun to resume")
-        elif created:
+        if not kept and created:
             shutil.rmtree(work, ignore_errors=True)
+        elif isinstance(exc, KeyboardInterrupt) and target.mode != "rebuild":
+            _say(False, f"pinclear {command}: {kept} finished chunks kept in {work}; rerun to resume")
         raise
     if target.mode != "rebuild":
         shutil.rmtree(work, ignore_errors=True)
