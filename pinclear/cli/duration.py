@@ -1,8 +1,9 @@
 """How long a request would run: a timed pilot of the real computation, extrapolated.
 
 Every command that takes a sample count over many poses (``pf``, ``gri``, ``sweep``,
-``view``, ``task``, ``sensitivity``) times a small pilot of its own computation (a few
-poses at two sample counts) and extrapolates linearly in poses x samples. A run estimated
+``view``, ``task``, ``sensitivity``, ``paper``) times a small pilot of its own computation (a
+few poses at two sample counts) and extrapolates linearly in poses x samples (``paper``
+sums its parts' estimates: :mod:`pinclear.paper.studies.staged`). A run estimated
 over :data:`CONFIRM_SECONDS` is refused unless ``--yes``; one over
 :data:`ANNOUNCE_SECONDS` is announced on stderr.
 """
@@ -24,6 +25,7 @@ __all__ = [
     "PILOT_POSES",
     "PILOT_SAMPLES",
     "add_yes_arg",
+    "batched_estimate",
     "check_duration",
     "confirm_duration",
     "format_duration",
@@ -93,6 +95,41 @@ def pilot_estimate(
     # the slope in samples leaves the fixed per-pose overhead out of the per-sample cost
     per_sample = max(t2 - t1, 0.25 * t2) / (s2 - s1) if s2 > s1 else 0.0
     return (t1 + per_sample * (samples - s1)) * poses / p, p, s2
+
+
+def batched_estimate(
+    pilot: Callable[[int, int], object], *, poses: int, samples: int, calls: int = 1
+) -> tuple[float, int, int]:
+    """``(seconds, p, s)`` of ``calls`` calls of a computation over ``poses / calls`` poses
+    each, from a pilot timed at two pose counts and two sample counts (the larger: ``p``, ``s``).
+
+    A batched computation shares work between the poses of one call (common random
+    numbers: the samples are drawn once per call), so its cost is not proportional to the
+    poses: the pilot fits ``t(p, s) = a + b p + c s + d p s`` through its four timings
+    (coefficients clipped at 0 against timing noise) and evaluates it at the real call.
+
+    Raises:
+        PinclearError: whatever the pilot raised.
+    """
+    batch = max(1, round(poses / max(1, calls)))
+    p1 = min(PILOT_POSES, batch)
+    p2 = min(4 * p1, batch)
+    s1 = min(PILOT_SAMPLES, samples)
+    s2 = min(4 * s1, samples)
+    pilot(1, min(WARM_UP_SAMPLES, s1))
+    # the faster of two timings: a machine shared with other jobs only ever adds time
+    t = {
+        (p, s): min(time_pilot(pilot, p, s), time_pilot(pilot, p, s))
+        for p in dict.fromkeys((p1, p2))
+        for s in dict.fromkeys((s1, s2))
+    }
+    dp, ds = p2 - p1, s2 - s1
+    d = max(0.0, (t[p2, s2] - t[p2, s1] - t[p1, s2] + t[p1, s1]) / (dp * ds)) if dp and ds else 0.0
+    c = max(0.0, (t[p1, s2] - t[p1, s1]) / ds - d * p1) if ds else 0.0
+    b = max(0.0, (t[p2, s1] - t[p1, s1]) / dp - d * s1) if dp else 0.0
+    a = max(0.0, t[p1, s1] - b * p1 - c * s1 - d * p1 * s1)
+    per_call = a + b * batch + c * samples + d * batch * samples
+    return per_call * poses / batch, p2, s2
 
 
 def confirm_duration(seconds: float, *, yes: bool, command: str, request: str, pilot: str, hint: str) -> None:

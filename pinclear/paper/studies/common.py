@@ -273,10 +273,3 @@ def map_designs(fn, payloads, *, client=None, progress=None) -> list:
     collect = _InOrder(len(payloads), progress)
     run_chunks(fn, dict(enumerate(payloads)), collect, client=client, name="pinclear-paper")
     return collect.results
-
-
-def study_execution(args, desc: str):
-    """``(client, progress)`` of the run's ``--scheduler`` / ``--workers`` (a context manager)."""
-    from ...cli.common import execution_from_args
-
-    return execution_from_args(args, desc=desc)

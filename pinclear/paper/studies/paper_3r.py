@@ -322,7 +322,7 @@ def plan(args) -> StudyPlan:
     nominal_poses, nominal_pilot = _gri_pilot(s, mech, _nominal_region(s))
     maps_poses, maps_pilot = _maps_pilot(s, mech)
     parts = (
-        Part("maps", _maps_chunk, [(s,)], pilot=maps_pilot, poses=maps_poses, samples=samples or 0),
+        Part("maps", _maps_chunk, [(s,)], pilot=maps_pilot, poses=maps_poses, samples=samples or 0, calls=2),
         Part(
             "sweep",
             None,
@@ -331,6 +331,7 @@ def plan(args) -> StudyPlan:
             poses=sweep_poses * s["designs"],
             samples=samples or 0,
             sweep=_SweepPart(s),
+            calls=s["designs"],
         ),
         Part(
             "nominal", _nominal_chunk, [(s,)], pilot=nominal_pilot, poses=nominal_poses, samples=samples or 0

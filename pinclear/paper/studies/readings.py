@@ -402,13 +402,14 @@ def plan(args) -> StudyPlan:
     s = _settings(args)
     combos = _combos(s)
     fig8_poses, fig8_pilot = _fig8_pilot(s)
-    sampling = {
-        "3r_workspace": (_workspace_pilot(s), s["grid_3r"] ** 2 * len(combos["3r_workspace"])),
-        "3r_fig8": (fig8_pilot, fig8_poses * len(combos["3r_fig8"])),
+    n_ws, n_fig8 = len(combos["3r_workspace"]), len(combos["3r_fig8"])
+    sampling = {  # (pilot, poses, calls: each draws its samples once for its poses)
+        "3r_workspace": (_workspace_pilot(s), s["grid_3r"] ** 2 * n_ws, n_ws),
+        "3r_fig8": (fig8_pilot, fig8_poses * n_fig8, n_fig8 * (s["designs_3r"] + 2)),
     }
     parts = []
     for name, cs in combos.items():
-        pilot, poses = sampling.get(name, (None, 0))
+        pilot, poses, calls = sampling.get(name, (None, 0, 1))
         parts.append(
             Part(
                 name,
@@ -418,6 +419,7 @@ def plan(args) -> StudyPlan:
                 poses=poses,
                 samples=s["mc_samples"] if pilot is not None else None,
                 unit="pose" if pilot is not None else "reading",
+                calls=calls,
             )
         )
     return StudyPlan(settings=s, parts=tuple(parts), samples=s["mc_samples"])

@@ -56,6 +56,9 @@ class Part:
         sweep: For a part run by :func:`pinclear.design.sweep`: ``sweep(store, client,
             progress, spec)`` returns its :class:`~pinclear.design.SweepResult` (``fn`` unused).
         unit: What ``poses`` counts (``"pose"`` or ``"design"``), for messages.
+        calls: Separate batched calls the part's poses are split into (each draws its
+            samples once for all its poses: the pilot fits that, see
+            :func:`pinclear.cli.duration.batched_estimate`).
     """
 
     name: str
@@ -66,6 +69,7 @@ class Part:
     samples: int | None = None
     sweep: Callable | None = field(default=None, repr=False)
     unit: str = "pose"
+    calls: int = 1
 
     @property
     def n_chunks(self) -> int:
@@ -203,11 +207,11 @@ def _part_estimate(part: Part, todo: list[int], cache: dict) -> tuple[float, str
         return None
     if part.unit == "pose" and poses * part.samples < duration.PILOT_FROM:
         return None  # a design is many poses: always worth a pilot
-    # a design is many poses: one is pilot enough
-    p_pilot = 1 if part.unit == "design" else duration.PILOT_POSES
-    seconds, p, s = duration.pilot_estimate(
-        part.pilot, poses=poses, samples=part.samples, pilot_poses=p_pilot
-    )
+    if part.unit == "pose":  # poses batched in calls that share their samples
+        calls = max(1, round(part.calls * len(todo) / part.n_chunks))
+        seconds, p, s = duration.batched_estimate(part.pilot, poses=poses, samples=part.samples, calls=calls)
+    else:  # a design is many poses: one is pilot enough
+        seconds, p, s = duration.pilot_estimate(part.pilot, poses=poses, samples=part.samples, pilot_poses=1)
     return seconds, f"{duration.plural(p, part.unit)} x {s} samples"
 
 
