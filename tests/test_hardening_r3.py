@@ -69,6 +69,19 @@ def test_extrapolation_is_exact_for_a_linear_cost(monkeypatch):
         assert seconds == pytest.approx(poses * (a + b * samples), rel=1e-12)
 
 
+def test_batched_extrapolation_is_exact_for_a_bilinear_cost(monkeypatch):
+    """t = a + b p + c s + d p s per call (samples shared by a call's poses) is recovered
+    exactly from the pilot's four sizes (closed form), times the number of calls."""
+    a, b, c, d = 0.05, 2e-3, 4e-7, 3e-8
+    monkeypatch.setattr(duration, "time_pilot", lambda pilot, p, s: a + b * p + c * s + d * p * s)
+    for poses, samples, calls in [(2025, 100_000, 1), (13440, 100_000, 35), (3, 10**6, 1), (500, 3000, 2)]:
+        seconds, _, _ = duration.batched_estimate(
+            lambda p, s: None, poses=poses, samples=samples, calls=calls
+        )
+        batch = poses / calls
+        assert seconds == pytest.approx(calls * (a + b * batch + c * samples + d * batch * samples), rel=1e-9)
+
+
 def test_small_requests_run_no_pilot_and_failing_pilots_defer(monkeypatch):
     calls = fake_timing(monkeypatch, 1.0)
     small = duration.PILOT_FROM - 1
