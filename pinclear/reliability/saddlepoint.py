@@ -244,3 +244,227 @@ def log_spa_rows(mean: np.ndarray, cov: np.ndarray, r: np.ndarray) -> np.ndarray
     elif todo.size:
         out[todo] = _log_lr(lam[todo], omega[todo], x[todo])
     return out
+
+
+# --- first derivatives of the saddle-point tail (one pass, no differencing) -----------
+#
+# In the eigen-basis of ``cov`` (eigenvalues ``lam``, mean coordinates ``m``) every
+# cumulant at a fixed ``s`` is ``K_j(s) = sum_i f_j(lam_i) + g_j(lam_i) m_i^2`` with
+# ``f_j' = g_j``, so ``dK_j/dmean = V (2 g_j m)`` and ``dK_j/dcov = V (diag g_j +
+# g_j[lam_i, lam_k] m_i m_k) V^T`` (Daleckii-Krein; ``g[., .]`` the divided difference).
+# With ``v = 1 - 2 lam s``:
+#   g_0 = s / v, g_1 = 1 / v^2, g_2 = 4 lam / v^3, g_3 = 24 lam^2 / v^4, g_4 = 192 lam^3 / v^5.
+
+
+def _weighted_partials(alpha, s, lam, m):
+    """``sum_j alpha_j dK_j/dmean|_s`` and ``sum_j alpha_j dK_j/dcov|_s`` in the eigen-basis.
+
+    With ``q = 1 / v`` the divided differences of ``q^n`` are ``2 s q_i q_k h_{n-1}(q_i,
+    q_k)`` (``h`` the complete homogeneous polynomials, all terms positive: no
+    cancellation however close the eigenvalues), and those of ``lam^a q^n`` follow by
+    the product rule.
+    """
+    sv = s[:, None]
+    q = 1.0 / (1.0 - 2.0 * lam * sv)
+    q2 = q * q
+    q3, q4 = q2 * q, q2 * q2
+    q5 = q4 * q
+    a0, a1, a2, a3, a4 = (x[:, None] for x in alpha)
+    ga = a0 * sv * q + a1 * q2 + 4.0 * a2 * lam * q3 + 24.0 * a3 * lam**2 * q4 + 192.0 * a4 * lam**3 * q5
+    k = lam.shape[1]
+    iu, ku = np.triu_indices(k)  # the upper triangle: the divided differences are symmetric
+    qi, qk, li, lk = q[:, iu], q[:, ku], lam[:, iu], lam[:, ku]
+    qk2 = qk * qk
+    qk3 = qk2 * qk
+    h1 = qi + qk
+    h2 = qi * h1 + qk2
+    h3 = qi * h2 + qk3
+    h4 = qi * h3 + qk2 * qk2
+    b0, b1, b2, b3, b4 = (x[:, None] for x in alpha)
+    dd = (2.0 * sv * qi * qk) * (
+        b0 * sv + b1 * h1 + 4.0 * b2 * li * h2 + 24.0 * b3 * li * li * h3 + 192.0 * b4 * li**3 * h4
+    )
+    dd += qk3 * (4.0 * b2 + qk * (24.0 * b3 * (li + lk) + 192.0 * b4 * (li * li + li * lk + lk * lk) * qk))
+    upper = dd * m[:, iu] * m[:, ku]
+    grad_s = np.empty((lam.shape[0], k, k))
+    grad_s[:, iu, ku] = upper
+    grad_s[:, ku, iu] = upper
+    grad_s[:, np.arange(k), np.arange(k)] += ga
+    return 2.0 * ga * m, grad_s
+
+
+def _lr_coefficients(s, x, lam, omega):
+    """Value of :func:`_log_lr` and the coefficients ``alpha_j`` of ``d log p = sum_j
+    alpha_j dK_j|_s`` (``(5, B)``, the fixed-``s`` partials) plus ``d log p / dx``.
+
+    The saddle moves with the parameters (``ds = -dK_1|_s / K''``) but ``w`` does not
+    feel it (``w dw = s dx - dK_0|_s``: the envelope theorem); ``u``, ``l3``, ``l4``
+    follow by the chain rule through ``K'' ... K^(5)``. With ``P = Phi(-w) + phi(w) B``
+    (``B`` the bracket), ``d log P = (-(1 + w B) dw + dB) / (Mills(w) + B)``.
+    """
+    k0, _, k2, k3, k4 = _cumulants(s, lam, omega)
+    inv = 1.0 / (1.0 - 2.0 * lam * s[:, None])
+    li = lam * inv
+    k5 = (384.0 * li**5 + 1920.0 * omega * inv * inv * li**4).sum(axis=1)
+    arg = np.maximum(2.0 * (s * x - k0), 0.0)
+    w = np.sign(s) * np.sqrt(arg)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        rk2 = np.sqrt(k2)
+        u = s * rk2
+        l3, l4 = k3 / k2**1.5, k4 / (k2 * k2)
+        second = np.abs(w) >= 1.0
+        d = second.astype(float)
+        c34 = l4 / 8.0 - 5.0 * l3 * l3 / 24.0
+        bracket = 1.0 / u - 1.0 / w + d * (c34 / u - l3 / (2.0 * u * u) - 1.0 / u**3 + 1.0 / w**3)
+        log_pdf = -0.5 * w * w - _HALF_LOG_2PI
+        mills = _SQRT_HALF_PI * erfcx(w / math.sqrt(2.0))
+        value = np.where(
+            w > 1.0, log_pdf + np.log(mills + bracket), np.log(ndtr(-w) + np.exp(log_pdf) * bracket)
+        )
+        gb = 1.0 / (mills + bracket)
+        c_w = gb * (-(1.0 + w * bracket) + 1.0 / w**2 - d * 3.0 / w**4)
+        c_u = gb * (-1.0 / u**2 + d * (-c34 / u**2 + l3 / u**3 + 3.0 / u**4))
+        c_3 = gb * d * (-5.0 * l3 / (12.0 * u) - 1.0 / (2.0 * u * u))
+        c_4 = gb * d / (8.0 * u)
+        e2 = c_u * s / (2.0 * rk2) - 1.5 * c_3 * l3 / k2 - 2.0 * c_4 * l4 / k2
+        e3, e4 = c_3 / k2**1.5, c_4 / (k2 * k2)
+        e_s = c_u * rk2 + e2 * k3 + e3 * k4 + e4 * k5
+        alpha = np.stack([-c_w / w, -e_s / k2, e2, e3, e4])
+        d_x = c_w * s / w + e_s / k2
+    return value, w, alpha, d_x
+
+
+def _lr_branches(value, s, w, alpha, d_x, lam, omega):
+    """The near-mean limit, the breakdown fallback and the clip of :func:`_log_lr`, with
+    their derivatives (in place on ``value``, ``alpha``, ``d_x``)."""
+    near = np.abs(w) < 1e-3
+    if np.any(near):
+        _, _, c2, c3, _ = _cumulants(np.zeros(int(near.sum())), lam[near], omega[near])
+        l3 = c3 / c2**1.5
+        c = 1.0 / (6.0 * math.sqrt(2.0 * math.pi))
+        value[near] = np.log(0.5 - l3 * c)
+        c3n = -c / (0.5 - l3 * c)
+        alpha[:, near] = 0.0
+        alpha[2, near] = -1.5 * c3n * l3 / c2
+        alpha[3, near] = c3n / c2**1.5
+        d_x[near] = 0.0
+    bad = ~np.isfinite(value)
+    if np.any(bad):
+        value[bad] = log_ndtr(-w[bad])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c_w = -1.0 / (_SQRT_HALF_PI * erfcx(w[bad] / math.sqrt(2.0)))
+        alpha[:, bad] = 0.0
+        alpha[0, bad] = -c_w / w[bad]
+        d_x[bad] = c_w * s[bad] / w[bad]
+    clip = value > 0.0
+    value[clip] = 0.0
+    alpha[:, clip] = 0.0
+    d_x[clip] = 0.0
+    return near
+
+
+def _unit_null_vector(a, lam):
+    """A unit vector of the null space of ``a - lam I`` (rows ``(B, 3, 3)``): the longest
+    cross product of two of its rows, and its squared length."""
+    m = a - lam[:, None, None] * np.eye(3)
+    cands = np.stack(
+        [np.cross(m[:, 0], m[:, 1]), np.cross(m[:, 0], m[:, 2]), np.cross(m[:, 1], m[:, 2])], axis=1
+    )
+    norm2 = np.einsum("bki,bki->bk", cands, cands)
+    best = np.argmax(norm2, axis=1)
+    rows = np.arange(a.shape[0])
+    top = norm2[rows, best]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return cands[rows, best] / np.sqrt(top)[:, None], top
+
+
+def _eigh_3d(sym):
+    """``np.linalg.eigh`` of symmetric ``(B, 3, 3)`` rows in closed form: the eigenvalues
+    of :func:`_reduce_3d`, the extreme eigenvectors as null vectors of ``A - lam I``
+    (cross products), the middle one their cross product. Rows with eigenvalues closer
+    than ``1e-3`` of the largest (where the null vectors lose digits) go to LAPACK."""
+    a00, a11, a22 = sym[:, 0, 0], sym[:, 1, 1], sym[:, 2, 2]
+    a01, a02, a12 = sym[:, 0, 1], sym[:, 0, 2], sym[:, 1, 2]
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det_b = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
+        phi = np.arccos(np.clip(det_b / (2.0 * p**3), -1.0, 1.0)) / 3.0
+    l1 = q + 2.0 * p * np.cos(phi)
+    l3 = q + 2.0 * p * np.cos(phi + 2.0 * math.pi / 3.0)
+    l2 = 3.0 * q - l1 - l3
+    v1, n1 = _unit_null_vector(sym, l1)
+    v3, n3 = _unit_null_vector(sym, l3)
+    scale = np.maximum(np.abs(l1), np.abs(l3))
+    with np.errstate(invalid="ignore"):
+        ok = (
+            (l1 - l2 > 1e-3 * scale)
+            & (l2 - l3 > 1e-3 * scale)
+            & (np.minimum(n1, n3) > 1e-12 * scale**4)
+            & np.isfinite(l1 + l3 + n1 + n3)
+        )
+    lam = np.stack([l3, l2, l1], axis=1)
+    vec = np.stack([v3, np.cross(v3, v1), v1], axis=2)
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        lam[bad], vec[bad] = np.linalg.eigh(sym[bad])
+    return lam, vec
+
+
+def _spa_eigen(mean, cov, r):
+    """Eigen-reduction with the eigenvectors kept: ``lam, m`` scaled by the largest
+    eigenvalue ``c`` (``lam < 64 eps`` set to zero), ``V``, ``c`` and the
+    :func:`~pinclear.reliability.gchisq.eigen_reduce` form ``(omega, x)``."""
+    sym = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    lam, vec = _eigh_3d(sym) if mean.shape[1] == 3 and mean.shape[0] >= 256 else np.linalg.eigh(sym)
+    top = lam[:, -1]
+    degenerate = top <= 0.0
+    c = np.where(degenerate, 1.0, top)
+    lam = np.clip(lam / c[:, None], 0.0, None)
+    m = np.einsum("bji,bj->bi", vec, mean) / np.sqrt(c)[:, None]
+    zero = lam < 64.0 * np.finfo(float).eps
+    lam = np.where(zero, 0.0, lam)
+    omega = np.where(zero, 0.0, m * m)
+    x = r * r / c - np.sum(np.where(zero, m * m, 0.0), axis=1)
+    return lam, m, vec, c, omega, x, degenerate
+
+
+def log_spa_gradient_rows(mean: np.ndarray, cov: np.ndarray, r: np.ndarray):
+    """:func:`log_spa_rows` and its first derivatives, in one pass (rows as there).
+
+    Returns:
+        ``(log p (B,), d log p / d mean (B, k), d log p / d cov (B, k, k), d log p / dr
+        (B,))``: the derivative in ``cov`` is the symmetric matrix ``G`` with ``d log p =
+        tr(G dcov)`` for symmetric ``dcov``. Exactly the derivatives of the formula
+        :func:`log_spa_rows` evaluates, branch by branch (zero where it is constant:
+        rows sure to fail, zero covariances, and within ``|w| < 1e-3`` in ``r``); the
+        value agrees with :func:`log_spa_rows` to rounding (it is evaluated on a LAPACK
+        eigen-reduction).
+    """
+    n, k = mean.shape
+    out = np.zeros(n)
+    d_mean = np.zeros((n, k))
+    d_cov = np.zeros((n, k, k))
+    d_r = np.zeros(n)
+    if n == 0:
+        return out, d_mean, d_cov, d_r
+    lam, m, vec, c, omega, x, degenerate = _spa_eigen(mean, cov, r)
+    norm2 = np.einsum("bi,bi->b", mean, mean)
+    out[degenerate] = np.where(norm2[degenerate] > r[degenerate] ** 2, 0.0, -np.inf)
+    todo = np.flatnonzero(~degenerate & (x > 0.0))
+    if todo.size == 0:
+        return out, d_mean, d_cov, d_r
+    if todo.size < n:
+        lam, m, vec, c, omega, x = lam[todo], m[todo], vec[todo], c[todo], omega[todo], x[todo]
+        r = r[todo]
+    s = _saddle(lam, omega, x)
+    value, w, alpha, d_x = _lr_coefficients(s, x, lam, omega)
+    near = _lr_branches(value, s, w, alpha, d_x, lam, omega)
+    s = np.where(near, 0.0, s)
+    grad_m, grad_s = _weighted_partials(alpha, s, lam, m)
+    out[todo] = value
+    d_mean[todo] = (vec @ grad_m[:, :, None])[:, :, 0] / np.sqrt(c)[:, None]
+    d_cov[todo] = (vec @ grad_s @ np.swapaxes(vec, -1, -2)) / c[:, None, None]
+    d_r[todo] = d_x * 2.0 * r / c
+    return out, d_mean, d_cov, d_r

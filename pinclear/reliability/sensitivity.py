@@ -59,7 +59,7 @@ from .exact.proposal import choose_proposal
 from .exact.tails import conditional_log_pf_spa
 from .gchisq import log_ball_exceedance
 from .protocols import ConditionallyGaussian, LinearLimitState, require
-from .saddlepoint import log_spa_rows
+from .saddlepoint import log_spa_gradient_rows
 
 __all__ = [
     "PARAMETERS",
@@ -76,14 +76,17 @@ PARAMETERS = ("beta_z", "beta_xy", "gamma", "b_xy", "b_z")
 MAGNITUDES = (0, 1, 3, 4)
 DEFAULT_MC_SAMPLES = 100_000
 DEFAULT_EXACT_SAMPLES = 4096
-#: Relative step of the central differences of ``log p`` in ``mu`` (units of ``sqrt(S_ii)``).
-MU_STEP = 3e-3
-#: Relative accuracy of the exact tails of the correction term (its error enters the
-#: second differences divided by ``MU_STEP**2``: about 1e-5).
-EXACT_RTOL = 1e-10
+#: Step of the exact tails' central differences along a random direction, in units of
+#: the conditional standard deviations (eigen-directions of ``S``; the smallest floored
+#: at ``sqrt(STEP_FLOOR)`` of the largest).
+STEP = 0.03
+STEP_FLOOR = 1e-6
+#: Relative accuracy of the exact tails of the correction term (their error enters the
+#: second differences divided by ``STEP**2``: about 1e-4 of the curvature).
+EXACT_RTOL = 1e-7
 #: Share of the angle samples that also get the exact tails (the control variate's
-#: correction term, as in the exact method).
-EXACT_FRACTION = 1.0 / 16.0
+#: correction term).
+EXACT_FRACTION = 1.0 / 128.0
 _CHUNK = 8192
 
 
@@ -292,21 +295,12 @@ def _sym_outer(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return xy + np.swapaxes(xy, -1, -2)
 
 
-def _gaussian_derivatives(limit_state, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``dmu/dtheta (P, N, 3)`` and ``dS/dtheta (P, N, 3, 3)`` for ``theta`` = every mean
-    (row-major ``(n, 5)``) then the common cov, in closed form at the angle rows ``a``.
-
-    With joint ``j``'s measured screw columns ``b_k``, ``c, s = cos g, sin g``,
-    ``r_1 = c b_0 + s b_1``, ``r_3 = c b_3 + s b_4`` (``r'`` their derivatives in ``g``)
-    and ``g = m_2 (1 + cv a)``, the conditional Gaussian (CONVENTIONS 8) is
-    ``mu = sum_j m_0 b_2 + m_4 b_5 + m_1 r_1 + m_3 r_3`` and
-    ``S = sum_j cv^2 Q_j`` (plus the actuators), ``Q_j = m_0^2 b_2 b_2^T + m_4^2 b_5 b_5^T
-    + m_1^2 r_1 r_1^T + m_3^2 r_3 r_3^T``.
-    """
+def _columns(limit_state, a: np.ndarray):
+    """Joint ``j``'s measured screw columns at the angle rows ``a`` ``(N, n)``:
+    ``d mu / d m_k`` per magnitude ``k`` (``(N, n, 3)``), their derivatives in the angle
+    for ``k = 1, 3``, ``dg/dm_2 = 1 + cv a`` and ``dg/dcov = m_2 a``."""
     res = limit_state.clearances
     n = res.n_joints
-    a = np.atleast_2d(a)
-    m, cv = res.means, res.cov
     g = res.angles(a)
     c, s = np.cos(g)[:, :, None], np.sin(g)[:, :, None]  # (N, n, 1)
     b = np.moveaxis(limit_state.rows.reshape(3, n, 6), 0, 1)  # (n, 3, 6)
@@ -317,6 +311,26 @@ def _gaussian_derivatives(limit_state, a: np.ndarray) -> tuple[np.ndarray, np.nd
         3: c * b[:, :, 3] + s * b[:, :, 4],
     }
     turn = {1: -s * b[:, :, 0] + c * b[:, :, 1], 3: -s * b[:, :, 3] + c * b[:, :, 4]}
+    return vec, turn, 1.0 + res.cov * a, res.means[:, 2] * a
+
+
+def _gaussian_derivatives(limit_state, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``dmu/dtheta (P, N, 3)`` and ``dS/dtheta (P, N, 3, 3)`` for ``theta`` = every mean
+    (row-major ``(n, 5)``) then the common cov, in closed form at the angle rows ``a``.
+
+    With joint ``j``'s measured screw columns ``b_k``, ``c, s = cos g, sin g``,
+    ``r_1 = c b_0 + s b_1``, ``r_3 = c b_3 + s b_4`` (``r'`` their derivatives in ``g``)
+    and ``g = m_2 (1 + cv a)``, the conditional Gaussian (CONVENTIONS 8) is
+    ``mu = sum_j m_0 b_2 + m_4 b_5 + m_1 r_1 + m_3 r_3`` and
+    ``S = sum_j cv^2 Q_j`` (plus the actuators), ``Q_j = m_0^2 b_2 b_2^T + m_4^2 b_5 b_5^T
+    + m_1^2 r_1 r_1^T + m_3^2 r_3 r_3^T``. (:func:`_contracted` gives the same
+    derivatives already contracted with the tail's gradient, without these arrays.)
+    """
+    res = limit_state.clearances
+    n = res.n_joints
+    a = np.atleast_2d(a)
+    m, cv = res.means, res.cov
+    vec, turn, dg, dgc = _columns(limit_state, a)
     outer = {k: v[..., :, None] * v[..., None, :] for k, v in vec.items()}  # (N, n, 3, 3)
     dmu = np.empty((n, 5, a.shape[0], 3))
     ds = np.empty((n, 5, a.shape[0], 3, 3))
@@ -328,11 +342,9 @@ def _gaussian_derivatives(limit_state, a: np.ndarray) -> tuple[np.ndarray, np.nd
         (m[:, 1] ** 2)[:, None, None] * _sym_outer(turn[1], vec[1])
         + (m[:, 3] ** 2)[:, None, None] * _sym_outer(turn[3], vec[3])
     )  # d S / d g, (N, n, 3, 3)
-    dg = 1.0 + cv * a  # d g / d m_2, (N, n)
     dmu[:, 2] = np.moveaxis(dg[:, :, None] * mu_g, 1, 0)
     ds[:, 2] = np.moveaxis(dg[:, :, None, None] * s_g, 1, 0)
     q = sum((m[:, k] ** 2)[:, None, None] * outer[k] for k in (0, 1, 3, 4))  # Q_j, (N, n, 3, 3)
-    dgc = m[:, 2] * a  # d g / d cov, (N, n)
     mu_cov = np.einsum("nj,nji->ni", dgc, mu_g)
     s_cov = np.einsum("nj,njik->nik", dgc, s_g) + np.einsum("j,njik->nik", 2.0 * cv, q)
     dmu = np.concatenate([dmu.reshape(5 * n, a.shape[0], 3), mu_cov[None]])
@@ -340,44 +352,108 @@ def _gaussian_derivatives(limit_state, a: np.ndarray) -> tuple[np.ndarray, np.nd
     return dmu, ds
 
 
-def _spa_tail(mean, cov, e_max):
-    flat_m, flat_c = mean.reshape(-1, 3), cov.reshape(-1, 3, 3)
-    return log_spa_rows(flat_m, flat_c, np.full(flat_m.shape[0], e_max)).reshape(mean.shape[:-1])
+#: Pairs of screw columns whose ``b_i^T G b_k`` the contraction needs, per joint: the
+#: axial ones (``b_2``, ``b_5``: ``Bz``, ``bz``), then the radial pairs of ``Bxy``
+#: (``b_0, b_1``) and ``bxy`` (``b_3, b_4``) side by side.
+_PAIRS = ((2, 2), (5, 5), (0, 0), (3, 3), (0, 1), (3, 4), (1, 1), (4, 4))
+_UNIQUE = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+_ORDER = [2, 5, 0, 3, 1, 4]
 
 
-def _exact_tail(mean, cov, e_max):
-    return log_ball_exceedance(mean, cov, e_max, rtol=EXACT_RTOL)
+def _contracted(limit_state, a: np.ndarray, grad: np.ndarray, gcov: np.ndarray) -> np.ndarray:
+    """``grad . dmu/dtheta + tr(gcov dS/dtheta)`` ``(P, N)`` for the parameters of
+    :func:`_gaussian_derivatives`, with ``gcov`` ``(N, 3, 3)`` symmetric: the same closed
+    form contracted joint by joint, with no ``(P, N, 3, 3)`` array. The rows only see
+    the constant screw columns ``b_i`` through ``grad . b_i`` and ``b_i^T G b_k``; then
+    ``v = c b_0 + s b_1``, ``t = -s b_0 + c b_1`` give ``v^T G v = c^2 G_00 + 2 c s G_01
+    + s^2 G_11``, ``t^T G v = c s (G_11 - G_00) + (c^2 - s^2) G_01`` and ``tr(G (t v^T +
+    v t^T)) = 2 t^T G v``."""
+    res = limit_state.clearances
+    n = res.n_joints
+    m, cv2 = res.means, res.cov**2
+    b = limit_state.rows.reshape(3, n, 6)
+    lin = np.einsum("na,aji->inj", grad, b[:, :, _ORDER])  # grad . b_i (einsum: no BLAS threads)
+    w = np.empty((6, len(_PAIRS), n))
+    for u, (p, q) in enumerate(_UNIQUE):
+        for k, (i, j) in enumerate(_PAIRS):
+            w[u, k] = b[p, :, i] * b[q, :, j] + (b[q, :, i] * b[p, :, j] if p != q else 0.0)
+    g6 = np.stack([gcov[:, p, q] for p, q in _UNIQUE], axis=1)
+    quad = np.einsum("nu,ukj->knj", g6, w)  # (8, N, n)
+    q_ax, qa, qb, qc = quad[0:2], quad[2:4], quad[4:6], quad[6:8]
+    g = res.angles(a)
+    c, s = np.cos(g), np.sin(g)
+    cc, ss, cs = c * c, s * s, c * s
+    m_ax, m_r = m[:, [0, 4]].T[:, None], m[:, [1, 3]].T[:, None]  # (2, 1, n)
+    vgv = cc * qa + 2.0 * cs * qb + ss * qc  # radial v^T G v, (2, N, n)
+    tgv = cs * (qc - qa) + (cc - ss) * qb
+    d_ax = lin[0:2] + 2.0 * m_ax * cv2 * q_ax
+    d_r = c * lin[2:4] + s * lin[4:6] + 2.0 * m_r * cv2 * vgv
+    angle = (m_r * (c * lin[4:6] - s * lin[2:4]) + 2.0 * cv2 * m_r * m_r * tgv).sum(axis=0)
+    tr_q = (m_ax * m_ax * q_ax + m_r * m_r * vgv).sum(axis=0)  # tr(G Q_j), (N, n)
+    d_cov = (m[:, 2] * a * angle + 2.0 * res.cov * tr_q).sum(axis=1)
+    out = np.stack([d_ax[0], d_r[0], (1.0 + res.cov * a) * angle, d_r[1], d_ax[1]])  # (5, N, n)
+    return np.vstack([out.transpose(2, 0, 1).reshape(5 * n, -1), d_cov[None]])
 
 
-def _tail_derivatives(mean: np.ndarray, cov: np.ndarray, e_max: float, tail=_exact_tail):
-    """``log p``, ``d log p / d mu (N, 3)`` and ``d^2 log p / d mu^2 (N, 3, 3)`` by central
-    differences of the ball tail ``tail`` (13 tails per row)."""
-    n = mean.shape[0]
-    h = MU_STEP * np.sqrt(np.maximum(np.einsum("nii->ni", cov), 1e-300))  # (N, 3)
-    eye = np.eye(3)
-    shifts = [np.zeros((n, 3))]
-    for i in range(3):
-        shifts += [h[:, i, None] * eye[i], -h[:, i, None] * eye[i]]
-    pairs = ((0, 1), (0, 2), (1, 2))
-    for i, j in pairs:
-        d = h[:, i, None] * eye[i] + h[:, j, None] * eye[j]
-        shifts += [d, -d]
-    pts = np.stack([mean + s for s in shifts])  # (13, N, 3)
-    lp = tail(pts, np.broadcast_to(cov, (13,) + cov.shape), e_max)
-    f0 = lp[0]
-    grad = np.empty((n, 3))
-    hess = np.empty((n, 3, 3))
-    for i in range(3):
-        fp, fm = lp[1 + 2 * i], lp[2 + 2 * i]
-        grad[:, i] = (fp - fm) / (2.0 * h[:, i])
-        hess[:, i, i] = (fp - 2.0 * f0 + fm) / h[:, i] ** 2
-    for idx, (i, j) in enumerate(pairs):
-        fpp, fmm = lp[7 + 2 * idx], lp[8 + 2 * idx]
-        val = (fpp + fmm - lp[1 + 2 * i] - lp[2 + 2 * i] - lp[1 + 2 * j] - lp[2 + 2 * j] + 2.0 * f0) / (
-            2.0 * h[:, i] * h[:, j]
+def _rows(limit_state, a, p, grad, gcov, d_emax) -> np.ndarray:
+    """``[p, dp/de_max, dp/dcov, dp/ds_j (n), dp/dm (5n)]`` per angle row ``(P + 2, N)``
+    from the tail's derivatives ``grad = dp/dmu``, ``gcov = dp/dS`` at those rows."""
+    d_theta = _contracted(limit_state, a, grad, gcov)
+    res = limit_state.clearances
+    n = res.n_joints
+    d_means = d_theta[:-1].reshape(n, 5, -1)
+    d_scale = np.einsum("jk,jkn->jn", res.means[:, MAGNITUDES], d_means[:, MAGNITUDES])
+    return np.vstack([p, d_emax, d_theta[-1:], d_scale, d_theta[:-1]])
+
+
+def _spa_terms(limit_state, a):
+    """``log p`` and ``[1, d log p / dtheta ...]`` ``(P + 2, N)`` of the saddle-point tail
+    at every angle row, from its analytic first derivatives (one tail's work per row),
+    and the conditional Gaussians and tail gradients ``(mean, cov, d/dmean, d/dcov)``."""
+    parts = []
+    for lo in range(0, a.shape[0], _CHUNK):
+        rows = a[lo : lo + _CHUNK]
+        mean, cov = limit_state.conditional_gaussian(rows)
+        lp, grad, gcov, d_r = log_spa_gradient_rows(mean, cov, np.full(rows.shape[0], limit_state.e_max))
+        parts.append(
+            (lp, _rows(limit_state, rows, np.ones(rows.shape[0]), grad, gcov, d_r), mean, cov, grad, gcov)
         )
-        hess[:, i, j] = hess[:, j, i] = val
-    return f0, grad, hess
+    if len(parts) == 1:
+        return parts[0]
+    return tuple(np.concatenate([p[i] for p in parts], axis=1 if i == 1 else 0) for i in range(6))
+
+
+def _exact_terms(limit_state, a, log_w, shift, spa, gen):
+    """Exact-minus-saddle-point terms ``(P + 2, m)`` at the angle rows ``a`` (weights
+    ``exp(log_w - shift)``): one random direction per row.
+
+    Along ``d = V diag(sigma) xi`` (``xi ~ N(0, I)``, ``cov = V diag(lam) V^T``,
+    ``sigma = STEP sqrt(lam)``) three exact tails give ``a = d . g_e`` and ``b = d^T H_e
+    d`` by central differences of ``log p`` (``(e^f)'' = e^f (f'' + f'^2)``); the
+    saddle-point tail's own ``d . g_s`` and ``d^T (2 G_s) d`` (``G_s = dp_s/dS``) are
+    subtracted, and ``E[a xi] = diag(sigma) V^T g``, ``E[b (xi xi^T - I) / 2] = diag(sigma)
+    V^T H V diag(sigma)`` turn the differences into unbiased estimates of ``g_e - g_s``
+    and ``H_e - 2 G_s``; the heat identity ``dp_e/dS = H_e / 2`` and the scale
+    invariance of the ball tail finish the exact derivatives.
+    """
+    e_max = limit_state.e_max
+    lp_s, mean, cov, g_s, gc_s = spa
+    k = a.shape[0]
+    lam, vec = np.linalg.eigh(0.5 * (cov + np.swapaxes(cov, -1, -2)))
+    sigma = STEP * np.sqrt(np.maximum(lam, STEP_FLOOR * lam[:, -1:]))
+    xi = gen.standard_normal((k, 3))
+    d = np.einsum("nij,nj->ni", vec, sigma * xi)
+    pts = np.stack([mean, mean + d, mean - d])
+    f0, fp, fm = log_ball_exceedance(pts, np.broadcast_to(cov, (3,) + cov.shape), e_max, rtol=EXACT_RTOL)
+    fa = 0.5 * (fp - fm)
+    p_e, p_s = np.exp(log_w + f0 - shift), np.exp(log_w + lp_s - shift)
+    da = p_e * fa - p_s * np.einsum("ni,ni->n", d, g_s)
+    db = p_e * (fp - 2.0 * f0 + fm + fa * fa) - 2.0 * p_s * np.einsum("ni,nij,nj->n", d, gc_s, d)
+    grad = np.einsum("nij,nj->ni", vec, da[:, None] * xi / sigma)
+    inner = 0.5 * db[:, None, None] * (xi[:, :, None] * xi[:, None, :] - np.eye(3))
+    hess = np.einsum("nij,njk,nlk->nil", vec, inner / (sigma[:, :, None] * sigma[:, None, :]), vec)
+    d_emax = -(np.einsum("ni,ni->n", mean, grad) + np.einsum("nij,nij->n", hess, cov)) / e_max
+    return _rows(limit_state, a, p_e - p_s, grad, 0.5 * hess, d_emax)
 
 
 def _angle_samples(limit_state, n_samples, importance, n_pilot, gen):
@@ -395,41 +471,17 @@ def _angle_samples(limit_state, n_samples, importance, n_pilot, gen):
     return a, prop.mixture.log_weight(a), prop
 
 
-def _weighted_terms(limit_state, a, log_w, tail):
-    """Per angle row, ``log(w p)`` and ``w dp/dtheta / (w p)`` (``(P + 1, N)``: every
-    mean, the common cov, then ``e_max``) for the ball tail ``tail``."""
-    mean, cov = limit_state.conditional_gaussian(a)
-    lp, g, hl = _tail_derivatives(mean, cov, limit_state.e_max, tail)
-    hp = hl + np.einsum("ni,nj->nij", g, g)  # H_p / p
-    dmu, ds = _gaussian_derivatives(limit_state, a)
-    d_theta = np.einsum("ni,pni->pn", g, dmu) + 0.5 * np.einsum("nij,pnij->pn", hp, ds)
-    d_emax = -(np.einsum("ni,ni->n", mean, g) + np.einsum("nij,nij->n", hp, cov)) / limit_state.e_max
-    res = limit_state.clearances
-    n = res.n_joints
-    d_means = d_theta[:-1].reshape(n, 5, -1)
-    d_scale = np.einsum("jk,jkn->jn", res.means[:, MAGNITUDES], d_means[:, MAGNITUDES])
-    return log_w + lp, np.vstack([np.ones(a.shape[0]), d_emax, d_theta[-1:], d_scale, d_theta[:-1]])
-
-
-def _chunked_terms(limit_state, a, log_w, tail):
-    parts = [
-        _weighted_terms(limit_state, a[lo : lo + _CHUNK], log_w[lo : lo + _CHUNK], tail)
-        for lo in range(0, a.shape[0], _CHUNK)
-    ]
-    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts], axis=1)
-
-
 def _control_variate(limit_state, a, log_w, gen):
-    """``[p_f, dp_f/dtheta..., dp_f/de_max]`` and standard errors: saddle-point terms on
+    """``[p_f, dp_f/de_max, dp_f/dtheta...]`` and standard errors: saddle-point terms on
     every angle row plus the exact-minus-saddle-point correction on rows picked
     uniformly at random (unbiased whatever the saddle-point error)."""
     n = a.shape[0]
-    log_s, rel_s = _chunked_terms(limit_state, a, log_w, _spa_tail)
+    log_s, rel_s, mean, cov, grad, gcov = _spa_terms(limit_state, a)
     pick = gen.integers(0, n, size=max(2, int(math.ceil(n * EXACT_FRACTION))))
-    log_e, rel_e = _chunked_terms(limit_state, a[pick], log_w[pick], _exact_tail)
-    shift = float(max(log_s.max(), log_e.max()))
-    spa = rel_s * np.exp(log_s - shift)  # (P + 2, N)
-    corr = rel_e * np.exp(log_e - shift) - spa[:, pick]
+    shift = float(np.max(log_w + log_s))
+    spa = rel_s * np.exp(log_w + log_s - shift)  # (P + 2, N)
+    at_pick = (log_s[pick], mean[pick], cov[pick], grad[pick], gcov[pick])
+    corr = _exact_terms(limit_state, a[pick], log_w[pick], shift, at_pick, gen)
     m = pick.size
     est = spa.mean(axis=1) + corr.mean(axis=1)
     cross = np.mean((spa[:, pick] - spa.mean(axis=1, keepdims=True)) * corr, axis=1)
@@ -470,7 +522,7 @@ def exact_sensitivities(
     a, log_w, prop = _angle_samples(limit_state, n_samples, importance, n_pilot, gen)
     est, se, n_exact = _control_variate(limit_state, a, log_w, gen)
     n = limit_state.clearances.n_joints
-    details = {"proposal": prop.kind, "spa_tails": 13 * n_samples, "exact_tails": 13 * n_exact}
+    details = {"proposal": prop.kind, "spa_tails": n_samples, "exact_tails": 3 * n_exact}
     return _estimate("exact", est, se, n, n_samples, seed_used, start, details)
 
 
