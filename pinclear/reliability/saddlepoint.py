@@ -30,6 +30,17 @@ the standardised cumulants ``l3 = K''' / K''^(3/2)``, ``l4 = K'''' / K''^2``::
 ``1/2 - l3(0) / (6 sqrt(2 pi))``). Far tails are evaluated as
 ``log phi(w) + log(Mills(w) + bracket)`` so nothing underflows. Relative error on the
 end-effector cases: about 1e-3 to 1e-2 in the tails (see the tests).
+
+Derivatives
+-----------
+:func:`log_spa_gradient_rows` returns the first derivatives of exactly that formula in
+``mean``, ``cov`` and ``r`` in the same pass (for the exact method's sensitivities,
+:mod:`pinclear.reliability.sensitivity`). At the saddle ``K'(s_hat) = x`` the envelope
+theorem gives ``w dw = s_hat dx - dK|_s`` (``s_hat`` moving does not matter), and
+``ds_hat = (dx - dK'|_s) / K''`` carries ``u``, ``l3``, ``l4`` through ``K'' ... K^(5)``;
+every fixed-``s`` partial ``dK^(j)|_s`` is a spectral function of ``cov`` and a
+quadratic form in the mean, differentiated in the eigen-basis (Daleckii-Krein divided
+differences, written without cancellation). Cost: about three saddle-point tails.
 """
 
 from __future__ import annotations

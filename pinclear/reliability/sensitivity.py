@@ -33,14 +33,22 @@ identity ``dp/dS = H / 2``)::
     dp/dtheta = g . dmu/dtheta + tr(H dS/dtheta) / 2,
     dp/de_max = -(mu . g + tr(H S)) / e_max        (scale invariance of the ball tail).
 
-``g`` and ``H`` come from central differences of ``log p`` in ``mu`` (13 tails per
-angle sample, whatever the number of parameters), with the exact method's control
-variate: the saddle-point tail on every sample plus the exact-minus-saddle-point
-correction on a random sixteenth of them (unbiased whatever the saddle-point error); ``dmu/dtheta`` and
-``dS/dtheta`` from central differences of ``conditional_gaussian`` (affine and
-quadratic in the magnitudes: exact up to rounding). Angle samples are i.i.d. draws
-from the proposal, so the standard errors are the sample spreads of the weighted
-terms.
+Only first derivatives of the tail are needed, and they are computed with the exact
+method's control variate: on every angle sample the saddle-point tail ``p_s`` and its
+analytic derivatives in ``mu``, ``S`` and ``r`` (one pass, about three tails' work:
+:func:`pinclear.reliability.saddlepoint.log_spa_gradient_rows`), contracted with
+``dmu/dtheta`` and ``dS/dtheta`` in closed form (:func:`_contracted`); plus the
+exact-minus-saddle-point correction on a random ``1/128`` of the samples (at least
+16), unbiased whatever the saddle-point error. The correction needs the exact ``g`` and
+``H`` only in expectation, so each of its rows takes three exact tails along one
+random direction ``d = V diag(sigma) xi`` (``xi ~ N(0, I)``): ``a = d . g`` and ``b =
+d^T H d`` by central differences, and ``E[a xi]``, ``E[b (xi xi^T - I) / 2]`` return
+``g`` and ``H`` (see :func:`_exact_terms`); the saddle-point's own ``a`` and ``b`` are
+subtracted first, so the randomisation only spreads the small difference. Angle
+samples are i.i.d. draws from the proposal, so the standard errors are the sample
+spreads of the weighted terms. Cost: 1.2-1.9x one exact ``p_f`` at the same sample
+count (``benchmarks/bench_decisions.py``); it was 12-16x with central differences of
+13 tails per sample.
 
 :func:`mean_square_shares`: ``E[e_T^2]`` split per joint in closed form.
 """
@@ -85,8 +93,10 @@ STEP_FLOOR = 1e-6
 #: second differences divided by ``STEP**2``: about 1e-4 of the curvature).
 EXACT_RTOL = 1e-7
 #: Share of the angle samples that also get the exact tails (the control variate's
-#: correction term).
+#: correction term; its variance is 1e-5 to 1e-3 of the total on the 3R and UR5 at
+#: 1/64, so fewer rows cost little precision), and the least number of them.
 EXACT_FRACTION = 1.0 / 128.0
+MIN_EXACT = 16
 _CHUNK = 8192
 
 
@@ -477,7 +487,7 @@ def _control_variate(limit_state, a, log_w, gen):
     uniformly at random (unbiased whatever the saddle-point error)."""
     n = a.shape[0]
     log_s, rel_s, mean, cov, grad, gcov = _spa_terms(limit_state, a)
-    pick = gen.integers(0, n, size=max(2, int(math.ceil(n * EXACT_FRACTION))))
+    pick = gen.integers(0, n, size=max(MIN_EXACT, int(math.ceil(n * EXACT_FRACTION))))
     shift = float(np.max(log_w + log_s))
     spa = rel_s * np.exp(log_w + log_s - shift)  # (P + 2, N)
     at_pick = (log_s[pick], mean[pick], cov[pick], grad[pick], gcov[pick])
@@ -506,8 +516,8 @@ def exact_sensitivities(
             clearance means and covs can be replaced (a
             :class:`~pinclear.limit_state.ClearanceLimitState`).
         n_samples: Angle samples (i.i.d. from the exact method's proposal); each costs
-            13 saddle-point tails, and one in 16 also 13 exact ones, whatever the
-            number of parameters.
+            one saddle-point tail with its derivatives, and one in 128 (at least 16 in
+            all) also three exact tails, whatever the number of parameters.
         seed, rng: Randomness (``rng`` wins).
         importance: ``"auto"``, ``"on"`` or ``"off"``: the exact method's angle proposal.
         n_pilot: Pilot size of the proposal search.
