@@ -13,7 +13,8 @@
   5% relative error (what the verification alone costs).
 * 3R optimisation (target < 60 s), against the brute-force sweep of 15 designs.
 
-Timings are the best of a few repeats (the machine is shared and noisy).
+Timings are the best of a few repeats (the machine is shared and noisy); the two calls
+of a sensitivity-to-``p_f`` ratio are timed alternately.
 
     PYTHONPATH=. python benchmarks/bench_decisions.py [--repeats 3] [--parts task,allocate]
 """
@@ -44,6 +45,18 @@ def best_of(repeats, fn):
     return min(times)
 
 
+def best_of_pair(repeats, fn_a, fn_b):
+    """Best times of two calls timed alternately (a ratio of the two then does not
+    depend on which one ran while the shared machine was busier)."""
+    times = ([], [])
+    for _ in range(repeats):
+        for fn, out in zip((fn_a, fn_b), times, strict=True):
+            t = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t)
+    return min(times[0]), min(times[1])
+
+
 def _fd_mc(ls, n):
     res = ls.clearances
     for j in range(res.n_joints):
@@ -70,20 +83,26 @@ def bench_sensitivity(name, repeats, n_mc, n_exact):
     mech = load_mechanism(name, e_max=e_max)
     ls = mech.limit_state_at(mech.pose(q).q)
     nj = ls.clearances.n_joints
-    t_pf = best_of(repeats, lambda: monte_carlo(ls, n_samples=n_mc, seed=1))
-    t_sens = best_of(repeats, lambda: mc_sensitivities(ls, n_samples=n_mc, seed=1))
+    t_pf, t_sens = best_of_pair(
+        repeats,
+        lambda: monte_carlo(ls, n_samples=n_mc, seed=1),
+        lambda: mc_sensitivities(ls, n_samples=n_mc, seed=1),
+    )
     t_fd = best_of(1, lambda: _fd_mc(ls, n_mc))
     print(
         f"{name} mc, {n_mc} samples, {5 * nj} parameters: p_f {t_pf:.3f} s, sensitivities {t_sens:.3f} s "
         f"= {t_sens / t_pf:.2f}x one p_f (target <= 2x), {5 * nj} finite differences {t_fd:.2f} s "
         f"= {t_fd / t_sens:.1f}x the sensitivities"
     )
-    t_ex = best_of(repeats, lambda: estimate(ls, "exact", n_samples=n_exact, seed=1))
-    t_exs = best_of(repeats, lambda: exact_sensitivities(ls, n_samples=n_exact, seed=1))
+    t_ex, t_exs = best_of_pair(
+        repeats,
+        lambda: estimate(ls, "exact", n_samples=n_exact, seed=1),
+        lambda: exact_sensitivities(ls, n_samples=n_exact, seed=1),
+    )
     t_exfd = best_of(1, lambda: _fd_exact(ls, n_exact))
     print(
         f"{name} exact, {n_exact} angle samples: p_f {t_ex:.3f} s, sensitivities {t_exs:.3f} s "
-        f"= {t_exs / t_ex:.1f}x one exact p_f; finite differences of the exact tail on common "
+        f"= {t_exs / t_ex:.2f}x one exact p_f (target <= 2x); finite differences of the exact tail on common "
         f"angles {t_exfd:.2f} s = {t_exfd / t_exs:.1f}x the sensitivities"
     )
 

@@ -382,7 +382,11 @@ def _contracted(limit_state, a: np.ndarray, grad: np.ndarray, gcov: np.ndarray) 
     n = res.n_joints
     m, cv2 = res.means, res.cov**2
     b = limit_state.rows.reshape(3, n, 6)
-    lin = np.einsum("na,aji->inj", grad, b[:, :, _ORDER])  # grad . b_i (einsum: no BLAS threads)
+    cols = np.swapaxes(b[:, :, _ORDER], 1, 2)  # (3, 6, n)
+    lin = (
+        grad[:, 0, None, None] * cols[0] + grad[:, 1, None, None] * cols[1] + grad[:, 2, None, None] * cols[2]
+    )
+    lin = np.swapaxes(lin, 0, 1)  # grad . b_i, (6, N, n)
     w = np.empty((6, len(_PAIRS), n))
     for u, (p, q) in enumerate(_UNIQUE):
         for k, (i, j) in enumerate(_PAIRS):
