@@ -38,7 +38,7 @@ method's control variate: on every angle sample the saddle-point tail ``p_s`` an
 analytic derivatives in ``mu``, ``S`` and ``r`` (one pass, about three tails' work:
 :func:`pinclear.reliability.saddlepoint.log_spa_gradient_rows`), contracted with
 ``dmu/dtheta`` and ``dS/dtheta`` in closed form (:func:`_contracted`); plus the
-exact-minus-saddle-point correction on a random ``1/128`` of the samples (at least
+exact-minus-saddle-point correction on a random ``1/256`` of the samples (at least
 16), unbiased whatever the saddle-point error. The correction needs the exact ``g`` and
 ``H`` only in expectation, so each of its rows takes three exact tails along one
 random direction ``d = V diag(sigma) xi`` (``xi ~ N(0, I)``): ``a = d . g`` and ``b =
@@ -46,7 +46,7 @@ d^T H d`` by central differences, and ``E[a xi]``, ``E[b (xi xi^T - I) / 2]`` re
 ``g`` and ``H`` (see :func:`_exact_terms`); the saddle-point's own ``a`` and ``b`` are
 subtracted first, so the randomisation only spreads the small difference. Angle
 samples are i.i.d. draws from the proposal, so the standard errors are the sample
-spreads of the weighted terms. Cost: 1.2-1.9x one exact ``p_f`` at the same sample
+spreads of the weighted terms. Cost: 1.2-1.7x one exact ``p_f`` at the same sample
 count (``benchmarks/bench_decisions.py``); it was 12-16x with central differences of
 13 tails per sample.
 
@@ -93,9 +93,9 @@ STEP_FLOOR = 1e-6
 #: second differences divided by ``STEP**2``: about 1e-4 of the curvature).
 EXACT_RTOL = 1e-7
 #: Share of the angle samples that also get the exact tails (the control variate's
-#: correction term; its variance is 1e-5 to 1e-3 of the total on the 3R and UR5 at
-#: 1/64, so fewer rows cost little precision), and the least number of them.
-EXACT_FRACTION = 1.0 / 128.0
+#: correction term: its share of the variance is 1e-9 to 1e-3 on the 3R and UR5, p_f
+#: from 0.15 to 3e-11, so few rows cost little precision), and the least number of them.
+EXACT_FRACTION = 1.0 / 256.0
 MIN_EXACT = 16
 _CHUNK = 8192
 
@@ -454,15 +454,17 @@ def _exact_terms(limit_state, a, log_w, shift, spa, gen):
     lp_s, mean, cov, g_s, gc_s = spa
     k = a.shape[0]
     lam, vec = np.linalg.eigh(0.5 * (cov + np.swapaxes(cov, -1, -2)))
-    sigma = STEP * np.sqrt(np.maximum(lam, STEP_FLOOR * lam[:, -1:]))
+    sigma = STEP * np.sqrt(np.maximum(np.maximum(lam, STEP_FLOOR * lam[:, -1:]), 1e-300))
     xi = gen.standard_normal((k, 3))
     d = np.einsum("nij,nj->ni", vec, sigma * xi)
     pts = np.stack([mean, mean + d, mean - d])
     f0, fp, fm = log_ball_exceedance(pts, np.broadcast_to(cov, (3,) + cov.shape), e_max, rtol=EXACT_RTOL)
-    fa = 0.5 * (fp - fm)
+    seen = np.isfinite(f0) & np.isfinite(fp) & np.isfinite(fm)  # else p_e = 0 near the row
+    fa = np.where(seen, 0.5 * (fp - fm), 0.0)
+    fb = np.where(seen, fp - 2.0 * f0 + fm + fa * fa, 0.0)
     p_e, p_s = np.exp(log_w + f0 - shift), np.exp(log_w + lp_s - shift)
     da = p_e * fa - p_s * np.einsum("ni,ni->n", d, g_s)
-    db = p_e * (fp - 2.0 * f0 + fm + fa * fa) - 2.0 * p_s * np.einsum("ni,nij,nj->n", d, gc_s, d)
+    db = p_e * fb - 2.0 * p_s * np.einsum("ni,nij,nj->n", d, gc_s, d)
     grad = np.einsum("nij,nj->ni", vec, da[:, None] * xi / sigma)
     inner = 0.5 * db[:, None, None] * (xi[:, :, None] * xi[:, None, :] - np.eye(3))
     hess = np.einsum("nij,njk,nlk->nil", vec, inner / (sigma[:, :, None] * sigma[:, None, :]), vec)
@@ -520,7 +522,7 @@ def exact_sensitivities(
             clearance means and covs can be replaced (a
             :class:`~pinclear.limit_state.ClearanceLimitState`).
         n_samples: Angle samples (i.i.d. from the exact method's proposal); each costs
-            one saddle-point tail with its derivatives, and one in 128 (at least 16 in
+            one saddle-point tail with its derivatives, and one in 256 (at least 16 in
             all) also three exact tails, whatever the number of parameters.
         seed, rng: Randomness (``rng`` wins).
         importance: ``"auto"``, ``"on"`` or ``"off"``: the exact method's angle proposal.
