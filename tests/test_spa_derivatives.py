@@ -24,6 +24,7 @@ def _rows(n, rng):
     cov = a @ np.swapaxes(a, 1, 2) + 1e-4 * np.eye(3)
     mean = rng.standard_normal((n, 3)) * rng.uniform(0.0, 3.0, (n, 1))
     r = rng.uniform(0.2, 6.0, n)
+    r[: n // 4] *= 6.0  # far tails, down to log p ~ -1e3
     return mean, cov, r
 
 
@@ -47,7 +48,7 @@ def test_spa_gradient_matches_central_differences(n_rows):
     w = _w(mean, cov, r)
     keep = np.isfinite(w) & (np.abs(np.abs(w) - 1.0) > 0.05) & (np.abs(w) > 0.05)
     mean, cov, r, w = mean[keep], cov[keep], r[keep], w[keep]
-    assert keep.sum() > 0.5 * n_rows and w.max() > 8.0 and w.min() < -1.0  # far tail and bulk covered
+    assert keep.sum() > 0.5 * n_rows and w.max() > 30.0 and w.min() < -1.0  # far tail and bulk covered
     lp, d_mean, d_cov, d_r = sp.log_spa_gradient_rows(mean, cov, r)
     assert np.allclose(lp, sp.log_spa_rows(mean, cov, r), rtol=0, atol=1e-7)
     scale = np.sqrt(np.einsum("nii->n", cov))
