@@ -380,33 +380,33 @@ def _contracted(limit_state, a: np.ndarray, grad: np.ndarray, gcov: np.ndarray) 
     v t^T)) = 2 t^T G v``."""
     res = limit_state.clearances
     n = res.n_joints
-    m, cv2 = res.means, res.cov**2
+    m = res.means[:, :, None]  # joint-major (n, ., N) arrays throughout: contiguous
+    cv, cv2 = res.cov[:, None], res.cov[:, None] ** 2
     b = limit_state.rows.reshape(3, n, 6)
-    cols = np.swapaxes(b[:, :, _ORDER], 1, 2)  # (3, 6, n)
-    lin = (
-        grad[:, 0, None, None] * cols[0] + grad[:, 1, None, None] * cols[1] + grad[:, 2, None, None] * cols[2]
-    )
-    lin = np.swapaxes(lin, 0, 1)  # grad . b_i, (6, N, n)
-    w = np.empty((6, len(_PAIRS), n))
+    cols = np.swapaxes(b[:, :, _ORDER], 1, 2).reshape(3, -1)  # (3, 6n)
+    gt = np.ascontiguousarray(grad.T)
+    lin = (cols[0, :, None] * gt[0] + cols[1, :, None] * gt[1] + cols[2, :, None] * gt[2]).reshape(6, n, -1)
+    w = np.empty((len(_PAIRS), n, 6))
     for u, (p, q) in enumerate(_UNIQUE):
         for k, (i, j) in enumerate(_PAIRS):
-            w[u, k] = b[p, :, i] * b[q, :, j] + (b[q, :, i] * b[p, :, j] if p != q else 0.0)
-    g6 = np.stack([gcov[:, p, q] for p, q in _UNIQUE], axis=1)
-    quad = np.einsum("nu,ukj->knj", g6, w)  # (8, N, n)
+            w[k, :, u] = b[p, :, i] * b[q, :, j] + (b[q, :, i] * b[p, :, j] if p != q else 0.0)
+    g6 = np.stack([gcov[:, p, q] for p, q in _UNIQUE])  # (6, N)
+    quad = np.einsum("ku,un->kn", w.reshape(-1, 6), g6).reshape(len(_PAIRS), n, -1)  # no BLAS threads
     q_ax, qa, qb, qc = quad[0:2], quad[2:4], quad[4:6], quad[6:8]
-    g = res.angles(a)
+    at = np.ascontiguousarray(a.T)
+    g = res.angles(a).T
     c, s = np.cos(g), np.sin(g)
     cc, ss, cs = c * c, s * s, c * s
-    m_ax, m_r = m[:, [0, 4]].T[:, None], m[:, [1, 3]].T[:, None]  # (2, 1, n)
-    vgv = cc * qa + 2.0 * cs * qb + ss * qc  # radial v^T G v, (2, N, n)
+    m_ax, m_r = m[:, [0, 4]].transpose(1, 0, 2), m[:, [1, 3]].transpose(1, 0, 2)  # (2, n, 1)
+    vgv = cc * qa + 2.0 * cs * qb + ss * qc  # radial v^T G v, (2, n, N)
     tgv = cs * (qc - qa) + (cc - ss) * qb
     d_ax = lin[0:2] + 2.0 * m_ax * cv2 * q_ax
     d_r = c * lin[2:4] + s * lin[4:6] + 2.0 * m_r * cv2 * vgv
     angle = (m_r * (c * lin[4:6] - s * lin[2:4]) + 2.0 * cv2 * m_r * m_r * tgv).sum(axis=0)
-    tr_q = (m_ax * m_ax * q_ax + m_r * m_r * vgv).sum(axis=0)  # tr(G Q_j), (N, n)
-    d_cov = (m[:, 2] * a * angle + 2.0 * res.cov * tr_q).sum(axis=1)
-    out = np.stack([d_ax[0], d_r[0], (1.0 + res.cov * a) * angle, d_r[1], d_ax[1]])  # (5, N, n)
-    return np.vstack([out.transpose(2, 0, 1).reshape(5 * n, -1), d_cov[None]])
+    tr_q = (m_ax * m_ax * q_ax + m_r * m_r * vgv).sum(axis=0)  # tr(G Q_j), (n, N)
+    d_cov = (m[:, 2] * at * angle + 2.0 * cv * tr_q).sum(axis=0)
+    out = np.stack([d_ax[0], d_r[0], (1.0 + cv * at) * angle, d_r[1], d_ax[1]], axis=1)  # (n, 5, N)
+    return np.vstack([out.reshape(5 * n, -1), d_cov[None]])
 
 
 def _rows(limit_state, a, p, grad, gcov, d_emax) -> np.ndarray:
