@@ -469,6 +469,8 @@ def log_spa_gradient_rows(mean: np.ndarray, cov: np.ndarray, r: np.ndarray):
     if todo.size < n:
         lam, m, vec, c, omega, x = lam[todo], m[todo], vec[todo], c[todo], omega[todo], x[todo]
         r = r[todo]
+    else:
+        todo = slice(None)
     s = _saddle(lam, omega, x)
     value, w, alpha, d_x = _lr_coefficients(s, x, lam, omega)
     near = _lr_branches(value, s, w, alpha, d_x, lam, omega)
