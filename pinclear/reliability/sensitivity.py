@@ -46,7 +46,7 @@ d^T H d`` by central differences, and ``E[a xi]``, ``E[b (xi xi^T - I) / 2]`` re
 ``g`` and ``H`` (see :func:`_exact_terms`); the saddle-point's own ``a`` and ``b`` are
 subtracted first, so the randomisation only spreads the small difference. Angle
 samples are i.i.d. draws from the proposal, so the standard errors are the sample
-spreads of the weighted terms. Cost: 1.2-1.7x one exact ``p_f`` at the same sample
+spreads of the weighted terms. Cost: 1.2-1.6x one exact ``p_f`` at the same sample
 count (``benchmarks/bench_decisions.py``); it was 12-16x with central differences of
 13 tails per sample.
 
