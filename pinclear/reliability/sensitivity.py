@@ -93,8 +93,8 @@ STEP_FLOOR = 1e-6
 #: second differences divided by ``STEP**2``: about 1e-4 of the curvature).
 EXACT_RTOL = 1e-7
 #: Share of the angle samples that also get the exact tails (the control variate's
-#: correction term: its share of the variance is 1e-9 to 1e-3 on the 3R and UR5, p_f
-#: from 0.15 to 3e-11, so few rows cost little precision), and the least number of them.
+#: correction term: at 16 rows out of 4096 its share of the variance is 1e-9 to 2e-2 on
+#: the 3R and UR5, p_f from 0.15 to 3e-11), and the least number of them.
 EXACT_FRACTION = 1.0 / 256.0
 MIN_EXACT = 16
 _CHUNK = 8192
