@@ -10,6 +10,8 @@ from scipy.stats import qmc
 __all__ = ["Strata", "Uniforms", "next_size"]
 
 _BITS = 30
+#: Rows scrambled per block (bounds the ``(rows, bits, R, dim)`` temporary to ~5 MB).
+_SCRAMBLE_ROWS = 256
 
 
 class Uniforms:
@@ -35,21 +37,25 @@ class Uniforms:
         self.base_dim = dim
         if sampler == "sobol":
             self.engine = qmc.Sobol(dim, scramble=False, bits=_BITS)
-            self.base = np.empty((0, dim), dtype=np.int64)
+            self.base = np.empty((0, dim), dtype=np.int32)
             # only the leading digits that the sequence can resolve are scrambled
             self.bits = min(_BITS, max(20, int(max_rows).bit_length() + 1))
             bit = np.int64(1) << np.arange(self.bits, dtype=np.int64)
             low = gen.integers(0, 2**self.bits, size=(self.bits, n_rep, n_blocks, dim), dtype=np.int64)
-            # masks[b]: the image of input bit b (bit b itself and random lower bits)
-            self.masks = bit[:, None, None, None] | (low & (bit - 1)[:, None, None, None])
-            self.shift = gen.integers(0, 2**self.bits, size=(n_rep, n_blocks, dim), dtype=np.int64)
+            # masks[k, b]: the image of input bit b in stratum k (bit b and random lower
+            # bits), int32 (bits <= 30) and stratum-major: one gather per call
+            masks = bit[:, None, None, None] | (low & (bit - 1)[:, None, None, None])
+            self.masks = np.ascontiguousarray(np.moveaxis(masks, 2, 0).astype(np.int32))
+            shift = gen.integers(0, 2**self.bits, size=(n_rep, n_blocks, dim), dtype=np.int64)
+            self.shift = np.ascontiguousarray(np.moveaxis(shift, 1, 0).astype(np.int32))
+            self.bit_index = np.arange(self.bits, dtype=np.int32)[None, :, None]
 
     def _base_rows(self, hi: int) -> None:
         if hi > self.base.shape[0]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # balance warning
                 new = self.engine.random(hi - self.base.shape[0])
-            ints = np.rint(new * 2.0**_BITS).astype(np.int64) >> (_BITS - self.bits)
+            ints = (np.rint(new * 2.0**_BITS).astype(np.int64) >> (_BITS - self.bits)).astype(np.int32)
             self.base = np.concatenate([self.base, ints])
 
     def rows(self, blocks, los, his) -> np.ndarray:
@@ -61,10 +67,13 @@ class Uniforms:
         self._base_rows(max(his))
         idx = np.concatenate([np.arange(lo, hi) for lo, hi in zip(los, his, strict=True)])
         comp = np.repeat(np.asarray(blocks, dtype=np.int64), sizes)
-        x = self.base[idx]  # (M, dim)
-        y = self.shift[:, comp].copy()  # (R, M, dim)
-        for b in range(self.bits):
-            y ^= self.masks[b][:, comp] & -((x >> b) & 1)[None]
+        y = np.empty((idx.size, self.n_rep, self.base_dim), dtype=np.int32)  # (M, R, dim)
+        for lo in range(0, idx.size, _SCRAMBLE_ROWS):
+            rows = slice(lo, lo + _SCRAMBLE_ROWS)
+            neg = -((self.base[idx[rows]][:, None, :] >> self.bit_index) & 1)  # (m, bits, dim)
+            images = self.masks[comp[rows]] & neg[:, :, None, :]  # (m, bits, R, dim)
+            y[rows] = np.bitwise_xor.reduce(images, axis=1) ^ self.shift[comp[rows]]
+        y = y.transpose(1, 0, 2)  # (R, M, dim)
         y = (y + self.gen.random(y.shape)) * 2.0**-self.bits
         # replicate-major within each stratum
         ends = np.cumsum(sizes)
