@@ -323,7 +323,7 @@ def _to_target(s: _StratifiedSampler, target_cov: float, max_samples: int) -> tu
         est = s.combine()
         if est.p_f > 0.0 and est.se <= target_cov * est.p_f:
             return est, True
-        grown = next_size(n_c)
+        grown = _grown(n_c, est, target_cov)
         can_c = grown * s.R <= max_samples
         if not s.control_variate:
             if not can_c:
@@ -338,6 +338,22 @@ def _to_target(s: _StratifiedSampler, target_cov: float, max_samples: int) -> tu
             n_c = grown
         else:
             return est, False
+
+
+#: The next sample size aims this much beyond the size that the current relative
+#: standard error predicts reaches the target (``se ~ N^-1/2``; RQMC does better).
+GROW_MARGIN = 1.0
+
+
+def _grown(n_c: int, est: _Estimate, target_cov: float) -> int:
+    """The next size per replicate: :func:`next_size`, or less when the current error
+    predicts the target is nearer (``GROW_MARGIN`` times the predicted size, a
+    multiple of 8, at least 8 more points)."""
+    step = next_size(n_c)
+    if est.p_f <= 0.0:
+        return step
+    need = GROW_MARGIN * n_c * (est.se / (target_cov * est.p_f)) ** 2
+    return int(min(step, max(n_c + 8, 8 * math.ceil(need / 8))))
 
 
 def _ess(log_values: np.ndarray) -> float:

@@ -19,7 +19,7 @@ __all__ = ["Proposal", "build_mixture", "choose_proposal", "fd_newton", "mixture
 #: Weight of the nominal density in the importance mixture (bounds phi / q by 10).
 DEFENSIVE = 0.1
 #: Inflation of the Laplace covariances of the mixture components.
-INFLATE = 1.0
+INFLATE = 1.15
 #: ``importance="auto"`` builds the mixture when the nominal pilot's per-sample
 #: coefficient of variation exceeds this, and keeps it when it lowers that by more
 #: than ``AUTO_GAIN`` (the nominal Sobol' points gain more from QMC than the mixture).
@@ -259,7 +259,7 @@ def _stencil(log_p, x, step, cheap=False):
     return h0, grad, hess
 
 
-def fd_newton(log_p, starts, iters=3, step=5e-2):
+def fd_newton(log_p, starts, iters=5, step=5e-2):
     """Local maxima of ``h(a) = log phi(a) + log_p(a)`` from ``starts (M, n)``.
 
     ``log_p`` is the (saddle-point) conditional log tail. Damped Newton with central
