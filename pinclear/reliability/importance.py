@@ -31,6 +31,7 @@ import math
 import time
 
 import numpy as np
+from scipy.special import logsumexp
 from scipy.stats import norm
 
 from .._validate import choice, integer, real, resolve_seed
@@ -58,6 +59,21 @@ COVERAGE_RATIO = 3.0
 MIN_FAILURES = 30
 #: Bounds of the per-direction variance of a SORM-shaped component.
 VAR_BOUNDS = (0.7, 4.0)
+#: Cross-entropy refit (``refit=True``): the first ``REFIT_PILOT`` samples (at most a
+#: quarter of a fixed ``n_samples``) come from the design-point mixture; one EM step on
+#: their failures moves each component whose share of them has an effective size of at
+#: least ``REFIT_MIN_ESS`` to their weighted mean and covariance (eigenvalues within
+#: ``REFIT_VAR``), and the component weights to ``1 - REFIT_KEEP`` of the shares of
+#: ``p_f`` they explain plus ``REFIT_KEEP`` of the old weights. The pilot stays in the
+#: estimate (every sample is unbiased for ``p_f`` whichever proposal drew it).
+REFIT_PILOT = 4000
+#: Probe failure samples among the design-point search's starts (FORM takes 16): 8
+#: found the same design points at the five ``bench_form.py`` poses and at Table-2
+#: pose b (4 random-ray starts instead of 8 did not: one point of five there).
+PROBE_STARTS_IS = 8
+REFIT_MIN_ESS = 30.0
+REFIT_VAR = (0.4, 2.0)
+REFIT_KEEP = 0.3
 
 
 def _design_point_mixture(
@@ -160,7 +176,15 @@ def _proposal(
     Returns ``(points, probe, mixture, n_refined)``.
     """
     points, probe = search_with_probe(
-        ls, design_points, multi=True, n_starts=n_starts, gen=gen, tol=tol, max_iter=max_iter, check=check
+        ls,
+        design_points,
+        multi=True,
+        n_starts=n_starts,
+        gen=gen,
+        tol=tol,
+        max_iter=max_iter,
+        check=check,
+        probe_starts=PROBE_STARTS_IS,
     )
     if ls.has_hessian:
         points = _with_curvatures(ls, points)
@@ -200,16 +224,79 @@ class _Tally:
         return math.sqrt(max(self.s2 / self.done - p * p, 0.0) / self.done)
 
 
-def _sample(ls, mixture: DefensiveMixture, gen, *, limit, chunk_size, target_cov, min_samples) -> _Tally:
+def _draw(ls, mixture: DefensiveMixture, gen, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``k`` draws of the mixture, their failure flags and weights ``1_F phi / q``."""
+    u = mixture.sample(gen, k)
+    fail = ls.value(u) < 0.0
+    w = np.zeros(k)
+    if fail.any():
+        w[fail] = np.exp(mixture.log_weight(u[fail]))
+    return u, fail, w
+
+
+def cross_entropy_step(
+    mixture: DefensiveMixture, u: np.ndarray, w: np.ndarray
+) -> tuple[DefensiveMixture, int]:
+    """One EM step of the cross-entropy method towards ``1_F phi / p_f``.
+
+    ``u`` are draws of ``mixture`` with the weights ``w = 1_F phi / q`` (zero where
+    safe). Each draw is shared among the components by its responsibilities
+    ``w_k N_k(u) / q(u)``; a component whose weighted share has an effective size of
+    at least ``REFIT_MIN_ESS`` gets that share's mean and covariance (eigenvalues
+    clipped to ``REFIT_VAR``), the others are kept. The weights become the components'
+    shares of ``sum(w)`` blended with the old ones (``REFIT_KEEP``); the defensive share
+    is unchanged, so ``phi / q`` stays bounded by its inverse whatever the fit.
+    Returns the new mixture and the number of components refitted.
+    """
+    hit = w > 0
+    u, w = u[hit], w[hit]
+    terms = mixture.log_terms(u)
+    resp = np.exp(terms[:, 1:] - logsumexp(terms, axis=1, keepdims=True))  # (N, K)
+    om = resp * w[:, None]
+    tot = om.sum(axis=0)
+    ess = tot**2 / np.maximum(np.sum(om * om, axis=0), 1e-300)
+    factors = mixture.bases * mixture.stds[:, None, :]
+    means, covs = mixture.means.copy(), factors @ np.swapaxes(factors, -1, -2)
+    fitted = np.flatnonzero(ess >= REFIT_MIN_ESS)
+    for k in fitted:
+        e = means[k] / max(float(np.linalg.norm(means[k])), 1e-300)
+        m = om[:, k] @ u / tot[k]
+        var = float(om[:, k] @ ((u - m) @ e) ** 2 / tot[k])
+        side = np.eye(u.shape[1]) - np.outer(e, e)
+        means[k] = m
+        covs[k] = side @ covs[k] @ side + np.clip(var, *REFIT_VAR) * np.outer(e, e)
+    w0 = float(mixture.weights[0])
+    old = mixture.weights[1:] / mixture.weights[1:].sum()
+    new = tot / tot.sum()
+    old_covs = factors[fitted] @ np.swapaxes(factors[fitted], -1, -2)
+    weights = np.concatenate(
+        [[w0], (1.0 - w0) * (1.0 - REFIT_KEEP) * new, (1.0 - w0) * REFIT_KEEP * old[fitted]]
+    )
+    weights[1 + np.setdiff1d(np.arange(new.size), fitted)] += (1.0 - w0) * REFIT_KEEP * np.delete(old, fitted)
+    return DefensiveMixture.from_covariances(
+        weights, np.concatenate([means, mixture.means[fitted]]), np.concatenate([covs, old_covs])
+    ), int(fitted.size)
+
+
+def _refitted(
+    ls, mixture: DefensiveMixture, gen, n_pilot: int, tally: _Tally
+) -> tuple[DefensiveMixture, int]:
+    """The pilot (added to ``tally``) and the cross-entropy step on its failures."""
+    u, fail, w = _draw(ls, mixture, gen, n_pilot)
+    tally.add(w, fail)
+    if fail.sum() < REFIT_MIN_ESS:
+        return mixture, 0
+    return cross_entropy_step(mixture, u, w)
+
+
+def _sample(
+    ls, mixture: DefensiveMixture, gen, *, limit, chunk_size, target_cov, min_samples, tally=None
+) -> _Tally:
     """Draw chunks from the mixture until ``limit`` samples or ``target_cov`` is met."""
-    tally = _Tally()
+    tally = _Tally() if tally is None else tally
     while tally.done < limit:
         k = min(chunk_size, limit - tally.done)
-        u = mixture.sample(gen, k)
-        fail = ls.value(u) < 0.0
-        w = np.zeros(k)
-        if fail.any():
-            w[fail] = np.exp(mixture.log_weight(u[fail]))
+        _, fail, w = _draw(ls, mixture, gen, k)
         tally.add(w, fail)
         if target_cov is not None and tally.done >= min_samples and tally.failures >= MIN_FAILURES:
             p = tally.s1 / tally.done
@@ -291,6 +378,7 @@ def _result(
     *,
     target_cov,
     n_refined: int,
+    n_refit: int,
     n_search: int,
     seed,
     seconds: float,
@@ -307,6 +395,7 @@ def _result(
         "mixture_weights": mixture.weights[1:].tolist(),
         "defensive": float(mixture.weights[0]),
         "n_refined_points": n_refined,
+        "n_refitted_components": n_refit,
         "n_evaluations_search": n_search,
     }
     if probe is None:
@@ -359,6 +448,7 @@ def importance_sampling(
     design_points: tuple[DesignPoint, ...] | None = None,
     check: int = DEFAULT_CHECK,
     refine: bool = True,
+    refit: bool = True,
     defensive: float = 0.05,
     scale: float = 1.0,
     shape: str = "sorm",
@@ -386,6 +476,8 @@ def importance_sampling(
             was not checked).
         refine: Rerun the design-point search from probe failure samples the first
             mixture leaves uncovered.
+        refit: One cross-entropy step on a pilot of ``REFIT_PILOT`` samples (kept in
+            the estimate) reshapes the mixture's components before the rest are drawn.
         defensive: Share ``w_0`` of the standard normal in the mixture, in [0, 1).
         scale: Extra factor on the standard deviations of each component.
         shape: ``"sorm"`` (default): component covariances follow the curvatures at
@@ -409,6 +501,7 @@ def importance_sampling(
     defensive = real("defensive", defensive, low=0.0, high=1.0, high_open=True)
     scale = real("scale", scale, low=1e-3, high=1e3, high_open=True)
     shape = choice("shape", shape, ("sorm", "unit"))
+    refit = choice("refit", refit, (True, False))
     start = time.perf_counter()
     ls = wrap(limit_state)
     gen, seed_used = resolve_seed(seed, rng)
@@ -426,14 +519,19 @@ def importance_sampling(
         check=check,
     )
     n_search = ls.total
+    limit = n_samples if n_samples is not None else max_samples
+    tally, n_refit = _Tally(), 0
+    if refit and min(REFIT_PILOT, limit // 4) > 0:
+        mixture, n_refit = _refitted(ls, mixture, gen, min(REFIT_PILOT, limit // 4), tally)
     tally = _sample(
         ls,
         mixture,
         gen,
-        limit=n_samples if n_samples is not None else max_samples,
+        limit=limit,
         chunk_size=chunk_size,
         target_cov=target_cov,
         min_samples=min_samples,
+        tally=tally,
     )
     return _result(
         limit_state,
@@ -444,6 +542,7 @@ def importance_sampling(
         tally,
         target_cov=target_cov,
         n_refined=n_refined,
+        n_refit=n_refit,
         n_search=n_search,
         seed=seed_used,
         seconds=time.perf_counter() - start,

@@ -503,11 +503,13 @@ def search_with_probe(
     tol: float,
     max_iter: int,
     check: int,
+    probe_starts: int = PROBE_STARTS,
 ) -> tuple[tuple[DesignPoint, ...], SubsetProbe | None]:
     """Design points and the probe (run first: its failure samples are extra starts).
 
     The points are ``design_points`` when given (sorted by beta), else those of the
-    multi-start search (``multi=True``) or the paper's single search from the origin.
+    multi-start search (``multi=True``, with ``probe_starts`` diverse probe failure
+    samples among the starts) or the paper's single search from the origin.
     """
     n_starts = integer("n_starts", n_starts, minimum=0)
     max_iter = integer("max_iter", max_iter)
@@ -519,7 +521,7 @@ def search_with_probe(
         if not points:
             raise ReliabilityError("design_points is empty")
     elif multi:
-        starts = None if probe is None else probe.diverse(PROBE_STARTS)
+        starts = None if probe is None else probe.diverse(probe_starts)
         points = find_design_points(
             ls,
             n_starts=n_starts,
