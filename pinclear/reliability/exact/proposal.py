@@ -220,6 +220,13 @@ def _periodic_images(m, nh, hv, periods, dirs, floor):
 #: cross terms (``1 + 2n + n(n-1)/2`` points per start: 36 instead of 99 for 7 angles);
 #: the Hessians that shape the proposal are always recomputed with the central stencil.
 CHEAP_STENCIL_FROM = 7
+#: Newton iterations of the mode search, with the central and with the cheap stencil.
+#: With 3 on Panda every one of the 24 starts was still far from its mode (gradient
+#: norm 1-12): ~70 components sat at non-modes and their images. With 5 it keeps ~17
+#: (the main points' cost falls with the number of components); on the 3R and UR5, 5
+#: iterations raised the spread of ``z`` to 1.2-1.5 on the robustness bed (converged
+#: modes, narrower coverage), so they keep 3.
+NEWTON_ITERS = {False: 3, True: 5}
 
 
 def _stencil(log_p, x, step, cheap=False):
@@ -259,16 +266,17 @@ def _stencil(log_p, x, step, cheap=False):
     return h0, grad, hess
 
 
-def fd_newton(log_p, starts, iters=5, step=5e-2):
+def fd_newton(log_p, starts, iters=None, step=5e-2):
     """Local maxima of ``h(a) = log phi(a) + log_p(a)`` from ``starts (M, n)``.
 
     ``log_p`` is the (saddle-point) conditional log tail. Damped Newton with central
     finite-difference gradients and Hessians, all starts evaluated in one batch per
-    iteration. Returns ``(modes, h, neg_hessians)``.
+    iteration; ``iters`` (default ``NEWTON_ITERS``). Returns ``(modes, h, neg_hessians)``.
     """
     a = np.array(starts, dtype=float)
     m, n = a.shape
     cheap = n >= CHEAP_STENCIL_FROM
+    iters = NEWTON_ITERS[cheap] if iters is None else iters
     h0, grad, hess = _stencil(log_p, a, step, cheap)
     active = np.ones(m, dtype=bool)
     for _ in range(iters):
