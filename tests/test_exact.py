@@ -466,3 +466,48 @@ def test_ur5_1e6_sobol_matches_pseudo_random_angles(robot_ur5):
     ref = conditional_exact(ls, target_cov=0.01, seed=4, sampler="random", control_variate=False)
     assert ex.diagnostics.trusted and 5e-7 < ex.p_f < 2e-6
     assert abs(ex.p_f - ref.p_f) < 4.0 * math.hypot(ex.std_error, ref.std_error)
+
+
+def test_sobol_scramble_matches_a_per_bit_reference():
+    """The vectorised scramble (one gather, XOR-reduce) against the linear matrix scramble
+    written out bit by bit for single points: output bit b' of coordinate d is the parity
+    of (mask of every input bit set) plus the shift, before the jitter inside the cell."""
+    from scipy.stats import qmc
+
+    from pinclear.reliability.exact.rqmc import _BITS, Uniforms
+
+    dim, blocks, reps = 5, 4, 3
+    uni = Uniforms(dim, blocks, reps, "sobol", np.random.default_rng(8), max_rows=4000)
+    got = uni.rows([0, 2, 3], [0, 5, 300], [7, 40, 301])  # 7 + 35 + 1 rows per replicate
+    cells = np.floor(got * 2.0**uni.bits).astype(np.int64)
+    base = qmc.Sobol(dim, scramble=False, bits=_BITS).random(512)
+    ints = np.rint(base * 2.0**_BITS).astype(np.int64) >> (_BITS - uni.bits)
+    row = 0
+    for k, lo, hi in ((0, 0, 7), (2, 5, 40), (3, 300, 301)):
+        for r in range(reps):
+            for i in range(lo, hi):
+                for d in range(dim):
+                    y = int(uni.shift[k, r, d])
+                    for b in range(uni.bits):
+                        if (int(ints[i, d]) >> b) & 1:
+                            y ^= int(uni.masks[k, b, r, d])
+                    assert cells[row, d] == y, (k, r, i, d)
+                row += 1
+    assert row == got.shape[0]
+    # every point is uniform: the jitter stays inside its cell
+    assert np.all((got >= 0.0) & (got < 1.0))
+
+
+def test_growth_step_follows_the_predicted_size():
+    """The next size per replicate: the ladder, or the size the error predicts (a multiple
+    of 8, at least 8 more), never more than the ladder."""
+    from pinclear.reliability.exact.estimator import _Estimate, _grown
+    from pinclear.reliability.exact.rqmc import next_size
+
+    far = _Estimate(1.0, 0.05, {})  # 5x the target 0.01: 25x the points
+    assert _grown(128, far, 0.01) == next_size(128) == 192
+    near = _Estimate(1.0, 0.0105, {})  # 1.05x: 1.1025 x 192 = 211.7 -> 216
+    assert _grown(192, near, 0.01) == 216
+    just = _Estimate(1.0, 0.01001, {})
+    assert _grown(64, just, 0.01) == 72
+    assert _grown(64, _Estimate(0.0, 0.0, {}), 0.01) == next_size(64)

@@ -157,3 +157,55 @@ def test_defensive_share_bounds_the_weight():
     u = np.random.default_rng(2).uniform(-8, 8, (10_000, 2))
     for stacked in (False, True):
         assert np.max(mixture.log_weight(u, stacked=stacked)) <= np.log(10.0) + 1e-12
+
+
+def test_cross_entropy_step_on_a_half_space():
+    """One EM step on draws of the design-point mixture of ``u_1 > beta``: the component
+    moves towards the conditional law of the failure set, mean ``phi(beta) / Phi(-beta)``
+    along the normal (closed form), with a variance below 1 (the truncated normal's is
+    ``1 + beta m - m^2``, clipped to the floor 0.4); the defensive share is kept, so
+    ``phi / q <= 1 / w_0``; and the per-sample CoV falls (1.9 -> 1.5 here: the copy of the
+    old component keeps 30% of the weight)."""
+    from pinclear.reliability.importance import REFIT_KEEP, REFIT_VAR, _draw, cross_entropy_step
+    from pinclear.reliability.mixture import DefensiveMixture
+
+    beta = 3.0
+    ls = Linear(beta, [1.0, 0.0, 0.0])
+    from pinclear.reliability.diagnostics import wrap
+
+    cls = wrap(ls)
+    points = find_design_points(ls)
+    mixture = DefensiveMixture.from_principal_axes(
+        0.05, [0.95], np.array([p.u for p in points[:1]]), np.eye(3)[None], np.ones((1, 3))
+    )
+    gen = np.random.default_rng(5)
+    u, fail, w = _draw(cls, mixture, gen, 20_000)
+    refit, n_fit = cross_entropy_step(mixture, u, w)
+    assert n_fit == 1
+    normal = points[0].u / np.linalg.norm(points[0].u)
+    m_fit = refit.means[0] @ normal
+    m_exact = norm.pdf(beta) / norm.sf(beta)
+    assert abs(m_fit - m_exact) < 0.05, (m_fit, m_exact)
+    factor = refit.bases[0] * refit.stds[0][None, :]
+    var_normal = normal @ (factor @ factor.T) @ normal
+    assert REFIT_VAR[0] - 1e-9 <= var_normal < 1.0
+    np.testing.assert_allclose(refit.weights[0], 0.05, rtol=1e-12)
+    np.testing.assert_allclose(refit.weights[2], 0.95 * REFIT_KEEP, rtol=1e-12)  # the old copy
+    far = 6.0 * gen.standard_normal((5000, 3))
+    assert np.max(refit.log_weight(far)) <= np.log(1 / 0.05) + 1e-12
+    _, _, w_old = _draw(cls, mixture, gen, 100_000)
+    _, _, w_new = _draw(cls, refit, gen, 100_000)
+    assert w_new.std() / w_new.mean() < 0.9 * w_old.std() / w_old.mean()
+    assert abs(w_new.mean() - norm.sf(beta)) < 4.0 * w_new.std() / np.sqrt(w_new.size)
+
+
+def test_refit_on_and_off_agree_with_the_closed_form():
+    ls = Linear(3.5, [1.0, -0.5, 0.25, 0.0])
+    exact = norm.sf(3.5)
+    for refit in (True, False):
+        res = importance_sampling(ls, target_cov=0.02, seed=6, refit=refit)
+        assert abs(res.p_f - exact) < 4.0 * res.std_error, (refit, res.p_f, exact)
+        assert res.diagnostics.trusted
+        assert (res.diagnostics.details["n_refitted_components"] > 0) is refit
+    with pytest.raises(InvalidParameterError, match="refit"):
+        importance_sampling(ls, refit="yes")

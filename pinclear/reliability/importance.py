@@ -9,7 +9,9 @@ over all design points ``u*_i`` found by
 each point's Breitung SORM probability, or FORM's ``Phi(-beta_i)`` where that is
 undefined), with covariances ``S_i`` shaped by the principal curvatures there (see
 ``shape``), plus a small defensive share ``w_0`` of the standard normal itself, which
-bounds every weight by ``1 / w_0``. The estimator ``mean(1_F phi / q)`` is unbiased
+bounds every weight by ``1 / w_0``. With ``refit=True`` one cross-entropy step on a pilot
+drawn from it reshapes the components (:func:`cross_entropy_step`; the pilot stays in the
+estimate). The estimator ``mean(1_F phi / q)`` is unbiased
 whatever the proposal, but a proposal that misses a part of the failure set that
 carries probability has a heavy-tailed weight there: its own sample CoV looks small
 while the estimate is low (CONVENTIONS 8).
@@ -47,7 +49,7 @@ from .form import (
 from .mixture import DefensiveMixture
 from .result import DesignPoint, Diagnostics, ReliabilityResult
 
-__all__ = ["importance_sampling"]
+__all__ = ["cross_entropy_step", "importance_sampling"]
 
 #: A probe failure sample counts as uncovered when its weight exceeds this multiple
 #: of the mixture's own ``p_f`` (under the ideal proposal every weight equals ``p_f``).
