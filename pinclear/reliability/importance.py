@@ -291,6 +291,41 @@ def _refitted(
     return cross_entropy_step(mixture, u, w)
 
 
+def _sampling_options(n_samples, target_cov, max_samples, chunk_size, min_samples, refit) -> dict:
+    """The sampling options, validated, as the keywords of :func:`_refit_and_sample`."""
+    n_samples, target_cov = _sample_count(n_samples, target_cov)
+    max_samples = integer("max_samples", max_samples)
+    return {
+        "refit": choice("refit", refit, (True, False)),
+        "limit": n_samples if n_samples is not None else max_samples,
+        "chunk_size": integer("chunk_size", chunk_size),
+        "target_cov": target_cov,
+        "min_samples": integer("min_samples", min_samples),
+    }
+
+
+def _refit_and_sample(
+    ls, mixture: DefensiveMixture, gen, *, refit, limit, chunk_size, target_cov, min_samples
+) -> tuple[DefensiveMixture, _Tally, int]:
+    """The pilot and its cross-entropy step (``refit``), then the sampling; returns the
+    final mixture, the tally (pilot included) and the number of components refitted."""
+    tally, n_refit = _Tally(), 0
+    n_pilot = min(REFIT_PILOT, limit // 4)
+    if refit and n_pilot > 0:
+        mixture, n_refit = _refitted(ls, mixture, gen, n_pilot, tally)
+    tally = _sample(
+        ls,
+        mixture,
+        gen,
+        limit=limit,
+        chunk_size=chunk_size,
+        target_cov=target_cov,
+        min_samples=min_samples,
+        tally=tally,
+    )
+    return mixture, tally, n_refit
+
+
 def _sample(
     ls, mixture: DefensiveMixture, gen, *, limit, chunk_size, target_cov, min_samples, tally=None
 ) -> _Tally:
@@ -495,15 +530,11 @@ def importance_sampling(
         ReliabilityError: no design point found.
         InvalidParameterError: a bad option.
     """
-    n_samples, target_cov = _sample_count(n_samples, target_cov)
-    max_samples = integer("max_samples", max_samples)
-    chunk_size = integer("chunk_size", chunk_size)
-    min_samples = integer("min_samples", min_samples)
+    sampling = _sampling_options(n_samples, target_cov, max_samples, chunk_size, min_samples, refit)
     check = integer("check", check, minimum=0)
     defensive = real("defensive", defensive, low=0.0, high=1.0, high_open=True)
     scale = real("scale", scale, low=1e-3, high=1e3, high_open=True)
     shape = choice("shape", shape, ("sorm", "unit"))
-    refit = choice("refit", refit, (True, False))
     start = time.perf_counter()
     ls = wrap(limit_state)
     gen, seed_used = resolve_seed(seed, rng)
@@ -521,20 +552,8 @@ def importance_sampling(
         check=check,
     )
     n_search = ls.total
-    limit = n_samples if n_samples is not None else max_samples
-    tally, n_refit = _Tally(), 0
-    if refit and min(REFIT_PILOT, limit // 4) > 0:
-        mixture, n_refit = _refitted(ls, mixture, gen, min(REFIT_PILOT, limit // 4), tally)
-    tally = _sample(
-        ls,
-        mixture,
-        gen,
-        limit=limit,
-        chunk_size=chunk_size,
-        target_cov=target_cov,
-        min_samples=min_samples,
-        tally=tally,
-    )
+    mixture, tally, n_refit = _refit_and_sample(ls, mixture, gen, **sampling)
+    counts = {"n_refined": n_refined, "n_refit": n_refit, "n_search": n_search}
     return _result(
         limit_state,
         ls,
@@ -542,10 +561,8 @@ def importance_sampling(
         probe,
         mixture,
         tally,
-        target_cov=target_cov,
-        n_refined=n_refined,
-        n_refit=n_refit,
-        n_search=n_search,
+        target_cov=sampling["target_cov"],
+        **counts,
         seed=seed_used,
         seconds=time.perf_counter() - start,
     )
