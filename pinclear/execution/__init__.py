@@ -5,7 +5,7 @@
 * :mod:`~pinclear.execution.executors`: :func:`run_chunks` in-process, on a
   ``concurrent.futures.Executor`` or on a ``distributed.Client``; :func:`dask_client`
   for ``--scheduler`` / ``--workers`` (:func:`blas_threads_per_worker`: BLAS threads per
-  worker of a local cluster);
+  worker of a local cluster; :func:`tune_worker_malloc`: a worker's glibc malloc thresholds);
 * :mod:`~pinclear.execution.store`: :class:`ResultStore`, one atomically written file
   per finished chunk under the run's spec;
 * :mod:`~pinclear.execution.runner`: :func:`run_plan` (store + executor);
@@ -23,6 +23,7 @@ from .executors import (
     dashboard_address,
     dask_client,
     run_chunks,
+    tune_worker_malloc,
 )
 from .progress import ChunkProgress
 from .runner import PlanOutputs, run_plan
@@ -45,4 +46,5 @@ __all__ = [
     "run_chunks",
     "run_plan",
     "spec_difference",
+    "tune_worker_malloc",
 ]

@@ -9,6 +9,13 @@ rerun on another worker by the scheduler). Results come back in finishing order 
 handed to a callback on the calling process (which stores them), so workers never need
 access to the results directory.
 
+A Dask worker's first chunk sets its process's glibc ``malloc`` thresholds
+(:func:`tune_worker_malloc`): Dask's nanny starts workers with
+``MALLOC_TRIM_THRESHOLD_=65536``, which switches off glibc's dynamic mmap threshold, so
+every temporary array over 128 KiB (the batched kernel's ~12 MB product per block of
+samples) is a fresh ``mmap`` whose pages are faulted in and zeroed again: 413 000 page
+faults per Fig. 8 design instead of 3 400, and a chunk 1.25x slower than in-process.
+
 :func:`dask_client` gives the client of ``--scheduler tcp://HOST:PORT`` or of a
 ``LocalCluster`` of ``--workers N`` processes started for one run (closed afterwards).
 """
@@ -31,6 +38,7 @@ __all__ = [
     "dask_client",
     "dashboard_address",
     "run_chunks",
+    "tune_worker_malloc",
 ]
 
 #: What to install for the Dask backend.
@@ -39,6 +47,13 @@ DASK_INSTALL = 'pip install "pinclear[dask]"'
 RETRIES = 3
 #: The BLAS / OpenMP thread-count variables a LocalCluster's nanny sets before it spawns a worker.
 BLAS_ENVIRON = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+#: glibc ``mallopt`` parameters and the values a worker process gets (:func:`tune_worker_malloc`):
+#: allocations up to 32 MiB (glibc's largest mmap threshold on 64-bit) come from the heap,
+#: and up to 64 MiB of free heap top is kept (glibc's own rule: twice the mmap threshold).
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+WORKER_MMAP_THRESHOLD = 32 * 2**20
+WORKER_TRIM_THRESHOLD = 64 * 2**20
+_MALLOC_TUNED: list = []
 
 
 class ExecutionError(PinclearError):
@@ -67,6 +82,41 @@ def _dumps(obj) -> bytes:
 def _call_pickled(blob: bytes):
     """Run ``fn(payload)`` from ``pickle.loads(blob)`` (cloudpickle output loads with pickle)."""
     fn, payload = pickle.loads(blob)
+    return fn(payload)
+
+
+def tune_worker_malloc() -> bool:
+    """Set this process's glibc malloc thresholds for NumPy-bound chunks (once; True if set).
+
+    Dask's nanny exports ``MALLOC_TRIM_THRESHOLD_=65536`` to its workers (to hand freed
+    memory back to the OS quickly); setting any malloc parameter disables glibc's dynamic
+    mmap threshold, so every array over 128 KiB is mmapped afresh and its pages faulted
+    in and zeroed on first touch. The batched Monte Carlo kernel allocates a ~12 MB
+    product per block of samples: on a worker that costs 25% of a chunk. Here allocations
+    up to :data:`WORKER_MMAP_THRESHOLD` come from the heap, which keeps up to
+    :data:`WORKER_TRIM_THRESHOLD` free at its top: what glibc's dynamic rule reaches
+    in-process. No-op (False) off glibc. The results do not depend on it.
+    """
+    if _MALLOC_TUNED:
+        return _MALLOC_TUNED[0]
+    ok = False
+    try:
+        import ctypes
+        import ctypes.util
+
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        ok = bool(libc.mallopt(M_MMAP_THRESHOLD, WORKER_MMAP_THRESHOLD)) and bool(
+            libc.mallopt(M_TRIM_THRESHOLD, WORKER_TRIM_THRESHOLD)
+        )
+    except (OSError, AttributeError):  # not glibc (macOS, musl without mallopt, Windows)
+        ok = False
+    _MALLOC_TUNED.append(ok)
+    return ok
+
+
+def _on_worker(fn: Callable, payload):
+    """``fn(payload)`` on a Dask worker, after :func:`tune_worker_malloc`."""
+    tune_worker_malloc()
     return fn(payload)
 
 
@@ -133,7 +183,8 @@ def _run_dask(client, fn, payloads, on_result, name: str) -> None:
     futures = {}
     try:
         for i, p in payloads.items():
-            fut = client.submit(fn, p, key=f"{name}-{token[:12]}-{i}", pure=False, retries=RETRIES)
+            key = f"{name}-{token[:12]}-{i}"
+            fut = client.submit(_on_worker, fn, p, key=key, pure=False, retries=RETRIES)
             futures[fut.key] = (i, fut)
         for fut in distributed.as_completed([f for _, f in futures.values()]):
             if fut.status == "cancelled":
