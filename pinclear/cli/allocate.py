@@ -4,7 +4,8 @@ Poses from ``--q`` (repeatable, one pose each), ``--points FILE.csv`` (task-spac
 ``x,y,z`` solved by inverse kinematics) or ``--study STUDY.toml`` (its ``robot``,
 ``frame``, ``e_max``... and ``[region]``, as for ``pinclear gri``). Writes
 ``DIR/allocated.toml`` (a clearance file ``--clearances`` accepts as is) and
-``DIR/allocation.json``.
+``DIR/allocation.json``. ``--scheduler``/``--workers`` evaluate the poses in chunks on
+Dask (the Jacobian's shifted points in one batch); see docs/distributed.md.
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ from ..errors import BadRegionError, InvalidParameterError
 from ..mechanisms import load_mechanism
 from .common import (
     add_clearance_args,
+    add_execution_args,
     add_output_args,
     clearance_from_study,
+    execution_from_args,
     option,
     parse_floats,
     print_json,
@@ -58,6 +61,7 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
     p.add_argument("--rule", choices=["closure", "paper"], default=None, help="closed chains only")
     add_clearance_args(p)
+    add_execution_args(p)
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -76,6 +80,26 @@ def _configurations(mech, region) -> tuple[np.ndarray, np.ndarray]:
     return ik.configurations, quad.weights
 
 
+def _allocate(args, mech, qs, weights, cost, bounds, client):
+    """:func:`~pinclear.decisions.allocate.allocate` with the command's options."""
+    from ..decisions.allocate import allocate
+
+    return allocate(
+        mech,
+        qs,
+        target_pf=args.target_pf,
+        target_gri=args.target_gri,
+        weights=weights if args.target_gri is not None else None,
+        cost=cost,
+        bounds=(bounds[0], bounds[1]),
+        separate=args.separate,
+        n_samples=args.samples,
+        seed=args.seed,
+        verify_seed=args.verify_seed,
+        client=client,
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     from .gri import load_study, region_from_table
 
@@ -85,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError("give a robot (name or URDF path), or robot = ... in --study")
     if args.samples < 64:
         raise InvalidParameterError(f"--samples {args.samples} must be an integer >= 64")
-    from ..decisions.allocate import DEFAULT_BOUNDS, allocate, load_cost_toml
+    from ..decisions.allocate import DEFAULT_BOUNDS, load_cost_toml
 
     bounds = DEFAULT_BOUNDS if args.bounds is None else parse_floats(args.bounds, "--bounds")
     if len(bounds) != 2:
@@ -111,19 +135,8 @@ def run(args: argparse.Namespace) -> int:
         qs, weights = _configurations(mech, region_from_table(study["region"]))
     names = mech.limit_state_at(qs[0]).clearances.joint_names
     cost = dict(zip(names, load_cost_toml(args.cost, names), strict=True)) if args.cost else None
-    result = allocate(
-        mech,
-        qs,
-        target_pf=args.target_pf,
-        target_gri=args.target_gri,
-        weights=weights if args.target_gri is not None else None,
-        cost=cost,
-        bounds=(bounds[0], bounds[1]),
-        separate=args.separate,
-        n_samples=args.samples,
-        seed=args.seed,
-        verify_seed=args.verify_seed,
-    )
+    with execution_from_args(args, desc="pose chunks") as (client, _progress):
+        result = _allocate(args, mech, qs, weights, cost, bounds, client)
     toml_path, json_path = result.write(args.out)
     if args.json:
         print_json({**result.to_dict(), "files": [str(toml_path), str(json_path)]})

@@ -1,4 +1,8 @@
-"""``pinclear optimize STUDY.toml``: the design that minimises the GRI (see docs/decisions_design.md)."""
+"""``pinclear optimize STUDY.toml``: the design that minimises the GRI (see docs/decisions_design.md).
+
+``--scheduler``/``--workers``: each design's poses are estimated in chunks on Dask (and the
+verification and the comparison sweep too); see docs/distributed.md.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
-from .common import print_json
+from .common import add_execution_args, execution_from_args, print_json
 
 __all__ = ["add_parser", "run"]
 
@@ -19,6 +23,8 @@ def add_parser(sub) -> None:
         "--no-sweep", action="store_true", help="skip the brute-force sweep comparison (3R family)"
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
+    add_execution_args(p)
     p.set_defaults(run=run)
 
 
@@ -33,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f'study file "{args.study}" is not valid TOML: {exc}') from None
     from ..decisions.optimize import optimize
 
-    res = optimize(study, compare_sweep=not args.no_sweep)
+    with execution_from_args(args, desc="pose chunks") as (client, _progress):
+        res = optimize(study, compare_sweep=not args.no_sweep, client=client)
     out = res.to_dict()
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,9 @@
 
 The region options are those of ``pinclear gri`` (``--box``, ``--sphere``, ``--torus``,
 ``--paper-torus``, ``--joint-grid``, ``--points``, ``--n``, ``--study``), parsed by
-its own functions.
+its own functions. Over a region, ``--scheduler``/``--workers`` run the work in chunks on
+Dask (``mc``: chunks of samples with their own seeds; ``exact``: chunks of poses); see
+docs/distributed.md.
 """
 
 from __future__ import annotations
@@ -16,8 +18,11 @@ from ..errors import BadRegionError, InvalidParameterError
 from . import gri as gri_cli
 from .common import (
     add_clearance_args,
+    add_execution_args,
     add_output_args,
     clearance_from_args,
+    execution_from_args,
+    execution_requested,
     int_type,
     option,
     parse_floats,
@@ -75,6 +80,7 @@ def add_parser(sub) -> None:
     for action in _region_actions():
         g._add_action(action)
     add_yes_arg(p)
+    add_execution_args(p)
     add_output_args(p)
     p.set_defaults(run=run)
 
@@ -199,10 +205,15 @@ def run(args: argparse.Namespace) -> int:
     common = {"method": args.method, "n_samples": args.samples, "seed": args.seed}
     _check_duration(args, mech, region, common)
     if region is None:
+        if execution_requested(args):
+            raise InvalidParameterError(
+                "--scheduler/--workers split a region's work into chunks; one pose (--q) runs in-process"
+            )
         r = sensitivity(mech, parse_floats(args.q, "--q"), with_form=args.form, **common)
     else:
         skip = "skip" if args.skip_unreachable else "error"
-        r = region_sensitivity(mech, region, on_unreachable=skip, **common)
+        with execution_from_args(args, desc="sensitivity chunks") as (client, _progress):
+            r = region_sensitivity(mech, region, on_unreachable=skip, client=client, **common)
     if args.plot is not None:
         plot_sensitivity(args.plot, r)
     if args.json:

@@ -309,28 +309,54 @@ def cost_weights(weights: Mapping[str, float] | None, joint_names: Sequence[str]
 
 
 # -- the problem on common random numbers ------------------------------------------------
+def _factors(x: np.ndarray, n: int, separate: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Rotational and translational factors of ``x = log s`` (``n`` joints)."""
+    s = np.exp(np.asarray(x, float))
+    return (s[:n], s[n:]) if separate else (s, s)
+
+
+def _poses_pf(part, xs, separate: bool) -> list:
+    """Per pose of ``part`` (``(limit state, angle samples)`` pairs), ``(p_f, std_error)``
+    at every point of ``xs`` (module level: runs on the workers)."""
+    out = []
+    for ls, smp in part:
+        n = ls.clearances.n_joints
+        out.append([smp.estimate(scaled_limit_state(ls, *_factors(x, n, separate))) for x in xs])
+    return out
+
+
 @dataclass(frozen=True)
 class _Problem:
-    """Limit states, their fixed angle samples and the constraint's shape."""
+    """Limit states, their fixed angle samples and the constraint's shape.
+
+    ``runner`` (a :class:`~pinclear.execution.ChunkedItems` of the ``(state, samples)``
+    pairs, or None) evaluates the poses in chunks on an executor or cluster; each
+    pose's numbers are the same as in-process.
+    """
 
     states: tuple
     samples: tuple[AngleSamples, ...]
     weights: np.ndarray | None  # normalised (gri) or None (every pose)
     separate: bool
+    runner: object = field(default=None, compare=False, repr=False)
 
     def factors(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        s = np.exp(np.asarray(x, float))
-        n = self.states[0].clearances.n_joints
-        return (s[:n], s[n:]) if self.separate else (s, s)
+        return _factors(x, self.states[0].clearances.n_joints, self.separate)
 
     def pf(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per pose ``(p_f, std_error)`` at ``x = log s``."""
-        rot, trans = self.factors(x)
-        out = [
-            smp.estimate(scaled_limit_state(ls, rot, trans))
-            for ls, smp in zip(self.states, self.samples, strict=True)
+        return self.pf_many([x])[0]
+
+    def pf_many(self, xs) -> list[tuple[np.ndarray, np.ndarray]]:
+        """:meth:`pf` at every point of ``xs`` (with a runner: one map over the pose chunks)."""
+        if self.runner is None:
+            per_pose = _poses_pf(list(zip(self.states, self.samples, strict=True)), xs, self.separate)
+        else:
+            per_pose = self.runner.map(_poses_pf, list(xs), self.separate)
+        return [
+            (np.array([p[k][0] for p in per_pose]), np.array([p[k][1] for p in per_pose]))
+            for k in range(len(xs))
         ]
-        return np.array([o[0] for o in out]), np.array([o[1] for o in out])
 
     def value(self, pf: np.ndarray) -> np.ndarray:
         """The constrained quantities: every ``p_f``, or the weighted average."""
@@ -347,26 +373,48 @@ class _Evaluator:
         self.count = 0
 
     def log_values(self, x: np.ndarray) -> np.ndarray:
-        key = np.asarray(x, float).tobytes()
-        if key not in self.cache:
-            self.count += 1
-            if len(self.cache) > 64:
-                self.cache.clear()
-            pf, _ = self.problem.pf(x)
-            self.cache[key] = np.log(np.maximum(self.problem.value(pf), 1e-300))
-        return self.cache[key]
+        return self.log_values_many([x])[0]
+
+    def log_values_many(self, points) -> list[np.ndarray]:
+        """:meth:`log_values` of every point, the uncached ones evaluated in one batch.
+
+        The cache is walked twice in the same order (first to find what must be
+        evaluated, then to store it), so the count and the values are those of asking
+        for the points one by one.
+        """
+        keys = [np.asarray(x, float).tobytes() for x in points]
+        present, todo = set(self.cache), []
+        for key, x in zip(keys, points, strict=True):
+            if key not in present:
+                if len(present) > 64:
+                    present = set()
+                present.add(key)
+                todo.append(np.asarray(x, float))
+        fresh = iter(self.problem.pf_many(todo) if todo else [])
+        out = []
+        for key in keys:
+            if key not in self.cache:
+                self.count += 1
+                if len(self.cache) > 64:
+                    self.cache.clear()
+                pf, _ = next(fresh)
+                self.cache[key] = np.log(np.maximum(self.problem.value(pf), 1e-300))
+            out.append(self.cache[key])
+        return out
 
     def constraint(self, x: np.ndarray) -> np.ndarray:
         return self.log_target - self.log_values(x)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """Forward differences in ``log s``; the ``n`` shifted points are one batch."""
         x = np.asarray(x, float)
         base = self.log_values(x)
-        cols = []
+        steps = []
         for i in range(x.size):
             step = np.zeros_like(x)
             step[i] = _FD_STEP
-            cols.append((self.log_values(x + step) - base) / _FD_STEP)
+            steps.append(x + step)
+        cols = [(v - base) / _FD_STEP for v in self.log_values_many(steps)]
         return -np.stack(cols, axis=1)
 
 
@@ -409,6 +457,18 @@ def _uniform(ev: _Evaluator, bounds: tuple[float, float], n_vars: int, cost, pro
     )
 
 
+def _problem(states, samples, w, separate, where) -> _Problem:
+    """The problem, its poses in chunks on ``where = (chunk_size, executor, client)`` if given."""
+    runner = None
+    if where is not None:
+        from ..execution import ChunkedItems
+
+        size, executor, client = where
+        pairs = list(zip(states, samples, strict=True))
+        runner = ChunkedItems(pairs, size, executor=executor, client=client, name="allocate")
+    return _Problem(states, samples, w, separate, runner)
+
+
 def _check_inputs(target_pf, target_gri, bounds, n_poses, weights) -> tuple[str, float, tuple[float, float]]:
     if (target_pf is None) == (target_gri is None):
         raise InvalidParameterError("give exactly one of target_pf (every pose) and target_gri (region)")
@@ -432,11 +492,26 @@ def _with_clearance(mechanism, spec: ClearanceSpec):
     return replace(mechanism, clearance=spec)
 
 
-def _verify(mechanism, spec, qs, weights, seed: int, target_cov: float) -> Verification:
+def _verify_poses(states, seed: int, target_cov: float) -> list:
+    """``(p_f, std_error)`` of each limit state by the exact method (runs on the workers)."""
+    res = [estimate(ls, "exact", target_cov=target_cov, seed=seed) for ls in states]
+    return [(r.p_f, r.std_error) for r in res]
+
+
+def _verify(mechanism, spec, qs, weights, seed: int, target_cov: float, where=None) -> Verification:
+    """The exact method at every pose (``where``: ``(chunk_size, executor, client)`` or None)."""
     mech = _with_clearance(mechanism, spec)
-    res = [estimate(mech.limit_state_at(q), "exact", target_cov=target_cov, seed=seed) for q in qs]
-    pf = np.array([r.p_f for r in res])
-    se = np.array([r.std_error for r in res])
+    states = [mech.limit_state_at(q) for q in qs]
+    if where is None:
+        res = _verify_poses(states, seed, target_cov)
+    else:
+        from ..execution import ChunkedItems
+
+        size, executor, client = where
+        chunks = ChunkedItems(states, size, executor=executor, client=client, name="allocate", keep=False)
+        res = chunks.map(_verify_poses, seed, target_cov)
+    pf = np.array([r[0] for r in res])
+    se = np.array([r[1] for r in res])
     gri = gse = None
     if weights is not None:
         gri, gse = float(weights @ pf), float(np.sqrt(np.sum((weights * se) ** 2)))
@@ -474,6 +549,9 @@ def allocate(
     seed: int = 0,
     verify_seed: int | None = None,
     verify_cov: float = 0.05,
+    chunk_size: int | None = None,
+    executor=None,
+    client=None,
 ) -> Allocation:
     """The cheapest per-joint clearance scaling meeting a reliability target.
 
@@ -494,6 +572,13 @@ def allocate(
         seed: Seed of the common random numbers.
         verify_seed: Seed of the verification (default ``seed + 1``, a fresh stream).
         verify_cov: Relative standard error of each verified ``p_f``.
+        chunk_size: Poses per chunk on an executor or cluster (default: two chunks per
+            worker thread).
+        executor: A ``concurrent.futures.Executor`` evaluating the poses in chunks.
+        client: A ``distributed.Client`` evaluating the poses in chunks (the poses and
+            their angle samples are sent to every worker once). Each constraint
+            evaluation is one map over the chunks of poses, the Jacobian's ``n`` shifted
+            points together; the result is the same, bit for bit, as in-process.
 
     Raises:
         InvalidParameterError: bad targets, bounds or costs, or a target the lower
@@ -516,15 +601,16 @@ def allocate(
     n_vars = 2 * n if separate else n
     gen = np.random.default_rng(seed)
     # stage 1: nominal angles (shared by the poses) to find the uniform factor
+    where = None if executor is None and client is None else (chunk_size, executor, client)
     pilot = AngleSamples.nominal(max(512, n_samples // 4), n, gen)
-    pilot_problem = _Problem(states, (pilot,) * len(states), w, separate)
+    pilot_problem = _problem(states, (pilot,) * len(states), w, separate, where)
     rough = _uniform(_Evaluator(pilot_problem, target), bounds, n_vars, cost_fn, pilot_problem)
     # stage 2: per-pose importance samples built at the uniform design
     s0 = np.full(n, rough.scale)
     samples = tuple(
         AngleSamples.for_limit_state(scaled_limit_state(ls, s0, s0), n_samples, gen) for ls in states
     )
-    problem = _Problem(states, samples, w, separate)
+    problem = _problem(states, samples, w, separate, where)
     ev = _Evaluator(problem, target)
     uniform = _uniform(ev, bounds, n_vars, cost_fn, problem)
     sol, x = _solve(problem, ev, cost_fn, uniform.scale, bounds, n_vars)
@@ -532,7 +618,7 @@ def allocate(
     pf, se = problem.pf(x)
     spec = allocated_spec(mechanism.clearance or ClearanceSpec(), states[0].clearances, rot, trans)
     verification = _verify(
-        mechanism, spec, qs, w, seed + 1 if verify_seed is None else verify_seed, verify_cov
+        mechanism, spec, qs, w, seed + 1 if verify_seed is None else verify_seed, verify_cov, where
     )
     return Allocation(
         joint_names=tuple(names),

@@ -209,15 +209,36 @@ def design_builder(study: Mapping, variables: Sequence[DesignVariable]):
     return build_urdf
 
 
+def _estimate_poses(states, samples: AngleSamples) -> list:
+    """``(p_f, std_error)`` of each limit state on the shared angle samples (runs on workers)."""
+    return [samples.estimate(ls) for ls in states]
+
+
 @dataclass(frozen=True)
 class _Objective:
-    """Objective on common random numbers (fixed angle samples, fixed IK seed)."""
+    """Objective on common random numbers (fixed angle samples, fixed IK seed).
+
+    ``where`` (``(chunk_size, executor, client)`` or None): the poses of each design
+    are estimated in chunks there (the design is built and solved here); each pose's
+    numbers are the same as in-process.
+    """
 
     build: object
     samples: AngleSamples
     kind: str
     max_gri: float | None
     weights: tuple[float, float]
+    where: tuple | None = field(default=None, compare=False, repr=False)
+
+    def _pose_estimates(self, mech, configurations) -> np.ndarray:
+        states = [mech.limit_state_at(q) for q in configurations]
+        if self.where is None:
+            return np.array(_estimate_poses(states, self.samples))
+        from ..execution import ChunkedItems
+
+        size, executor, client = self.where
+        chunks = ChunkedItems(states, size, executor=executor, client=client, name="optimize", keep=False)
+        return np.array(chunks.map(_estimate_poses, self.samples))
 
     def indices(self, values) -> tuple[float, float, float]:
         """``(gri, gri_std_error, gci)`` of the design ``values``."""
@@ -227,7 +248,7 @@ class _Objective:
         if ik.n_failed:
             raise BadRegionError(ik.failure_message() + f" (design {list(values)})")
         w = quad.weights / quad.weights.sum()
-        est = np.array([self.samples.estimate(mech.limit_state_at(q)) for q in ik.configurations])
+        est = self._pose_estimates(mech, ik.configurations)
         dex = local_dexterities([mech.positioning_jacobian(q) for q in ik.configurations])
         return (
             float(w @ est[:, 0]),
@@ -243,13 +264,17 @@ class _Objective:
         return self.weights[0] * gri_value - self.weights[1] * gci_value
 
 
-def design_objective(study: Mapping) -> _Objective:
+def design_objective(
+    study: Mapping, *, chunk_size: int | None = None, executor=None, client=None
+) -> _Objective:
     """The objective :func:`optimize` minimises, on the study's common random numbers.
 
     ``design_objective(study).indices(values)`` is ``(gri, gri_std_error, gci)`` of the
     design ``values`` (in ``[design.variables]`` order) and ``.value(gri, gci)`` the
     objective; the same numbers for the same study, so a brute-force grid of it is the
     optimiser's own landscape.
+
+    ``chunk_size``, ``executor``, ``client``: as for :func:`optimize`.
 
     Raises:
         InvalidParameterError, BadRegionError: bad study tables.
@@ -260,7 +285,8 @@ def design_objective(study: Mapping) -> _Objective:
     mech0, _ = build([v.start if v.start is not None else sum(v.bounds) / 2 for v in variables])
     n_angles = mech0.limit_state_at(mech0.pose().q).clearances.n_joints
     samples = AngleSamples.nominal(int(study.get("samples", 256)), n_angles, np.random.default_rng(seed))
-    return _Objective(build, samples, kind, max_gri, weights)
+    where = None if executor is None and client is None else (chunk_size, executor, client)
+    return _Objective(build, samples, kind, max_gri, weights, where)
 
 
 def _parse(study: Mapping):
@@ -317,18 +343,32 @@ class _Recorder:
         return self.objective.value(g, c)
 
 
+@dataclass(frozen=True)
+class _Family:
+    """``t -> (mechanism, region, {})`` of a one-variable design builder (for the sweep)."""
+
+    build: object
+
+    def __call__(self, t: float):
+        return (*self.build([t]), {})
+
+
 def _sweep(study, build, objective: _Objective, variables, n_values: int, seed: int) -> dict:
-    """Brute-force sweep of the 3R family with :func:`pinclear.design.sweep` (batched MC)."""
+    """Brute-force sweep of the 3R family with :func:`pinclear.design.sweep` (batched MC;
+    one design per chunk on the objective's executor or cluster, if any)."""
     from ..design.sweep import sweep
 
     lo, hi = variables[0].bounds
+    _, executor, client = objective.where or (None, None, None)
     res = sweep(
         "t",
         np.linspace(lo, hi, n_values),
-        lambda t: (*build([t]), {}),
+        _Family(build),
         method="mc",
         n_samples=int(study.get("sweep_samples", 20_000)),
         seed=seed,
+        executor=executor,
+        client=client,
     )
     rows = [
         {"t": float(t), "gri": float(g), "gci": float(c), "objective": objective.value(float(g), float(c))}
@@ -343,19 +383,34 @@ def _sweep(study, build, objective: _Objective, variables, n_values: int, seed: 
     }
 
 
-def optimize(study: Mapping, *, sweep_values: int = 15, compare_sweep: bool = True) -> OptimizationResult:
+def optimize(
+    study: Mapping,
+    *,
+    sweep_values: int = 15,
+    compare_sweep: bool = True,
+    chunk_size: int | None = None,
+    executor=None,
+    client=None,
+) -> OptimizationResult:
     """Optimise the design a study file describes (see the module docstring).
 
     Study keys used: ``robot``, ``frame``, ``e_max``, ``seed`` (common random numbers),
     ``samples`` (angle samples shared by all points; default 256), ``verify_samples``
     (exact-method re-estimate per point; default 1024), ``[design]``, optional ``[region]``.
 
+    With ``executor`` (a ``concurrent.futures.Executor``) or ``client`` (a
+    ``distributed.Client``), each design the optimiser asks for is built and solved
+    here and its poses are estimated in chunks of ``chunk_size`` there (default: two
+    chunks per worker thread); the exact verification runs in chunks of poses and the
+    comparison sweep one design per chunk. The result is the same, bit for bit, as
+    in-process.
+
     Raises:
         InvalidParameterError, BadRegionError: bad study tables, unreachable points.
     """
     start = time.perf_counter()
     variables, kind, max_gri, _ = _parse(study)
-    objective = design_objective(study)
+    objective = design_objective(study, chunk_size=chunk_size, executor=executor, client=client)
     build, seed = objective.build, int(study.get("seed", 0))
     rec = _Recorder(objective)
     x0 = np.array([v.start if v.start is not None else sum(v.bounds) / 2 for v in variables])
@@ -374,7 +429,9 @@ def optimize(study: Mapping, *, sweep_values: int = 15, compare_sweep: bool = Tr
     g, se, c = rec.indices(x)
     mech, region = build(x)
     n_verify = int(study.get("verify_samples", 1024))
-    ver = workspace_gri(mech, region, method="exact", n_samples=n_verify, seed=seed + 1)
+    ver = workspace_gri(
+        mech, region, method="exact", n_samples=n_verify, seed=seed + 1, executor=executor, client=client
+    )
     verification = {
         "gri": ver.gri,
         "gri_std_error": ver.std_error,

@@ -27,6 +27,7 @@ import numpy as np
 from .._validate import choice
 from ..errors import InvalidParameterError
 from ..reliability.sensitivity import (
+    DEFAULT_MC_SAMPLES,
     PARAMETERS,
     exact_sensitivities,
     mc_sensitivities,
@@ -305,6 +306,9 @@ def region_sensitivity(
     seed: int | None = 0,
     on_unreachable: str = "error",
     q_seed=None,
+    chunk_size: int | None = None,
+    executor=None,
+    client=None,
 ) -> SensitivityResult:
     """Sensitivities of the GRI (the weighted average of ``p_f`` over a region).
 
@@ -319,6 +323,16 @@ def region_sensitivity(
         region: A region of :mod:`pinclear.workspace.regions` or a Quadrature.
         method, n_samples, seed: As for :func:`sensitivity`.
         on_unreachable, q_seed: As for :func:`~pinclear.workspace.indices.workspace_gri`.
+        chunk_size: Split the work into chunks (default: none in-process; with
+            ``executor`` or ``client``, ``DEFAULT_CHUNK_SAMPLES`` / ``DEFAULT_CHUNK_POSES``).
+            ``"mc"``: samples per chunk, chunk ``i`` seeded with
+            :func:`pinclear.execution.chunk_seed` ``(seed, i)`` and the chunks' moments
+            pooled (the estimate over all their samples: a different stream from the
+            unchunked run, the same for the same ``chunk_size`` wherever it runs).
+            ``"exact"``: poses per chunk (pose ``i`` keeps its seed ``seed + i``, so the
+            result equals the unchunked one bit for bit).
+        executor: A ``concurrent.futures.Executor`` for the chunks.
+        client: A ``distributed.Client`` for the chunks (Dask).
     """
     from ..workspace.indices import _solved_quadrature
 
@@ -329,10 +343,11 @@ def region_sensitivity(
     w = np.asarray(quad.weights, dtype=float)
     w = w / w.sum()
     options = {"seed": seed} if n_samples is None else {"seed": seed, "n_samples": n_samples}
+    run = _Chunks.of(method, chunk_size, executor, client)
     if method == "mc":
-        est = mc_sensitivities(states, weights=w, **options)
+        est = mc_sensitivities(states, weights=w, **options) if run is None else run.mc(states, w, options)
     else:
-        est = _weighted_exact(states, w, options)
+        est = _weighted_exact(states, w, options, run)
     shares = [mean_square_shares(ls) for ls in states]
     mean_shares = {
         key: np.tensordot(w, np.array([s[key] for s in shares]), axes=1)
@@ -346,12 +361,15 @@ def region_sensitivity(
     return replace(out, seconds=time.perf_counter() - start, details={**out.details, "n_points": len(states)})
 
 
-def _weighted_exact(states, w, options):
-    """The weighted sum of per-pose exact estimates (seeds ``seed + i``)."""
+def _weighted_exact(states, w, options, run=None):
+    """The weighted sum of per-pose exact estimates (seeds ``seed + i``; ``run``: in chunks of poses)."""
     from dataclasses import replace
 
     seed = options.get("seed") or 0
-    ests = [exact_sensitivities(ls, **{**options, "seed": seed + i}) for i, ls in enumerate(states)]
+    if run is None:
+        ests = [exact_sensitivities(ls, **{**options, "seed": seed + i}) for i, ls in enumerate(states)]
+    else:
+        ests = run.exact(states, options, seed)
 
     def wsum(attr):
         return sum(wi * np.asarray(getattr(e, attr), dtype=float) for wi, e in zip(w, ests, strict=True))
@@ -375,3 +393,99 @@ def _weighted_exact(states, w, options):
         demax_se=float(wse("demax_se")),
         seconds=sum(e.seconds for e in ests),
     )
+
+
+#: Samples per chunk of a chunked ``"mc"`` region sensitivity (see :func:`region_sensitivity`).
+DEFAULT_CHUNK_SAMPLES = 25_000
+#: Poses per chunk of a chunked ``"exact"`` region sensitivity.
+DEFAULT_CHUNK_POSES = 8
+
+
+def _mc_chunk(payload):
+    """One chunk of samples of the ``"mc"`` region sensitivity (module level: runs on workers)."""
+    states, w, options = payload
+    return mc_sensitivities(states, weights=w, **options)
+
+
+def _exact_chunk(payload):
+    """One chunk of poses of the ``"exact"`` region sensitivity: their estimates, in order."""
+    states, options, first_seed = payload
+    return [exact_sensitivities(ls, **{**options, "seed": first_seed + i}) for i, ls in enumerate(states)]
+
+
+def _pooled(ests, start: float):
+    """The estimate over the union of the chunks' samples, from each chunk's mean and
+    standard error: ``n_c`` samples with mean ``m_c`` and ``se_c = sqrt(v_c / (n_c - 1))``
+    hold the sums ``n_c m_c`` and the sums of squares ``n_c (v_c + m_c^2)``."""
+    from dataclasses import replace
+
+    n_c = np.array([e.n_samples for e in ests], dtype=float)
+    n = float(n_c.sum())
+
+    def pool(attr: str, se_attr: str):
+        m = np.array([np.asarray(getattr(e, attr), dtype=float) for e in ests])
+        se = np.array([np.asarray(getattr(e, se_attr), dtype=float) for e in ests])
+        shape = (-1,) + (1,) * (m.ndim - 1)
+        mean = np.tensordot(n_c, m, axes=1) / n
+        sq = np.tensordot(n_c, se * se * (n_c - 1.0).reshape(shape) + m * m, axes=1) / n
+        return mean, np.sqrt(np.maximum(sq - mean * mean, 0.0) / max(n - 1.0, 1.0))
+
+    fields = {}
+    for attr in ("p_f", "dmean", "dscale", "dcov", "demax"):
+        mean, se = pool(attr, f"{attr}_se" if attr != "p_f" else "std_error")
+        scalar = np.ndim(getattr(ests[0], attr)) == 0
+        fields[attr] = float(mean) if scalar else mean
+        fields[f"{attr}_se" if attr != "p_f" else "std_error"] = float(se) if scalar else se
+    details = {**ests[0].details, "chunks": len(ests)}
+    return replace(ests[0], **fields, n_samples=int(n), seconds=time.perf_counter() - start, details=details)
+
+
+@dataclass(frozen=True)
+class _Chunks:
+    """How a region sensitivity runs in chunks: their size and where."""
+
+    size: int
+    executor: object = None
+    client: object = None
+
+    @classmethod
+    def of(cls, method: str, chunk_size, executor, client):
+        """The chunking asked for, or None (one piece, in-process)."""
+        from .._validate import integer
+
+        if chunk_size is None and executor is None and client is None:
+            return None
+        default = DEFAULT_CHUNK_SAMPLES if method == "mc" else DEFAULT_CHUNK_POSES
+        return cls(integer("chunk_size", default if chunk_size is None else chunk_size), executor, client)
+
+    def _run(self, fn, payloads: dict) -> list:
+        from ..execution import run_chunks
+
+        outs: dict = {}
+        kw = {"executor": self.executor, "client": self.client, "name": "pinclear-sensitivity"}
+        run_chunks(fn, payloads, outs.__setitem__, **kw)
+        return [outs[i] for i in range(len(payloads))]
+
+    def mc(self, states, w, options):
+        """The ``"mc"`` estimate from chunks of samples (spawned seeds), pooled."""
+        from ..execution import ChunkPlan
+
+        seed = options.get("seed")
+        if seed is None:
+            raise InvalidParameterError("a chunked region sensitivity needs seed= (an integer), not None")
+        start = time.perf_counter()
+        n = options.get("n_samples", DEFAULT_MC_SAMPLES)
+        plan = ChunkPlan(n, self.size, seed=seed, seeds="spawn")
+        payloads = {c.index: (states, w, {"seed": c.seed, "n_samples": c.size}) for c in plan.chunks()}
+        pooled = _pooled(self._run(_mc_chunk, payloads), start)
+        from dataclasses import replace
+
+        return replace(pooled, seed=seed)
+
+    def exact(self, states, options, seed: int) -> list:
+        """The per-pose ``"exact"`` estimates (seeds ``seed + i``) from chunks of poses."""
+        from ..execution import ChunkPlan
+
+        plan = ChunkPlan(len(states), self.size, seed=None)
+        payloads = {c.index: (states[c.start : c.stop], options, seed + c.start) for c in plan.chunks()}
+        return [e for part in self._run(_exact_chunk, payloads) for e in part]

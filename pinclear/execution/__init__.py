@@ -8,6 +8,8 @@
   worker of a local cluster; :func:`tune_worker_malloc`: a worker's glibc malloc thresholds);
 * :mod:`~pinclear.execution.store`: :class:`ResultStore`, one atomically written file
   per finished chunk under the run's spec;
+* :mod:`~pinclear.execution.maps`: :class:`ChunkedItems`, items split into chunks once
+  and mapped over many times (an optimiser's evaluations), :func:`parallel_slots`;
 * :mod:`~pinclear.execution.runner`: :func:`run_plan` (store + executor);
 * :mod:`~pinclear.execution.progress`: :class:`ChunkProgress`, the progress bar.
 
@@ -25,6 +27,7 @@ from .executors import (
     run_chunks,
     tune_worker_malloc,
 )
+from .maps import ChunkedItems, parallel_slots
 from .progress import ChunkProgress
 from .runner import PlanOutputs, run_plan
 from .store import ResultStore, StoreMismatchError, spec_difference
@@ -33,6 +36,7 @@ __all__ = [
     "DEFAULT_CHUNK_POSES",
     "DASK_INSTALL",
     "Chunk",
+    "ChunkedItems",
     "ChunkPlan",
     "ChunkProgress",
     "ExecutionError",
@@ -43,6 +47,7 @@ __all__ = [
     "chunk_seed",
     "dashboard_address",
     "dask_client",
+    "parallel_slots",
     "run_chunks",
     "run_plan",
     "spec_difference",

@@ -26,6 +26,7 @@ import concurrent.futures
 import contextlib
 import os
 import pickle
+import uuid
 from collections.abc import Callable, Iterator, Mapping
 
 from .._validate import integer
@@ -177,9 +178,8 @@ def _run_futures(executor, fn, payloads, on_result) -> None:
 
 def _run_dask(client, fn, payloads, on_result, name: str) -> None:
     distributed = _import_distributed()
-    from dask.base import tokenize
-
-    token = tokenize(name, sorted(payloads), id(payloads))
+    # a fresh token per call: a key still known to the scheduler would hand back its old result
+    token = uuid.uuid4().hex
     futures = {}
     try:
         for i, p in payloads.items():
