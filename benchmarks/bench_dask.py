@@ -14,7 +14,14 @@ values of ``t`` at ``--samples`` samples per pose (default 1e6), one design per 
 4. through ``--scheduler``: a separately started ``dask scheduler`` and two
    ``dask worker`` processes (``--nthreads 1``), stopped afterwards by their handles;
 5. (``--one-worker``) a 1-worker ``LocalCluster`` with 1 and with ``cores`` BLAS threads:
-   whether a worker should keep the idle cores' BLAS threads.
+   whether a worker should keep the idle cores' BLAS threads;
+6. the compute cost of one chunk (``--cost-designs`` designs, the first of each process
+   left out as warm-up): the chunk's own CPU time (``time.thread_time``) and minor page
+   faults (``getrusage``), in-process on one BLAS thread, on a 2-worker ``LocalCluster``
+   through pinclear (``run_chunks``) and on the same cluster submitted raw (the nanny's
+   ``MALLOC_TRIM_THRESHOLD_=65536`` left in force, i.e. before
+   :func:`pinclear.execution.tune_worker_malloc`). CPU time per chunk is a ratio load
+   affects less than wall time (``--cost-only`` runs just this part).
 
 Speed-ups are printed against both in-process runs, measured in the same run. Per-chunk
 overhead = ``(wall x workers - sum of the chunks' own compute time) / chunks``, as a
@@ -22,6 +29,7 @@ fraction of the mean chunk compute time (timed on the worker, inside ``workspace
 Every Dask result is checked equal, bit for bit, to the in-process one. Run::
 
     PYTHONPATH=. python benchmarks/bench_dask.py [--designs 35] [--samples 1e6] [--region-n 3,8,16]
+    PYTHONPATH=. python benchmarks/bench_dask.py --cost-only [--cost-designs 7]
 
 Timings on a machine loaded by other work are noisy: read the ratios, not the seconds.
 """
@@ -113,6 +121,70 @@ def _scheduler_processes(env):
     return addr, sched, workers
 
 
+def _timed_chunk(payload):
+    """One design chunk, timed where it runs: ``(CPU seconds of this thread, minor page faults,
+    chunks this process ran before)``."""
+    import resource
+
+    import pinclear
+    from pinclear.design.sweep import _design_chunk
+
+    before = getattr(pinclear, "_bench_chunks", 0)  # process-global, whatever pickled this function
+    pinclear._bench_chunks = before + 1
+    f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    t0 = time.thread_time()
+    _design_chunk(payload)
+    return time.thread_time() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0, before
+
+
+def _cost_payloads(ts, fam, samples):
+    from pinclear.design.sweep import _DesignTask
+
+    task = _DesignTask(fam, "mc", samples, 0, "error", {})
+    return {i: (task, float(t)) for i, t in enumerate(ts)}
+
+
+def _cost_summary(label, outs) -> float:
+    """Mean CPU seconds and faults per chunk, leaving out each process's first chunk."""
+    rows = [r for r in outs.values() if r[2] > 0]
+    cpu = float(np.mean([r[0] for r in rows]))
+    faults = float(np.mean([r[1] for r in rows]))
+    print(f"  {label:<46} CPU {cpu:5.2f} s/chunk  {faults:9.0f} page faults/chunk", flush=True)
+    return cpu
+
+
+def _in_process_cost(argv) -> dict:
+    env = {**os.environ, **BLAS_ONE}
+    out = subprocess.run(
+        [sys.executable, __file__, *argv, "--cost-in-process"], env=env, capture_output=True, text=True
+    )
+    if out.returncode != 0:
+        raise SystemExit(f"in-process chunk-cost run failed: {out.stderr.strip().splitlines()[-1:]}")
+    return {int(k): v for k, v in json.loads(out.stdout.strip().splitlines()[-1]).items()}
+
+
+def _chunk_costs(ts, fam, samples, sub_argv) -> None:
+    """Section 6: what one chunk costs in-process (1 BLAS thread) and on a worker."""
+    from pinclear.execution import run_chunks
+
+    payloads = _cost_payloads(ts, fam, samples)
+    print(f"chunk compute cost ({len(ts)} designs; each process's first chunk left out):", flush=True)
+    base = _cost_summary("in-process, 1 BLAS thread", _in_process_cost(sub_argv))
+    with dask_client(workers=2) as client:
+        client.wait_for_workers(2, timeout=120)
+        futs = {i: client.submit(_timed_chunk, p, pure=False) for i, p in payloads.items()}
+        raw_outs = {i: f.result() for i, f in futs.items()}  # raw submit: the nanny's malloc settings
+        raw = _cost_summary("2 workers, raw client.submit (nanny's malloc)", raw_outs)
+    with dask_client(workers=2) as client:
+        client.wait_for_workers(2, timeout=120)
+        outs: dict = {}
+        run_chunks(_timed_chunk, payloads, outs.__setitem__, client=client)
+        tuned = _cost_summary("2 workers, pinclear run_chunks (tuned malloc)", outs)
+    print(
+        f"  worker / in-process CPU per chunk: raw {raw / base:4.2f}, tuned {tuned / base:4.2f}", flush=True
+    )
+
+
 def _cluster_runs(args, ts, fam, samples, base, baselines):
     n = len(ts)
     with dask_client(workers=2) as client:  # what --workers 2 starts
@@ -152,16 +224,32 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=float, default=1e6)
     ap.add_argument("--region-n", default="3,8,16")
     ap.add_argument("--one-worker", action="store_true", help="also 1 worker with 1 and all BLAS threads")
+    ap.add_argument("--cost-designs", type=int, default=7, help="designs of the chunk-cost part")
+    ap.add_argument("--cost-only", action="store_true", help="only the chunk-cost part")
     ap.add_argument("--in-process-only", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--cost-in-process", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     samples = int(args.samples)
     region_n = tuple(int(v) for v in args.region_n.split(","))
     t_max = np.sqrt(2.0) * PAPER_3R_TOTAL
     ts = np.linspace(0.02 * t_max, 0.98 * t_max, args.designs)
+    cost_ts = np.linspace(0.02 * t_max, 0.98 * t_max, args.cost_designs)
     fam = paper_3r_family(region_n=region_n)
     if args.in_process_only:
         _, wall, compute = _sweep(ts, fam, samples)
         print(json.dumps({"wall": wall, "compute": compute}))
+        return 0
+    if args.cost_in_process:
+        from pinclear.execution import run_chunks
+
+        outs: dict = {}
+        run_chunks(_timed_chunk, _cost_payloads(cost_ts, fam, samples), outs.__setitem__)
+        print(json.dumps(outs))
+        return 0
+    sub_argv = ["--designs", str(args.designs), "--samples", str(args.samples), "--region-n", args.region_n]
+    sub_argv += ["--cost-designs", str(args.cost_designs)]
+    if args.cost_only:
+        _chunk_costs(cost_ts, fam, samples, sub_argv)
         return 0
     print(
         f"Fig. 8 sweep: {args.designs} designs x {int(np.prod(region_n))} poses x {samples:.0e} samples, "
@@ -171,11 +259,11 @@ def main(argv=None) -> int:
     n = len(ts)
     base, wall_default, compute = _sweep(ts, fam, samples)
     _report("in-process, default BLAS threads", wall_default, compute, n, {})
-    sub_argv = ["--designs", str(args.designs), "--samples", str(args.samples), "--region-n", args.region_n]
     wall_one, compute_one = _one_thread_in_process(sub_argv)
     _report("in-process, 1 BLAS thread", wall_one, compute_one, n, {"default": wall_default})
     baselines = {"1-thread": wall_one, "default": wall_default}
     _cluster_runs(args, ts, fam, samples, base, baselines)
+    _chunk_costs(cost_ts, fam, samples, sub_argv)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
     return 0
 

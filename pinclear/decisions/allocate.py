@@ -330,8 +330,10 @@ class _Problem:
     """Limit states, their fixed angle samples and the constraint's shape.
 
     ``runner`` (a :class:`~pinclear.execution.ChunkedItems` of the ``(state, samples)``
-    pairs, or None) evaluates the poses in chunks on an executor or cluster; each
-    pose's numbers are the same as in-process.
+    pairs, sent to every Dask worker once, or None) evaluates the poses in chunks on an
+    executor or cluster: each constraint evaluation is one map over the chunks, the
+    Jacobian's ``n`` shifted points in one batch, and each pose's numbers are the same
+    as in-process.
     """
 
     states: tuple
@@ -572,13 +574,9 @@ def allocate(
         seed: Seed of the common random numbers.
         verify_seed: Seed of the verification (default ``seed + 1``, a fresh stream).
         verify_cov: Relative standard error of each verified ``p_f``.
-        chunk_size: Poses per chunk on an executor or cluster (default: two chunks per
-            worker thread).
-        executor: A ``concurrent.futures.Executor`` evaluating the poses in chunks.
-        client: A ``distributed.Client`` evaluating the poses in chunks (the poses and
-            their angle samples are sent to every worker once). Each constraint
-            evaluation is one map over the chunks of poses, the Jacobian's ``n`` shifted
-            points together; the result is the same, bit for bit, as in-process.
+        chunk_size, executor, client: Evaluate the poses in chunks of ``chunk_size``
+            (default two per worker thread) on a ``concurrent.futures.Executor`` or a
+            ``distributed.Client``: same result, bit for bit (see :class:`_Problem`).
 
     Raises:
         InvalidParameterError: bad targets, bounds or costs, or a target the lower
