@@ -615,9 +615,8 @@ def allocate(
     rot, trans = problem.factors(x)
     pf, se = problem.pf(x)
     spec = allocated_spec(mechanism.clearance or ClearanceSpec(), states[0].clearances, rot, trans)
-    verification = _verify(
-        mechanism, spec, qs, w, seed + 1 if verify_seed is None else verify_seed, verify_cov, where
-    )
+    v_seed = seed + 1 if verify_seed is None else verify_seed
+    verification = _verify(mechanism, spec, qs, w, v_seed, verify_cov, where)
     return Allocation(
         joint_names=tuple(names),
         rotation=rot,
