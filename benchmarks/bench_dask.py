@@ -60,6 +60,12 @@ def _free_port() -> int:
 BLAS_ONE = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
+def _one_thread_env() -> dict:
+    """This environment with BLAS on one thread and no malloc settings (a nanny's leftovers)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    return {**env, **BLAS_ONE}
+
+
 def _sweep(ts, fam, samples, **kw):
     t0 = time.perf_counter()
     res = sweep("t", ts, fam, n_samples=samples, seed=0, **kw)
@@ -89,7 +95,7 @@ def _same(res, base) -> bool:
 
 def _one_thread_in_process(argv) -> tuple[float, float]:
     """Wall and compute seconds of the in-process sweep with BLAS pinned to one thread."""
-    env = {**os.environ, **BLAS_ONE}
+    env = _one_thread_env()
     out = subprocess.run(
         [sys.executable, __file__, *argv, "--in-process-only"], env=env, capture_output=True, text=True
     )
@@ -154,7 +160,7 @@ def _cost_summary(label, outs) -> float:
 
 
 def _in_process_cost(argv) -> dict:
-    env = {**os.environ, **BLAS_ONE}
+    env = _one_thread_env()
     out = subprocess.run(
         [sys.executable, __file__, *argv, "--cost-in-process"], env=env, capture_output=True, text=True
     )

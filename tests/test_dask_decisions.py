@@ -208,3 +208,20 @@ def test_worker_reuses_heap_for_large_temporaries(client):
     for tuned, faults in out.values():
         assert tuned
         assert faults < 2 * pages  # not 20 x 3072: the pages are faulted in once at most
+
+
+def test_local_cluster_leaves_this_process_environment_alone(monkeypatch):
+    """A nanny writes MALLOC_TRIM_THRESHOLD_ and the BLAS thread counts into the client's
+    os.environ before spawning; dask_client puts the environment back."""
+    import os
+
+    from pinclear.execution import dask_client
+
+    for key in ("MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.delenv(key, raising=False)
+    before = dict(os.environ)
+    with dask_client(workers=1, blas_threads=1) as c:
+        env = c.run(lambda: __import__("os").environ.get("OMP_NUM_THREADS"))
+        assert set(env.values()) == {"1"}  # the worker got it
+        assert "MALLOC_TRIM_THRESHOLD_" not in os.environ
+    assert dict(os.environ) == before

@@ -244,16 +244,32 @@ def _local_cluster(distributed, workers: int, blas_threads: int | None):
 
     n = blas_threads_per_worker(workers) if blas_threads is None else integer("blas_threads", blas_threads)
     environ = {f"distributed.nanny.pre-spawn-environ.{k}": n for k in BLAS_ENVIRON}
-    with dask.config.set(environ):  # read when the nannies are built, i.e. in LocalCluster()
-        cluster = distributed.LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=50,
-        )
-    with cluster, distributed.Client(cluster) as client:
-        yield client
+    # a nanny writes its pre-spawn environment (MALLOC_TRIM_THRESHOLD_, the BLAS thread
+    # counts) into this process's os.environ before spawning; put it back afterwards so
+    # that processes started later from here do not inherit it
+    saved = dict(os.environ)
+    try:
+        with dask.config.set(environ):  # read when the nannies are built, i.e. in LocalCluster()
+            cluster = distributed.LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=50,
+            )
+        with cluster, distributed.Client(cluster) as client:
+            _restore_environ(saved)
+            yield client
+    finally:
+        _restore_environ(saved)
+
+
+def _restore_environ(saved: dict) -> None:
+    for key in set(os.environ) - set(saved):
+        os.environ.pop(key, None)
+    for key, value in saved.items():
+        if os.environ.get(key) != value:
+            os.environ[key] = value
 
 
 @contextlib.contextmanager
