@@ -21,7 +21,10 @@ values of ``t`` at ``--samples`` samples per pose (default 1e6), one design per 
    through pinclear (``run_chunks``) and on the same cluster submitted raw (the nanny's
    ``MALLOC_TRIM_THRESHOLD_=65536`` left in force, i.e. before
    :func:`pinclear.execution.tune_worker_malloc`). CPU time per chunk is a ratio load
-   affects less than wall time (``--cost-only`` runs just this part).
+   affects less than wall time (``--cost-only`` runs just this part);
+7. (``--searches``, alone) ``allocate`` over 48 poses and a Monte Carlo region
+   sensitivity of one Fig. 8 design (384 poses x 1e6 samples), in-process vs
+   ``--workers 2``, each checked identical to its in-process run (same chunking).
 
 Speed-ups are printed against both in-process runs, measured in the same run. Per-chunk
 overhead = ``(wall x workers - sum of the chunks' own compute time) / chunks``, as a
@@ -191,6 +194,42 @@ def _chunk_costs(ts, fam, samples, sub_argv) -> None:
     )
 
 
+def _searches() -> None:
+    """Section 7 (``--searches``): allocate and a region sensitivity, in-process vs ``--workers 2``."""
+    from pinclear.decisions import allocate, region_sensitivity
+    from pinclear.mechanisms import load_mechanism
+
+    mech, region, _ = paper_3r_family(region_n=(3, 8, 16))(0.12)
+    gen = np.random.default_rng(0)
+    qs = np.column_stack([gen.uniform(-1, 1, 48), gen.uniform(-1.4, -0.6, 48), gen.uniform(-1.6, -0.8, 48)])
+    arm = load_mechanism("paper_3r")
+    jobs = {
+        "allocate, 48 poses x 2048 samples": lambda **kw: allocate(
+            arm, qs, target_pf=0.01, n_samples=2048, seed=0, verify_cov=0.2, **kw
+        ).to_dict(),
+        "sensitivity mc, 384 poses x 1e6 samples": lambda **kw: region_sensitivity(
+            mech, region, n_samples=10**6, seed=0, chunk_size=125_000, **kw
+        ).to_dict(),
+    }
+    for label, job in jobs.items():
+        t0 = time.perf_counter()
+        local = job()
+        wall_in = time.perf_counter() - t0
+        with dask_client(workers=2) as client:
+            client.wait_for_workers(2, timeout=120)
+            t0 = time.perf_counter()
+            remote = job(client=client)
+            wall_dask = time.perf_counter() - t0
+        same = {k: v for k, v in local.items() if k != "seconds"} == {
+            k: v for k, v in remote.items() if k != "seconds"
+        }
+        print(
+            f"  {label:<40} in-process {wall_in:6.2f} s  --workers 2 {wall_dask:6.2f} s  "
+            f"x{wall_in / wall_dask:4.2f}  identical: {same}",
+            flush=True,
+        )
+
+
 def _cluster_runs(args, ts, fam, samples, base, baselines):
     n = len(ts)
     with dask_client(workers=2) as client:  # what --workers 2 starts
@@ -232,6 +271,9 @@ def main(argv=None) -> int:
     ap.add_argument("--one-worker", action="store_true", help="also 1 worker with 1 and all BLAS threads")
     ap.add_argument("--cost-designs", type=int, default=7, help="designs of the chunk-cost part")
     ap.add_argument("--cost-only", action="store_true", help="only the chunk-cost part")
+    ap.add_argument(
+        "--searches", action="store_true", help="only allocate and sensitivity, in-process vs 2 workers"
+    )
     ap.add_argument("--in-process-only", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--cost-in-process", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -254,6 +296,10 @@ def main(argv=None) -> int:
         return 0
     sub_argv = ["--designs", str(args.designs), "--samples", str(args.samples), "--region-n", args.region_n]
     sub_argv += ["--cost-designs", str(args.cost_designs)]
+    if args.searches:
+        print("design searches (default BLAS threads in-process):", flush=True)
+        _searches()
+        return 0
     if args.cost_only:
         _chunk_costs(cost_ts, fam, samples, sub_argv)
         return 0

@@ -575,7 +575,7 @@ def allocate(
         verify_seed: Seed of the verification (default ``seed + 1``, a fresh stream).
         verify_cov: Relative standard error of each verified ``p_f``.
         chunk_size, executor, client: Evaluate the poses in chunks of ``chunk_size``
-            (default two per worker thread) on a ``concurrent.futures.Executor`` or a
+            (default one per worker thread) on a ``concurrent.futures.Executor`` or a
             ``distributed.Client``: same result, bit for bit (see :class:`_Problem`).
 
     Raises:

@@ -400,8 +400,8 @@ def optimize(
 
     With ``executor`` (a ``concurrent.futures.Executor``) or ``client`` (a
     ``distributed.Client``), each design the optimiser asks for is built and solved
-    here and its poses are estimated in chunks of ``chunk_size`` there (default: two
-    chunks per worker thread); the exact verification runs in chunks of poses and the
+    here and its poses are estimated in chunks of ``chunk_size`` there (default: one
+    chunk per worker thread); the exact verification runs in chunks of poses and the
     comparison sweep one design per chunk. The result is the same, bit for bit, as
     in-process.
 

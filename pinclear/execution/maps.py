@@ -44,8 +44,9 @@ class ChunkedItems:
 
     Args:
         items: The items (poses, their data).
-        chunk_size: Items per chunk (default: two chunks per :func:`parallel_slots`, so a
-            slow chunk leaves no slot idle for long).
+        chunk_size: Items per chunk (default: one chunk per :func:`parallel_slots`; the
+            items of an optimiser's map cost about the same each, and every chunk is a
+            round trip).
         executor: A ``concurrent.futures.Executor`` (the chunks travel with every map).
         client: A ``distributed.Client`` (with ``keep``, the chunks are scattered to every
             worker once).
@@ -64,7 +65,7 @@ class ChunkedItems:
         keep: bool = True,
     ):
         if chunk_size is None:
-            chunk_size = max(1, -(-len(items) // (2 * parallel_slots(executor, client))))
+            chunk_size = max(1, -(-len(items) // parallel_slots(executor, client)))
         plan = ChunkPlan(len(items), integer("chunk_size", chunk_size), seed=None)
         self.parts = [list(items[c.start : c.stop]) for c in plan.chunks()]
         self.executor, self.client, self.name = executor, client, name
