@@ -225,3 +225,14 @@ def test_local_cluster_leaves_this_process_environment_alone(monkeypatch):
         assert set(env.values()) == {"1"}  # the worker got it
         assert "MALLOC_TRIM_THRESHOLD_" not in os.environ
     assert dict(os.environ) == before
+
+
+def test_allocate_on_an_executor_equals_in_process():
+    from concurrent.futures import ThreadPoolExecutor
+
+    mech = load_mechanism("paper_3r")
+    kw = dict(target_pf=0.02, n_samples=128, seed=5, verify_cov=0.3)
+    local = allocate(mech, POSES[:2], **kw)
+    with ThreadPoolExecutor(2) as pool:
+        remote = allocate(mech, POSES[:2], executor=pool, **kw)
+    assert _no_seconds(remote.to_dict()) == _no_seconds(local.to_dict())
