@@ -17,7 +17,8 @@ values of ``t`` at ``--samples`` samples per pose (default 1e6), one design per 
    whether a worker should keep the idle cores' BLAS threads;
 6. the compute cost of one chunk (``--cost-designs`` designs, the first of each process
    left out as warm-up): the chunk's own CPU time (``time.thread_time``) and minor page
-   faults (``getrusage``), in-process on one BLAS thread, on a 2-worker ``LocalCluster``
+   faults (``getrusage``), in-process on one BLAS thread (alone, and two such processes
+   side by side: what two workers on two cores share), on a 2-worker ``LocalCluster``
    through pinclear (``run_chunks``) and on the same cluster submitted raw (the nanny's
    ``MALLOC_TRIM_THRESHOLD_=65536`` left in force, i.e. before
    :func:`pinclear.execution.tune_worker_malloc`). CPU time per chunk is a ratio load
@@ -162,14 +163,23 @@ def _cost_summary(label, outs) -> float:
     return cpu
 
 
-def _in_process_cost(argv) -> dict:
+def _in_process_cost(argv, copies: int = 1) -> dict:
+    """Chunk costs of ``copies`` one-thread in-process runs side by side (all their chunks)."""
     env = _one_thread_env()
-    out = subprocess.run(
-        [sys.executable, __file__, *argv, "--cost-in-process"], env=env, capture_output=True, text=True
-    )
-    if out.returncode != 0:
-        raise SystemExit(f"in-process chunk-cost run failed: {out.stderr.strip().splitlines()[-1:]}")
-    return {int(k): v for k, v in json.loads(out.stdout.strip().splitlines()[-1]).items()}
+    cmd = [sys.executable, __file__, *argv, "--cost-in-process"]
+    procs = [subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)]
+    procs += [
+        subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for _ in range(copies - 1)
+    ]
+    outs = {}
+    for k, proc in enumerate(procs):
+        stdout, stderr = proc.communicate()
+        if proc.returncode != 0:
+            raise SystemExit(f"in-process chunk-cost run failed: {stderr.strip().splitlines()[-1:]}")
+        rows = json.loads(stdout.strip().splitlines()[-1])
+        outs.update({(k, int(i)): v for i, v in rows.items()})
+    return outs
 
 
 def _chunk_costs(ts, fam, samples, sub_argv) -> None:
@@ -179,6 +189,7 @@ def _chunk_costs(ts, fam, samples, sub_argv) -> None:
     payloads = _cost_payloads(ts, fam, samples)
     print(f"chunk compute cost ({len(ts)} designs; each process's first chunk left out):", flush=True)
     base = _cost_summary("in-process, 1 BLAS thread", _in_process_cost(sub_argv))
+    pair = _cost_summary("2 in-process runs side by side, 1 thread each", _in_process_cost(sub_argv, 2))
     with dask_client(workers=2) as client:
         client.wait_for_workers(2, timeout=120)
         futs = {i: client.submit(_timed_chunk, p, pure=False) for i, p in payloads.items()}
@@ -190,7 +201,9 @@ def _chunk_costs(ts, fam, samples, sub_argv) -> None:
         run_chunks(_timed_chunk, payloads, outs.__setitem__, client=client)
         tuned = _cost_summary("2 workers, pinclear run_chunks (tuned malloc)", outs)
     print(
-        f"  worker / in-process CPU per chunk: raw {raw / base:4.2f}, tuned {tuned / base:4.2f}", flush=True
+        f"  worker / in-process CPU per chunk: raw {raw / base:4.2f}, tuned {tuned / base:4.2f}; "
+        f"tuned / two in-process side by side {tuned / pair:4.2f}",
+        flush=True,
     )
 
 
