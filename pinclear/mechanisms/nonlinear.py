@@ -232,8 +232,7 @@ class ClosedLoopErrors:
         return np.concatenate(res, axis=1), (np.concatenate(jac, axis=1) if with_jacobian else None)
 
     # -- the re-closed loop ------------------------------------------------------------
-    def _inserts(self, u: np.ndarray, res) -> dict:
-        screws = res.screws(u)
+    def _inserts(self, screws: np.ndarray) -> dict:
         out = {}
         for cj in self._cache["joints"]:
             out[cj.joint_id] = _exp_batch(screws[:, self._cache["slot"][cj.joint_id], :], cj.align.rotation)
@@ -241,28 +240,38 @@ class ClosedLoopErrors:
 
     def solve(self, u: np.ndarray, clearances) -> tuple[np.ndarray, np.ndarray]:
         """Exact errors ``(N, 6)`` (paper order) and the ``(N,)`` flags of samples that closed."""
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        dq = clearances.actuator_errors(u) if len(self.mechanism.active) else None
+        return self.solve_screws(clearances.screws(u), dq)
+
+    def solve_screws(self, screws: np.ndarray, dq: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` from the error screws ``(N, n, 6)`` and actuator errors ``(N, n_a)``.
+
+        Gauss-Newton iterates only the samples that have not converged yet (one slow
+        sample does not keep the whole batch iterating).
+        """
         mech = self.mechanism
         model = mech.model
-        u = np.atleast_2d(np.asarray(u, dtype=float))
-        n = u.shape[0]
-        inserts = self._inserts(u, clearances)
+        n = screws.shape[0]
+        inserts = self._inserts(screws)
         theta = np.tile(np.asarray(self.q, dtype=float), (n, 1))
-        if len(mech.active):
-            theta[:, mech.active_v] += clearances.actuator_errors(u)
+        if len(mech.active) and dq is not None:
+            theta[:, mech.active_v] += dq
         pv = mech.passive_v
         cols = [next(j for j in range(1, model.njoints) if model.joints[j].idx_v == v) for v in pv]
-        wts = self._cache["weights"]
+        wts, basis = self._cache["weights"], self._cache["basis"]
         converged = np.zeros(n, dtype=bool)
+        act = np.arange(n)
         for _ in range(self.max_iter):
-            pl = self._placements(theta, inserts)
-            r, jac = self._residual(pl, True, cols)
-            basis = self._cache["basis"]
+            sub = {jid: (r[act], t[act]) for jid, (r, t) in inserts.items()}
+            r, jac = self._residual(self._placements(theta[act], sub), True, cols)
             a = np.einsum("ij,njk->nik", basis, jac * wts[None, :, None])
             step = -np.einsum("nij,nj->ni", np.linalg.pinv(a, rcond=1e-12), (r * wts) @ basis.T)
-            step[converged] = 0.0
-            theta[:, pv] += step
-            converged |= np.max(np.abs(step), axis=1) < self.tol
-            if converged.all():
+            theta[act[:, None], pv] += step
+            done = np.max(np.abs(step), axis=1) < self.tol
+            converged[act[done]] = True
+            act = act[~done]
+            if not act.size:
                 break
         pl = self._placements(theta, inserts)
         r, _ = self._residual(pl, False)
