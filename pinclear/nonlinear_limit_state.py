@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -29,9 +30,13 @@ from .limit_state import COMPONENTS, ClearanceLimitState
 __all__ = [
     "ERROR_MODELS",
     "NONLINEAR_METHODS",
+    "ConditionalQuadraticLimitState",
     "NonlinearLimitState",
+    "QuadraticErrorModel",
     "check_error_model",
+    "quadratic_model",
     "refuse_method",
+    "screw_vector",
 ]
 
 #: Error models every mechanism offers (``--model``).
@@ -72,6 +77,9 @@ class NonlinearLimitState:
         note: How the exact error is computed (for reports).
         near_singular: The pose is near a type II singularity.
         chunk_size: Samples per backend call (memory bound; does not change values).
+        screw_backend: ``screw_backend(y) -> (N, 6)``: the same exact errors from the
+            screw vector ``y`` (:func:`screw_vector`) instead of ``u``; it gives the
+            second-order model (:func:`quadratic_model`). None: not available.
     """
 
     linear: ClearanceLimitState
@@ -79,6 +87,7 @@ class NonlinearLimitState:
     note: str = ""
     near_singular: bool = False
     chunk_size: int = 4096
+    screw_backend: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
 
     model = "nonlinear"
 
@@ -132,3 +141,240 @@ class NonlinearLimitState:
     def value(self, u: np.ndarray) -> np.ndarray:
         """``g(u) = e_max - e_T(u)``; failure where ``g < 0``."""
         return self.e_max - self.e_t(u)
+
+
+# -- the second-order model -----------------------------------------------------------
+def screw_vector(clearances, u: np.ndarray) -> np.ndarray:
+    """``y = [de_1 .. de_n, dq]`` ``(N, 6n + n_a)``: the screws and actuator errors of ``u``."""
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    return np.concatenate(
+        [clearances.screws(u).reshape(u.shape[0], -1), clearances.actuator_errors(u)], axis=1
+    )
+
+
+def _fd_hessians(screw_errors, scale: np.ndarray) -> np.ndarray:
+    """``(k, d, d)`` second derivatives at ``y = 0`` by central differences with steps
+    ``scale`` (zero: the column is left out). ``F(y) + F(-y) = y^T H y + O(|y|^4)``."""
+    cols = np.flatnonzero(scale > 0.0)
+    m, d = cols.size, scale.size
+    steps = np.zeros((m, d))
+    steps[np.arange(m), cols] = scale[cols]
+    ii, jj = np.triu_indices(m, 1)
+    pairs = steps[ii] + steps[jj]
+    pts = np.concatenate([steps, -steps, pairs, -pairs])
+    f = screw_errors(pts)
+    if not np.all(np.isfinite(f)):
+        return None
+    single = f[:m] + f[m : 2 * m]
+    double = f[2 * m : 2 * m + ii.size] + f[2 * m + ii.size :]
+    k = f.shape[1]
+    hess = np.zeros((k, d, d))
+    h = scale[cols]
+    hess[:, cols, cols] = (single / h[:, None] ** 2).T
+    off = ((double - single[ii] - single[jj]) / (2.0 * (h[ii] * h[jj])[:, None])).T
+    hess[:, cols[ii], cols[jj]] = off
+    hess[:, cols[jj], cols[ii]] = off
+    return hess
+
+
+@dataclass(frozen=True)
+class QuadraticErrorModel:
+    """Second-order model of the exact error in the screws ``y`` (:func:`screw_vector`)::
+
+        e_k(y) = M_k y + y^T H_k y / 2
+
+    ``M`` is the linear model's map, ``H_k`` the second derivatives of the exact error
+    at ``y = 0`` by central differences of exact evaluations (:func:`quadratic_model`).
+    Given the clearance angles ``y = y_m + S z`` is affine in the other normals ``z``;
+    the *conditional* model keeps the terms of ``e`` that are affine in ``z`` and
+    replaces ``(S z)^T H_k (S z)`` by its conditional mean ``tr(H_k S S^T)``, so the
+    error is Gaussian given the angles again and the exact method applies to it
+    (:class:`ConditionalQuadraticLimitState`).
+
+    Attributes:
+        linear: The first-order limit state (clearances, map, ``e_max``).
+        hessians: ``(k, d, d)`` with ``d = 6n + n_a``, ``k`` the measured components.
+        n_evaluations: Exact evaluations spent on the differences.
+    """
+
+    linear: ClearanceLimitState
+    hessians: np.ndarray = field(repr=False)
+    n_evaluations: int = 0
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """``M`` ``(k, d)``: the measured rows and actuator rows."""
+        return np.concatenate([self.linear.rows, self.linear.actuator_rows], axis=1)
+
+    @cached_property
+    def _fast(self) -> tuple[np.ndarray, ...]:
+        """Pieces of the batched evaluation, computed once.
+
+        ``H_k = V_k diag(lam_k) V_k^T``: with ``P = y V`` (the ``k`` eigenbases side by
+        side, after ``M^T`` so that one product gives ``M y`` too)
+        ``y^T H_k y = (P * P) @ Lam``; ``y_m = [c, s] @ Ycs + y0`` and
+        ``tr(H_k S S^T) = [c^2, s^2, c s] @ T + t0`` in the angles' ``c, s``.
+        """
+        res = self.linear.clearances
+        hess = self.hessians
+        k, d, _ = hess.shape
+        n, m, sd = res.n_joints, res.means, res.means * res.cov[:, None]
+        lam, vec = np.linalg.eigh(hess)  # (k, d), (k, d, d)
+        keep = np.abs(lam) > 1e-9 * np.max(np.abs(lam), axis=1, initial=0.0)[:, None]
+        owner = np.repeat(np.arange(k), d).reshape(k, d)[keep]
+        basis = np.ascontiguousarray(vec.transpose(0, 2, 1)[keep].T)  # (d, K)
+        lam_mat = np.zeros((owner.size, k))
+        lam_mat[np.arange(owner.size), owner] = lam[keep]
+        j6 = 6 * np.arange(n)
+        ycs, y0 = np.zeros((2 * n, d)), np.zeros(d)
+        ycs[np.arange(n), j6], ycs[np.arange(n), j6 + 3] = m[:, 1], m[:, 3]
+        ycs[n + np.arange(n), j6 + 1], ycs[n + np.arange(n), j6 + 4] = m[:, 1], m[:, 3]
+        y0[j6 + 2], y0[j6 + 5] = m[:, 0], m[:, 4]
+        diag = np.diagonal(hess, axis1=1, axis2=2)  # (k, d)
+        s1, s3 = sd[:, 1] ** 2, sd[:, 3] ** 2
+        tmat = np.concatenate(
+            [
+                (s1 * diag[:, j6] + s3 * diag[:, j6 + 3]).T,
+                (s1 * diag[:, j6 + 1] + s3 * diag[:, j6 + 4]).T,
+                (2.0 * (s1 * hess[:, j6, j6 + 1] + s3 * hess[:, j6 + 3, j6 + 4])).T,
+            ]
+        )  # (3n, k)
+        t0 = diag[:, j6 + 2] @ sd[:, 0] ** 2 + diag[:, j6 + 5] @ sd[:, 4] ** 2
+        if len(res.actuated_names):
+            t0 = t0 + diag[:, 6 * n :] @ (res.sigma_q**2)
+        both = np.ascontiguousarray(np.concatenate([self.matrix.T, basis], axis=1))
+        return both, lam_mat, ycs, y0, tmat, t0, ycs @ basis, y0 @ basis
+
+    def all_errors(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """First-order, full second-order and conditional second-order errors ``(N, k)``."""
+        res = self.linear.clearances
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        both, lam_mat, _, _, tmat, t0, ycs_b, y0_b = self._fast
+        g = res.angles(u[:, res.angle_positions])
+        cs = np.concatenate([np.cos(g), np.sin(g)], axis=1)
+        k = self.hessians.shape[0]
+        lin_p = screw_vector(res, u) @ both
+        lin, p = lin_p[:, :k], lin_p[:, k:]
+        pm = cs @ ycs_b + y0_b
+        quad = lin + 0.5 * ((p * p) @ lam_mat)
+        # y_m^T H_k y - y_m^T H_k y_m / 2 + tr(H_k S S^T) / 2
+        n = res.n_joints
+        trig = np.concatenate([cs * cs, cs[:, :n] * cs[:, n:]], axis=1)
+        cond = lin + (pm * (p - 0.5 * pm)) @ lam_mat + 0.5 * (trig @ tmat + t0)
+        return lin, quad, cond
+
+    def errors(self, u: np.ndarray) -> np.ndarray:
+        """The full second-order errors ``(N, k)``."""
+        return self.all_errors(u)[1]
+
+    def _angle_terms(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``y_m`` ``(N, d)`` and ``tr(H_k S S^T)`` ``(N, k)`` for clearance angles ``g``."""
+        _, _, ycs, y0, tmat, t0, _, _ = self._fast
+        n = g.shape[1]
+        cs = np.concatenate([np.cos(g), np.sin(g)], axis=1)
+        trig = np.concatenate([cs * cs, cs[:, :n] * cs[:, n:]], axis=1)
+        return cs @ ycs + y0, trig @ tmat + t0
+
+    def conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean ``(N, k)`` and covariance ``(N, k, k)`` of the conditional model given the angles."""
+        res = self.linear.clearances
+        n, sd = res.n_joints, res.means * res.cov[:, None]
+        g = res.angles(np.atleast_2d(np.asarray(angle_u, dtype=float)))
+        c, s = np.cos(g)[:, None, :], np.sin(g)[:, None, :]
+        ym, tr = self._angle_terms(g)
+        grad = self.matrix[None] + np.einsum("kij,nj->nki", self.hessians, ym)  # (N, k, d)
+        mean = ym @ self.matrix.T + 0.5 * np.einsum("nki,ni->nk", grad - self.matrix[None], ym) + 0.5 * tr
+        g6 = grad[:, :, : 6 * n].reshape(grad.shape[0], grad.shape[1], n, 6)
+        cols = [
+            g6[..., 2] * sd[:, 0],
+            (c * g6[..., 0] + s * g6[..., 1]) * sd[:, 1],
+            (c * g6[..., 3] + s * g6[..., 4]) * sd[:, 3],
+            g6[..., 5] * sd[:, 4],
+            grad[:, :, 6 * n :] * res.sigma_q,
+        ]
+        cov = sum(np.einsum("nka,nla->nkl", col, col) for col in cols)
+        return mean, cov
+
+
+def _truncated(hess: np.ndarray, scale: np.ndarray, rank_tol: float) -> np.ndarray:
+    """``H_k`` without the eigen-directions of ``D H_k D`` (``D = diag(scale)``, the
+    screws' typical sizes) whose eigenvalue is below ``rank_tol`` times the largest:
+    fewer directions to evaluate, a model error of that relative size in the
+    second-order term only."""
+    inv = np.where(scale > 0.0, 1.0 / np.where(scale > 0.0, scale, 1.0), 0.0)
+    out = np.zeros_like(hess)
+    for k, h in enumerate(hess):
+        lam, vec = np.linalg.eigh(h * np.outer(scale, scale))
+        keep = np.abs(lam) >= rank_tol * np.max(np.abs(lam), initial=0.0)
+        if np.any(lam != 0.0):
+            out[k] = (vec[:, keep] * lam[keep]) @ vec[:, keep].T * np.outer(inv, inv)
+    return out
+
+
+def quadratic_model(
+    nonlinear: NonlinearLimitState, rank_tol: float = 1e-3, step: float = 0.25
+) -> QuadraticErrorModel | None:
+    """The :class:`QuadraticErrorModel` of a nonlinear limit state with a screw backend.
+
+    Steps: ``step`` times the root-mean-square of each screw coordinate (from 2048
+    draws of a fixed generator, so the model does not depend on the caller's seed;
+    a quarter: near a singularity the fourth-order terms would bias longer
+    differences, and the control at (0.03, 0.12) m flips 20% more often); a column that never
+    varies is left out. ``m`` varying columns cost ``m (m + 1)`` exact evaluations.
+    Eigen-directions below ``rank_tol`` are dropped (:func:`_truncated`). None when
+    there is no screw backend or a difference point cannot be evaluated.
+    """
+    if nonlinear.screw_backend is None:
+        return None
+    res = nonlinear.linear.clearances
+    y = screw_vector(res, res.sample_normals(2048, np.random.default_rng(0)))
+    scale = np.sqrt(np.mean(y * y, axis=0))
+    rows = COMPONENTS[nonlinear.component]
+
+    def measured(points: np.ndarray) -> np.ndarray:
+        out = np.empty((points.shape[0], 6))
+        for start in range(0, points.shape[0], nonlinear.chunk_size):
+            stop = min(start + nonlinear.chunk_size, points.shape[0])
+            out[start:stop] = nonlinear.screw_backend(points[start:stop])
+        return out[:, rows]
+
+    hess = _fd_hessians(measured, step * scale)
+    if hess is None:
+        return None
+    hess = _truncated(hess, scale, rank_tol)
+    m = int(np.count_nonzero(scale > 0.0))
+    return QuadraticErrorModel(nonlinear.linear, hess, m * (m + 1))
+
+
+@dataclass(frozen=True)
+class ConditionalQuadraticLimitState:
+    """``g(u) = e_max - ||e_c(u)||`` with ``e_c`` the conditional second-order model of
+    :class:`QuadraticErrorModel`: Gaussian given the clearance angles, so the exact
+    method computes its ``p_f``; the control variate of the nonlinear estimator."""
+
+    model: QuadraticErrorModel
+
+    @property
+    def linear(self) -> ClearanceLimitState:
+        """The first-order limit state."""
+        return self.model.linear
+
+    dim = property(lambda self: self.linear.dim, doc="Dimension of ``u``.")
+    e_max = property(lambda self: self.linear.e_max, doc="Admissible error.")
+    component = property(lambda self: self.linear.component, doc="Measured component.")
+    clearance = property(lambda self: self.linear.clearance, doc="The clearance spec.")
+    clearances = property(lambda self: self.linear.clearances, doc="The resolved clearances.")
+    angle_indices = property(lambda self: self.linear.angle_indices, doc="Angle normals in ``u``.")
+    angle_periods = property(lambda self: self.linear.angle_periods, doc="Periods of the angles.")
+
+    def conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The model's law given the angles (:meth:`QuadraticErrorModel.conditional_gaussian`)."""
+        return self.model.conditional_gaussian(angle_u)
+
+    def errors(self, u: np.ndarray) -> np.ndarray:
+        """Conditional second-order errors ``(N, k)``."""
+        return self.model.all_errors(u)[2]
+
+    def value(self, u: np.ndarray) -> np.ndarray:
+        """``g(u)``; failure where ``g < 0``."""
+        return self.e_max - np.linalg.norm(self.errors(u), axis=1)

@@ -2,7 +2,8 @@
 
 Truths: forward kinematics of an explicitly perturbed Pinocchio model (serial), the
 loop re-closed in the test by scipy on that perturbed model (closed chain), the
-second-order size of the linearisation error, and plain Monte Carlo on the exact model.
+second-order size of the linearisation error (third-order of the quadratic model's),
+sample moments of the conditional model, and plain Monte Carlo on the exact model.
 """
 
 from __future__ import annotations
@@ -19,7 +20,12 @@ from pinclear.clearance import ClearanceSpec, JointClearance
 from pinclear.errors import InvalidParameterError, ReliabilityError
 from pinclear.mechanisms import load_mechanism
 from pinclear.mechanisms.nonlinear import NonlinearMechanism, nonlinear_limit_state, with_model
-from pinclear.nonlinear_limit_state import NonlinearLimitState
+from pinclear.nonlinear_limit_state import (
+    ConditionalQuadraticLimitState,
+    NonlinearLimitState,
+    quadratic_model,
+    screw_vector,
+)
 from pinclear.reliability import estimate
 from pinclear.reliability.control_variate import (
     control_variate_pf,
@@ -161,13 +167,21 @@ def _big_clearance_3r():
     return nonlinear_limit_state(mech, mech.pose([0.3, -1.0, -1.2]).q)
 
 
-def test_control_variate_is_unbiased_against_plain_nonlinear_mc():
+@pytest.fixture(scope="module")
+def plain_3r():
+    """The big-clearance 3R and plain nonlinear Monte Carlo on it (the truth)."""
     nl = _big_clearance_3r()
-    plain = estimate(nl, "mc", n_samples=400_000, seed=99)
+    return nl, estimate(nl, "mc", n_samples=400_000, seed=99)
+
+
+@pytest.mark.parametrize("control", ["linear", "quadratic"])
+def test_control_variate_is_unbiased_against_plain_nonlinear_mc(plain_3r, control):
+    nl, plain = plain_3r
     lin = estimate(nl.linear, "exact", target_cov=0.003, seed=1)
     # the model matters here: the exact p_f differs from the linear one significantly
     assert abs(plain.p_f - lin.p_f) > 4.0 * math.hypot(plain.std_error, lin.std_error)
-    cvs = [control_variate_pf(nl, target_cov=0.01, seed=s) for s in range(4)]
+    cvs = [control_variate_pf(nl, target_cov=0.01, seed=s, control=control) for s in range(4)]
+    assert all(r.extras["control"] == control for r in cvs)
     mean = np.mean([r.p_f for r in cvs])
     se_mean = math.sqrt(sum(r.std_error**2 for r in cvs)) / len(cvs)
     assert abs(mean - plain.p_f) < 4.0 * math.hypot(se_mean, plain.std_error)
@@ -175,6 +189,72 @@ def test_control_variate_is_unbiased_against_plain_nonlinear_mc():
         assert abs(r.p_f - plain.p_f) < 4.5 * math.hypot(r.std_error, plain.std_error)
         assert r.method == "mc-cv" and r.extras["model"] == "nonlinear"
         assert r.clearance == nl.clearance
+
+
+@pytest.fixture(scope="module")
+def near_type2():
+    """The 5R near its type II singularity (the first-order model is 2x low there)."""
+    mech = load_mechanism("paper_5r", e_max=1.0e-3)
+    return nonlinear_limit_state(mech, mech.pose(SINGULAR_5R).q)
+
+
+def test_closed_control_variate_is_unbiased_against_plain_nonlinear_mc(near_type2):
+    nl = near_type2
+    plain = estimate(nl, "mc", n_samples=60_000, seed=7)
+    cvs = [control_variate_pf(nl, target_cov=0.03, seed=s) for s in range(3)]
+    assert all(r.extras["control"] == "quadratic" for r in cvs)  # auto: the linear band is wide
+    mean = np.mean([r.p_f for r in cvs])
+    se_mean = math.sqrt(sum(r.std_error**2 for r in cvs)) / len(cvs)
+    assert abs(mean - plain.p_f) < 4.0 * math.hypot(se_mean, plain.std_error)
+    lin = estimate(nl.linear, "exact", target_cov=0.01, seed=0)
+    assert mean - lin.p_f > 4.0 * math.hypot(se_mean, lin.std_error)  # the correction is real
+
+
+@pytest.mark.parametrize("which", ["closed", "serial"])
+def test_quadratic_model_against_exact_errors(near_type2, which):
+    nl = near_type2 if which == "closed" else _big_clearance_3r()
+    qm = quadratic_model(nl)
+    u = np.random.default_rng(3).standard_normal((2000, nl.dim))
+    y = screw_vector(nl.clearances, u)
+    rows = slice(3, 6)
+    np.testing.assert_array_equal(nl.screw_backend(y), nl.full_errors(u))
+    exact = nl.errors(u)
+    lin, quad, _ = qm.all_errors(u)
+    np.testing.assert_allclose(lin, nl.linear.errors(u), rtol=1e-12, atol=1e-18)
+    r_lin = np.linalg.norm(lin - exact, axis=1)
+    r_quad = np.linalg.norm(quad - exact, axis=1)
+    assert np.median(r_quad) < 0.25 * np.median(r_lin)
+    # the screws shrunk by t: the linear model's error falls as t^2, the quadratic's as t^3
+    t = 0.1
+    small = nl.screw_backend(t * y)[:, rows]
+    hy = np.einsum("kij,nj->nki", qm.hessians, t * y)
+    quad_small = t * (y @ qm.matrix.T) + 0.5 * np.einsum("ni,nki->nk", t * y, hy)
+    ratio_lin = np.median(np.linalg.norm(t * (y @ qm.matrix.T) - small, axis=1)) / np.median(r_lin)
+    ratio_quad = np.median(np.linalg.norm(quad_small - small, axis=1)) / np.median(r_quad)
+    assert ratio_lin == pytest.approx(t**2, rel=0.3)
+    if which == "serial":
+        assert ratio_quad == pytest.approx(t**3, rel=0.3)
+    else:  # near the singularity the differences' own (fourth-order) error keeps it above t^3
+        assert ratio_quad < 0.5 * t**2
+
+
+def test_conditional_quadratic_model_is_gaussian_given_the_angles(near_type2):
+    qm = quadratic_model(near_type2)
+    state = ConditionalQuadraticLimitState(qm)
+    gen = np.random.default_rng(4)
+    for _ in range(2):
+        u = gen.standard_normal((100_000, state.dim))
+        u[:, state.angle_indices] = gen.standard_normal(state.angle_indices.size)
+        mean, cov = qm.conditional_gaussian(u[:1, state.angle_indices])
+        e = state.errors(u)
+        sd = np.sqrt(np.diag(cov[0]))
+        np.testing.assert_allclose(e.mean(axis=0), mean[0], atol=5.0 * sd.max() / math.sqrt(len(u)))
+        np.testing.assert_allclose(
+            np.cov(e.T), cov[0], atol=5.0 * np.sqrt(2.0 / len(u)) * np.outer(sd, sd).max()
+        )
+    exact = estimate(state, "exact", target_cov=0.02, seed=0)
+    mc = estimate(state, "mc", n_samples=200_000, seed=1)
+    assert abs(exact.p_f - mc.p_f) < 4.0 * math.hypot(exact.std_error, mc.std_error)
 
 
 def test_linearisation_check_flags_the_5r_near_type2_and_passes_a_regular_pose():

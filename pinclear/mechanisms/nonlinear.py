@@ -85,6 +85,15 @@ class SerialExactErrors:
             mech.model, mech.data, self.q, mech.chain.frame_id, screws, joints=mech.chain.joints
         )
 
+    def from_screws(self, y: np.ndarray) -> np.ndarray:
+        """The same from the screw vector ``y`` (actuator columns, if any, unused as above)."""
+        mech = self.mechanism
+        n = len(mech.chain.joints)
+        screws = np.asarray(y, dtype=float)[:, : 6 * n].reshape(-1, n, 6)
+        return exact_errors(
+            mech.model, mech.data, self.q, mech.chain.frame_id, screws, joints=mech.chain.joints
+        )
+
 
 def _joint_table(model: pin.Model) -> list[tuple[str, np.ndarray]]:
     """Per joint (index 1..): kind and unit axis in the joint frame (1-DoF joints only)."""
@@ -255,7 +264,7 @@ class ClosedLoopErrors:
         n = screws.shape[0]
         inserts = self._inserts(screws)
         theta = np.tile(np.asarray(self.q, dtype=float), (n, 1))
-        if len(mech.active) and dq is not None:
+        if len(mech.active) and dq is not None and dq.size:
             theta[:, mech.active_v] += dq
         pv = mech.passive_v
         cols = [next(j for j in range(1, model.njoints) if model.joints[j].idx_v == v) for v in pv]
@@ -296,6 +305,12 @@ class _ClosedBackend:
     def __call__(self, u: np.ndarray) -> np.ndarray:
         return self.loop.solve(u, self.clearances)[0]
 
+    def from_screws(self, y: np.ndarray) -> np.ndarray:
+        """The same from the screw vector ``y = [de_1 .. de_n, dq]``."""
+        n = self.clearances.n_joints
+        y = np.asarray(y, dtype=float)
+        return self.loop.solve_screws(y[:, : 6 * n].reshape(-1, n, 6), y[:, 6 * n :])[0]
+
 
 def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
     """The exact-kinematics limit state of ``mechanism`` at configuration ``q``.
@@ -312,9 +327,11 @@ def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
     q = np.asarray(q, dtype=float)
     if isinstance(mechanism, SerialMechanism):
         linear = mechanism.limit_state_at(q)
+        backend = SerialExactErrors(mechanism, q.copy())
         return NonlinearLimitState(
             linear=linear,
-            backend=SerialExactErrors(mechanism, q.copy()),
+            backend=backend,
+            screw_backend=backend.from_screws,
             note=f"exact composition of the clearance displacements, serial chain {mechanism.name!r}",
         )
     if isinstance(mechanism, ClosedChainMechanism):
@@ -325,9 +342,11 @@ def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
             )
         linear = mechanism.limit_state_at(q)
         loop = ClosedLoopErrors(mechanism.mechanism, q.copy(), mechanism.clearance)
+        backend = _ClosedBackend(loop, linear.clearances)
         return NonlinearLimitState(
             linear=linear,
-            backend=_ClosedBackend(loop, linear.clearances),
+            backend=backend,
+            screw_backend=backend.from_screws,
             note=f"loop re-closed per sample (Gauss-Newton on the passive joints), {mechanism.name!r}",
             near_singular=mechanism.near_singular(q),
             chunk_size=2048,

@@ -37,18 +37,25 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._validate import fraction, integer, resolve_seed
+from .._validate import choice, fraction, integer, resolve_seed
 from ..errors import ReliabilityError
 from .protocols import ConditionallyGaussian, ErrorLimitState
 from .result import Diagnostics, ReliabilityResult
 
 __all__ = [
+    "CONTROLS",
     "LinearisationCheck",
     "control_variate_pf",
     "estimate_nonlinear",
     "linearisation_check",
     "with_linearisation_check",
 ]
+
+
+#: Control variates of :func:`control_variate_pf`.
+CONTROLS = ("auto", "linear", "quadratic")
+#: ``control="auto"`` takes the quadratic control when the linear pilot's band is wider.
+AUTO_BAND = 0.1
 
 
 def _linear_of(ls):
@@ -90,8 +97,10 @@ class _Tally:
     evaluated: int = 0
     flips: int = 0
     unclosed: int = 0
+    exact_flips: int = 0
+    widest: float = 0.0
 
-    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int) -> _Tally:
+    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int, flips=0, widest=0.0) -> _Tally:
         return _Tally(
             self.n + n_chunk,
             self.total + float(z.sum()),
@@ -99,6 +108,8 @@ class _Tally:
             self.evaluated + evaluated,
             self.flips + int(np.count_nonzero(z)),
             self.unclosed + unclosed,
+            self.exact_flips + flips,
+            max(self.widest, widest),
         )
 
     @property
@@ -115,33 +126,113 @@ class _Tally:
         return max(math.sqrt(var / self.n), math.sqrt(3.0) / self.n)
 
 
-def _band(ls, linear, gen: np.random.Generator, pilot: int) -> float:
-    """Half-width ``h`` of the exactly evaluated band, relative to ``e_max``, from a pilot."""
-    u = gen.standard_normal((pilot, ls.dim))
-    e_nl, e_lin = _e_t(ls, u), _e_t(linear, u)
-    ok = np.isfinite(e_nl) & (e_lin > 0.0)
+@dataclass(frozen=True)
+class _Control:
+    """The control variate: its limit state (``p_ctrl`` by the exact method) and the cheap
+    errors ``u -> (e_ctrl, e_screen)`` on the pairs (``e_screen`` picks the band)."""
+
+    name: str
+    state: object
+    cheap: object
+    setup_evaluations: int = 0
+    floor: float = 0.01
+
+
+def _control(ls, linear, control: str) -> _Control:
+    """``"linear"``, or ``"quadratic"`` (the conditional second-order model as the control,
+    the full second-order model as the screen); ``"auto"``: quadratic where it applies."""
+    from ..nonlinear_limit_state import ConditionalQuadraticLimitState, quadratic_model
+
+    control = choice("control", control, CONTROLS)
+    usable = (
+        isinstance(linear, ConditionallyGaussian)
+        and getattr(linear.clearances, "xi", "") == "independent"
+        and getattr(ls, "screw_backend", None) is not None
+    )
+    if control == "linear" or (control == "auto" and not usable):
+        e_lin = lambda u: (_e_t(linear, u),) * 2  # noqa: E731
+        return _Control("linear", linear, e_lin)
+    if not usable:
+        raise ReliabilityError(
+            "control 'quadratic' needs a nonlinear limit state with a screw backend whose linear "
+            "model is conditionally Gaussian (clearance xi='independent'); use control 'linear'"
+        )
+    model = quadratic_model(ls)
+    if model is None:
+        if control == "quadratic":
+            raise ReliabilityError("control 'quadratic': the exact model failed at a finite-difference point")
+        return _control(ls, linear, "linear")
+
+    def cheap(u):
+        _, quad, cond = model.all_errors(u)
+        return np.linalg.norm(cond, axis=1), np.linalg.norm(quad, axis=1)
+
+    return _Control("quadratic", ConditionalQuadraticLimitState(model), cheap, model.n_evaluations, 0.002)
+
+
+def _band(ctrl: _Control, u: np.ndarray, e_nl: np.ndarray) -> float:
+    """Half-width ``h`` of the band, relative to ``e_max``, from the pilot's exact errors."""
+    e_scr = ctrl.cheap(u)[1]
+    ok = np.isfinite(e_nl) & (e_scr > 0.0)
     if not ok.any():
         return 1.0
-    rel = np.abs(e_nl[ok] - e_lin[ok]) / e_lin[ok]
-    return float(min(1.0, max(0.01, 3.0 * np.quantile(rel, 0.99))))
+    rel = np.abs(e_nl[ok] - e_scr[ok]) / e_scr[ok]
+    return float(min(1.0, max(ctrl.floor, 3.0 * np.quantile(rel, 0.99))))
 
 
-def _chunk(ls, linear, gen, k: int, h: float, out_fraction: float) -> tuple[np.ndarray, int, int]:
-    """Per-sample contributions ``z`` of one chunk, exact evaluations, unclosed loops."""
+@dataclass(frozen=True)
+class _Bands:
+    """Inclusion probability of an exact evaluation, by the relative margin
+    ``m = |e_screen / e_max - 1|``: 1 for ``m < inner``, ``mid`` for ``inner <= m < h``,
+    ``out`` beyond (``inner`` shrinks to twice the largest margin of a flip seen in
+    earlier chunks once 10 flips have been seen)."""
+
+    h: float
+    inner: float
+    mid: float
+    out: float
+
+    def inclusion(self, m: np.ndarray) -> np.ndarray:
+        return np.where(m < self.inner, 1.0, np.where(m < self.h, self.mid, self.out))
+
+
+def _chunk(ls, ctrl: _Control, gen, k: int, bands: _Bands):
+    """Per-sample contributions ``z`` of one chunk, exact evaluations, unclosed loops,
+    exact flips and their largest margin::
+
+        z = (1_screen - 1_ctrl) + (R / pi) (1_nl - 1_screen)
+
+    with ``R ~ Bernoulli(pi)``, ``pi`` set by :class:`_Bands` before the chunk is drawn:
+    ``E[z] = p_nl - p_ctrl`` for any bands."""
     u = gen.standard_normal((k, ls.dim))
-    e_lin = _e_t(linear, u)
-    near = np.abs(e_lin / ls.e_max - 1.0) < h
-    picked = ~near & (gen.random(k) < out_fraction)
-    idx = np.flatnonzero(near | picked)
-    z = np.zeros(k)
-    if idx.size:
-        e_nl = _e_t(ls, u[idx])
-        d = (e_nl > ls.e_max).astype(float) - (e_lin[idx] > ls.e_max)
-        z[idx] = np.where(near[idx], d, d / out_fraction)
-        unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
-    else:
-        unclosed = 0
-    return z, int(idx.size), unclosed
+    e_ctrl, e_scr = ctrl.cheap(u)
+    margin = np.abs(e_scr / ls.e_max - 1.0)
+    pi = bands.inclusion(margin)
+    idx = np.flatnonzero(gen.random(k) < pi)
+    z = (e_scr > ls.e_max).astype(float) - (e_ctrl > ls.e_max)
+    if not idx.size:
+        return z, 0, 0, 0, 0.0
+    e_nl = _e_t(ls, u[idx])
+    d = (e_nl > ls.e_max).astype(float) - (e_scr[idx] > ls.e_max)
+    z[idx] += d / pi[idx]
+    flipped = d != 0.0
+    widest = float(margin[idx][flipped].max()) if flipped.any() else 0.0
+    unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
+    return z, int(idx.size), unclosed, int(np.count_nonzero(flipped)), widest
+
+
+def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, float]:
+    """The control and its band from one pilot (``"auto"``: quadratic when the linear
+    band is wider than ``AUTO_BAND``)."""
+    u = gen.standard_normal((pilot, ls.dim))
+    e_nl = _e_t(ls, u)
+    ctrl = _control(ls, linear, "linear" if control == "auto" else control)
+    h = _band(ctrl, u, e_nl)
+    if control == "auto" and h > AUTO_BAND:  # the first-order model is visibly off
+        quad = _control(ls, linear, "auto")
+        if quad.name == "quadratic":
+            ctrl, h = quad, _band(quad, u, e_nl)
+    return ctrl, h
 
 
 def control_variate_pf(
@@ -154,21 +245,28 @@ def control_variate_pf(
     rng: np.random.Generator | None = None,
     chunk_size: int = 1 << 14,
     pilot: int = 512,
-    out_fraction: float = 0.02,
+    out_fraction: float | None = None,
+    control: str = "auto",
 ) -> ReliabilityResult:
-    """Nonlinear ``p_f`` as ``p_lin + E[1_nl - 1_lin]`` (see the module docstring).
+    """Nonlinear ``p_f`` as ``p_ctrl + E[1_nl - 1_ctrl]`` (see the module docstring).
 
     Args:
         limit_state: A paired limit state (``errors`` exact, ``.linear`` first order).
         n_samples: Fixed number of paired samples for the difference (then
-            ``target_cov`` only sets the accuracy of ``p_lin``).
-        target_cov: Target coefficient of variation of ``p_nl`` (default 1%), split
-            equally (in variance) between ``p_lin`` and the difference.
-        max_samples: Cap on the paired samples (and on ``p_lin``'s samples).
-        seed, rng: Randomness (``p_lin`` and the pairs use independent streams).
-        chunk_size: Paired samples per chunk.
+            ``target_cov`` only sets the accuracy of ``p_ctrl``).
+        target_cov: Target coefficient of variation of ``p_nl`` (default 1%), split in
+            variance between ``p_ctrl`` (half; 30% with the quadratic control) and the
+            difference.
+        max_samples: Cap on the paired samples (and on ``p_ctrl``'s samples).
+        seed, rng: Randomness (``p_ctrl`` and the pairs use independent streams).
+        chunk_size: Paired samples per chunk at most (the first chunks are smaller).
         pilot: Paired samples of the pilot that sets the band.
-        out_fraction: Probability ``pi`` of evaluating a sample outside the band.
+        out_fraction: Probability ``pi`` of evaluating a sample outside the band
+            (default 2%; 0.5% with the quadratic control).
+        control: ``"linear"`` (the first-order model), ``"quadratic"`` (the conditional
+            second-order model, screened by the full one) or ``"auto"`` (quadratic
+            where the linear pilot band exceeds ``AUTO_BAND`` and the model applies: a
+            screw backend and ``xi="independent"``).
     """
     linear = _linear_of(limit_state)
     target = fraction("target_cov", target_cov if target_cov is not None else 0.01)
@@ -176,23 +274,36 @@ def control_variate_pf(
     gen, seed_used = resolve_seed(seed, rng)
     lin_seed, pair_gen = int(gen.integers(2**31)), np.random.default_rng(gen.integers(2**63))
     start = time.perf_counter()
-    lin = _linear_pf(linear, target / math.sqrt(2.0), lin_seed, max_samples)
-    h = _band(limit_state, linear, pair_gen, integer("pilot", pilot))
-    tally = _Tally()
+    ctrl, h = _pick_control(
+        limit_state, linear, choice("control", control, CONTROLS), pair_gen, integer("pilot", pilot)
+    )
+    quadratic = ctrl.name == "quadratic"
+    out = fraction(
+        "out_fraction", out_fraction if out_fraction is not None else (0.005 if quadratic else 0.02)
+    )
+    share = 0.3 if quadratic else 0.5
+    lin = _linear_pf(ctrl.state, target * math.sqrt(share), lin_seed, max_samples)
+    bands = _Bands(h, h, min(1.0, 10.0 * out), out)
+    tally = _Tally(evaluated=ctrl.setup_evaluations + pilot)
     limit = integer("n_samples", n_samples) if n_samples is not None else max_samples
     se_lin = lin.std_error or 0.0
+    first = min(chunk_size, 4096)
     while tally.n < limit:
-        k = min(chunk_size, limit - tally.n)
-        z, evaluated, unclosed = _chunk(limit_state, linear, pair_gen, k, h, out_fraction)
-        tally = tally.add(z, k, evaluated, unclosed)
+        k = min(chunk_size, max(first, tally.n), limit - tally.n)
+        z, evaluated, unclosed, flips, widest = _chunk(limit_state, ctrl, pair_gen, k, bands)
+        tally = tally.add(z, k, evaluated, unclosed, flips, widest)
+        if tally.exact_flips >= 10:
+            bands = replace(bands, inner=min(h, max(ctrl.floor, 2.0 * tally.widest)))
         p = lin.p_f + tally.mean
         se = math.sqrt(se_lin**2 + tally.std_error**2)
-        if n_samples is None and tally.n >= 2 * chunk_size and p > 0.0 and se / p <= target:
+        enough = tally.n >= 2 * first and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
+        if n_samples is None and enough and p > 0.0 and se / p <= target:
             break
-    return _cv_result(limit_state, lin, tally, h, time.perf_counter() - start, seed_used, target, n_samples)
+    seconds = time.perf_counter() - start
+    return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl.name)
 
 
-def _cv_result(ls, lin, tally: _Tally, h, seconds, seed, target, fixed) -> ReliabilityResult:
+def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, control) -> ReliabilityResult:
     p = min(1.0, max(0.0, lin.p_f + tally.mean))
     se = math.sqrt((lin.std_error or 0.0) ** 2 + tally.std_error**2)
     warnings = []
@@ -207,15 +318,17 @@ def _cv_result(ls, lin, tally: _Tally, h, seconds, seed, target, fixed) -> Relia
     if getattr(ls, "near_singular", False):
         warnings.append("the pose is near a type II singularity: errors grow without bound there")
     details = {
-        "p_linear": lin.p_f,
-        "p_linear_std_error": lin.std_error,
-        "linear_method": lin.method,
+        "p_control": lin.p_f,
+        "p_control_std_error": lin.std_error,
+        "control_method": lin.method,
+        "control": control,
         "difference": tally.mean,
         "difference_std_error": tally.std_error,
         "paired_samples": tally.n,
         "exact_evaluations": tally.evaluated,
         "flips": tally.flips,
-        "band": h,
+        "band": bands.h,
+        "inner_band": bands.inner,
         "unclosed": tally.unclosed,
     }
     return ReliabilityResult(
