@@ -292,8 +292,8 @@ class QuadraticErrorModel:
             g6[..., 5] * sd[:, 4],
             grad[:, :, 6 * n :] * res.sigma_q,
         ]
-        cov = sum(np.einsum("nka,nla->nkl", col, col) for col in cols)
-        return mean, cov
+        lmat = np.concatenate(cols, axis=2)  # (N, k, 4n + n_a): d e / d z
+        return mean, lmat @ lmat.transpose(0, 2, 1)
 
 
 def _truncated(hess: np.ndarray, scale: np.ndarray, rank_tol: float) -> np.ndarray:

@@ -200,7 +200,7 @@ def near_type2():
 
 def test_closed_control_variate_is_unbiased_against_plain_nonlinear_mc(near_type2):
     nl = near_type2
-    plain = estimate(nl, "mc", n_samples=60_000, seed=7)
+    plain = estimate(nl, "mc", n_samples=100_000, seed=7)
     cvs = [control_variate_pf(nl, target_cov=0.03, seed=s) for s in range(3)]
     assert all(r.extras["control"] == "quadratic" for r in cvs)  # auto: the linear band is wide
     mean = np.mean([r.p_f for r in cvs])

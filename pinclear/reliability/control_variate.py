@@ -56,6 +56,8 @@ __all__ = [
 CONTROLS = ("auto", "linear", "quadratic")
 #: ``control="auto"`` takes the quadratic control when the linear pilot's band is wider.
 AUTO_BAND = 0.1
+#: Probability of the second-order errors outside the linear band (quadratic control).
+COARSE_OUT = 0.05
 
 
 def _linear_of(ls):
@@ -99,8 +101,9 @@ class _Tally:
     unclosed: int = 0
     exact_flips: int = 0
     widest: float = 0.0
+    hits: int = 0
 
-    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int, flips=0, widest=0.0) -> _Tally:
+    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int, flips=0, widest=0.0, hits=0):
         return _Tally(
             self.n + n_chunk,
             self.total + float(z.sum()),
@@ -110,7 +113,13 @@ class _Tally:
             self.unclosed + unclosed,
             self.exact_flips + flips,
             max(self.widest, widest),
+            self.hits + hits,
         )
+
+    @property
+    def p_control(self) -> float:
+        """Rough ``p_ctrl`` from the pairs (only to size the exact method's target)."""
+        return self.hits / self.n if self.n else 0.0
 
     @property
     def mean(self) -> float:
@@ -129,13 +138,17 @@ class _Tally:
 @dataclass(frozen=True)
 class _Control:
     """The control variate: its limit state (``p_ctrl`` by the exact method) and the cheap
-    errors ``u -> (e_ctrl, e_screen)`` on the pairs (``e_screen`` picks the band)."""
+    errors ``u -> (e_ctrl, e_screen)`` on the pairs (``e_screen`` picks the band). With
+    ``coarse`` (the linear ``e_T``), ``cheap`` is evaluated only within ``coarse_band``
+    of ``e_max`` in the linear ``e_T`` (and with probability ``COARSE_OUT`` beyond)."""
 
     name: str
     state: object
     cheap: object
     setup_evaluations: int = 0
     floor: float = 0.01
+    coarse: object = None
+    coarse_band: float = 1.0
 
 
 def _control(ls, linear, control: str) -> _Control:
@@ -167,17 +180,22 @@ def _control(ls, linear, control: str) -> _Control:
         _, quad, cond = model.all_errors(u)
         return np.linalg.norm(cond, axis=1), np.linalg.norm(quad, axis=1)
 
-    return _Control("quadratic", ConditionalQuadraticLimitState(model), cheap, model.n_evaluations, 0.002)
+    state = ConditionalQuadraticLimitState(model)
+    return _Control("quadratic", state, cheap, model.n_evaluations, 0.002, lambda u: _e_t(linear, u))
 
 
-def _band(ctrl: _Control, u: np.ndarray, e_nl: np.ndarray) -> float:
-    """Half-width ``h`` of the band, relative to ``e_max``, from the pilot's exact errors."""
+def _band(ctrl: _Control, u: np.ndarray, e_nl: np.ndarray, e_max: float) -> tuple[float, int, float]:
+    """Half-width ``h`` of the band, relative to ``e_max``, from the pilot's exact errors;
+    the pilot's flips and their largest margin."""
     e_scr = ctrl.cheap(u)[1]
     ok = np.isfinite(e_nl) & (e_scr > 0.0)
     if not ok.any():
-        return 1.0
+        return 1.0, 0, 0.0
     rel = np.abs(e_nl[ok] - e_scr[ok]) / e_scr[ok]
-    return float(min(1.0, max(ctrl.floor, 3.0 * np.quantile(rel, 0.99))))
+    h = float(min(1.0, max(ctrl.floor, 3.0 * np.quantile(rel, 0.99))))
+    flipped = (e_nl > e_max) != (e_scr > e_max)
+    widest = float(np.abs(e_scr[flipped] / e_max - 1.0).max()) if flipped.any() else 0.0
+    return h, int(np.count_nonzero(flipped)), widest
 
 
 @dataclass(frozen=True)
@@ -198,41 +216,67 @@ class _Bands:
 
 def _chunk(ls, ctrl: _Control, gen, k: int, bands: _Bands):
     """Per-sample contributions ``z`` of one chunk, exact evaluations, unclosed loops,
-    exact flips and their largest margin::
+    exact flips, their largest margin and the control's failures::
 
-        z = (1_screen - 1_ctrl) + (R / pi) (1_nl - 1_screen)
+        z = (R1 / pi1) [(1_screen - 1_ctrl) + (R / pi) (1_nl - 1_screen)]
 
-    with ``R ~ Bernoulli(pi)``, ``pi`` set by :class:`_Bands` before the chunk is drawn:
-    ``E[z] = p_nl - p_ctrl`` for any bands."""
+    with ``R ~ Bernoulli(pi)``, ``pi`` set by :class:`_Bands` before the chunk is drawn,
+    and ``R1 ~ Bernoulli(pi1)`` the same for the second-order errors (``pi1 = 1``
+    without a coarse stage): ``E[z] = p_nl - p_ctrl`` for any bands."""
     u = gen.standard_normal((k, ls.dim))
-    e_ctrl, e_scr = ctrl.cheap(u)
+    if ctrl.coarse is None:
+        e_ctrl, e_scr = ctrl.cheap(u)
+        w = np.ones(k)
+    else:  # the second-order errors only near e_max in the linear e_T (and weighted beyond)
+        e_lin = ctrl.coarse(u)
+        p1 = np.where(np.abs(e_lin / ls.e_max - 1.0) < ctrl.coarse_band, 1.0, COARSE_OUT)
+        sel = gen.random(k) < p1
+        w = np.where(sel, 1.0 / p1, 0.0)
+        e_ctrl, e_scr = e_lin.copy(), e_lin.copy()
+        if sel.any():
+            e_ctrl[sel], e_scr[sel] = ctrl.cheap(u[sel])
     margin = np.abs(e_scr / ls.e_max - 1.0)
     pi = bands.inclusion(margin)
-    idx = np.flatnonzero(gen.random(k) < pi)
-    z = (e_scr > ls.e_max).astype(float) - (e_ctrl > ls.e_max)
+    idx = np.flatnonzero((w > 0.0) & (gen.random(k) < pi))
+    z = w * ((e_scr > ls.e_max).astype(float) - (e_ctrl > ls.e_max))
+    hits = int(np.count_nonzero(e_ctrl > ls.e_max))
     if not idx.size:
-        return z, 0, 0, 0, 0.0
+        return z, 0, 0, 0, 0.0, hits
     e_nl = _e_t(ls, u[idx])
     d = (e_nl > ls.e_max).astype(float) - (e_scr[idx] > ls.e_max)
-    z[idx] += d / pi[idx]
+    z[idx] += w[idx] * d / pi[idx]
     flipped = d != 0.0
     widest = float(margin[idx][flipped].max()) if flipped.any() else 0.0
     unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
-    return z, int(idx.size), unclosed, int(np.count_nonzero(flipped)), widest
+    return z, int(idx.size), unclosed, int(np.count_nonzero(flipped)), widest, hits
 
 
-def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, float]:
+def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, tuple]:
     """The control and its band from one pilot (``"auto"``: quadratic when the linear
     band is wider than ``AUTO_BAND``)."""
     u = gen.standard_normal((pilot, ls.dim))
     e_nl = _e_t(ls, u)
     ctrl = _control(ls, linear, "linear" if control == "auto" else control)
-    h = _band(ctrl, u, e_nl)
-    if control == "auto" and h > AUTO_BAND:  # the first-order model is visibly off
+    band = _band(ctrl, u, e_nl, ls.e_max)
+    if control == "auto" and band[0] > AUTO_BAND:  # the first-order model is visibly off
         quad = _control(ls, linear, "auto")
         if quad.name == "quadratic":
-            ctrl, h = quad, _band(quad, u, e_nl)
-    return ctrl, h
+            ctrl, band = quad, _band(quad, u, e_nl, ls.e_max)
+    if ctrl.coarse is not None:
+        ctrl = replace(ctrl, coarse_band=_coarse_band(ctrl, u))
+    return ctrl, band
+
+
+def _coarse_band(ctrl: _Control, u: np.ndarray) -> float:
+    """Band of the linear ``e_T`` outside which the second-order errors are rarely
+    needed: three times the 99th percentile of their relative distance to it."""
+    e_lin = ctrl.coarse(u)
+    e_ctrl, e_scr = ctrl.cheap(u)
+    ok = e_lin > 0.0
+    if not ok.any():
+        return 1.0
+    rel = np.maximum(np.abs(e_ctrl[ok] - e_lin[ok]), np.abs(e_scr[ok] - e_lin[ok])) / e_lin[ok]
+    return float(min(1.0, max(0.01, 3.0 * np.quantile(rel, 0.99))))
 
 
 def control_variate_pf(
@@ -274,33 +318,42 @@ def control_variate_pf(
     gen, seed_used = resolve_seed(seed, rng)
     lin_seed, pair_gen = int(gen.integers(2**31)), np.random.default_rng(gen.integers(2**63))
     start = time.perf_counter()
-    ctrl, h = _pick_control(
-        limit_state, linear, choice("control", control, CONTROLS), pair_gen, integer("pilot", pilot)
+    pilot = integer("pilot", pilot)
+    ctrl, (h, pilot_flips, pilot_widest) = _pick_control(
+        limit_state, linear, choice("control", control, CONTROLS), pair_gen, pilot
     )
     quadratic = ctrl.name == "quadratic"
     out = fraction(
         "out_fraction", out_fraction if out_fraction is not None else (0.005 if quadratic else 0.02)
     )
-    share = 0.3 if quadratic else 0.5
-    lin = _linear_pf(ctrl.state, target * math.sqrt(share), lin_seed, max_samples)
+    share = 0.3 if quadratic else 0.5  # of the variance, left to p_ctrl at least
+    tally = _Tally(evaluated=ctrl.setup_evaluations + pilot, exact_flips=pilot_flips, widest=pilot_widest)
     bands = _Bands(h, h, min(1.0, 10.0 * out), out)
-    tally = _Tally(evaluated=ctrl.setup_evaluations + pilot)
     limit = integer("n_samples", n_samples) if n_samples is not None else max_samples
-    se_lin = lin.std_error or 0.0
-    first = min(chunk_size, 4096)
+    first = min(chunk_size, 2048)
     while tally.n < limit:
-        k = min(chunk_size, max(first, tally.n), limit - tally.n)
-        z, evaluated, unclosed, flips, widest = _chunk(limit_state, ctrl, pair_gen, k, bands)
-        tally = tally.add(z, k, evaluated, unclosed, flips, widest)
-        if tally.exact_flips >= 10:
+        if tally.exact_flips >= 10:  # the flips seen so far (earlier chunks only: unbiased)
             bands = replace(bands, inner=min(h, max(ctrl.floor, 2.0 * tally.widest)))
-        p = lin.p_f + tally.mean
-        se = math.sqrt(se_lin**2 + tally.std_error**2)
-        enough = tally.n >= 2 * first and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
-        if n_samples is None and enough and p > 0.0 and se / p <= target:
+        k = min(chunk_size, max(first, tally.n), limit - tally.n)
+        z, *stats = _chunk(limit_state, ctrl, pair_gen, k, bands)
+        tally = tally.add(z, k, *stats)
+        p = tally.p_control + tally.mean
+        enough = tally.n >= 8192 and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
+        if n_samples is None and enough and p > 0.0 and tally.std_error <= target * p * math.sqrt(1 - share):
             break
+    lin = _linear_pf(ctrl.state, _control_target(tally, target, share, n_samples), lin_seed, max_samples)
     seconds = time.perf_counter() - start
     return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl.name)
+
+
+def _control_target(tally: _Tally, target: float, share: float, fixed) -> float:
+    """Coefficient of variation asked of ``p_ctrl``: what the difference left of the
+    target variance (at least the ``share`` of it)."""
+    p = tally.p_control + tally.mean
+    if fixed is not None or p <= 0.0 or tally.p_control <= 0.0:
+        return target * math.sqrt(share)
+    room = max((target * p) ** 2 - tally.std_error**2, share * (target * p) ** 2)
+    return min(0.5, math.sqrt(room) / tally.p_control)
 
 
 def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, control) -> ReliabilityResult:
