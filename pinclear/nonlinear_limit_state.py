@@ -13,7 +13,13 @@ model, so the linear model serves as a control variate on common samples
 It follows :class:`~pinclear.reliability.protocols.ErrorLimitState` only: it has no
 exact gradient, Hessian or conditional Gaussian structure, so ``form``, ``sorm``,
 ``is`` and ``exact`` refuse it; ``mc`` and the control-variate estimator apply.
-This module does not import Pinocchio (the backend is any callable).
+
+:class:`QuadraticErrorModel` (:func:`quadratic_model`) is its second-order expansion in
+the screws, from central differences of exact evaluations; its conditional form
+(:class:`ConditionalQuadraticLimitState`) is Gaussian given the clearance angles again,
+so the exact method computes its ``p_f``: the control variate where the first-order
+model is visibly off. This module does not import Pinocchio (the backends are any
+callables).
 """
 
 from __future__ import annotations

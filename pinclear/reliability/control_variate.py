@@ -7,18 +7,27 @@ Both read a *paired* limit state: one with ``errors(u)`` (the exact error) and a
 **Control variate** (:func:`control_variate_pf`). On common samples the two failure
 indicators rarely differ, so::
 
-    p_nl = p_lin + E[1_nl - 1_lin]
+    p_nl = p_ctrl + E[1_nl - 1_ctrl]
 
-``p_lin`` comes from the exact (conditional) method on the linear limit state (a large
-Monte Carlo where that does not apply), the difference from paired samples. The
-indicators can only differ where the linear ``e_T`` is close to ``e_max``: every
-paired sample with ``|e_lin / e_max - 1| < h`` is evaluated exactly, the others only
-with probability ``pi`` and weight ``1 / pi`` (Horvitz-Thompson), so the estimator is
-unbiased for any band ``h``; ``h`` (three times the 99th percentile of the pilot's
-relative error differences) only changes the variance. The difference's standard error
-is floored at ``sqrt(3) / n`` (what ``n`` pairs without a flip cannot rule out), so at
-very small ``p_f`` the target may be out of reach within ``max_samples``: the result
-then says so.
+``p_ctrl`` comes from the exact (conditional) method on the control's limit state (a
+large Monte Carlo where that does not apply), the difference from paired samples. The
+control is the first-order model (``control="linear"``) or, where that is visibly off
+(``"auto"``: the linear pilot band wider than ``AUTO_BAND``), the *conditional
+second-order* model (``"quadratic"``,
+:class:`pinclear.nonlinear_limit_state.ConditionalQuadraticLimitState`: Hessians of the
+exact error from central differences of exact evaluations, the part that is not
+affine in the Gaussian normals replaced by its conditional mean, so the exact method
+still applies), screened by the full second-order model. The indicators can only
+differ where the screen's ``e_T`` is close to ``e_max``: samples within the band are
+evaluated exactly, the others with a small probability and weight ``1 / pi``
+(Horvitz-Thompson), so the estimator is unbiased for any band; the band (three times
+the 99th percentile of the pilot's relative error differences, then twice the widest
+margin of a flip seen in earlier chunks, with a 10x-weighted middle zone) only changes
+the variance. With the quadratic control the second-order errors themselves are
+computed only near ``e_max`` in the linear ``e_T`` (weighted the same way beyond).
+The difference's standard error is floored at ``sqrt(3) / n`` (what ``n`` pairs
+without a flip cannot rule out), so at very small ``p_f`` the target may be out of
+reach within ``max_samples``: the result then says so.
 
 **Linearisation check** (:func:`linearisation_check`, :func:`with_linearisation_check`).
 After a *linear* result, a few hundred paired samples (a hundred random ones, and up
@@ -330,6 +339,9 @@ def control_variate_pf(
     tally = _Tally(evaluated=ctrl.setup_evaluations + pilot, exact_flips=pilot_flips, widest=pilot_widest)
     bands = _Bands(h, h, min(1.0, 10.0 * out), out)
     limit = integer("n_samples", n_samples) if n_samples is not None else max_samples
+    # the linear p_ctrl is cheap and overshoots its target: first, the pairs fill the rest;
+    # the quadratic one is dearer and the pairs overshoot (their minimum): it goes last
+    lin = None if quadratic else _linear_pf(ctrl.state, target * math.sqrt(share), lin_seed, max_samples)
     first = min(chunk_size, 2048)
     while tally.n < limit:
         if tally.exact_flips >= 10:  # the flips seen so far (earlier chunks only: unbiased)
@@ -337,13 +349,23 @@ def control_variate_pf(
         k = min(chunk_size, max(first, tally.n), limit - tally.n)
         z, *stats = _chunk(limit_state, ctrl, pair_gen, k, bands)
         tally = tally.add(z, k, *stats)
-        p = tally.p_control + tally.mean
         enough = tally.n >= 8192 and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
-        if n_samples is None and enough and p > 0.0 and tally.std_error <= target * p * math.sqrt(1 - share):
+        if n_samples is None and enough and _reached(tally, lin, target, share):
             break
-    lin = _linear_pf(ctrl.state, _control_target(tally, target, share, n_samples), lin_seed, max_samples)
+    if lin is None:
+        lin = _linear_pf(ctrl.state, _control_target(tally, target, share, n_samples), lin_seed, max_samples)
     seconds = time.perf_counter() - start
     return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl.name)
+
+
+def _reached(tally: _Tally, lin, target: float, share: float) -> bool:
+    """The pairs are enough: the total error bar within the target (``p_ctrl`` known),
+    or the difference's within its part of it (``p_ctrl`` still to come)."""
+    if lin is not None:
+        p = lin.p_f + tally.mean
+        return p > 0.0 and math.hypot(lin.std_error or 0.0, tally.std_error) <= target * p
+    p = tally.p_control + tally.mean
+    return p > 0.0 and tally.std_error <= target * p * math.sqrt(1.0 - share)
 
 
 def _control_target(tally: _Tally, target: float, share: float, fixed) -> float:
