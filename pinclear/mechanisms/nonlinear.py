@@ -65,6 +65,25 @@ def batched_log3(rot: np.ndarray) -> np.ndarray:
     return skew * fac[:, None]
 
 
+def _times(stack: np.ndarray, mat: np.ndarray) -> np.ndarray:
+    """``stack @ mat`` for ``(N, 3, 3)`` by one ``(3, 3)`` (one 2-D product: much faster
+    than a stacked matmul)."""
+    return (np.ascontiguousarray(stack).reshape(-1, 3) @ mat).reshape(-1, 3, 3)
+
+
+def _gauss_newton_step(a: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``-pinv(a) rhs`` per sample: a direct solve when ``a`` is square (the batched
+    pseudo-inverse's SVD cost 50x more), the pseudo-inverse where that fails."""
+    if a.shape[1] == a.shape[2]:
+        try:
+            step = -np.linalg.solve(a, rhs[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            step = None
+        if step is not None and np.all(np.isfinite(step)):
+            return step
+    return -np.einsum("nij,nj->ni", np.linalg.pinv(a, rcond=1e-12), rhs)
+
+
 def _exp_batch(de: np.ndarray, align: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``align exp([dr; dt]) align^T`` for twists ``(N, 6)`` (paper order): ``(R, t)``."""
     rot, trans = exp6_batch(de)
@@ -186,14 +205,14 @@ class ClosedLoopErrors:
             kind, axis = self._cache["table"][jid]
             par = model.parents[jid]
             pl = model.jointPlacements[jid]
-            r0 = rots[par] @ pl.rotation
+            r0 = _times(rots[par], pl.rotation)
             t0 = trans[par] + rots[par] @ pl.translation
             a = r0 @ axis
             x = theta[:, model.joints[jid].idx_v]
-            if kind == "revolute":
+            if kind == "revolute":  # r0 exp(x [axis]) = r0 + sin x r0 K + (1 - cos x) r0 K^2
                 k = pin.skew(axis)
                 s, cth = np.sin(x)[:, None, None], np.cos(x)[:, None, None]
-                r, t = r0 @ (np.eye(3) + s * k + (1.0 - cth) * (k @ k)), t0
+                r, t = r0 + s * _times(r0, k) + (1.0 - cth) * _times(r0, k @ k), t0
             else:
                 r, t = r0, t0 + a * x[:, None]
             if jid in inserts:
@@ -209,7 +228,7 @@ class ClosedLoopErrors:
     def _frame(self, pl: _Placements, fid: int) -> tuple[np.ndarray, np.ndarray]:
         fr = self._cache["frames"][fid]
         r = pl.rot[fr.parentJoint]
-        return r @ fr.placement.rotation, pl.trans[fr.parentJoint] + r @ fr.placement.translation
+        return _times(r, fr.placement.rotation), pl.trans[fr.parentJoint] + r @ fr.placement.translation
 
     def _frame_jacobian(self, pl: _Placements, fid: int, p: np.ndarray, cols) -> np.ndarray:
         """``(N, 6, len(cols))`` LOCAL_WORLD_ALIGNED Jacobian columns at frame ``fid``."""
@@ -247,6 +266,43 @@ class ClosedLoopErrors:
             out[cj.joint_id] = _exp_batch(screws[:, self._cache["slot"][cj.joint_id], :], cj.align.rotation)
         return out
 
+    def _iterate(self, theta: np.ndarray, inserts: dict, max_iter: int) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Newton on the passive joints of ``theta`` (updated in place); converged flags."""
+        model = self.mechanism.model
+        pv = self.mechanism.passive_v
+        cols = [next(j for j in range(1, model.njoints) if model.joints[j].idx_v == v) for v in pv]
+        wts, basis = self._cache["weights"], self._cache["basis"]
+        converged = np.zeros(theta.shape[0], dtype=bool)
+        act = np.arange(theta.shape[0])
+        for _ in range(max_iter):
+            sub = {jid: (r[act], t[act]) for jid, (r, t) in inserts.items()}
+            r, jac = self._residual(self._placements(theta[act], sub), True, cols)
+            a = np.einsum("ij,njk->nik", basis, jac * wts[None, :, None])
+            step = _gauss_newton_step(a, (r * wts) @ basis.T)
+            theta[act[:, None], pv] += step
+            done = np.max(np.abs(step), axis=1) < self.tol
+            converged[act[done]] = True
+            act = act[~done]
+            if not act.size:
+                break
+        return theta, converged
+
+    def _response(self) -> np.ndarray:
+        """``d theta_passive / d y`` at ``y = 0`` (``y = [de_1 .. de_n, dq]``), from one
+        Gauss-Newton step at ``+-h`` per coordinate (the step is exact to first order)."""
+        if "response" not in self._cache:
+            mech = self.mechanism
+            n_j, n_a = len(self._cache["joints"]), len(mech.active)
+            d, h = 6 * n_j + n_a, 1e-6
+            y = np.concatenate([np.eye(d), -np.eye(d)]) * h
+            theta = np.tile(np.asarray(self.q, dtype=float), (2 * d, 1))
+            if n_a:
+                theta[:, mech.active_v] += y[:, 6 * n_j :]
+            theta, _ = self._iterate(theta, self._inserts(y[:, : 6 * n_j].reshape(2 * d, n_j, 6)), 1)
+            moved = theta[:, mech.passive_v] - np.asarray(self.q, dtype=float)[mech.passive_v]
+            self._cache["response"] = ((moved[:d] - moved[d:]) / (2.0 * h)).T
+        return self._cache["response"]
+
     def solve(self, u: np.ndarray, clearances) -> tuple[np.ndarray, np.ndarray]:
         """Exact errors ``(N, 6)`` (paper order) and the ``(N,)`` flags of samples that closed."""
         u = np.atleast_2d(np.asarray(u, dtype=float))
@@ -256,32 +312,21 @@ class ClosedLoopErrors:
     def solve_screws(self, screws: np.ndarray, dq: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve` from the error screws ``(N, n, 6)`` and actuator errors ``(N, n_a)``.
 
-        Gauss-Newton iterates only the samples that have not converged yet (one slow
-        sample does not keep the whole batch iterating).
+        Gauss-Newton starts from the passive joints' first-order response to the screws
+        (:meth:`_response`: one iteration fewer) and iterates only the samples that have
+        not converged yet (one slow sample does not keep the whole batch iterating).
         """
         mech = self.mechanism
-        model = mech.model
         n = screws.shape[0]
         inserts = self._inserts(screws)
         theta = np.tile(np.asarray(self.q, dtype=float), (n, 1))
-        if len(mech.active) and dq is not None and dq.size:
+        has_dq = len(mech.active) and dq is not None and dq.size
+        if has_dq:
             theta[:, mech.active_v] += dq
         pv = mech.passive_v
-        cols = [next(j for j in range(1, model.njoints) if model.joints[j].idx_v == v) for v in pv]
-        wts, basis = self._cache["weights"], self._cache["basis"]
-        converged = np.zeros(n, dtype=bool)
-        act = np.arange(n)
-        for _ in range(self.max_iter):
-            sub = {jid: (r[act], t[act]) for jid, (r, t) in inserts.items()}
-            r, jac = self._residual(self._placements(theta[act], sub), True, cols)
-            a = np.einsum("ij,njk->nik", basis, jac * wts[None, :, None])
-            step = -np.einsum("nij,nj->ni", np.linalg.pinv(a, rcond=1e-12), (r * wts) @ basis.T)
-            theta[act[:, None], pv] += step
-            done = np.max(np.abs(step), axis=1) < self.tol
-            converged[act[done]] = True
-            act = act[~done]
-            if not act.size:
-                break
+        y = np.concatenate([screws.reshape(n, -1), dq if has_dq else np.zeros((n, len(mech.active)))], axis=1)
+        theta[:, pv] += y @ self._response().T
+        theta, converged = self._iterate(theta, inserts, self.max_iter)
         pl = self._placements(theta, inserts)
         r, _ = self._residual(pl, False)
         rot, trans = self._frame(pl, mech.ee_id)
