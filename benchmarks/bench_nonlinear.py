@@ -10,7 +10,8 @@ both methods run once on the first case before anything is timed (the first call
 LAPACK routine or a thread pool costs tens of ms in a fresh process). Columns: the
 control ``mc-cv`` chose (``control="auto"``), its exact evaluations (pilot, Hessian
 differences and band) and paired samples. ``--repeat N`` times each method N times,
-interleaved, and keeps the fastest (the least disturbed by other work).
+interleaved, and keeps the fastest (the least disturbed by other work). BLAS runs on
+one thread unless ``OPENBLAS_NUM_THREADS`` is set (both methods alike).
 
     PYTHONPATH=$PWD python benchmarks/bench_nonlinear.py [--control auto|linear|quadratic] [--repeat 3]
 """
@@ -18,7 +19,12 @@ interleaved, and keeps the fastest (the least disturbed by other work).
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+# one BLAS thread (unless set): on this 2-core machine shared with other jobs a threaded
+# 10x32 matrix product costs 15x the CPU of a single-threaded one (the threads spin)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from pinclear.mechanisms import load_mechanism
 from pinclear.mechanisms.nonlinear import nonlinear_limit_state

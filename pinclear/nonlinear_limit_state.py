@@ -281,6 +281,14 @@ class QuadraticErrorModel:
         trig = np.concatenate([cs * cs, cs[:, :n] * cs[:, n:]], axis=1)
         return cs @ ycs + y0, trig @ tmat + t0
 
+    @cached_property
+    def _grad_pieces(self) -> tuple[np.ndarray, np.ndarray]:
+        """``H_k y_m = [c, s] @ A + b`` (all ``k`` side by side): ``A`` ``(2n, k d)``, ``b``."""
+        k, d, _ = self.hessians.shape
+        _, _, ycs, y0, *_ = self._fast
+        stacked = self.hessians.transpose(1, 0, 2).reshape(d, k * d)  # [j, (k, i)] = H_k[i, j]
+        return ycs @ stacked, y0 @ stacked
+
     def conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean ``(N, k)`` and covariance ``(N, k, k)`` of the conditional model given the angles."""
         res = self.linear.clearances
@@ -288,8 +296,11 @@ class QuadraticErrorModel:
         g = res.angles(np.atleast_2d(np.asarray(angle_u, dtype=float)))
         c, s = np.cos(g)[:, None, :], np.sin(g)[:, None, :]
         ym, tr = self._angle_terms(g)
-        grad = self.matrix[None] + np.einsum("kij,nj->nki", self.hessians, ym)  # (N, k, d)
-        mean = ym @ self.matrix.T + 0.5 * np.einsum("nki,ni->nk", grad - self.matrix[None], ym) + 0.5 * tr
+        k, d, _ = self.hessians.shape
+        cs_grad, y0_grad = self._grad_pieces
+        hym = (np.concatenate([c[:, 0], s[:, 0]], axis=1) @ cs_grad + y0_grad).reshape(-1, k, d)  # H_k y_m
+        grad = self.matrix[None] + hym  # (N, k, d)
+        mean = ym @ self.matrix.T + 0.5 * (hym * ym[:, None, :]).sum(axis=2) + 0.5 * tr
         g6 = grad[:, :, : 6 * n].reshape(grad.shape[0], grad.shape[1], n, 6)
         cols = [
             g6[..., 2] * sd[:, 0],

@@ -64,7 +64,7 @@ __all__ = [
 #: Control variates of :func:`control_variate_pf`.
 CONTROLS = ("auto", "linear", "quadratic")
 #: ``control="auto"`` takes the quadratic control when the linear pilot's band is wider.
-AUTO_BAND = 0.1
+AUTO_BAND = 0.02
 #: Probability of the second-order errors outside the linear band (quadratic control).
 COARSE_OUT = 0.05
 
