@@ -308,3 +308,14 @@ def test_api_error_model():
         robot.model, robot.data, [0.3, -1.0, -1.2], "ee", error_model="nonlinear", method="mc", n_samples=5000
     )
     assert res.extras["model"] == "nonlinear" and 0.0 < res.p_f < 1.0
+
+
+def test_quadratic_control_needs_the_conditional_structure():
+    mech = load_mechanism("paper_5r", clearance=ClearanceSpec().with_xi("per_joint"), e_max=1.5e-3)
+    nl = nonlinear_limit_state(mech, mech.pose(SINGULAR_5R).q)
+    with pytest.raises(ReliabilityError, match="xi='independent'"):
+        control_variate_pf(nl, n_samples=4096, control="quadratic")
+    auto = control_variate_pf(nl, n_samples=4096, target_cov=0.2)  # falls back to the linear one
+    assert auto.extras["control"] == "linear" and auto.extras["control_method"] == "mc"
+    with pytest.raises(InvalidParameterError, match="valid"):
+        control_variate_pf(nl, n_samples=4096, control="cubic")
