@@ -7,18 +7,27 @@ Both read a *paired* limit state: one with ``errors(u)`` (the exact error) and a
 **Control variate** (:func:`control_variate_pf`). On common samples the two failure
 indicators rarely differ, so::
 
-    p_nl = p_lin + E[1_nl - 1_lin]
+    p_nl = p_ctrl + E[1_nl - 1_ctrl]
 
-``p_lin`` comes from the exact (conditional) method on the linear limit state (a large
-Monte Carlo where that does not apply), the difference from paired samples. The
-indicators can only differ where the linear ``e_T`` is close to ``e_max``: every
-paired sample with ``|e_lin / e_max - 1| < h`` is evaluated exactly, the others only
-with probability ``pi`` and weight ``1 / pi`` (Horvitz-Thompson), so the estimator is
-unbiased for any band ``h``; ``h`` (three times the 99th percentile of the pilot's
-relative error differences) only changes the variance. The difference's standard error
-is floored at ``sqrt(3) / n`` (what ``n`` pairs without a flip cannot rule out), so at
-very small ``p_f`` the target may be out of reach within ``max_samples``: the result
-then says so.
+``p_ctrl`` comes from the exact (conditional) method on the control's limit state (a
+large Monte Carlo where that does not apply), the difference from paired samples. The
+control is the first-order model (``control="linear"``) or, where that is visibly off
+(``"auto"``: the linear pilot band wider than ``AUTO_BAND``), the *conditional
+second-order* model (``"quadratic"``,
+:class:`pinclear.nonlinear_limit_state.ConditionalQuadraticLimitState`: Hessians of the
+exact error from central differences of exact evaluations, the part that is not
+affine in the Gaussian normals replaced by its conditional mean, so the exact method
+still applies), screened by the full second-order model. The indicators can only
+differ where the screen's ``e_T`` is close to ``e_max``: samples within the band are
+evaluated exactly, the others with a small probability and weight ``1 / pi``
+(Horvitz-Thompson), so the estimator is unbiased for any band; the band (three times
+the 99th percentile of the pilot's relative error differences, then twice the widest
+margin of a flip seen in earlier chunks, with a 10x-weighted middle zone) only changes
+the variance. With the quadratic control the second-order errors themselves are
+computed only near ``e_max`` in the linear ``e_T`` (weighted the same way beyond).
+The difference's standard error is floored at ``sqrt(3) / n`` (what ``n`` pairs
+without a flip cannot rule out), so at very small ``p_f`` the target may be out of
+reach within ``max_samples``: the result then says so.
 
 **Linearisation check** (:func:`linearisation_check`, :func:`with_linearisation_check`).
 After a *linear* result, a few hundred paired samples (a hundred random ones, and up
@@ -37,18 +46,30 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._validate import fraction, integer, resolve_seed
+from .._validate import choice, fraction, integer, resolve_seed
 from ..errors import ReliabilityError
 from .protocols import ConditionallyGaussian, ErrorLimitState
 from .result import Diagnostics, ReliabilityResult
 
 __all__ = [
+    "CONTROLS",
     "LinearisationCheck",
     "control_variate_pf",
     "estimate_nonlinear",
     "linearisation_check",
     "with_linearisation_check",
 ]
+
+
+#: Control variates of :func:`control_variate_pf`.
+CONTROLS = ("auto", "linear", "quadratic")
+#: ``control="auto"`` takes the quadratic control when the linear pilot's band is wider.
+AUTO_BAND = 0.02
+#: ``control="auto"`` stays linear beyond this many screw coordinates (``m (m + 1)``
+#: exact evaluations for the second-order model: 6320 at 80).
+AUTO_MAX_SCREWS = 80
+#: Probability of the second-order errors outside the linear band (quadratic control).
+COARSE_OUT = 0.05
 
 
 def _linear_of(ls):
@@ -90,8 +111,11 @@ class _Tally:
     evaluated: int = 0
     flips: int = 0
     unclosed: int = 0
+    exact_flips: int = 0
+    widest: float = 0.0
+    hits: int = 0
 
-    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int) -> _Tally:
+    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int, flips=0, widest=0.0, hits=0):
         return _Tally(
             self.n + n_chunk,
             self.total + float(z.sum()),
@@ -99,7 +123,15 @@ class _Tally:
             self.evaluated + evaluated,
             self.flips + int(np.count_nonzero(z)),
             self.unclosed + unclosed,
+            self.exact_flips + flips,
+            max(self.widest, widest),
+            self.hits + hits,
         )
+
+    @property
+    def p_control(self) -> float:
+        """Rough ``p_ctrl`` from the pairs (only to size the exact method's target)."""
+        return self.hits / self.n if self.n else 0.0
 
     @property
     def mean(self) -> float:
@@ -115,33 +147,151 @@ class _Tally:
         return max(math.sqrt(var / self.n), math.sqrt(3.0) / self.n)
 
 
-def _band(ls, linear, gen: np.random.Generator, pilot: int) -> float:
-    """Half-width ``h`` of the exactly evaluated band, relative to ``e_max``, from a pilot."""
+@dataclass(frozen=True)
+class _Control:
+    """The control variate: its limit state (``p_ctrl`` by the exact method) and the cheap
+    errors ``u -> (e_ctrl, e_screen)`` on the pairs (``e_screen`` picks the band). With
+    ``coarse`` (the linear ``e_T``), ``cheap`` is evaluated only within ``coarse_band``
+    of ``e_max`` in the linear ``e_T`` (and with probability ``COARSE_OUT`` beyond)."""
+
+    name: str
+    state: object
+    cheap: object
+    setup_evaluations: int = 0
+    floor: float = 0.01
+    coarse: object = None
+    coarse_band: float = 1.0
+
+
+def _control(ls, linear, control: str) -> _Control:
+    """``"linear"``, or ``"quadratic"`` (the conditional second-order model as the control,
+    the full second-order model as the screen); ``"auto"``: quadratic where it applies."""
+    from ..nonlinear_limit_state import ConditionalQuadraticLimitState, quadratic_model
+
+    control = choice("control", control, CONTROLS)
+    usable = (
+        isinstance(linear, ConditionallyGaussian)
+        and getattr(linear.clearances, "xi", "") == "independent"
+        and getattr(ls, "screw_backend", None) is not None
+    )
+    res = linear.clearances
+    if control == "auto" and 6 * res.n_joints + len(res.actuated_names) > AUTO_MAX_SCREWS:
+        usable = False  # m (m + 1) exact evaluations for the Hessians: too many for auto
+    if control == "linear" or (control == "auto" and not usable):
+        e_lin = lambda u: (_e_t(linear, u),) * 2  # noqa: E731
+        return _Control("linear", linear, e_lin)
+    if not usable:
+        raise ReliabilityError(
+            "control 'quadratic' needs a nonlinear limit state with a screw backend whose linear "
+            "model is conditionally Gaussian (clearance xi='independent'); use control 'linear'"
+        )
+    model = quadratic_model(ls)
+    if model is None:
+        if control == "quadratic":
+            raise ReliabilityError("control 'quadratic': the exact model failed at a finite-difference point")
+        return _control(ls, linear, "linear")
+
+    def cheap(u):
+        _, quad, cond = model.all_errors(u)
+        return np.linalg.norm(cond, axis=1), np.linalg.norm(quad, axis=1)
+
+    state = ConditionalQuadraticLimitState(model)
+    return _Control("quadratic", state, cheap, model.n_evaluations, 0.002, lambda u: _e_t(linear, u))
+
+
+def _band(ctrl: _Control, u: np.ndarray, e_nl: np.ndarray, e_max: float) -> tuple[float, int, float]:
+    """Half-width ``h`` of the band, relative to ``e_max``, from the pilot's exact errors;
+    the pilot's flips and their largest margin."""
+    e_scr = ctrl.cheap(u)[1]
+    ok = np.isfinite(e_nl) & (e_scr > 0.0)
+    if not ok.any():
+        return 1.0, 0, 0.0
+    rel = np.abs(e_nl[ok] - e_scr[ok]) / e_scr[ok]
+    h = float(min(1.0, max(ctrl.floor, 3.0 * np.quantile(rel, 0.99))))
+    flipped = (e_nl > e_max) != (e_scr > e_max)
+    widest = float(np.abs(e_scr[flipped] / e_max - 1.0).max()) if flipped.any() else 0.0
+    return h, int(np.count_nonzero(flipped)), widest
+
+
+@dataclass(frozen=True)
+class _Bands:
+    """Inclusion probability of an exact evaluation, by the relative margin
+    ``m = |e_screen / e_max - 1|``: 1 for ``m < inner``, ``mid`` for ``inner <= m < h``,
+    ``out`` beyond (``inner`` shrinks to twice the largest margin of a flip seen in
+    earlier chunks once 10 flips have been seen)."""
+
+    h: float
+    inner: float
+    mid: float
+    out: float
+
+    def inclusion(self, m: np.ndarray) -> np.ndarray:
+        return np.where(m < self.inner, 1.0, np.where(m < self.h, self.mid, self.out))
+
+
+def _chunk(ls, ctrl: _Control, gen, k: int, bands: _Bands):
+    """Per-sample contributions ``z`` of one chunk, exact evaluations, unclosed loops,
+    exact flips, their largest margin and the control's failures::
+
+        z = (R1 / pi1) [(1_screen - 1_ctrl) + (R / pi) (1_nl - 1_screen)]
+
+    with ``R ~ Bernoulli(pi)``, ``pi`` set by :class:`_Bands` before the chunk is drawn,
+    and ``R1 ~ Bernoulli(pi1)`` the same for the second-order errors (``pi1 = 1``
+    without a coarse stage): ``E[z] = p_nl - p_ctrl`` for any bands."""
+    u = gen.standard_normal((k, ls.dim))
+    if ctrl.coarse is None:
+        e_ctrl, e_scr = ctrl.cheap(u)
+        w = np.ones(k)
+    else:  # the second-order errors only near e_max in the linear e_T (and weighted beyond)
+        e_lin = ctrl.coarse(u)
+        p1 = np.where(np.abs(e_lin / ls.e_max - 1.0) < ctrl.coarse_band, 1.0, COARSE_OUT)
+        sel = gen.random(k) < p1
+        w = np.where(sel, 1.0 / p1, 0.0)
+        e_ctrl, e_scr = e_lin.copy(), e_lin.copy()
+        if sel.any():
+            e_ctrl[sel], e_scr[sel] = ctrl.cheap(u[sel])
+    margin = np.abs(e_scr / ls.e_max - 1.0)
+    pi = bands.inclusion(margin)
+    idx = np.flatnonzero((w > 0.0) & (gen.random(k) < pi))
+    z = w * ((e_scr > ls.e_max).astype(float) - (e_ctrl > ls.e_max))
+    hits = int(np.count_nonzero(e_ctrl > ls.e_max))
+    if not idx.size:
+        return z, 0, 0, 0, 0.0, hits
+    e_nl = _e_t(ls, u[idx])
+    d = (e_nl > ls.e_max).astype(float) - (e_scr[idx] > ls.e_max)
+    z[idx] += w[idx] * d / pi[idx]
+    flipped = d != 0.0
+    widest = float(margin[idx][flipped].max()) if flipped.any() else 0.0
+    unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
+    return z, int(idx.size), unclosed, int(np.count_nonzero(flipped)), widest, hits
+
+
+def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, tuple]:
+    """The control and its band from one pilot (``"auto"``: quadratic when the linear
+    band is wider than ``AUTO_BAND``)."""
     u = gen.standard_normal((pilot, ls.dim))
-    e_nl, e_lin = _e_t(ls, u), _e_t(linear, u)
-    ok = np.isfinite(e_nl) & (e_lin > 0.0)
+    e_nl = _e_t(ls, u)
+    ctrl = _control(ls, linear, "linear" if control == "auto" else control)
+    band = _band(ctrl, u, e_nl, ls.e_max)
+    if control == "auto" and band[0] > AUTO_BAND:  # the first-order model is visibly off
+        quad = _control(ls, linear, "auto")
+        if quad.name == "quadratic":
+            ctrl, band = quad, _band(quad, u, e_nl, ls.e_max)
+    if ctrl.coarse is not None:
+        ctrl = replace(ctrl, coarse_band=_coarse_band(ctrl, u))
+    return ctrl, band
+
+
+def _coarse_band(ctrl: _Control, u: np.ndarray) -> float:
+    """Band of the linear ``e_T`` outside which the second-order errors are rarely
+    needed: three times the 99th percentile of their relative distance to it."""
+    e_lin = ctrl.coarse(u)
+    e_ctrl, e_scr = ctrl.cheap(u)
+    ok = e_lin > 0.0
     if not ok.any():
         return 1.0
-    rel = np.abs(e_nl[ok] - e_lin[ok]) / e_lin[ok]
+    rel = np.maximum(np.abs(e_ctrl[ok] - e_lin[ok]), np.abs(e_scr[ok] - e_lin[ok])) / e_lin[ok]
     return float(min(1.0, max(0.01, 3.0 * np.quantile(rel, 0.99))))
-
-
-def _chunk(ls, linear, gen, k: int, h: float, out_fraction: float) -> tuple[np.ndarray, int, int]:
-    """Per-sample contributions ``z`` of one chunk, exact evaluations, unclosed loops."""
-    u = gen.standard_normal((k, ls.dim))
-    e_lin = _e_t(linear, u)
-    near = np.abs(e_lin / ls.e_max - 1.0) < h
-    picked = ~near & (gen.random(k) < out_fraction)
-    idx = np.flatnonzero(near | picked)
-    z = np.zeros(k)
-    if idx.size:
-        e_nl = _e_t(ls, u[idx])
-        d = (e_nl > ls.e_max).astype(float) - (e_lin[idx] > ls.e_max)
-        z[idx] = np.where(near[idx], d, d / out_fraction)
-        unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
-    else:
-        unclosed = 0
-    return z, int(idx.size), unclosed
 
 
 def control_variate_pf(
@@ -154,21 +304,28 @@ def control_variate_pf(
     rng: np.random.Generator | None = None,
     chunk_size: int = 1 << 14,
     pilot: int = 512,
-    out_fraction: float = 0.02,
+    out_fraction: float | None = None,
+    control: str = "auto",
 ) -> ReliabilityResult:
-    """Nonlinear ``p_f`` as ``p_lin + E[1_nl - 1_lin]`` (see the module docstring).
+    """Nonlinear ``p_f`` as ``p_ctrl + E[1_nl - 1_ctrl]`` (see the module docstring).
 
     Args:
         limit_state: A paired limit state (``errors`` exact, ``.linear`` first order).
         n_samples: Fixed number of paired samples for the difference (then
-            ``target_cov`` only sets the accuracy of ``p_lin``).
-        target_cov: Target coefficient of variation of ``p_nl`` (default 1%), split
-            equally (in variance) between ``p_lin`` and the difference.
-        max_samples: Cap on the paired samples (and on ``p_lin``'s samples).
-        seed, rng: Randomness (``p_lin`` and the pairs use independent streams).
-        chunk_size: Paired samples per chunk.
+            ``target_cov`` only sets the accuracy of ``p_ctrl``).
+        target_cov: Target coefficient of variation of ``p_nl`` (default 1%), split in
+            variance between ``p_ctrl`` (half; 30% with the quadratic control) and the
+            difference.
+        max_samples: Cap on the paired samples (and on ``p_ctrl``'s samples).
+        seed, rng: Randomness (``p_ctrl`` and the pairs use independent streams).
+        chunk_size: Paired samples per chunk at most (the first chunks are smaller).
         pilot: Paired samples of the pilot that sets the band.
-        out_fraction: Probability ``pi`` of evaluating a sample outside the band.
+        out_fraction: Probability ``pi`` of evaluating a sample outside the band
+            (default 2%; 0.5% with the quadratic control).
+        control: ``"linear"`` (the first-order model), ``"quadratic"`` (the conditional
+            second-order model, screened by the full one) or ``"auto"`` (quadratic
+            where the linear pilot band exceeds ``AUTO_BAND`` and the model applies: a
+            screw backend and ``xi="independent"``).
     """
     linear = _linear_of(limit_state)
     target = fraction("target_cov", target_cov if target_cov is not None else 0.01)
@@ -176,23 +333,58 @@ def control_variate_pf(
     gen, seed_used = resolve_seed(seed, rng)
     lin_seed, pair_gen = int(gen.integers(2**31)), np.random.default_rng(gen.integers(2**63))
     start = time.perf_counter()
-    lin = _linear_pf(linear, target / math.sqrt(2.0), lin_seed, max_samples)
-    h = _band(limit_state, linear, pair_gen, integer("pilot", pilot))
-    tally = _Tally()
+    pilot = integer("pilot", pilot)
+    ctrl, (h, pilot_flips, pilot_widest) = _pick_control(
+        limit_state, linear, choice("control", control, CONTROLS), pair_gen, pilot
+    )
+    quadratic = ctrl.name == "quadratic"
+    out = fraction(
+        "out_fraction", out_fraction if out_fraction is not None else (0.005 if quadratic else 0.02)
+    )
+    share = 0.3 if quadratic else 0.5  # of the variance, left to p_ctrl at least
+    tally = _Tally(evaluated=ctrl.setup_evaluations + pilot, exact_flips=pilot_flips, widest=pilot_widest)
+    bands = _Bands(h, h, min(1.0, 10.0 * out), out)
     limit = integer("n_samples", n_samples) if n_samples is not None else max_samples
-    se_lin = lin.std_error or 0.0
+    # the linear p_ctrl is cheap and overshoots its target: first, the pairs fill the rest;
+    # the quadratic one is dearer and the pairs overshoot (their minimum): it goes last
+    lin = None if quadratic else _linear_pf(ctrl.state, target * math.sqrt(share), lin_seed, max_samples)
+    first = min(chunk_size, 2048)
     while tally.n < limit:
-        k = min(chunk_size, limit - tally.n)
-        z, evaluated, unclosed = _chunk(limit_state, linear, pair_gen, k, h, out_fraction)
-        tally = tally.add(z, k, evaluated, unclosed)
-        p = lin.p_f + tally.mean
-        se = math.sqrt(se_lin**2 + tally.std_error**2)
-        if n_samples is None and tally.n >= 2 * chunk_size and p > 0.0 and se / p <= target:
+        if tally.exact_flips >= 10:  # the flips seen so far (earlier chunks only: unbiased)
+            bands = replace(bands, inner=min(h, max(ctrl.floor, 2.0 * tally.widest)))
+        k = min(chunk_size, max(first, tally.n), limit - tally.n)
+        z, *stats = _chunk(limit_state, ctrl, pair_gen, k, bands)
+        tally = tally.add(z, k, *stats)
+        enough = tally.n >= 8192 and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
+        if n_samples is None and enough and _reached(tally, lin, target, share):
             break
-    return _cv_result(limit_state, lin, tally, h, time.perf_counter() - start, seed_used, target, n_samples)
+    if lin is None:
+        lin = _linear_pf(ctrl.state, _control_target(tally, target, share, n_samples), lin_seed, max_samples)
+    seconds = time.perf_counter() - start
+    return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl.name)
 
 
-def _cv_result(ls, lin, tally: _Tally, h, seconds, seed, target, fixed) -> ReliabilityResult:
+def _reached(tally: _Tally, lin, target: float, share: float) -> bool:
+    """The pairs are enough: the total error bar within the target (``p_ctrl`` known),
+    or the difference's within its part of it (``p_ctrl`` still to come)."""
+    if lin is not None:
+        p = lin.p_f + tally.mean
+        return p > 0.0 and math.hypot(lin.std_error or 0.0, tally.std_error) <= target * p
+    p = tally.p_control + tally.mean
+    return p > 0.0 and tally.std_error <= target * p * math.sqrt(1.0 - share)
+
+
+def _control_target(tally: _Tally, target: float, share: float, fixed) -> float:
+    """Coefficient of variation asked of ``p_ctrl``: what the difference left of the
+    target variance (at least the ``share`` of it)."""
+    p = tally.p_control + tally.mean
+    if fixed is not None or p <= 0.0 or tally.p_control <= 0.0:
+        return target * math.sqrt(share)
+    room = max((target * p) ** 2 - tally.std_error**2, share * (target * p) ** 2)
+    return min(0.5, math.sqrt(room) / tally.p_control)
+
+
+def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, control) -> ReliabilityResult:
     p = min(1.0, max(0.0, lin.p_f + tally.mean))
     se = math.sqrt((lin.std_error or 0.0) ** 2 + tally.std_error**2)
     warnings = []
@@ -207,15 +399,17 @@ def _cv_result(ls, lin, tally: _Tally, h, seconds, seed, target, fixed) -> Relia
     if getattr(ls, "near_singular", False):
         warnings.append("the pose is near a type II singularity: errors grow without bound there")
     details = {
-        "p_linear": lin.p_f,
-        "p_linear_std_error": lin.std_error,
-        "linear_method": lin.method,
+        "p_control": lin.p_f,
+        "p_control_std_error": lin.std_error,
+        "control_method": lin.method,
+        "control": control,
         "difference": tally.mean,
         "difference_std_error": tally.std_error,
         "paired_samples": tally.n,
         "exact_evaluations": tally.evaluated,
         "flips": tally.flips,
-        "band": h,
+        "band": bands.h,
+        "inner_band": bands.inner,
         "unclosed": tally.unclosed,
     }
     return ReliabilityResult(
