@@ -61,8 +61,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._validate import choice, integer, real, resolve_seed
+from .._validate import choice, fraction, integer, real, resolve_seed
 from ..errors import InvalidParameterError
+from .exact.estimator import CV_FIRST, _Estimate, _grown, _StratifiedSampler
 from .exact.proposal import choose_proposal
 from .exact.tails import conditional_log_pf_spa
 from .gchisq import log_ball_exceedance
@@ -96,7 +97,9 @@ EXACT_RTOL = 1e-7
 #: correction term: at 16 rows out of 4096 its share of the variance is 1e-9 to 2e-2 on
 #: the 3R and UR5, p_f from 0.15 to 3e-11), and the least number of them.
 EXACT_FRACTION = 1.0 / 256.0
-MIN_EXACT = 16
+#: Cost of an exact correction row (three exact tails and a saddle-point one with
+#: derivatives) in saddle-point rows with derivatives, for the growth with ``target_cov``.
+EXACT_ROW_COST = 8.0
 _CHUNK = 8192
 
 
@@ -437,9 +440,10 @@ def _spa_terms(limit_state, a):
     return tuple(np.concatenate([p[i] for p in parts], axis=1 if i == 1 else 0) for i in range(6))
 
 
-def _exact_terms(limit_state, a, log_w, shift, spa, gen):
-    """Exact-minus-saddle-point terms ``(P + 2, m)`` at the angle rows ``a`` (weights
-    ``exp(log_w - shift)``): one random direction per row.
+def _exact_terms(limit_state, a, spa, gen):
+    """Exact-minus-saddle-point terms ``(P + 2, m)`` at the angle rows ``a``, each relative
+    to ``exp(ref)`` (``ref`` the larger of the row's two log tails), with ``ref`` and the
+    exact log tails: one random direction per row.
 
     Along ``d = V diag(sigma) xi`` (``xi ~ N(0, I)``, ``cov = V diag(lam) V^T``,
     ``sigma = STEP sqrt(lam)``) three exact tails give ``a = d . g_e`` and ``b = d^T H_e
@@ -462,84 +466,172 @@ def _exact_terms(limit_state, a, log_w, shift, spa, gen):
     seen = np.isfinite(f0) & np.isfinite(fp) & np.isfinite(fm)  # else p_e = 0 near the row
     fa = np.where(seen, 0.5 * (fp - fm), 0.0)
     fb = np.where(seen, fp - 2.0 * f0 + fm + fa * fa, 0.0)
-    p_e, p_s = np.exp(log_w + f0 - shift), np.exp(log_w + lp_s - shift)
+    ref = np.fmax(f0, lp_s)
+    ref = np.where(np.isfinite(ref), ref, 0.0)
+    p_e, p_s = np.exp(f0 - ref), np.exp(lp_s - ref)
     da = p_e * fa - p_s * np.einsum("ni,ni->n", d, g_s)
     db = p_e * fb - 2.0 * p_s * np.einsum("ni,nij,nj->n", d, gc_s, d)
     grad = np.einsum("nij,nj->ni", vec, da[:, None] * xi / sigma)
     inner = 0.5 * db[:, None, None] * (xi[:, :, None] * xi[:, None, :] - np.eye(3))
     hess = np.einsum("nij,njk,nlk->nil", vec, inner / (sigma[:, :, None] * sigma[:, None, :]), vec)
     d_emax = -(np.einsum("ni,ni->n", mean, grad) + np.einsum("nij,nij->n", hess, cov)) / e_max
-    return _rows(limit_state, a, p_e - p_s, grad, 0.5 * hess, d_emax)
+    return _rows(limit_state, a, p_e - p_s, grad, 0.5 * hess, d_emax), ref, f0
 
 
-def _angle_samples(limit_state, n_samples, importance, n_pilot, gen):
-    """Angle rows from the exact method's proposal and their ``log(phi / q)``."""
-    n = int(np.asarray(limit_state.angle_indices).size)
+class _DerivativeTails:
+    """The tails that :class:`~.exact.estimator._StratifiedSampler` asks for, with the
+    derivatives: each saddle-point tail also gives its derivative rows (kept in the
+    order the sampler stores its points), each exact tail (a control-variate pick) the
+    exact-minus-saddle-point terms of :func:`_exact_terms`."""
 
-    def log_p(a):
-        return conditional_log_pf_spa(limit_state, a)
+    def __init__(self, limit_state, gen: np.random.Generator):
+        self.limit_state, self.gen = limit_state, gen
+        self.rel: list[np.ndarray] = []  # (P + 2, batch) per batch of points
+        self.corr: list[np.ndarray] = []  # (P + 2, R * picks) per batch of picks
+        self.ref: list[np.ndarray] = []
+        self.n_spa = self.n_exact = 0
 
-    prop = choose_proposal(log_p, n, n_pilot, importance, gen, limit_state.angle_periods)
-    if prop.mixture is None:
-        a = gen.standard_normal((n_samples, n))
-        return a, np.zeros(n_samples), prop
-    a = prop.mixture.sample(gen, n_samples)
-    return a, prop.mixture.log_weight(a), prop
+    def spa(self, a: np.ndarray) -> np.ndarray:
+        """Saddle-point log tails at the rows ``a``; their derivative rows are kept."""
+        lp, rel = _spa_terms(self.limit_state, a)[:2]
+        self.rel.append(rel)
+        self.n_spa += a.shape[0]
+        return lp
+
+    def exact(self, a: np.ndarray) -> np.ndarray:
+        """Exact log tails at the rows ``a``; the correction terms are kept."""
+        lp, _, mean, cov, grad, gcov = _spa_terms(self.limit_state, a)
+        corr, ref, f0 = _exact_terms(self.limit_state, a, (lp, mean, cov, grad, gcov), self.gen)
+        self.corr.append(corr)
+        self.ref.append(ref)
+        self.n_exact += 3 * a.shape[0]
+        return f0
 
 
-def _control_variate(limit_state, a, log_w, gen):
-    """``[p_f, dp_f/de_max, dp_f/dtheta...]`` and standard errors: saddle-point terms on
-    every angle row plus the exact-minus-saddle-point correction on rows picked
-    uniformly at random (unbiased whatever the saddle-point error)."""
-    n = a.shape[0]
-    log_s, rel_s, mean, cov, grad, gcov = _spa_terms(limit_state, a)
-    pick = gen.integers(0, n, size=max(MIN_EXACT, int(math.ceil(n * EXACT_FRACTION))))
-    shift = float(np.max(log_w + log_s))
-    spa = rel_s * np.exp(log_w + log_s - shift)  # (P + 2, N)
-    at_pick = (log_s[pick], mean[pick], cov[pick], grad[pick], gcov[pick])
-    corr = _exact_terms(limit_state, a[pick], log_w[pick], shift, at_pick, gen)
-    m = pick.size
-    est = spa.mean(axis=1) + corr.mean(axis=1)
-    cross = np.mean((spa[:, pick] - spa.mean(axis=1, keepdims=True)) * corr, axis=1)
-    var = spa.var(axis=1, ddof=1) / n + corr.var(axis=1, ddof=1) / m + 2.0 * cross / n
-    scale = math.exp(shift)
-    return est * scale, np.sqrt(np.maximum(var, 0.0)) * scale, m
+def _replicates(s, tails: _DerivativeTails) -> tuple[np.ndarray, np.ndarray, float]:
+    """Per replicate the two terms ``(P + 2, R)`` of every estimate, relative to
+    ``exp(shift)``, combined as the exact estimator combines ``p_f``: ``A_r = sum_k
+    alpha_k mean_i t_rki`` over replicate ``r``'s points of stratum ``k`` (saddle-point
+    terms) and ``B_r`` the mean of its exact corrections."""
+    store, R, K = s.store, s.R, s.alphas.size
+    rel = np.concatenate(tails.rel, axis=1)
+    corr = np.concatenate([c.reshape(c.shape[0], R, -1) for c in tails.corr], axis=2)
+    ref = np.concatenate([r.reshape(R, -1) for r in tails.ref], axis=1)
+    log_t = store.log_w + store.log_tail
+    log_c = store.log_w[s.pick_pos] + ref
+    shift = float(max(np.max(log_t), np.max(log_c)))
+    shift = shift if math.isfinite(shift) else 0.0
+    w = np.exp(log_t - shift)
+    t = np.where(w > 0.0, rel * w, 0.0)
+    sums = np.stack([np.bincount(store.group, row, minlength=R * K) for row in t])
+    a_rep = (sums.reshape(-1, R, K) / store.counts) @ s.alphas
+    b_rep = (corr * np.exp(log_c - shift)).mean(axis=2)
+    return a_rep, b_rep, shift
+
+
+def _sampled(s, tails, n_samples, target_cov, max_samples):
+    """Sample a fixed ``n_samples`` (``EXACT_FRACTION`` of them, at least one per
+    replicate, also exact), or until the relative standard error of ``p_f`` is at most
+    ``target_cov``, growing the points and the picks as the exact estimator does
+    (``_to_target``). Returns ``(A, B, shift, reached)`` of :func:`_replicates`."""
+    R = s.R
+    if target_cov is None:
+        n_c = int(math.ceil(n_samples / R))
+        s.extend(n_c, min(n_c, max(1, int(math.ceil(n_c * EXACT_FRACTION)))))
+        return (*_replicates(s, tails), True)
+    n_c, n_e = CV_FIRST, 1
+    while True:
+        s.extend(n_c, n_e)
+        a_rep, b_rep, shift = _replicates(s, tails)
+        rep = a_rep[0] + b_rep[0]
+        p, se = float(rep.mean()), float(rep.std(ddof=1)) / math.sqrt(R)
+        if p > 0.0 and se <= target_cov * p:
+            return a_rep, b_rep, shift, True
+        grown = _grown(n_c, _Estimate(p, se, {}), target_cov)
+        can_c = grown * R <= max_samples
+        gain_a = float(a_rep[0].var(ddof=1)) / n_c
+        gain_b = float(b_rep[0].var(ddof=1)) / (n_e * EXACT_ROW_COST)
+        if n_e < n_c and (gain_b > gain_a or not can_c):
+            n_e *= 2
+        elif can_c:
+            n_c = grown
+        else:
+            return a_rep, b_rep, shift, False
 
 
 def exact_sensitivities(
     limit_state,
     *,
     n_samples: int = DEFAULT_EXACT_SAMPLES,
+    target_cov: float | None = None,
+    max_samples: int = 1_048_576,
     seed: int | None = 0,
     rng: np.random.Generator | None = None,
     importance: str = "auto",
-    n_pilot: int = 256,
+    n_replicates: int = 32,
+    n_pilot: int = 512,
 ) -> SensitivityEstimate:
     """``p_f`` and its derivatives by differentiating the exact conditional tail.
+
+    The angle samples are those of the exact method (:func:`~.exact.conditional_exact`):
+    its proposal, stratified per mixture component, randomised QMC with
+    ``n_replicates`` independent scrambles; every standard error is the spread of the
+    replicate estimates.
 
     Args:
         limit_state: A :class:`~.protocols.ConditionallyGaussian` limit state whose
             clearance means and covs can be replaced (a
             :class:`~pinclear.limit_state.ClearanceLimitState`).
-        n_samples: Angle samples (i.i.d. from the exact method's proposal); each costs
-            one saddle-point tail with its derivatives, and one in 256 (at least 16 in
-            all) also three exact tails, whatever the number of parameters.
+        n_samples: Angle samples (rounded up to a multiple of ``n_replicates``); each
+            costs one saddle-point tail with its derivatives, and one in 256 (at least
+            one per replicate) also three exact tails, whatever the number of parameters.
+        target_cov: Instead, sample until the relative standard error of ``p_f`` is at
+            most this (the points and the exact picks grow as in the exact method), up
+            to ``max_samples`` angle samples.
+        max_samples: Cap on angle samples with ``target_cov``.
         seed, rng: Randomness (``rng`` wins).
         importance: ``"auto"``, ``"on"`` or ``"off"``: the exact method's angle proposal.
-        n_pilot: Pilot size of the proposal search.
+        n_replicates: Independent scrambles of the Sobol' points.
+        n_pilot: Pilot size of the proposal search (as in the exact method).
     """
     require(limit_state, ConditionallyGaussian, "sensitivity (exact)")
     n_samples = integer("n_samples", n_samples, minimum=2)
-    n_pilot = integer("n_pilot", n_pilot)
+    if target_cov is not None:
+        fraction("target_cov", target_cov)
+    max_samples = integer("max_samples", max_samples, minimum=16)
+    n_replicates = integer("n_replicates", n_replicates, minimum=2)
+    n_pilot = integer("n_pilot", n_pilot, minimum=16)
     choice("importance", importance, ("auto", "off", "on"))
     real("e_max", limit_state.e_max, low=0.0, low_open=True, unit="m or rad")
     gen, seed_used = resolve_seed(seed, rng)
     start = time.perf_counter()
-    a, log_w, prop = _angle_samples(limit_state, n_samples, importance, n_pilot, gen)
-    est, se, n_exact = _control_variate(limit_state, a, log_w, gen)
-    n = limit_state.clearances.n_joints
-    details = {"proposal": prop.kind, "spa_tails": n_samples, "exact_tails": 3 * n_exact}
-    return _estimate("exact", est, se, n, n_samples, seed_used, start, details)
+    n = int(np.asarray(limit_state.angle_indices).size)
+
+    def log_p(a):
+        return conditional_log_pf_spa(limit_state, a)
+
+    prop = choose_proposal(log_p, n, n_pilot, importance, gen, limit_state.angle_periods)
+    rows = (n_samples if target_cov is None else max_samples) // n_replicates + 1
+    kw = {"n_replicates": n_replicates, "sampler": "sobol", "control_variate": True, "max_rows": rows}
+    tails = _DerivativeTails(limit_state, np.random.default_rng(gen.integers(2**63)))
+    s = _StratifiedSampler(tails, prop, n, gen=gen, **kw)
+    a_rep, b_rep, shift, reached = _sampled(s, tails, n_samples, target_cov, max_samples)
+    rep, scale = a_rep + b_rep, math.exp(shift)
+    est = rep.mean(axis=1) * scale
+    se = rep.std(axis=1, ddof=1) / math.sqrt(n_replicates) * scale
+    var_a, var_b = float(a_rep[0].var(ddof=1)), float(b_rep[0].var(ddof=1))
+    details = {
+        "proposal": prop.kind,
+        "n_replicates": n_replicates,
+        "n_strata": len(s.strata),
+        "spa_tails": tails.n_spa,
+        "exact_tails": tails.n_exact,
+        "correction_variance_share": var_b / (var_a + var_b) if var_a + var_b > 0 else 0.0,
+        "target_cov": target_cov,
+        "reached": reached,
+    }
+    n_j = limit_state.clearances.n_joints
+    return _estimate("exact", est, se, n_j, int(s.store.log_w.size), seed_used, start, details)
 
 
 def _joint_moments(means: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
