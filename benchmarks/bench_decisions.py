@@ -4,8 +4,11 @@
   (``mc_sensitivities``) against one Monte Carlo ``p_f`` at the same sample count
   (target <= 2x) and against the baseline of ``5n`` central finite differences (``10n``
   Monte Carlo runs on common random numbers); the exact method's differentiated tails
-  against one exact ``p_f`` at the same angle-sample count and against ``10n``
-  conditional-tail evaluations per angle sample (its finite-difference baseline).
+  against one exact ``p_f``: at the same angle-sample count, the ratio of the two
+  ``p_f`` standard errors, and at equal ``p_f`` standard error (``time x SE^2``, and
+  the exact ``p_f`` run to that relative error); and against ``10n`` conditional-tail
+  evaluations per angle sample (its finite-difference baseline). Also at a smaller
+  ``p_f`` of each pose (``RARE``: the proposals are importance mixtures there).
 * task: 200 UR5 poses x 1e5 shared samples (target < 2 s), against 200 separate
   Monte Carlo runs of 1e5 samples (the per-pose baseline); and a rare task (3R,
   p ~ 8e-7) by importance sampling of the union against the exact method at each pose.
@@ -34,6 +37,8 @@ from pinclear.reliability.mc import monte_carlo
 from pinclear.reliability.sensitivity import exact_sensitivities, mc_sensitivities, perturbed
 
 POSES = {"paper_3r": ([0.3, -1.0, -1.2], 1e-3), "ur5": ([0.3, -1.2, 1.5, -0.3, 1.2, 0.1], 3e-3)}
+#: Smaller p_f at the same poses (an importance mixture of strata): the exact part only.
+RARE = {"paper_3r": 1.5e-3, "ur5": 5e-3}
 
 
 def best_of(repeats, fn):
@@ -78,10 +83,16 @@ def _fd_exact(ls, n):
                 conditional_log_pf(perturbed(ls, means=m), a)
 
 
-def bench_sensitivity(name, repeats, n_mc, n_exact):
-    q, e_max = POSES[name]
-    mech = load_mechanism(name, e_max=e_max)
+def bench_sensitivity(name, repeats, n_mc, n_exact, e_max=None):
+    q, e_default = POSES[name]
+    mech = load_mechanism(name, e_max=e_max or e_default)
     ls = mech.limit_state_at(mech.pose(q).q)
+    if e_max is None:
+        _bench_mc(name, ls, repeats, n_mc)
+    _bench_exact(name, ls, max(repeats, 10), n_exact)
+
+
+def _bench_mc(name, ls, repeats, n_mc):
     nj = ls.clearances.n_joints
     t_pf, t_sens = best_of_pair(
         repeats,
@@ -94,16 +105,39 @@ def bench_sensitivity(name, repeats, n_mc, n_exact):
         f"= {t_sens / t_pf:.2f}x one p_f (target <= 2x), {5 * nj} finite differences {t_fd:.2f} s "
         f"= {t_fd / t_sens:.1f}x the sensitivities"
     )
-    t_ex, t_exs = best_of_pair(
-        repeats,
-        lambda: estimate(ls, "exact", n_samples=n_exact, seed=1),
-        lambda: exact_sensitivities(ls, n_samples=n_exact, seed=1),
-    )
+
+
+def _bench_exact(name, ls, repeats, n_exact):
+    """Exact sensitivities against one exact ``p_f``: (1) the time ratio at the same
+    angle-sample count, (2) the ratio of the two ``p_f`` standard errors (RMS over the
+    ``repeats`` seeds), (3) the time ratio at equal ``p_f`` standard error, both as
+    ``time x SE^2`` and directly (the exact ``p_f`` run to ``target_cov`` = the
+    sensitivities' relative standard error)."""
+    runs = ([], [])  # (seconds, p_f, std_error) per seed
+    for i in range(repeats):
+        for fn, out in zip(
+            (
+                lambda i=i: estimate(ls, "exact", n_samples=n_exact, seed=1 + i),
+                lambda i=i: exact_sensitivities(ls, n_samples=n_exact, seed=1 + i),
+            ),
+            runs,
+            strict=True,
+        ):
+            t = time.perf_counter()
+            r = fn()
+            out.append((time.perf_counter() - t, r.p_f, r.std_error))
+    ex, sens = (np.array(r) for r in runs)
+    t_ex, t_exs = ex[:, 0].min(), sens[:, 0].min()
+    se_ex, se_s = np.sqrt(np.mean(ex[:, 2] ** 2)), np.sqrt(np.mean(sens[:, 2] ** 2))
+    cov_s = float(np.sqrt(np.mean((sens[:, 2] / sens[:, 1]) ** 2)))
+    t_target = best_of(repeats, lambda: estimate(ls, "exact", target_cov=cov_s, seed=1))
     t_exfd = best_of(1, lambda: _fd_exact(ls, n_exact))
     print(
-        f"{name} exact, {n_exact} angle samples: p_f {t_ex:.3f} s, sensitivities {t_exs:.3f} s "
-        f"= {t_exs / t_ex:.2f}x one exact p_f (target <= 2x); finite differences of the exact tail on common "
-        f"angles {t_exfd:.2f} s = {t_exfd / t_exs:.1f}x the sensitivities"
+        f"{name} exact (e_max {ls.e_max:g}, p_f {sens[:, 1].mean():.3g}), {n_exact} angle samples: p_f "
+        f"{t_ex:.3f} s, sensitivities {t_exs:.3f} s = {t_exs / t_ex:.2f}x one exact p_f; p_f standard error "
+        f"ratio {se_s / se_ex:.2f}; at equal accuracy (time x SE^2) {t_exs * se_s**2 / (t_ex * se_ex**2):.2f}x "
+        f"(target <= 2x); exact p_f to target_cov {cov_s:.2g} {t_target:.3f} s -> {t_exs / t_target:.2f}x; "
+        f"finite differences of the exact tail on common angles {t_exfd:.2f} s = {t_exfd / t_exs:.1f}x"
     )
 
 
@@ -184,6 +218,8 @@ def main() -> None:
     if "sensitivity" in parts:
         for name in POSES:
             bench_sensitivity(name, args.repeats, args.samples, args.exact_samples)
+        for name, e_max in RARE.items():
+            bench_sensitivity(name, args.repeats, args.samples, args.exact_samples, e_max=e_max)
     if "task" in parts:
         bench_task(args.repeats)
         bench_rare_task(args.repeats)

@@ -484,8 +484,8 @@ class _DerivativeTails:
     order the sampler stores its points), each exact tail (a control-variate pick) the
     exact-minus-saddle-point terms of :func:`_exact_terms`."""
 
-    def __init__(self, limit_state, gen: np.random.Generator):
-        self.limit_state, self.gen = limit_state, gen
+    def __init__(self, limit_state, gen: np.random.Generator | None = None):
+        self.limit_state, self.gen = limit_state, gen  # gen: the random directions
         self.rel: list[np.ndarray] = []  # (P + 2, batch) per batch of points
         self.corr: list[np.ndarray] = []  # (P + 2, R * picks) per batch of picks
         self.ref: list[np.ndarray] = []
@@ -613,8 +613,9 @@ def exact_sensitivities(
     prop = choose_proposal(log_p, n, n_pilot, importance, gen, limit_state.angle_periods)
     rows = (n_samples if target_cov is None else max_samples) // n_replicates + 1
     kw = {"n_replicates": n_replicates, "sampler": "sobol", "control_variate": True, "max_rows": rows}
-    tails = _DerivativeTails(limit_state, np.random.default_rng(gen.integers(2**63)))
-    s = _StratifiedSampler(tails, prop, n, gen=gen, **kw)
+    tails = _DerivativeTails(limit_state)
+    s = _StratifiedSampler(tails, prop, n, gen=gen, **kw)  # the exact method's points for the seed
+    tails.gen = np.random.default_rng(gen.integers(2**63))
     a_rep, b_rep, shift, reached = _sampled(s, tails, n_samples, target_cov, max_samples)
     rep, scale = a_rep + b_rep, math.exp(shift)
     est = rep.mean(axis=1) * scale
