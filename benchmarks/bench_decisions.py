@@ -111,8 +111,8 @@ def _bench_exact(name, ls, repeats, n_exact):
     """Exact sensitivities against one exact ``p_f``: (1) the time ratio at the same
     angle-sample count, (2) the ratio of the two ``p_f`` standard errors (RMS over the
     ``repeats`` seeds), (3) the time ratio at equal ``p_f`` standard error, both as
-    ``time x SE^2`` and directly (the exact ``p_f`` run to ``target_cov`` = the
-    sensitivities' relative standard error)."""
+    ``time x SE^2`` and directly (both run to ``target_cov`` = the sensitivities'
+    relative standard error at ``n_exact``)."""
     runs = ([], [])  # (seconds, p_f, std_error) per seed
     for i in range(repeats):
         for fn, out in zip(
@@ -130,13 +130,19 @@ def _bench_exact(name, ls, repeats, n_exact):
     t_ex, t_exs = ex[:, 0].min(), sens[:, 0].min()
     se_ex, se_s = np.sqrt(np.mean(ex[:, 2] ** 2)), np.sqrt(np.mean(sens[:, 2] ** 2))
     cov_s = float(np.sqrt(np.mean((sens[:, 2] / sens[:, 1]) ** 2)))
-    t_target = best_of(repeats, lambda: estimate(ls, "exact", target_cov=cov_s, seed=1))
+    t_target, t_s_target = best_of_pair(
+        repeats,
+        lambda: estimate(ls, "exact", target_cov=cov_s, seed=1),
+        lambda: exact_sensitivities(ls, target_cov=cov_s, seed=1),
+    )
     t_exfd = best_of(1, lambda: _fd_exact(ls, n_exact))
     print(
         f"{name} exact (e_max {ls.e_max:g}, p_f {sens[:, 1].mean():.3g}), {n_exact} angle samples: p_f "
         f"{t_ex:.3f} s, sensitivities {t_exs:.3f} s = {t_exs / t_ex:.2f}x one exact p_f; p_f standard error "
-        f"ratio {se_s / se_ex:.2f}; at equal accuracy (time x SE^2) {t_exs * se_s**2 / (t_ex * se_ex**2):.2f}x "
-        f"(target <= 2x); exact p_f to target_cov {cov_s:.2g} {t_target:.3f} s -> {t_exs / t_target:.2f}x; "
+        f"ratio {se_s / se_ex:.2f}; at equal accuracy (time x SE^2) "
+        f"{t_exs * se_s**2 / (t_ex * se_ex**2):.2f}x "
+        f"(target <= 2x); both to target_cov {cov_s:.2g}: p_f {t_target:.3f} s, sensitivities "
+        f"{t_s_target:.3f} s = {t_s_target / t_target:.2f}x; "
         f"finite differences of the exact tail on common angles {t_exfd:.2f} s = {t_exfd / t_exs:.1f}x"
     )
 
