@@ -39,16 +39,28 @@ analytic derivatives in ``mu``, ``S`` and ``r`` (one pass, about three tails' wo
 :func:`pinclear.reliability.saddlepoint.log_spa_gradient_rows`), contracted with
 ``dmu/dtheta`` and ``dS/dtheta`` in closed form (:func:`_contracted`); plus the
 exact-minus-saddle-point correction on a random ``1/256`` of the samples (at least
-16), unbiased whatever the saddle-point error. The correction needs the exact ``g`` and
-``H`` only in expectation, so each of its rows takes three exact tails along one
-random direction ``d = V diag(sigma) xi`` (``xi ~ N(0, I)``): ``a = d . g`` and ``b =
-d^T H d`` by central differences, and ``E[a xi]``, ``E[b (xi xi^T - I) / 2]`` return
-``g`` and ``H`` (see :func:`_exact_terms`); the saddle-point's own ``a`` and ``b`` are
-subtracted first, so the randomisation only spreads the small difference. Angle
-samples are i.i.d. draws from the proposal, so the standard errors are the sample
-spreads of the weighted terms. Cost: 1.2-1.6x one exact ``p_f`` at the same sample
-count (``benchmarks/bench_decisions.py``); it was 12-16x with central differences of
-13 tails per sample.
+one per replicate), unbiased whatever the saddle-point error. The correction needs the
+exact ``g`` and ``H`` only in expectation, so each of its rows takes three exact tails
+along one random direction ``d = V diag(sigma) xi`` (``xi ~ N(0, I)``): ``a = d . g``
+and ``b = d^T H d`` by central differences, and ``E[a xi]``, ``E[b (xi xi^T - I) / 2]``
+return ``g`` and ``H`` (see :func:`_exact_terms`); the saddle-point's own ``a`` and
+``b`` are subtracted first, so the randomisation only spreads the small difference.
+
+The angle samples are the exact method's own (its sampler,
+``exact.estimator._StratifiedSampler``, fed with :class:`_DerivativeTails`): for the
+same seed the same proposal and the same stratified, scrambled Sobol' points per
+mixture component in ``R`` independent replicates, so ``p_f`` equals that of
+``conditional_exact`` up to the two exact corrections' difference. Every term (``p_f``,
+each ``dp_f/dtheta``, ``dp_f/de_max``) is combined as that estimator combines ``p_f``:
+per replicate ``A_r + B_r`` (the strata's weighted means of the saddle-point terms,
+plus the mean of the replicate's own exact corrections, picked as the estimator picks
+them: each distributed as ``q``), so each replicate is unbiased and the standard errors
+are the spread of the ``R`` replicates (covariance of the two terms included). With
+``target_cov`` the points and picks grow as in the exact method until ``p_f``'s
+relative standard error reaches it. Cost (``benchmarks/bench_decisions.py``, 4096 angle
+samples): 1.3-1.8x one exact ``p_f``, with the same ``p_f`` standard error, so also
+1.3-1.8x at equal accuracy (the i.i.d. angles used before had 1.9-4.8x the standard
+error: 3.6-34x at equal accuracy).
 
 :func:`mean_square_shares`: ``E[e_T^2]`` split per joint in closed form.
 """
@@ -93,9 +105,10 @@ STEP_FLOOR = 1e-6
 #: Relative accuracy of the exact tails of the correction term (their error enters the
 #: second differences divided by ``STEP**2``: about 1e-4 of the curvature).
 EXACT_RTOL = 1e-7
-#: Share of the angle samples that also get the exact tails (the control variate's
-#: correction term: at 16 rows out of 4096 its share of the variance is 1e-9 to 2e-2 on
-#: the 3R and UR5, p_f from 0.15 to 3e-11), and the least number of them.
+#: Share of the angle samples that also get the exact tails, at least one per replicate
+#: (the control variate's correction term: at 32 rows out of 4096, on the RQMC points,
+#: its share of the p_f variance is 1e-8 to 5e-4 on the 3R and UR5, p_f from 0.15 to
+#: 1e-14; ``details["correction_variance_share"]``).
 EXACT_FRACTION = 1.0 / 256.0
 #: Cost of an exact correction row (three exact tails and a saddle-point one with
 #: derivatives) in saddle-point rows with derivatives, for the growth with ``target_cov``.
