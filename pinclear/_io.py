@@ -17,6 +17,7 @@ from .errors import OutputError
 
 __all__ = [
     "MANIFEST",
+    "Terminated",
     "atomic_path",
     "check_output_dir",
     "check_output_file",
@@ -28,18 +29,47 @@ __all__ = [
 
 
 def _without_interrupts(func, *args, **kwargs):
-    """``func(*args, **kwargs)`` with Ctrl-C held off (main thread), so a cleanup that
-    removes a partial result cannot itself be left half-done."""
+    """``func(*args, **kwargs)`` with Ctrl-C and SIGTERM held off (main thread), so a
+    cleanup that removes a partial result cannot itself be left half-done."""
     import signal
 
     try:
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread: nothing to hold off
         return func(*args, **kwargs)
     try:
         return func(*args, **kwargs)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, ``kill``, a batch scheduler's end of job) during a staged
+    write: handled like Ctrl-C, so the staging directory is removed on the way out."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """While the block runs (main thread, SIGTERM at its default), SIGTERM raises
+    :class:`Terminated` instead of killing the process without any cleanup."""
+    import signal
+
+    try:
+        installed = signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+        if installed:
+            signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:  # not the main thread: signals are not ours to handle
+        installed = False
+    try:
+        yield
+    finally:
+        if installed:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _fsync_dir(directory: Path) -> None:
@@ -220,8 +250,9 @@ def _jsonable(obj):
 @contextlib.contextmanager
 def staged_directory(out: str | os.PathLike, spec: dict) -> Iterator[Path]:
     """Yield a temporary sibling of ``out`` to write a study into; on success write the
-    manifest and rename it onto ``out`` (replacing what was there), on any error or
-    Ctrl-C remove it, so ``out`` holds the previous complete result or nothing.
+    manifest and rename it onto ``out`` (replacing what was there), on any error,
+    Ctrl-C or SIGTERM (raised as :class:`Terminated` while the block runs) remove it, so
+    ``out`` holds the previous complete result or nothing.
     """
     import json
     import shutil
@@ -232,26 +263,27 @@ def staged_directory(out: str | os.PathLike, spec: dict) -> Iterator[Path]:
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=parent))
     except OSError as exc:
         raise OutputError(f'cannot create a directory next to "{out}": {exc.strerror or exc}') from None
-    try:
-        yield tmp
-        (tmp / MANIFEST).write_text(
-            json.dumps({"spec": _jsonable(spec)}, indent=2, sort_keys=True) + "\n", encoding="utf-8"
-        )
-        os.chmod(tmp, 0o755)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
-            os.replace(out, old / "previous")
-            try:
+    with _terminate_as_interrupt():
+        try:
+            yield tmp
+            (tmp / MANIFEST).write_text(
+                json.dumps({"spec": _jsonable(spec)}, indent=2, sort_keys=True) + "\n", encoding="utf-8"
+            )
+            os.chmod(tmp, 0o755)
+            if out.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
+                os.replace(out, old / "previous")
+                try:
+                    os.replace(tmp, out)
+                except BaseException:
+                    os.replace(old / "previous", out)  # put the previous result back
+                    raise
+                finally:
+                    shutil.rmtree(old, ignore_errors=True)
+            else:
                 os.replace(tmp, out)
-            except BaseException:
-                os.replace(old / "previous", out)  # put the previous result back
-                raise
-            finally:
-                shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException as exc:
-        _without_interrupts(shutil.rmtree, tmp, ignore_errors=True)
-        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
-            raise OutputError(f'cannot write "{out}": {exc.strerror or exc}') from None
-        raise
+        except BaseException as exc:
+            _without_interrupts(shutil.rmtree, tmp, ignore_errors=True)
+            if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+                raise OutputError(f'cannot write "{out}": {exc.strerror or exc}') from None
+            raise

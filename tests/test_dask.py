@@ -132,8 +132,9 @@ def _gri_cli(out: Path, *extra: str) -> list[str]:
 
 def test_killed_client_resumes_recomputing_only_missing_chunks(client, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    chunks = tmp_path / "store" / "chunks"
-    proc = subprocess.Popen(_gri_cli(tmp_path), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    out = tmp_path / "res"
+    chunks = tmp_path / "res.partial" / "gri" / "chunks"  # the unfinished run's store
+    proc = subprocess.Popen(_gri_cli(out), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and proc.poll() is None:
@@ -152,7 +153,7 @@ def test_killed_client_resumes_recomputing_only_missing_chunks(client, tmp_path)
         with np.load(p) as npz:
             assert npz["a_p_f"].shape == (1,)
     rerun = subprocess.run(
-        _gri_cli(tmp_path, "--scheduler", client.scheduler.address),
+        _gri_cli(out, "--scheduler", client.scheduler.address),
         env=env,
         capture_output=True,
         text=True,
@@ -162,7 +163,9 @@ def test_killed_client_resumes_recomputing_only_missing_chunks(client, tmp_path)
     doc = json.loads(rerun.stdout)
     assert doc["details"]["chunks_resumed"] == stored
     assert doc["details"]["chunks_computed"] == 12 - stored
+    chunks = out / "store" / "gri" / "chunks"  # the complete result's store
     assert sorted(p.name for p in chunks.iterdir()) == [f"{i:06d}.npz" for i in range(12)]
+    assert not (tmp_path / "res.partial").exists()
     mech = load_mechanism("paper_3r")
     region = paper_3r_torus(0.1, 0.15, n=(2, 2, 3))
     reference = workspace_gri(mech, region, method="exact", n_samples=4000, seed=0)

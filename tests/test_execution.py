@@ -169,7 +169,7 @@ def test_cli_unwritable_out_fails_before_work(tmp_path, capsys):
         ["gri", "paper_3r", "--paper-torus", "0.1,0.15", "--n", "2,2,2", "--out", str(tmp_path / "f")]
     )
     err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1 and "results store" in err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "is a file" in err
 
 
 def test_blas_threads_per_worker_share_the_cores():

@@ -179,7 +179,7 @@ def test_row4_a_finished_sweep_is_whole_and_the_previous_result_survives_a_failu
     out = tmp_path / "out"
     assert main(["sweep", str(study), "--out", str(out), "--quiet"]) == 0
     capsys.readouterr()
-    assert sorted(p.name for p in out.iterdir()) == ["pinclear-run.json", "r.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["pinclear-run.json", "r.csv", "store"]
     first = (out / "r.csv").read_text()
     study.write_text('samples = 500\n[sweep]\nvalues = [0.9]\nregion_n = [1, 2, 2]\ncsv = "r.csv"\n')
     assert main(["sweep", str(study), "--out", str(out), "--force"]) == 2  # t = 0.9 is invalid
@@ -350,7 +350,7 @@ def test_row15_study_cannot_write_outside_out_and_no_unasked_plot(tmp_path, caps
     one_line_error(capsys, ["sweep", str(study), "--out", str(tmp_path / "o")], "outside --out")
     study.write_text("samples = 300\n[sweep]\nvalues = [0.1]\nregion_n = [1, 2, 2]\n")
     assert main(["sweep", str(study), "--out", str(tmp_path / "o"), "--quiet"]) == 0
-    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["pinclear-run.json", "sweep.csv"]
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["pinclear-run.json", "store", "sweep.csv"]
 
 
 def test_row16_view_html_existing_and_empty_out(tmp_path, capsys):
@@ -371,8 +371,12 @@ def test_row16_same_spec_and_different_spec_refused_without_force(tmp_path, caps
     out = str(tmp_path / "o")
     assert main(["sweep", str(study), "--out", out, "--quiet"]) == 0
     capsys.readouterr()
-    one_line_error(capsys, ["sweep", str(study), "--out", out], "same run", "--force")
-    one_line_error(capsys, ["sweep", str(study), "--out", out, "--samples", "400"], "different spec")
+    # the same spec: rebuilt from OUT/store (tests/test_sweep_store.py), a changed one refused
+    assert main(["sweep", str(study), "--out", out]) == 0
+    assert "rebuilt from its results store: 0 chunks computed" in capsys.readouterr().err
+    one_line_error(
+        capsys, ["sweep", str(study), "--out", out, "--samples", "400"], "different spec", "--force"
+    )
     assert main(["sweep", str(study), "--out", out, "--samples", "400", "--force", "--quiet"]) == 0
 
 

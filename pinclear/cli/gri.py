@@ -324,7 +324,19 @@ def add_parser(sub) -> None:
     add_budget_arg(p)
     add_yes_arg(p)
     add_output_args(p)
-    add_execution_args(p, chunk_size=True, out=True)
+    add_execution_args(p, chunk_size=True)
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="write gri.json there, built from a results store of the chunks (DIR.partial/ while it "
+        "runs: rerunning resumes; the same command on a complete DIR rebuilds it from DIR/store)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="with --out: recompute everything, replacing a result (or an unfinished run) of another spec",
+    )
     p.set_defaults(run=run)
 
 
@@ -441,10 +453,13 @@ def run(args: argparse.Namespace) -> int:
     s = settings(args, study)
     mech, spec = mechanism_from(s, args, study)
     mech = _with_model(mech, s["method"], getattr(args, "model", "linear"))
-    check_gri_duration(args, mech, region, s)
-    if execution_requested(args):
+    if args.out is not None:  # the chunks in a results store, gri.json built from it
+        result = _run_staged(args, mech, region, s, spec, study)
+    elif execution_requested(args):
+        check_gri_duration(args, mech, region, s)
         result = _run_chunked(args, mech, region, s, spec)
     else:
+        check_gri_duration(args, mech, region, s)
         result = _run_in_process(args, mech, region, s)
     if args.json:
         out = {
@@ -494,9 +509,11 @@ def check_gri_duration(
     designs: int = 1,
     command: str = "gri",
     hint: str = "ask for fewer samples or a coarser region (--n)",
+    share: float = 1.0,
 ) -> float | None:
     """The timed pilot of ``workspace_gri`` on a few of the region's poses, extrapolated to
-    ``designs`` x poses x samples (see :mod:`pinclear.cli.duration`)."""
+    ``designs`` x poses x samples (see :mod:`pinclear.cli.duration`); ``share``: the part
+    of the poses still to compute (a resumed run)."""
     from ..reliability import METHODS
     from ..workspace.indices import workspace_gri
 
@@ -511,7 +528,7 @@ def check_gri_duration(
     poses, pilot = gri_pilot(mech, region, run)
     return check_duration(
         pilot,
-        poses=designs * poses,
+        poses=max(1, round(designs * poses * share)),
         samples=s["samples"] or 100_000,
         yes=getattr(args, "yes", False),
         command=command,
@@ -562,20 +579,62 @@ def _robot_sha256(robot: str) -> str | None:
     return h.hexdigest()
 
 
-def _run_chunked(args, mech, region, s: dict, spec):
-    """The GRI in chunks (``--scheduler``/``--workers``/``--chunk-size``/``--out``)."""
-    from .._io import write_text_atomic
-    from ..workspace.indices import workspace_gri
+def _file_sha256(path) -> str | None:
+    import hashlib
 
-    store = None if args.out is None else args.out / "store"
-    store_spec = {
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except (OSError, TypeError):
+        return None
+
+
+def run_spec(args, s: dict, mech, spec, study: dict | None) -> dict:
+    """Everything that determines ``gri --out``'s result (its manifest's spec): the settings,
+    the region as asked for, the robot and points files' hashes, the clearance spec, the
+    chunk size, the version."""
+    from .. import __version__
+    from ..execution import DEFAULT_CHUNK_POSES
+
+    study = {k: v for k, v in (study or {}).items() if k != "_dir"}
+    points = args.points or study.get("region", {}).get("file")
+    return {
+        "command": "gri",
+        **{k: s[k] for k in sorted(s)},
+        "robot_sha256": _robot_sha256(str(s["robot"])),
+        "mechanism_frame": str(mech.frame),
+        "region": {
+            k: getattr(args, k, None)
+            for k in ("box", "sphere", "torus", "paper_torus", "joint_grid", "points", "n")
+        },
+        "points_sha256": None if points is None else _file_sha256(points),
+        "study": study,
+        "cli": {
+            k: getattr(args, k, None)
+            for k in ("clearances", "cov", "e_max", "component", "rule", "model", "float64")
+        },
+        "chunk_size": args.chunk_size or DEFAULT_CHUNK_POSES,
+        "clearance_spec": spec.to_dict(),
+        "pinclear_version": __version__,
+    }
+
+
+def _store_spec(s: dict, mech, spec) -> dict:
+    """The results store's own entries (besides the poses' fingerprint workspace_gri adds)."""
+    return {
         "robot": str(s["robot"]),
         "robot_sha256": _robot_sha256(str(s["robot"])),
         "frame": str(mech.frame),
         "clearance": spec.to_dict(),
     }
+
+
+def _run_chunked(args, mech, region, s: dict, spec, store=None, store_spec=None):
+    """The GRI in chunks (``--scheduler``/``--workers``/``--chunk-size``; ``store``: each
+    finished chunk kept there)."""
+    from ..workspace.indices import workspace_gri
+
     with execution_from_args(args) as (client, progress):
-        result = workspace_gri(
+        return workspace_gri(
             mech,
             region,
             progress=progress,
@@ -583,19 +642,41 @@ def _run_chunked(args, mech, region, s: dict, spec):
             client=client,
             chunk_size=args.chunk_size,
             store=store,
-            store_spec=store_spec,
+            store_spec={**_store_spec(s, mech, spec), **(store_spec or {})},
         )
-    if args.out is not None:
-        import json
 
+
+def _run_staged(args, mech, region, s: dict, spec, study):
+    """``gri --out``: the chunks in ``OUT.partial/gri`` (resumed) or ``OUT/store/gri``
+    (rebuilt), ``gri.json`` built from them (:func:`pinclear.execution.staged.run_staged`)."""
+    import json
+
+    from .._io import write_text_atomic
+    from ..execution.staged import RUN_KEY, chunks_done, output_target, run_staged
+
+    run = run_spec(args, s, mech, spec, study)
+    target = output_target(args.out, run, force=args.force)
+    done, n_chunks = chunks_done(target.stored, "gri")
+    if not n_chunks or done < n_chunks:  # a complete result is rebuilt without a pilot
+        check_gri_duration(args, mech, region, s, share=1 - done / n_chunks if n_chunks else 1.0)
+    got = []
+
+    def compute(work: Path):
+        result = _run_chunked(args, mech, region, s, spec, store=work / "gri", store_spec={RUN_KEY: run})
+        got.append(result)
+        return result, result.details["chunks_computed"], result.details["chunks_resumed"]
+
+    def build(tmp: Path, result) -> None:
         doc = {
             "robot": mech.name,
             "frame": mech.frame,
             **result.to_dict(arrays=True),
             "clearance": spec.to_dict(),
         }
-        write_text_atomic(args.out / "gri.json", json.dumps(_finite(doc), indent=1))
-    return result
+        write_text_atomic(tmp / "gri.json", json.dumps(_finite(doc), indent=1))
+
+    run_staged(target, run, {"gri": None}, compute, build, command="gri", quiet=bool(args.quiet))
+    return got[0]
 
 
 def _finite(v):

@@ -15,8 +15,16 @@ The study file names a design family and its parameter values::
     csv = "gri_vs_t.csv"        # output file inside --out (default sweep.csv)
     plot = "fig8_gri_gci.png"   # optional figure inside --out (none when not given)
 
-With --out DIR the files are written into a temporary sibling of DIR renamed into place
-when the sweep is complete: an interrupted run leaves the previous result or nothing.
+With --out DIR every finished design is kept in a results store and the files are built
+from it (as `pinclear paper` does, docs/distributed.md):
+
+* a new run keeps its designs in DIR.partial/ while it runs; after Ctrl-C, SIGTERM or a
+  crash the same command resumes from them;
+* the files are written into a temporary sibling of DIR renamed onto DIR when they are
+  complete (with the store in DIR/store): DIR is the previous complete result or nothing;
+* the same command on a complete DIR rebuilds its files from DIR/store, recomputing
+  nothing; a different spec (samples, seed, the study file, ...) is refused in one line
+  naming the difference, unless --force (recompute everything).
 """
 
 from __future__ import annotations
@@ -28,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import check_output_dir, inside, staged_directory
+from .._io import inside
 from ..errors import InvalidParameterError
 from .common import (
     add_budget_arg,
@@ -63,10 +71,15 @@ def add_parser(sub) -> None:
         "--out",
         default=None,
         metavar="DIR",
-        help="directory for the CSV (and the plot when the study names one); created, "
-        "written whole at the end",
+        help="directory for the CSV (and the plot when the study names one); created, written whole "
+        "at the end (the same command on a complete result rebuilds it from DIR/store, an unfinished "
+        "one resumes from DIR.partial)",
     )
-    p.add_argument("--force", action="store_true", help="replace an existing result in --out")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="recompute everything, replacing a result (or an unfinished run) of another spec",
+    )
     add_estimate_args(p, shared_by="designs")
     add_clearance_args(p)
     add_model_arg(p)
@@ -111,46 +124,55 @@ def _nonlinear_design(family, value: float):
     return with_model(mech, "nonlinear"), region, lengths
 
 
-def _outputs(args, table: dict, study: dict, **chosen) -> dict | None:
-    """The checked output plan (before any computation), or None without --out."""
-    if args.out is None:
-        return None
-    spec = {
+def run_spec(args, study: dict, clearance, chosen: dict) -> dict:
+    """Everything that determines a sweep's files: the study file's contents, the options
+    over it, the clearance spec they resolve to and the version (``--out``'s spec)."""
+    from .. import __version__
+
+    return {
         "command": "sweep",
         "study": {k: v for k, v in study.items() if k != "_dir"},
-        "cli": {k: getattr(args, k, None) for k in ("clearances", "cov", "e_max", "component")},
+        "cli": {k: getattr(args, k, None) for k in ("clearances", "cov", "e_max", "component", "model")},
         **chosen,
+        "clearance_spec": clearance.to_dict(),
+        "pinclear_version": __version__,
     }
-    out = check_output_dir(args.out, spec, force=args.force)
+
+
+def _outputs(args, table: dict, spec: dict) -> dict | None:
+    """The checked output plan (before any computation), or None without --out."""
+    from ..execution.staged import output_target
+
+    if args.out is None:
+        return None
+    target = output_target(args.out, spec, force=args.force)
+    out = target.out
     csv = inside(out, table.get("csv", "sweep.csv"), "[sweep] csv")
     plot = inside(out, table["plot"], "[sweep] plot") if "plot" in table else None
     return {
-        "out": out,
+        "target": target,
         "spec": spec,
         "csv": csv.relative_to(out),
         "plot": None if plot is None else plot.relative_to(out),
     }
 
 
-def _write(outputs: dict, result) -> list:
-    """Write the CSV (and plot) into a staging directory renamed onto --out at the end."""
-    out = outputs["out"]
-    with staged_directory(out, outputs["spec"]) as tmp:
-        (tmp / outputs["csv"]).parent.mkdir(parents=True, exist_ok=True)
-        result.write_csv(tmp / outputs["csv"], ["t", "a2", "d4", "gri", "gri_std_error", "gci"])
-        if outputs["plot"] is not None:
-            from ..plots import plot_design_sweep
+def _write(tmp: Path, outputs: dict, result) -> None:
+    """Write the CSV (and plot) into ``tmp`` (the staging directory renamed onto --out)."""
+    (tmp / outputs["csv"]).parent.mkdir(parents=True, exist_ok=True)
+    result.write_csv(tmp / outputs["csv"], ["t", "a2", "d4", "gri", "gri_std_error", "gci"])
+    if outputs["plot"] is not None:
+        from ..plots import plot_design_sweep
 
-            (tmp / outputs["plot"]).parent.mkdir(parents=True, exist_ok=True)
-            plot_design_sweep(
-                tmp / outputs["plot"],
-                result.values,
-                result.gri,
-                result.gci,
-                gri_std_error=result.gri_std_error,
-                xlabel="t = sqrt(2) a2 [m]",
-            )
-    return [out / outputs["csv"]] + ([] if outputs["plot"] is None else [out / outputs["plot"]])
+        (tmp / outputs["plot"]).parent.mkdir(parents=True, exist_ok=True)
+        plot_design_sweep(
+            tmp / outputs["plot"],
+            result.values,
+            result.gri,
+            result.gci,
+            gri_std_error=result.gri_std_error,
+            xlabel="t = sqrt(2) a2 [m]",
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -208,16 +230,20 @@ def run(args: argparse.Namespace) -> int:
         family = partial(_nonlinear_design, family)
     on_unreachable = study.get("on_unreachable", "error")
     chosen = {"method": method, "samples": samples, "seed": seed, "on_unreachable": on_unreachable}
-    if args.scheduler is not None or args.workers is not None:  # OUT/store keeps every design: reruns resume
+    family_spec = {"family": family_name, "total": float(total), "d3": float(d3), "region_n": region_n}
+    store_spec = {"family": family_spec, "clearance": spec.to_dict()}
+    outputs = _outputs(args, table, run_spec(args, study, spec, chosen))
+    written = []
+    if outputs is not None:  # OUT/store keeps every design: reruns resume or rebuild
+        result = _sweep_staged(args, sweep, ts, family, chosen, store_spec, outputs)
+        out = outputs["target"].out
+        written = [out / outputs["csv"]] + ([] if outputs["plot"] is None else [out / outputs["plot"]])
+    elif args.scheduler is not None or args.workers is not None:
         _check_duration(args, family, ts, chosen)
-        family_spec = {"family": family_name, "total": float(total), "d3": float(d3), "region_n": region_n}
-        store_spec = {"family": family_spec, "clearance": spec.to_dict()}
-        result, written = _sweep_chunked(args, sweep, table, ts, family, store_spec, chosen)
+        result = _sweep_chunked(args, sweep, ts, family, chosen)
     else:
-        outputs = _outputs(args, table, study, method=method, samples=samples, seed=seed)
         _check_duration(args, family, ts, chosen)
         result = _sweep_in_process(args, sweep, ts, family, chosen)
-        written = _write(outputs, result) if outputs else []
     if args.json:
         print_json({**result.to_dict(), "method": method, "files": [str(p) for p in written]})
         return 0
@@ -233,48 +259,55 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_chunked(args, sweep, table, ts, family, store_spec: dict, chosen: dict):
-    """The sweep through the execution layer, every finished design kept in ``OUT/store``
-    (a rerun resumes); the CSV (and the plot the study names) are built from the store."""
-    out = None
-    if args.out is not None:
-        out = Path(args.out).expanduser()
-        if out.exists() and not out.is_dir():
-            raise InvalidParameterError(f'--out "{out}" is a file; give a directory (it is created)')
-        csv = inside(out, table.get("csv", "sweep.csv"), "[sweep] csv")
-        plot = inside(out, table["plot"], "[sweep] plot") if "plot" in table else None
+def _sweep_chunked(args, sweep, ts, family, chosen: dict, store=None, store_spec=None):
+    """The sweep through the execution layer (one chunk per design; ``store``: each kept there)."""
     with execution_from_args(args, desc="designs") as (client, progress):
-        result = sweep(
+        return sweep(
             "t",
             ts,
             family,
             **_sweep_options(chosen),
             progress=progress,
             client=client,
-            store=None if out is None else out / "store",
+            store=store,
             store_spec=store_spec,
         )
-    if out is None:
-        return result, []
-    written = [result.write_csv(csv, ["t", "a2", "d4", "gri", "gri_std_error", "gci"])]
-    if plot is not None:
-        from ..plots import plot_design_sweep
 
-        written.append(
-            plot_design_sweep(
-                plot,
-                result.values,
-                result.gri,
-                result.gci,
-                gri_std_error=result.gri_std_error,
-                xlabel="t = sqrt(2) a2 [m]",
-            )
+
+def _sweep_staged(args, sweep, ts, family, chosen: dict, store_spec: dict, outputs: dict):
+    """The sweep with its designs in a results store and its files built from it
+    (:func:`pinclear.execution.staged.run_staged`), in-process or on a cluster."""
+    from ..execution.staged import RUN_KEY, chunks_done, run_staged
+
+    target, spec = outputs["target"], outputs["spec"]
+    done, _ = chunks_done(target.stored, "sweep", len(ts))
+    if done < len(ts):  # a complete result is rebuilt without a pilot
+        _check_duration(args, family, ts, chosen, designs=len(ts) - done)
+    got = []
+
+    def compute(work: Path):
+        result = _sweep_chunked(
+            args, sweep, ts, family, chosen, store=work / "sweep", store_spec={RUN_KEY: spec, **store_spec}
         )
-    return result, written
+        got.append(result)
+        return result, result.details["chunks_computed"], result.details["chunks_resumed"]
+
+    quiet = bool(getattr(args, "quiet", False))
+    run_staged(
+        target,
+        spec,
+        {"sweep": len(ts)},
+        compute,
+        lambda tmp, result: _write(tmp, outputs, result),
+        command="sweep",
+        quiet=quiet,
+    )
+    return got[0]
 
 
-def _check_duration(args, family, ts, chosen: dict) -> float | None:
-    """The timed pilot on the first design's region, extrapolated to designs x poses x samples."""
+def _check_duration(args, family, ts, chosen: dict, designs: int | None = None) -> float | None:
+    """The timed pilot on the first design's region, extrapolated to ``designs`` (default:
+    every design) x poses x samples."""
     from .gri import check_gri_duration
 
     mech, region, _ = family(float(ts[0]))
@@ -283,7 +316,7 @@ def _check_duration(args, family, ts, chosen: dict) -> float | None:
         mech,
         region,
         chosen,
-        designs=len(ts),
+        designs=len(ts) if designs is None else designs,
         command="sweep",
         hint="ask for fewer samples, fewer designs or a coarser region_n in the study",
     )

@@ -1,42 +1,29 @@
-"""A paper study as chunks in a results store: resumed when partial, rebuilt when complete.
+"""A paper study as chunks in results stores: resumed when partial, rebuilt when complete.
 
 A study module describes its computation as :class:`Part` s (chunks of one function)
 in :func:`plan` and writes its figures, CSVs and summary from the chunks' stored
-``(arrays, record)`` in ``build``. :func:`run_study` runs it for ``pinclear paper``:
-
-* ``OUT`` missing or empty: the chunks go to ``OUT.partial/`` (one results store per
-  part, :class:`~pinclear.execution.ResultStore`); an interrupted run leaves them there
-  and the same command resumes from them;
-* ``OUT`` holds the complete result of the same spec: its outputs are rebuilt from
-  ``OUT/store`` (no chunk is recomputed);
-* ``OUT`` (or ``OUT.partial``) made with another spec: refused in one line naming the
-  first difference, unless ``--force`` (which recomputes everything).
-
-The outputs are written into a staging sibling of ``OUT`` with the store beside them
-(``OUT/store``, hard links of the chunk files) and renamed into place at the end, so
-``OUT`` is always a previous complete result or nothing. Before any work a timed pilot
-of the remaining chunks estimates the run (:mod:`pinclear.cli.duration`).
+``(arrays, record)`` in ``build``. :func:`run_study` runs it for ``pinclear paper``
+through the general machinery of :mod:`pinclear.execution.staged` (the same as
+``pinclear sweep --out`` and ``pinclear gri --out``): ``OUT.partial/`` while it runs
+and for resuming, ``OUT/store`` to rebuild a complete result without recomputing, a
+changed spec refused unless ``--force``, the outputs staged and renamed into place.
+Before any work a timed pilot of the remaining chunks estimates the run
+(:mod:`pinclear.cli.duration`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
-import os
-import shutil
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..._io import MANIFEST, check_output_dir, staged_directory
 from ...errors import OutputError, PinclearError
-from ...execution import ChunkPlan, ChunkProgress, ResultStore, run_plan, spec_difference
+from ...execution import ChunkPlan, ChunkProgress, ResultStore, run_plan
+from ...execution.staged import output_target, run_staged
 
-__all__ = ["Part", "StudyPlan", "Target", "compute_parts", "output_target", "run_study", "run_without_store"]
+__all__ = ["Part", "StudyPlan", "compute_parts", "run_study", "run_without_store"]
 
-#: Subdirectory of ``OUT`` (and name of ``OUT.partial``'s contents) holding the stores.
-STORE_DIR = "store"
 #: Estimated size of one chunk file, for the store's free-space check [bytes].
 CHUNK_BYTES = 1 << 20
 
@@ -92,84 +79,6 @@ class StudyPlan:
     parts: tuple[Part, ...]
     samples: int
     hint: str = "ask for fewer samples (--samples) or coarse grids (--quick)"
-
-
-@dataclass(frozen=True)
-class Target:
-    """Where a study's chunks and outputs go.
-
-    Attributes:
-        out: The output directory.
-        work: Directory of the part stores used by this run.
-        mode: ``"fresh"``, ``"resume"`` (``OUT.partial`` of the same spec) or
-            ``"rebuild"`` (``OUT/store`` of a complete result of the same spec).
-        discard: ``OUT.partial`` of an earlier run to delete first (``--force``).
-    """
-
-    out: Path
-    work: Path
-    mode: str
-    discard: bool = False
-
-
-def partial_dir(out: Path) -> Path:
-    """``OUT.partial``: the stores of an unfinished run (kept for resuming)."""
-    return out.with_name(out.name + ".partial")
-
-
-def _stored_spec(work: Path) -> dict | None:
-    """The study spec recorded in the part stores under ``work`` (None: no store)."""
-    for spec_file in sorted(work.glob("*/store.json")):
-        with contextlib.suppress(OSError, ValueError):
-            stored = json.loads(spec_file.read_text(encoding="utf-8"))
-            if isinstance(stored, dict) and "paper" in stored:
-                return stored["paper"]
-    return None
-
-
-def output_target(out, spec: dict, *, force: bool) -> Target:
-    """Decide, before any work and without writing, what a run does with ``--out``.
-
-    Raises:
-        OutputError: a bad path, or an existing result (or partial run) with another spec
-            or not made by pinclear, without ``force``.
-    """
-    out = check_output_dir(out, spec, force=True)  # the path checks; what is inside is ours to judge
-    partial = partial_dir(out)
-    if partial.exists() and not partial.is_dir():
-        raise OutputError(f'"{partial}" is a file; move it away (pinclear keeps an unfinished run there)')
-    if force:
-        return Target(out, partial, "fresh", discard=partial.exists())
-    if out.is_dir() and any(out.iterdir()):
-        try:
-            old = json.loads((out / MANIFEST).read_text(encoding="utf-8"))["spec"]
-        except (OSError, ValueError, KeyError, TypeError):
-            raise OutputError(
-                f'--out "{out}" already holds files not made by this run; pass --force to replace it, '
-                "or give another directory"
-            ) from None
-        diff = spec_difference(old, spec)
-        if diff is not None:
-            raise OutputError(
-                f'--out "{out}" holds a result made with a different spec ({diff}); pass --force to '
-                "replace it, or give another directory"
-            )
-        if not (out / STORE_DIR).is_dir():
-            raise OutputError(
-                f'--out "{out}" already holds the complete result of this same run, without a results '
-                "store to rebuild it from; pass --force to recompute it, or give another directory"
-            )
-        return Target(out, out / STORE_DIR, "rebuild")
-    if partial.is_dir() and any(partial.iterdir()):
-        old = _stored_spec(partial)
-        diff = "it holds no pinclear store" if old is None else spec_difference(old, spec)
-        if diff is not None:
-            raise OutputError(
-                f'"{partial}" holds an unfinished run of another spec ({diff}); pass --force to '
-                f"discard it, or give another --out than {out}"
-            )
-        return Target(out, partial, "resume")
-    return Target(out, partial, "fresh")
 
 
 def _done(work: Path | None, part: Part) -> set[int]:
@@ -314,23 +223,6 @@ def compute_parts(plan: StudyPlan, work: Path | None, spec: dict, *, caches=None
     return results, computed, resumed
 
 
-def _link_tree(src: Path, dst: Path) -> None:
-    """Copy ``src`` to ``dst`` as hard links (chunk files are never changed in place)."""
-
-    def link(a, b):
-        try:
-            os.link(a, b)
-        except OSError:
-            shutil.copy2(a, b)
-
-    shutil.copytree(src, dst, copy_function=link)
-
-
-def _say(quiet: bool, text: str) -> None:
-    if not quiet:
-        print(text, file=sys.stderr)
-
-
 def run_study(mod, args, spec: dict, *, command: str) -> int:
     """Run study module ``mod`` for ``pinclear paper`` (see the module docstring)."""
     from ...cli.common import execution_from_args
@@ -338,42 +230,21 @@ def run_study(mod, args, spec: dict, *, command: str) -> int:
     quiet = bool(getattr(args, "quiet", False))
     plan = mod.plan(args)
     target = output_target(args.out, spec, force=bool(getattr(args, "force", False)))
-    work = target.work
-    yes = bool(getattr(args, "yes", False))
-    caches = estimate(plan, None if target.discard else work, yes=yes, command=command)
-    if target.discard:
-        _say(quiet, f"pinclear {command}: --force: discarding the unfinished run in {work}")
-        shutil.rmtree(work)
-    elif target.mode == "rebuild" and any(len(_done(work, p)) < p.n_chunks for p in plan.parts):
-        # a chunk file of the complete result is gone: recompute it beside OUT, not inside it
-        target = Target(target.out, partial_dir(target.out), "resume")
-        if not target.work.exists():
-            _link_tree(work, target.work)
-        work = target.work
-    if target.mode == "resume":
-        kept = sum(len(_done(work, p)) for p in plan.parts)
-        _say(quiet, f"pinclear {command}: resuming from {work} ({kept} chunks already finished)")
-    created = not work.exists()
-    try:
-        with staged_directory(target.out, spec) as tmp:
-            with execution_from_args(args, desc=command) as (client, _):
-                results, computed, resumed = compute_parts(
-                    plan, work, spec, caches=caches, client=client, quiet=quiet
-                )
-            _link_tree(work, tmp / STORE_DIR)
-            status = int(mod.build(tmp, plan, results, args) or 0)
-    except BaseException as exc:
-        kept = sum(len(_done(work, p)) for p in plan.parts) if work.is_dir() else 0
-        if not kept and created:
-            shutil.rmtree(work, ignore_errors=True)
-        elif isinstance(exc, KeyboardInterrupt) and target.mode != "rebuild":
-            _say(False, f"pinclear {command}: {kept} finished chunks kept in {work}; rerun to resume")
-        raise
-    if target.mode != "rebuild":
-        shutil.rmtree(work, ignore_errors=True)
-    what = "rebuilt from its results store" if target.mode == "rebuild" else "written"
-    _say(quiet, f"pinclear {command}: {target.out} {what}: {computed} chunks computed, {resumed} read")
-    return status
+    caches = estimate(plan, target.stored, yes=bool(getattr(args, "yes", False)), command=command)
+
+    def compute(work: Path):
+        with execution_from_args(args, desc=command) as (client, _):
+            return compute_parts(plan, work, spec, caches=caches, client=client, quiet=quiet)
+
+    return run_staged(
+        target,
+        spec,
+        {part.name: part.n_chunks for part in plan.parts},
+        compute,
+        lambda tmp, results: mod.build(tmp, plan, results, args),
+        command=command,
+        quiet=quiet,
+    )
 
 
 def run_without_store(mod, out_dir, args) -> int:
