@@ -181,3 +181,29 @@ def test_changed_spec_refused_on_cluster(client, tmp_path):
     other, region2, _ = paper_3r_family(region_n=(2, 2, 2), e_max=2e-3)(0.1)
     with pytest.raises(StoreMismatchError, match="e_max is 0.001 there but 0.002 here"):
         workspace_gri(other, region2, n_samples=2000, client=client, store=tmp_path, chunk_size=4)
+
+
+def test_sweep_cli_on_cluster_writes_the_store_an_in_process_rerun_rebuilds_from(client, tmp_path, capsys):
+    """``sweep --out --scheduler``: the same staged store as in-process (tests/test_sweep_store.py);
+    the same command in-process rebuilds it computing nothing, and the CSV is the in-process one."""
+    from pinclear.cli import main
+
+    study = tmp_path / "s.toml"
+    study.write_text("samples = 4000\nseed = 1\n[sweep]\nvalues = [0.06, 0.15, 0.28]\nregion_n = [1, 2, 3]\n")
+    remote, local = tmp_path / "remote", tmp_path / "local"
+    addr = client.scheduler.address
+    assert main(["sweep", str(study), "--out", str(remote), "--quiet", "--scheduler", addr]) == 0
+    assert main(["sweep", str(study), "--out", str(local), "--quiet"]) == 0
+    assert (remote / "sweep.csv").read_bytes() == (local / "sweep.csv").read_bytes()
+    stored = [
+        sorted(p.relative_to(d / "store").as_posix() for p in (d / "store").rglob("*"))
+        for d in (remote, local)
+    ]
+    assert stored[0] == stored[1] and "sweep/chunks/000002.npz" in stored[0]
+    spec = "store/sweep/store.json"
+    assert (remote / spec).read_bytes() == (local / spec).read_bytes()
+    assert not (tmp_path / "remote.partial").exists()
+    capsys.readouterr()
+    assert main(["sweep", str(study), "--out", str(remote)]) == 0
+    assert "rebuilt from its results store: 0 chunks computed, 3 read" in capsys.readouterr().err
+    assert (remote / "sweep.csv").read_bytes() == (local / "sweep.csv").read_bytes()

@@ -11,6 +11,9 @@
 * :mod:`~pinclear.execution.maps`: :class:`ChunkedItems`, items split into chunks once
   and mapped over many times (an optimiser's evaluations), :func:`parallel_slots`;
 * :mod:`~pinclear.execution.runner`: :func:`run_plan` (store + executor);
+* :mod:`~pinclear.execution.staged`: a run's ``--out`` built from its results stores
+  (``OUT.partial`` resumed, ``OUT/store`` rebuilt, a changed spec refused, the outputs
+  staged and renamed into place), shared by ``gri``, ``sweep`` and ``paper``;
 * :mod:`~pinclear.execution.progress`: :class:`ChunkProgress`, the progress bar.
 
 This package imports nothing above it (no Pinocchio, no reliability methods): the
