@@ -132,8 +132,9 @@ def _gri_cli(out: Path, *extra: str) -> list[str]:
 
 def test_killed_client_resumes_recomputing_only_missing_chunks(client, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    chunks = tmp_path / "store" / "chunks"
-    proc = subprocess.Popen(_gri_cli(tmp_path), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    out = tmp_path / "res"
+    chunks = tmp_path / "res.partial" / "gri" / "chunks"  # the unfinished run's store
+    proc = subprocess.Popen(_gri_cli(out), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and proc.poll() is None:
@@ -152,7 +153,7 @@ def test_killed_client_resumes_recomputing_only_missing_chunks(client, tmp_path)
         with np.load(p) as npz:
             assert npz["a_p_f"].shape == (1,)
     rerun = subprocess.run(
-        _gri_cli(tmp_path, "--scheduler", client.scheduler.address),
+        _gri_cli(out, "--scheduler", client.scheduler.address),
         env=env,
         capture_output=True,
         text=True,
@@ -162,7 +163,9 @@ def test_killed_client_resumes_recomputing_only_missing_chunks(client, tmp_path)
     doc = json.loads(rerun.stdout)
     assert doc["details"]["chunks_resumed"] == stored
     assert doc["details"]["chunks_computed"] == 12 - stored
+    chunks = out / "store" / "gri" / "chunks"  # the complete result's store
     assert sorted(p.name for p in chunks.iterdir()) == [f"{i:06d}.npz" for i in range(12)]
+    assert not (tmp_path / "res.partial").exists()
     mech = load_mechanism("paper_3r")
     region = paper_3r_torus(0.1, 0.15, n=(2, 2, 3))
     reference = workspace_gri(mech, region, method="exact", n_samples=4000, seed=0)
@@ -178,3 +181,29 @@ def test_changed_spec_refused_on_cluster(client, tmp_path):
     other, region2, _ = paper_3r_family(region_n=(2, 2, 2), e_max=2e-3)(0.1)
     with pytest.raises(StoreMismatchError, match="e_max is 0.001 there but 0.002 here"):
         workspace_gri(other, region2, n_samples=2000, client=client, store=tmp_path, chunk_size=4)
+
+
+def test_sweep_cli_on_cluster_writes_the_store_an_in_process_rerun_rebuilds_from(client, tmp_path, capsys):
+    """``sweep --out --scheduler``: the same staged store as in-process (tests/test_sweep_store.py);
+    the same command in-process rebuilds it computing nothing, and the CSV is the in-process one."""
+    from pinclear.cli import main
+
+    study = tmp_path / "s.toml"
+    study.write_text("samples = 4000\nseed = 1\n[sweep]\nvalues = [0.06, 0.15, 0.28]\nregion_n = [1, 2, 3]\n")
+    remote, local = tmp_path / "remote", tmp_path / "local"
+    addr = client.scheduler.address
+    assert main(["sweep", str(study), "--out", str(remote), "--quiet", "--scheduler", addr]) == 0
+    assert main(["sweep", str(study), "--out", str(local), "--quiet"]) == 0
+    assert (remote / "sweep.csv").read_bytes() == (local / "sweep.csv").read_bytes()
+    stored = [
+        sorted(p.relative_to(d / "store").as_posix() for p in (d / "store").rglob("*"))
+        for d in (remote, local)
+    ]
+    assert stored[0] == stored[1] and "sweep/chunks/000002.npz" in stored[0]
+    spec = "store/sweep/store.json"
+    assert (remote / spec).read_bytes() == (local / spec).read_bytes()
+    assert not (tmp_path / "remote.partial").exists()
+    capsys.readouterr()
+    assert main(["sweep", str(study), "--out", str(remote)]) == 0
+    assert "rebuilt from its results store: 0 chunks computed, 3 read" in capsys.readouterr().err
+    assert (remote / "sweep.csv").read_bytes() == (local / "sweep.csv").read_bytes()
