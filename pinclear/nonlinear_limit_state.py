@@ -86,6 +86,8 @@ class NonlinearLimitState:
         screw_backend: ``screw_backend(y) -> (N, 6)``: the same exact errors from the
             screw vector ``y`` (:func:`screw_vector`) instead of ``u``; it gives the
             second-order model (:func:`quadratic_model`). None: not available.
+        hessian_differences: How :func:`quadratic_model` differences the exact errors:
+            ``"central"`` or ``"forward"`` (half the evaluations; where they are dear).
     """
 
     linear: ClearanceLimitState
@@ -94,6 +96,7 @@ class NonlinearLimitState:
     near_singular: bool = False
     chunk_size: int = 4096
     screw_backend: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
+    hessian_differences: str = "central"
 
     model = "nonlinear"
 
@@ -158,21 +161,34 @@ def screw_vector(clearances, u: np.ndarray) -> np.ndarray:
     )
 
 
-def _fd_hessians(screw_errors, scale: np.ndarray) -> np.ndarray:
-    """``(k, d, d)`` second derivatives at ``y = 0`` by central differences with steps
-    ``scale`` (zero: the column is left out). ``F(y) + F(-y) = y^T H y + O(|y|^4)``."""
+def _fd_hessians(screw_errors, scale: np.ndarray, matrix: np.ndarray | None = None) -> np.ndarray:
+    """``(k, d, d)`` second derivatives at ``y = 0`` by finite differences with steps
+    ``scale`` (zero: the column is left out), or None when a point cannot be evaluated.
+
+    Central (``matrix`` None): ``F(y) + F(-y) = y^T H y + O(|y|^4)``, ``m (m + 1)``
+    points for ``m`` columns. Forward (``matrix`` the exact first derivative ``M``):
+    ``F(y) - M y = y^T H y / 2 + O(|y|^3)``, ``m (m + 1) / 2`` points (half), an error
+    of first order in the step instead of second.
+    """
     cols = np.flatnonzero(scale > 0.0)
     m, d = cols.size, scale.size
     steps = np.zeros((m, d))
     steps[np.arange(m), cols] = scale[cols]
     ii, jj = np.triu_indices(m, 1)
     pairs = steps[ii] + steps[jj]
-    pts = np.concatenate([steps, -steps, pairs, -pairs])
-    f = screw_errors(pts)
-    if not np.all(np.isfinite(f)):
-        return None
-    single = f[:m] + f[m : 2 * m]
-    double = f[2 * m : 2 * m + ii.size] + f[2 * m + ii.size :]
+    if matrix is None:
+        f = screw_errors(np.concatenate([steps, -steps, pairs, -pairs]))
+        if not np.all(np.isfinite(f)):
+            return None
+        single = f[:m] + f[m : 2 * m]
+        double = f[2 * m : 2 * m + ii.size] + f[2 * m + ii.size :]
+    else:
+        pts = np.concatenate([steps, pairs])
+        f = screw_errors(pts)
+        if not np.all(np.isfinite(f)):
+            return None
+        f = 2.0 * (f - pts @ matrix.T)  # y^T H y + O(|y|^3)
+        single, double = f[:m], f[m:]
     k = f.shape[1]
     hess = np.zeros((k, d, d))
     h = scale[cols]
@@ -273,44 +289,72 @@ class QuadraticErrorModel:
         """The full second-order errors ``(N, k)``."""
         return self.all_errors(u)[1]
 
-    def _angle_terms(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``y_m`` ``(N, d)`` and ``tr(H_k S S^T)`` ``(N, k)`` for clearance angles ``g``."""
-        _, _, ycs, y0, tmat, t0, _, _ = self._fast
-        n = g.shape[1]
-        cs = np.concatenate([np.cos(g), np.sin(g)], axis=1)
-        trig = np.concatenate([cs * cs, cs[:, :n] * cs[:, n:]], axis=1)
-        return cs @ ycs + y0, trig @ tmat + t0
-
     @cached_property
-    def _grad_pieces(self) -> tuple[np.ndarray, np.ndarray]:
-        """``H_k y_m = [c, s] @ A + b`` (all ``k`` side by side): ``A`` ``(2n, k d)``, ``b``."""
-        k, d, _ = self.hessians.shape
-        _, _, ycs, y0, *_ = self._fast
-        stacked = self.hessians.transpose(1, 0, 2).reshape(d, k * d)  # [j, (k, i)] = H_k[i, j]
-        return ycs @ stacked, y0 @ stacked
+    def _conditional_map(self) -> tuple[np.ndarray, ...]:
+        """The conditional mean and ``L = d e / d z`` as one product in the angles.
 
-    def conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Mean ``(N, k)`` and covariance ``(N, k, k)`` of the conditional model given the angles."""
+        With ``f = [c, s, 1]`` (``F = 2n + 1``, ``c, s`` the angles' cosines and sines)
+        ``M_k + H_k y_m = f @ G`` is affine in ``f``; each column of ``L`` is such a
+        gradient entry times a constant (axial and actuator columns) or a combination
+        ``c_j (.) + s_j (.)`` (radial ones), and the mean is ``(y_m^T (M_k + H_k y_m) +
+        y_m^T M_k + tr(H_k S S^T)) / 2``: all are quadratic forms in ``f``. Returns the
+        upper-triangle indices of ``f f^T`` and ``W`` ``(F (F + 1) / 2, k + k C)``:
+        ``[mean, L] = (f_i f_j)_{i <= j} @ W``.
+        """
+        k, d, _ = self.hessians.shape
         res = self.linear.clearances
         n, sd = res.n_joints, res.means * res.cov[:, None]
-        g = res.angles(np.atleast_2d(np.asarray(angle_u, dtype=float)))
-        c, s = np.cos(g)[:, None, :], np.sin(g)[:, None, :]
-        ym, tr = self._angle_terms(g)
-        k, d, _ = self.hessians.shape
-        cs_grad, y0_grad = self._grad_pieces
-        hym = (np.concatenate([c[:, 0], s[:, 0]], axis=1) @ cs_grad + y0_grad).reshape(-1, k, d)  # H_k y_m
-        grad = self.matrix[None] + hym  # (N, k, d)
-        mean = ym @ self.matrix.T + 0.5 * (hym * ym[:, None, :]).sum(axis=2) + 0.5 * tr
-        g6 = grad[:, :, : 6 * n].reshape(grad.shape[0], grad.shape[1], n, 6)
-        cols = [
-            g6[..., 2] * sd[:, 0],
-            (c * g6[..., 0] + s * g6[..., 1]) * sd[:, 1],
-            (c * g6[..., 3] + s * g6[..., 4]) * sd[:, 3],
-            g6[..., 5] * sd[:, 4],
-            grad[:, :, 6 * n :] * res.sigma_q,
-        ]
-        lmat = np.concatenate(cols, axis=2)  # (N, k, 4n + n_a): d e / d z
-        return mean, lmat @ lmat.transpose(0, 2, 1)
+        _, _, ycs, y0, tmat, t0, _, _ = self._fast
+        f_dim, last = 2 * n + 1, 2 * n
+        stacked = self.hessians.transpose(1, 0, 2).reshape(d, k * d)  # [j, (k, i)] = H_k[i, j]
+        ymap = np.concatenate([ycs, y0[None]])  # y_m = f @ ymap
+        grad = (ymap @ stacked).reshape(f_dim, k, d)
+        grad[last] += self.matrix
+        j6, na, jj = 6 * np.arange(n), len(res.actuated_names), np.arange(n)
+        first = np.concatenate([j6 + 2, j6, j6 + 3, j6 + 5, 6 * n + np.arange(na)])
+        second = np.concatenate([j6 + 1, j6 + 4])  # the radial columns' sine parts
+        factor = np.concatenate([sd[:, 0], sd[:, 1], sd[:, 3], sd[:, 4], np.asarray(res.sigma_q, float)])
+        by_c = np.concatenate([np.full(n, last), jj, jj, np.full(n + na, last)])  # f index times first
+        n_col = factor.size
+        lmap = np.zeros((f_dim, f_dim, k, n_col))
+        cols = np.arange(n_col)
+        lmap[:, by_c, :, cols] = (grad[:, :, first] * factor).transpose(2, 0, 1)
+        radial = np.arange(n, 3 * n)
+        lmap[:, np.r_[jj, jj] + n, :, radial] += (grad[:, :, second] * factor[radial]).transpose(2, 0, 1)
+        mmap = np.einsum("aki,bi->abk", grad, ymap)
+        mmap[:, last] += ymap @ self.matrix.T
+        mmap[jj, jj] += tmat[:n]
+        mmap[jj + n, jj + n] += tmat[n : 2 * n]
+        mmap[jj, jj + n] += tmat[2 * n :]
+        mmap[last, last] += t0
+        both = np.concatenate([0.5 * mmap, lmap.reshape(f_dim, f_dim, k * n_col)], axis=2)
+        iu, ju = np.triu_indices(f_dim)
+        coef = both[iu, ju] + np.where((iu != ju)[:, None], both[ju, iu], 0.0)
+        return iu, ju, np.ascontiguousarray(coef)
+
+    def conditional_gaussian(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean ``(N, k)`` and covariance ``(N, k, k)`` of the conditional model given the
+        angles (:meth:`_conditional_map`; in blocks of ``_BLOCK`` rows)."""
+        a = np.atleast_2d(np.asarray(angle_u, dtype=float))
+        res = self.linear.clearances
+        iu, ju, coef = self._conditional_map
+        k = self.hessians.shape[0]
+        mean, cov = np.empty((a.shape[0], k)), np.empty((a.shape[0], k, k))
+        for start in range(0, a.shape[0], _BLOCK):
+            g = res.angles(a[start : start + _BLOCK])
+            f = np.concatenate([np.cos(g), np.sin(g), np.ones((g.shape[0], 1))], axis=1)
+            out = (f[:, iu] * f[:, ju]) @ coef
+            mean[start : start + g.shape[0]] = out[:, :k]
+            lmat = out[:, k:].reshape(g.shape[0], k, -1)
+            for i in range(k):
+                for j in range(i, k):
+                    cov[start : start + g.shape[0], i, j] = np.einsum("ni,ni->n", lmat[:, i], lmat[:, j])
+                    cov[start : start + g.shape[0], j, i] = cov[start : start + g.shape[0], i, j]
+        return mean, cov
+
+
+#: Rows per block of :meth:`QuadraticErrorModel.conditional_gaussian`.
+_BLOCK = 1024
 
 
 def _truncated(hess: np.ndarray, scale: np.ndarray, rank_tol: float) -> np.ndarray:
@@ -329,7 +373,10 @@ def _truncated(hess: np.ndarray, scale: np.ndarray, rank_tol: float) -> np.ndarr
 
 
 def quadratic_model(
-    nonlinear: NonlinearLimitState, rank_tol: float = 1e-3, step: float = 0.25
+    nonlinear: NonlinearLimitState,
+    rank_tol: float = 1e-3,
+    step: float = 0.25,
+    differences: str | None = None,
 ) -> QuadraticErrorModel | None:
     """The :class:`QuadraticErrorModel` of a nonlinear limit state with a screw backend.
 
@@ -337,9 +384,13 @@ def quadratic_model(
     draws of a fixed generator, so the model does not depend on the caller's seed;
     a quarter: near a singularity the fourth-order terms would bias longer
     differences, and the control at (0.03, 0.12) m flips 20% more often); a column that never
-    varies is left out. ``m`` varying columns cost ``m (m + 1)`` exact evaluations.
-    Eigen-directions below ``rank_tol`` are dropped (:func:`_truncated`). None when
-    there is no screw backend or a difference point cannot be evaluated.
+    varies is left out. ``differences``: ``"central"`` (``m (m + 1)`` exact evaluations
+    for ``m`` varying columns) or ``"forward"`` (``m (m + 1) / 2``, the exact first
+    derivative, the linear map ``M``, taken out: an error of first order in the step,
+    which only costs the control variate variance); None: the limit state's
+    ``hessian_differences``. Eigen-directions below ``rank_tol`` are dropped
+    (:func:`_truncated`). None when there is no screw backend or a difference point
+    cannot be evaluated.
     """
     if nonlinear.screw_backend is None:
         return None
@@ -355,12 +406,19 @@ def quadratic_model(
             out[start:stop] = nonlinear.screw_backend(points[start:stop])
         return out[:, rows]
 
-    hess = _fd_hessians(measured, step * scale)
+    differences = differences or nonlinear.hessian_differences
+    if differences not in ("central", "forward"):
+        raise InvalidParameterError(
+            f"differences={differences!r} is not valid; valid: ['central', 'forward']"
+        )
+    forward = differences == "forward"
+    matrix = np.concatenate([nonlinear.linear.rows, nonlinear.linear.actuator_rows], axis=1)
+    hess = _fd_hessians(measured, step * scale, matrix if forward else None)
     if hess is None:
         return None
     hess = _truncated(hess, scale, rank_tol)
     m = int(np.count_nonzero(scale > 0.0))
-    return QuadraticErrorModel(nonlinear.linear, hess, m * (m + 1))
+    return QuadraticErrorModel(nonlinear.linear, hess, m * (m + 1) // (2 if forward else 1))
 
 
 @dataclass(frozen=True)

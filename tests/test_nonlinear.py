@@ -213,7 +213,8 @@ def test_closed_control_variate_is_unbiased_against_plain_nonlinear_mc(near_type
 @pytest.mark.parametrize("which", ["closed", "serial"])
 def test_quadratic_model_against_exact_errors(near_type2, which):
     nl = near_type2 if which == "closed" else _big_clearance_3r()
-    qm = quadratic_model(nl)
+    assert nl.hessian_differences == ("forward" if which == "closed" else "central")
+    qm = quadratic_model(nl, differences="central")
     u = np.random.default_rng(3).standard_normal((2000, nl.dim))
     y = screw_vector(nl.clearances, u)
     rows = slice(3, 6)
@@ -236,6 +237,17 @@ def test_quadratic_model_against_exact_errors(near_type2, which):
         assert ratio_quad == pytest.approx(t**3, rel=0.3)
     else:  # near the singularity the differences' own (fourth-order) error keeps it above t^3
         assert ratio_quad < 0.5 * t**2
+    # forward differences (half the evaluations, the exact first derivative taken out): the
+    # same Hessians to first order in the step, and as good a model at the screws' size
+    fwd = quadratic_model(nl, differences="forward")
+    assert fwd.n_evaluations * 2 == qm.n_evaluations
+    scale = np.sqrt(np.mean(y * y, axis=0))
+    scaled = lambda h: h * np.outer(scale, scale)  # noqa: E731
+    gap = np.linalg.norm(scaled(fwd.hessians - qm.hessians)) / np.linalg.norm(scaled(qm.hessians))
+    assert gap < 0.1
+    r_fwd = np.linalg.norm(fwd.all_errors(u)[1] - exact, axis=1)
+    assert np.median(r_fwd) < 0.25 * np.median(r_lin)
+    assert np.quantile(r_fwd, 0.99) < 1.5 * np.quantile(r_quad, 0.99)
 
 
 def test_conditional_quadratic_model_is_gaussian_given_the_angles(near_type2):

@@ -395,6 +395,7 @@ def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
             note=f"loop re-closed per sample (Gauss-Newton on the passive joints), {mechanism.name!r}",
             near_singular=mechanism.near_singular(q),
             chunk_size=2048,
+            hessian_differences="forward",  # a re-closure costs ~12 us: half of them
         )
     raise InvalidParameterError(
         f"model 'nonlinear' needs a SerialMechanism or a ClosedChainMechanism, got {type(mechanism).__name__}"
