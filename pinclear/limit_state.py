@@ -246,6 +246,27 @@ class ClearanceLimitState:
         out += const
         return out
 
+    def conditional_affine(self, angle_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Given the angles' normals ``angle_u`` ``(N, n)``, ``errors(u) = mean + jac @ u``
+        exactly: ``mean`` ``(N, 3)`` and ``jac`` ``(N, 3, dim)`` (zero in the angle columns).
+        The pieces of :meth:`conditional_gaussian` (``cov = jac jac^T``), for drawing ``u``
+        given the error (:mod:`pinclear.reliability.control_variate`)."""
+        self._require_conditional("conditional_affine")
+        kmat, gmat, const, g_mean, g_scale, cov = self._folded
+        n = self.clearances.n_joints
+        g = np.atleast_2d(np.asarray(angle_u, dtype=float)) * g_scale + g_mean
+        c, s = np.cos(g), np.sin(g)
+        mean = np.concatenate([c, s, c, s], axis=1) @ kmat + const
+        jac = np.broadcast_to(gmat.T, (g.shape[0], *gmat.T.shape)).copy()
+        k = kmat.reshape(4, n, 3)
+        jac[:, :, 5 * np.arange(n) + 1] = (c[:, :, None] * k[0] + s[:, :, None] * k[1]).transpose(
+            0, 2, 1
+        ) * cov
+        jac[:, :, 5 * np.arange(n) + 3] = (c[:, :, None] * k[2] + s[:, :, None] * k[3]).transpose(
+            0, 2, 1
+        ) * cov
+        return mean, jac
+
     def e_t(self, u: np.ndarray) -> np.ndarray:
         """Performance ``e_T(u)`` ``(N,)``."""
         return np.linalg.norm(self.errors(u), axis=1)

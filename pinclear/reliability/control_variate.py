@@ -70,6 +70,10 @@ AUTO_BAND = 0.02
 AUTO_MAX_SCREWS = 80
 #: Probability of the second-order errors outside the linear band (quadratic control).
 COARSE_OUT = 0.05
+#: Samples per angle draw in the quadratic control's nested screen (:func:`_nested_screen`).
+NESTED = 16
+#: Exact evaluations pending over chunks before they are made in one batch (:func:`_settle`).
+SETTLE_ROWS = 1024
 
 
 def _linear_of(ls):
@@ -103,7 +107,9 @@ def _linear_pf(linear, target_cov: float, seed: int, max_samples: int) -> Reliab
 
 @dataclass(frozen=True)
 class _Tally:
-    """Running sums of the per-sample difference contributions ``z``."""
+    """Running sums of the per-sample difference contributions ``z``: in groups of
+    samples that share their clearance angles (the nested screen), the squares are of
+    the group sums ``S_g`` (with sizes ``K_g``), so the standard error stays honest."""
 
     n: int = 0
     total: float = 0.0
@@ -114,18 +120,24 @@ class _Tally:
     exact_flips: int = 0
     widest: float = 0.0
     hits: int = 0
+    cross: float = 0.0  # sum K_g S_g
+    sizes2: int = 0  # sum K_g^2
 
-    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int, flips=0, widest=0.0, hits=0):
+    def add(self, z, n_chunk: int, evaluated: int, unclosed: int, flips=0, widest=0.0, hits=0, group=1):
+        sums = z if group == 1 else np.add.reduceat(z, np.arange(0, z.size, group))
+        sizes = np.minimum(group, z.size - np.arange(0, z.size, group)) if group > 1 else 1
         return _Tally(
             self.n + n_chunk,
             self.total + float(z.sum()),
-            self.squares + float((z * z).sum()),
+            self.squares + float((sums * sums).sum()),
             self.evaluated + evaluated,
             self.flips + int(np.count_nonzero(z)),
             self.unclosed + unclosed,
             self.exact_flips + flips,
             max(self.widest, widest),
             self.hits + hits,
+            self.cross + float((sizes * sums).sum()),
+            self.sizes2 + int(np.sum(np.broadcast_to(sizes, sums.shape) ** 2)),
         )
 
     @property
@@ -143,8 +155,13 @@ class _Tally:
         samples cannot rule out: no premature stop on a run of zero flips)."""
         if self.n < 2:
             return math.inf
-        var = max(self.squares / self.n - self.mean**2, 0.0)
-        return max(math.sqrt(var / self.n), math.sqrt(3.0) / self.n)
+        if self.sizes2 == self.n:  # single samples
+            var = max(self.squares / self.n - self.mean**2, 0.0) / self.n
+        else:  # sum_g (S_g - K_g mean)^2 / n^2
+            var = (
+                max(self.squares - 2.0 * self.mean * self.cross + self.mean**2 * self.sizes2, 0.0) / self.n**2
+            )
+        return max(math.sqrt(var), math.sqrt(3.0) / self.n)
 
 
 @dataclass(frozen=True)
@@ -229,41 +246,127 @@ class _Bands:
         return np.where(m < self.inner, 1.0, np.where(m < self.h, self.mid, self.out))
 
 
+def _nested_screen(linear, gen, k: int):
+    """``k`` paired samples drawn as angle draws shared by ``NESTED`` samples each.
+
+    Given the angles ``a`` the linear error is ``mean + J u`` (:meth:`conditional_affine`),
+    ``N(mean, R R^T)``: its value for each sample is ``mean + R w`` with ``w ~ N(0, I_3)``
+    (3 normals, not ``dim``), and the rest of ``u`` is drawn only for the samples that need
+    it, given ``w``: ``u = v + Q^T (w - Q v)`` with ``Q = R^-1 J`` (orthonormal rows) and
+    ``v`` standard normal off the angles, which is standard normal again with ``Q u = w``.
+    Returns the linear ``e_T`` ``(k,)`` and ``complete(rows) -> u[rows]``; None where a
+    conditional covariance is singular (then the chunk is drawn plainly)."""
+    ai = np.asarray(linear.angle_indices)
+    a = gen.standard_normal((-(-k // NESTED), ai.size))
+    mean, jac = linear.conditional_affine(a)
+    try:
+        chol = np.linalg.cholesky(np.einsum("gid,gjd->gij", jac, jac))
+    except np.linalg.LinAlgError:
+        return None
+    group = np.arange(k) // NESTED
+    w = gen.standard_normal((k, 3))
+    e = mean[group] + np.einsum("nij,nj->ni", chol[group], w)
+    e_lin = np.sqrt(np.einsum("ij,ij->i", e, e))
+
+    def complete(rows: np.ndarray) -> np.ndarray:
+        g = group[rows]
+        q = np.linalg.solve(chol[g], jac[g])  # (r, 3, dim)
+        v = gen.standard_normal((rows.size, linear.dim))
+        v[:, ai] = 0.0
+        u = v + np.einsum("nkd,nk->nd", q, w[rows] - np.einsum("nkd,nd->nk", q, v))
+        u[:, ai] = a[g]
+        return u
+
+    return e_lin, complete
+
+
+def _coarse_stage(ls, ctrl: _Control, gen, k: int):
+    """The quadratic control's first stage: the linear ``e_T`` of ``k`` samples (nested
+    where it applies), the second-order errors of those near ``e_max`` in it (and of the
+    others with probability ``COARSE_OUT``). Returns ``e_ctrl, e_scr, w, rows(idx)`` and
+    the group size."""
+    nested = _nested_screen(ls.linear, gen, k) if NESTED > 1 else None
+    if nested is None:
+        u = gen.standard_normal((k, ls.dim))
+        e_lin, complete, group = ctrl.coarse(u), (lambda rows: u[rows]), 1
+    else:
+        (e_lin, complete), group = nested, NESTED
+    p1 = np.where(np.abs(e_lin / ls.e_max - 1.0) < ctrl.coarse_band, 1.0, COARSE_OUT)
+    sel = gen.random(k) < p1
+    w = np.where(sel, 1.0 / p1, 0.0)
+    e_ctrl, e_scr = e_lin.copy(), e_lin.copy()
+    chosen = np.flatnonzero(sel)
+    u_sel = complete(chosen)
+    if chosen.size:
+        e_ctrl[chosen], e_scr[chosen] = ctrl.cheap(u_sel)
+    return e_ctrl, e_scr, w, (lambda idx: u_sel[np.searchsorted(chosen, idx)]), group
+
+
 def _chunk(ls, ctrl: _Control, gen, k: int, bands: _Bands):
     """Per-sample contributions ``z`` of one chunk, exact evaluations, unclosed loops,
-    exact flips, their largest margin and the control's failures::
+    exact flips, their largest margin, the control's failures and the group size::
 
         z = (R1 / pi1) [(1_screen - 1_ctrl) + (R / pi) (1_nl - 1_screen)]
 
     with ``R ~ Bernoulli(pi)``, ``pi`` set by :class:`_Bands` before the chunk is drawn,
     and ``R1 ~ Bernoulli(pi1)`` the same for the second-order errors (``pi1 = 1``
     without a coarse stage): ``E[z] = p_nl - p_ctrl`` for any bands."""
-    u = gen.standard_normal((k, ls.dim))
+    group = 1
     if ctrl.coarse is None:
+        u = gen.standard_normal((k, ls.dim))
         e_ctrl, e_scr = ctrl.cheap(u)
         w = np.ones(k)
+        rows = lambda idx: u[idx]  # noqa: E731
     else:  # the second-order errors only near e_max in the linear e_T (and weighted beyond)
-        e_lin = ctrl.coarse(u)
-        p1 = np.where(np.abs(e_lin / ls.e_max - 1.0) < ctrl.coarse_band, 1.0, COARSE_OUT)
-        sel = gen.random(k) < p1
-        w = np.where(sel, 1.0 / p1, 0.0)
-        e_ctrl, e_scr = e_lin.copy(), e_lin.copy()
-        if sel.any():
-            e_ctrl[sel], e_scr[sel] = ctrl.cheap(u[sel])
+        e_ctrl, e_scr, w, rows, group = _coarse_stage(ls, ctrl, gen, k)
     margin = np.abs(e_scr / ls.e_max - 1.0)
     pi = bands.inclusion(margin)
     idx = np.flatnonzero((w > 0.0) & (gen.random(k) < pi))
     z = w * ((e_scr > ls.e_max).astype(float) - (e_ctrl > ls.e_max))
     hits = int(np.count_nonzero(e_ctrl > ls.e_max))
-    if not idx.size:
-        return z, 0, 0, 0, 0.0, hits
-    e_nl = _e_t(ls, u[idx])
-    d = (e_nl > ls.e_max).astype(float) - (e_scr[idx] > ls.e_max)
-    z[idx] += w[idx] * d / pi[idx]
-    flipped = d != 0.0
-    widest = float(margin[idx][flipped].max()) if flipped.any() else 0.0
-    unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
-    return z, int(idx.size), unclosed, int(np.count_nonzero(flipped)), widest, hits
+    u_idx = rows(idx) if idx.size else np.empty((0, ls.dim))
+    return _Part(z, k, hits, group, idx, u_idx, w[idx] / pi[idx], e_scr[idx] > ls.e_max, margin[idx])
+
+
+@dataclass(frozen=True)
+class _Part:
+    """A chunk whose exact evaluations are still to come (:func:`_settle`): its ``z``
+    without them, and the rows ``idx`` to evaluate with their weights ``w / pi``."""
+
+    z: np.ndarray
+    k: int
+    hits: int
+    group: int
+    idx: np.ndarray
+    u: np.ndarray
+    coef: np.ndarray
+    screen_fails: np.ndarray
+    margin: np.ndarray
+
+
+def _settle(ls, tally: _Tally, parts: list) -> _Tally:
+    """The exact evaluations of the pending chunks, in one call (a batch of re-closures
+    has a fixed cost of ~2 ms), added to the tally chunk by chunk."""
+    sizes = [p.idx.size for p in parts]
+    e_all = _e_t(ls, np.concatenate([p.u for p in parts])) if sum(sizes) else np.empty(0)
+    for p, e_nl in zip(parts, np.split(e_all, np.cumsum(sizes)[:-1]), strict=True):
+        d = (e_nl > ls.e_max).astype(float) - p.screen_fails
+        z = p.z.copy()
+        z[p.idx] += p.coef * d
+        flipped = d != 0.0
+        widest = float(p.margin[flipped].max()) if flipped.any() else 0.0
+        unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
+        flips = int(np.count_nonzero(flipped))
+        tally = tally.add(z, p.k, p.idx.size, unclosed, flips, widest, p.hits, p.group)
+    return tally
+
+
+def _provisional(tally: _Tally, parts: list) -> _Tally:
+    """The tally with the pending chunks as if their exact evaluations changed nothing
+    (only to decide whether to settle them now)."""
+    for p in parts:
+        tally = tally.add(p.z, p.k, 0, 0, hits=p.hits, group=p.group)
+    return tally
 
 
 def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, tuple]:
@@ -349,15 +452,22 @@ def control_variate_pf(
     # the quadratic one is dearer and the pairs overshoot (their minimum): it goes last
     lin = None if quadratic else _linear_pf(ctrl.state, target * math.sqrt(share), lin_seed, max_samples)
     first = min(chunk_size, 2048)
+    parts: list[_Part] = []
     while tally.n < limit:
         if tally.exact_flips >= 10:  # the flips seen so far (earlier chunks only: unbiased)
             bands = replace(bands, inner=min(h, max(ctrl.floor, 2.0 * tally.widest)))
-        k = min(chunk_size, max(first, tally.n), limit - tally.n)
-        z, *stats = _chunk(limit_state, ctrl, pair_gen, k, bands)
-        tally = tally.add(z, k, *stats)
-        enough = tally.n >= 8192 and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
-        if n_samples is None and enough and _reached(tally, lin, target, share):
-            break
+        done = _provisional(tally, parts)
+        k = min(chunk_size, max(first, done.n), limit - done.n)
+        parts.append(_chunk(limit_state, ctrl, pair_gen, k, bands))
+        done = _provisional(tally, parts)
+        enough = done.n >= 8192 and (done.flips >= 30 or done.n >= 2 * chunk_size)
+        stop = n_samples is None and enough and _reached(done, lin, target, share)
+        pending = sum(p.idx.size for p in parts)
+        if stop or done.n >= limit or pending >= SETTLE_ROWS or tally.exact_flips < 10:
+            tally, parts = _settle(limit_state, tally, parts), []
+            enough = tally.n >= 8192 and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
+            if n_samples is None and enough and _reached(tally, lin, target, share):
+                break
     if lin is None:
         lin = _linear_pf(ctrl.state, _control_target(tally, target, share, n_samples), lin_seed, max_samples)
     seconds = time.perf_counter() - start
