@@ -72,6 +72,9 @@ AUTO_MAX_SCREWS = 80
 COARSE_OUT = 0.05
 #: Samples per angle draw in the quadratic control's nested screen (:func:`_nested_screen`).
 NESTED = 16
+#: The nested screen is used when fewer pilot samples than this are in the linear band
+#: (where most are, drawing the rest of ``u`` given the error costs more than it saves).
+NESTED_NEAR = 0.25
 #: Exact evaluations pending over chunks before they are made in one batch (:func:`_settle`).
 SETTLE_ROWS = 1024
 
@@ -178,6 +181,7 @@ class _Control:
     floor: float = 0.01
     coarse: object = None
     coarse_band: float = 1.0
+    nested: bool = False
 
 
 def _control(ls, linear, control: str) -> _Control:
@@ -285,7 +289,7 @@ def _coarse_stage(ls, ctrl: _Control, gen, k: int):
     where it applies), the second-order errors of those near ``e_max`` in it (and of the
     others with probability ``COARSE_OUT``). Returns ``e_ctrl, e_scr, w, rows(idx)`` and
     the group size."""
-    nested = _nested_screen(ls.linear, gen, k) if NESTED > 1 else None
+    nested = _nested_screen(ls.linear, gen, k) if ctrl.nested else None
     if nested is None:
         u = gen.standard_normal((k, ls.dim))
         e_lin, complete, group = ctrl.coarse(u), (lambda rows: u[rows]), 1
@@ -381,7 +385,9 @@ def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, 
         if quad.name == "quadratic":
             ctrl, band = quad, _band(quad, u, e_nl, ls.e_max)
     if ctrl.coarse is not None:
-        ctrl = replace(ctrl, coarse_band=_coarse_band(ctrl, u))
+        coarse = _coarse_band(ctrl, u)
+        near = float(np.mean(np.abs(ctrl.coarse(u) / ls.e_max - 1.0) < coarse))
+        ctrl = replace(ctrl, coarse_band=coarse, nested=NESTED > 1 and near < NESTED_NEAR)
     return ctrl, band
 
 
@@ -406,7 +412,7 @@ def control_variate_pf(
     seed: int | None = 0,
     rng: np.random.Generator | None = None,
     chunk_size: int = 1 << 14,
-    pilot: int = 512,
+    pilot: int = 256,
     out_fraction: float | None = None,
     control: str = "auto",
 ) -> ReliabilityResult:
@@ -422,7 +428,8 @@ def control_variate_pf(
         max_samples: Cap on the paired samples (and on ``p_ctrl``'s samples).
         seed, rng: Randomness (``p_ctrl`` and the pairs use independent streams).
         chunk_size: Paired samples per chunk at most (the first chunks are smaller).
-        pilot: Paired samples of the pilot that sets the band.
+        pilot: Paired samples of the pilot that sets the band (256: at the 5R point
+            (0.03, 0.12) m 512 cost 20% more time and gave no narrower bands).
         out_fraction: Probability ``pi`` of evaluating a sample outside the band
             (default 2%; 0.5% with the quadratic control).
         control: ``"linear"`` (the first-order model), ``"quadratic"`` (the conditional
