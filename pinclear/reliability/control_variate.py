@@ -69,7 +69,7 @@ AUTO_BAND = 0.02
 #: exact evaluations for the second-order model: 6320 at 80).
 AUTO_MAX_SCREWS = 80
 #: Probability of the second-order errors outside the linear band (quadratic control).
-COARSE_OUT = 0.05
+COARSE_OUT = 0.02
 #: Samples per angle draw in the quadratic control's nested screen (:func:`_nested_screen`).
 NESTED = 16
 #: The nested screen is used when fewer pilot samples than this are in the linear band
@@ -254,7 +254,8 @@ def _nested_screen(linear, gen, k: int):
     """``k`` paired samples drawn as angle draws shared by ``NESTED`` samples each.
 
     Given the angles ``a`` the linear error is ``mean + J u`` (:meth:`conditional_affine`),
-    ``N(mean, R R^T)``: its value for each sample is ``mean + R w`` with ``w ~ N(0, I_3)``
+    ``N(mean, R R^T)`` (:meth:`conditional_gaussian`, ``R`` its Cholesky factor): its
+    value for each sample is ``mean + R w`` with ``w ~ N(0, I_3)``
     (3 normals, not ``dim``), and the rest of ``u`` is drawn only for the samples that need
     it, given ``w``: ``u = v + Q^T (w - Q v)`` with ``Q = R^-1 J`` (orthonormal rows) and
     ``v`` standard normal off the angles, which is standard normal again with ``Q u = w``.
@@ -262,23 +263,30 @@ def _nested_screen(linear, gen, k: int):
     conditional covariance is singular (then the chunk is drawn plainly)."""
     ai = np.asarray(linear.angle_indices)
     a = gen.standard_normal((-(-k // NESTED), ai.size))
-    mean, jac = linear.conditional_affine(a)
+    mean, cov = linear.conditional_gaussian(a)
     try:
-        chol = np.linalg.cholesky(np.einsum("gid,gjd->gij", jac, jac))
+        r = np.linalg.cholesky(cov)
     except np.linalg.LinAlgError:
         return None
     group = np.arange(k) // NESTED
-    w = gen.standard_normal((k, 3))
-    e = mean[group] + np.einsum("nij,nj->ni", chol[group], w)
-    e_lin = np.sqrt(np.einsum("ij,ij->i", e, e))
+    w = gen.standard_normal((a.shape[0] * NESTED, 3))  # the last group's surplus unused
+    w0, w1, w2 = (w[:, i].reshape(a.shape[0], NESTED) for i in range(3))
+    e0 = mean[:, :1] + r[:, 0, :1] * w0  # mean + R w, R lower triangular
+    e1 = mean[:, 1:2] + r[:, 1, :1] * w0 + r[:, 1, 1:2] * w1
+    e2 = mean[:, 2:] + r[:, 2, :1] * w0 + r[:, 2, 1:2] * w1 + r[:, 2, 2:] * w2
+    e_lin = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2).ravel()[:k]
 
     def complete(rows: np.ndarray) -> np.ndarray:
-        g = group[rows]
-        q = np.linalg.solve(chol[g], jac[g])  # (r, 3, dim)
+        needed, g = np.unique(group[rows], return_inverse=True)
+        rr, j = r[needed][g], linear.conditional_affine(a[needed])[1][g]
+        q0 = j[:, 0] / rr[:, 0, 0, None]  # Q = R^-1 J by forward substitution
+        q1 = (j[:, 1] - rr[:, 1, 0, None] * q0) / rr[:, 1, 1, None]
+        q2 = (j[:, 2] - rr[:, 2, 0, None] * q0 - rr[:, 2, 1, None] * q1) / rr[:, 2, 2, None]
         v = gen.standard_normal((rows.size, linear.dim))
         v[:, ai] = 0.0
-        u = v + np.einsum("nkd,nk->nd", q, w[rows] - np.einsum("nkd,nd->nk", q, v))
-        u[:, ai] = a[g]
+        dw = w[rows] - np.stack([np.einsum("nd,nd->n", qi, v) for qi in (q0, q1, q2)], axis=1)
+        u = v + dw[:, :1] * q0 + dw[:, 1:2] * q1 + dw[:, 2:] * q2
+        u[:, ai] = a[needed][g]
         return u
 
     return e_lin, complete
@@ -362,14 +370,6 @@ def _settle(ls, tally: _Tally, parts: list) -> _Tally:
         unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
         flips = int(np.count_nonzero(flipped))
         tally = tally.add(z, p.k, p.idx.size, unclosed, flips, widest, p.hits, p.group)
-    return tally
-
-
-def _provisional(tally: _Tally, parts: list) -> _Tally:
-    """The tally with the pending chunks as if their exact evaluations changed nothing
-    (only to decide whether to settle them now)."""
-    for p in parts:
-        tally = tally.add(p.z, p.k, 0, 0, hits=p.hits, group=p.group)
     return tally
 
 
@@ -460,18 +460,19 @@ def control_variate_pf(
     lin = None if quadratic else _linear_pf(ctrl.state, target * math.sqrt(share), lin_seed, max_samples)
     first = min(chunk_size, 2048)
     parts: list[_Part] = []
+    done = tally  # the tally with the pending chunks as if their exact evaluations changed nothing
     while tally.n < limit:
         if tally.exact_flips >= 10:  # the flips seen so far (earlier chunks only: unbiased)
             bands = replace(bands, inner=min(h, max(ctrl.floor, 2.0 * tally.widest)))
-        done = _provisional(tally, parts)
         k = min(chunk_size, max(first, done.n), limit - done.n)
         parts.append(_chunk(limit_state, ctrl, pair_gen, k, bands))
-        done = _provisional(tally, parts)
+        done = done.add(parts[-1].z, k, 0, 0, hits=parts[-1].hits, group=parts[-1].group)
         enough = done.n >= 8192 and (done.flips >= 30 or done.n >= 2 * chunk_size)
         stop = n_samples is None and enough and _reached(done, lin, target, share)
         pending = sum(p.idx.size for p in parts)
         if stop or done.n >= limit or pending >= SETTLE_ROWS or tally.exact_flips < 10:
             tally, parts = _settle(limit_state, tally, parts), []
+            done = tally
             enough = tally.n >= 8192 and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
             if n_samples is None and enough and _reached(tally, lin, target, share):
                 break
