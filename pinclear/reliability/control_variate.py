@@ -75,6 +75,11 @@ NESTED = 16
 #: The nested screen is used when fewer pilot samples than this are in the linear band
 #: (where most are, drawing the rest of ``u`` given the error costs more than it saves).
 NESTED_NEAR = 0.25
+#: The fully evaluated inner band starts at ``INNER_FACTOR`` times the pilot's
+#: ``INNER_Q`` quantile of the screen's relative error (within the band ``h``; the rest
+#: of ``h`` is the 10x-weighted middle zone) until ten flips have been seen.
+INNER_FACTOR = 3.0
+INNER_Q = 0.9
 #: Exact evaluations pending over chunks before they are made in one batch (:func:`_settle`).
 SETTLE_ROWS = 1024
 
@@ -222,16 +227,17 @@ def _control(ls, linear, control: str) -> _Control:
 
 def _band(ctrl: _Control, u: np.ndarray, e_nl: np.ndarray, e_max: float) -> tuple[float, int, float]:
     """Half-width ``h`` of the band, relative to ``e_max``, from the pilot's exact errors;
-    the pilot's flips and their largest margin."""
+    the pilot's flips, their largest margin and the first inner band."""
     e_scr = ctrl.cheap(u)[1]
     ok = np.isfinite(e_nl) & (e_scr > 0.0)
     if not ok.any():
-        return 1.0, 0, 0.0
+        return 1.0, 0, 0.0, 1.0
     rel = np.abs(e_nl[ok] - e_scr[ok]) / e_scr[ok]
     h = float(min(1.0, max(ctrl.floor, 3.0 * np.quantile(rel, 0.99))))
+    inner = float(min(h, max(ctrl.floor, INNER_FACTOR * np.quantile(rel, INNER_Q))))
     flipped = (e_nl > e_max) != (e_scr > e_max)
     widest = float(np.abs(e_scr[flipped] / e_max - 1.0).max()) if flipped.any() else 0.0
-    return h, int(np.count_nonzero(flipped)), widest
+    return h, int(np.count_nonzero(flipped)), widest, inner
 
 
 @dataclass(frozen=True)
@@ -444,7 +450,7 @@ def control_variate_pf(
     lin_seed, pair_gen = int(gen.integers(2**31)), np.random.default_rng(gen.integers(2**63))
     start = time.perf_counter()
     pilot = integer("pilot", pilot)
-    ctrl, (h, pilot_flips, pilot_widest) = _pick_control(
+    ctrl, (h, pilot_flips, pilot_widest, inner) = _pick_control(
         limit_state, linear, choice("control", control, CONTROLS), pair_gen, pilot
     )
     quadratic = ctrl.name == "quadratic"
@@ -453,7 +459,7 @@ def control_variate_pf(
     )
     share = 0.3 if quadratic else 0.5  # of the variance, left to p_ctrl at least
     tally = _Tally(evaluated=ctrl.setup_evaluations + pilot, exact_flips=pilot_flips, widest=pilot_widest)
-    bands = _Bands(h, h, min(1.0, 10.0 * out), out)
+    bands = _Bands(h, inner, min(1.0, 10.0 * out), out)
     limit = integer("n_samples", n_samples) if n_samples is not None else max_samples
     # the linear p_ctrl is cheap and overshoots its target: first, the pairs fill the rest;
     # the quadratic one is dearer and the pairs overshoot (their minimum): it goes last
