@@ -80,6 +80,8 @@ NESTED_NEAR = 0.25
 #: of ``h`` is the 10x-weighted middle zone) until ten flips have been seen.
 INNER_FACTOR = 3.0
 INNER_Q = 0.9
+#: Share of the target variance left to the quadratic control's p_ctrl at least.
+QUADRATIC_SHARE = 0.3
 #: Exact evaluations pending over chunks before they are made in one batch (:func:`_settle`).
 SETTLE_ROWS = 1024
 
@@ -127,7 +129,7 @@ class _Tally:
     unclosed: int = 0
     exact_flips: int = 0
     widest: float = 0.0
-    hits: int = 0
+    hits: float = 0.0  # the control's failures (weighted like z)
     cross: float = 0.0  # sum K_g S_g
     sizes2: int = 0  # sum K_g^2
 
@@ -301,8 +303,8 @@ def _nested_screen(linear, gen, k: int):
 def _coarse_stage(ls, ctrl: _Control, gen, k: int):
     """The quadratic control's first stage: the linear ``e_T`` of ``k`` samples (nested
     where it applies), the second-order errors of those near ``e_max`` in it (and of the
-    others with probability ``COARSE_OUT``). Returns ``e_ctrl, e_scr, w, rows(idx)`` and
-    the group size."""
+    others with probability ``COARSE_OUT``). Returns ``e_ctrl, e_scr, w, rows(idx)``, the
+    group size and the control's failures (the linear ones plus the weighted changes)."""
     nested = _nested_screen(ls.linear, gen, k) if ctrl.nested else None
     if nested is None:
         u = gen.standard_normal((k, ls.dim))
@@ -317,7 +319,9 @@ def _coarse_stage(ls, ctrl: _Control, gen, k: int):
     u_sel = complete(chosen)
     if chosen.size:
         e_ctrl[chosen], e_scr[chosen] = ctrl.cheap(u_sel)
-    return e_ctrl, e_scr, w, (lambda idx: u_sel[np.searchsorted(chosen, idx)]), group
+    change = (e_ctrl[chosen] > ls.e_max).astype(float) - (e_lin[chosen] > ls.e_max)
+    hits = float(np.count_nonzero(e_lin > ls.e_max) + np.dot(w[chosen], change))
+    return e_ctrl, e_scr, w, (lambda idx: u_sel[np.searchsorted(chosen, idx)]), group, hits
 
 
 def _chunk(ls, ctrl: _Control, gen, k: int, bands: _Bands):
@@ -335,13 +339,13 @@ def _chunk(ls, ctrl: _Control, gen, k: int, bands: _Bands):
         e_ctrl, e_scr = ctrl.cheap(u)
         w = np.ones(k)
         rows = lambda idx: u[idx]  # noqa: E731
+        hits = float(np.count_nonzero(e_ctrl > ls.e_max))
     else:  # the second-order errors only near e_max in the linear e_T (and weighted beyond)
-        e_ctrl, e_scr, w, rows, group = _coarse_stage(ls, ctrl, gen, k)
+        e_ctrl, e_scr, w, rows, group, hits = _coarse_stage(ls, ctrl, gen, k)
     margin = np.abs(e_scr / ls.e_max - 1.0)
     pi = bands.inclusion(margin)
     idx = np.flatnonzero((w > 0.0) & (gen.random(k) < pi))
     z = w * ((e_scr > ls.e_max).astype(float) - (e_ctrl > ls.e_max))
-    hits = int(np.count_nonzero(e_ctrl > ls.e_max))
     u_idx = rows(idx) if idx.size else np.empty((0, ls.dim))
     return _Part(z, k, hits, group, idx, u_idx, w[idx] / pi[idx], e_scr[idx] > ls.e_max, margin[idx])
 
@@ -353,7 +357,7 @@ class _Part:
 
     z: np.ndarray
     k: int
-    hits: int
+    hits: float
     group: int
     idx: np.ndarray
     u: np.ndarray
@@ -457,7 +461,7 @@ def control_variate_pf(
     out = fraction(
         "out_fraction", out_fraction if out_fraction is not None else (0.005 if quadratic else 0.02)
     )
-    share = 0.3 if quadratic else 0.5  # of the variance, left to p_ctrl at least
+    share = QUADRATIC_SHARE if quadratic else 0.5  # of the variance, left to p_ctrl at least
     tally = _Tally(evaluated=ctrl.setup_evaluations + pilot, exact_flips=pilot_flips, widest=pilot_widest)
     bands = _Bands(h, inner, min(1.0, 10.0 * out), out)
     limit = integer("n_samples", n_samples) if n_samples is not None else max_samples
@@ -500,12 +504,13 @@ def _reached(tally: _Tally, lin, target: float, share: float) -> bool:
 
 def _control_target(tally: _Tally, target: float, share: float, fixed) -> float:
     """Coefficient of variation asked of ``p_ctrl``: what the difference left of the
-    target variance (at least the ``share`` of it)."""
+    target variance (at least the ``share`` of it), less 5% (``p_ctrl`` is only known
+    roughly from the pairs: without it the total came out up to 2% above the target)."""
     p = tally.p_control + tally.mean
     if fixed is not None or p <= 0.0 or tally.p_control <= 0.0:
         return target * math.sqrt(share)
     room = max((target * p) ** 2 - tally.std_error**2, share * (target * p) ** 2)
-    return min(0.5, math.sqrt(room) / tally.p_control)
+    return min(0.5, 0.95 * math.sqrt(room) / tally.p_control)
 
 
 def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, control) -> ReliabilityResult:
