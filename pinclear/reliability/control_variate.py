@@ -21,10 +21,15 @@ still applies), screened by the full second-order model. The indicators can only
 differ where the screen's ``e_T`` is close to ``e_max``: samples within the band are
 evaluated exactly, the others with a small probability and weight ``1 / pi``
 (Horvitz-Thompson), so the estimator is unbiased for any band; the band (three times
-the 99th percentile of the pilot's relative error differences, then twice the widest
-margin of a flip seen in earlier chunks, with a 10x-weighted middle zone) only changes
-the variance. With the quadratic control the second-order errors themselves are
-computed only near ``e_max`` in the linear ``e_T`` (weighted the same way beyond).
+the 99th percentile of the pilot's relative error differences, fully evaluated out to
+three times their 90th percentile, then to twice the widest margin of a flip seen in
+earlier chunks, with a 10x-weighted middle zone) only changes the variance. With the
+quadratic control the second-order errors themselves are computed only near ``e_max``
+in the linear ``e_T`` (weighted the same way beyond), and where few samples are near it
+the pairs come from a *nested screen* (:func:`_nested_screen`: 16 samples share their
+clearance angles, their linear error costs three normals, the rest of ``u`` is drawn
+given it only where needed; the standard error is then over the groups' sums). Exact
+evaluations are batched over chunks (:func:`_settle`).
 The difference's standard error is floored at ``sqrt(3) / n`` (what ``n`` pairs
 without a flip cannot rule out), so at very small ``p_f`` the target may be out of
 reach within ``max_samples``: the result then says so.
