@@ -203,6 +203,7 @@ def test_closed_control_variate_is_unbiased_against_plain_nonlinear_mc(near_type
     plain = estimate(nl, "mc", n_samples=100_000, seed=7)
     cvs = [control_variate_pf(nl, target_cov=0.03, seed=s) for s in range(3)]
     assert all(r.extras["control"] == "quadratic" for r in cvs)  # auto: the linear band is wide
+    assert all(r.extras["nested_screen"] for r in cvs)  # few samples near e_max in the linear e_T
     mean = np.mean([r.p_f for r in cvs])
     se_mean = math.sqrt(sum(r.std_error**2 for r in cvs)) / len(cvs)
     assert abs(mean - plain.p_f) < 4.0 * math.hypot(se_mean, plain.std_error)
@@ -331,3 +332,49 @@ def test_quadratic_control_needs_the_conditional_structure():
     assert auto.extras["control"] == "linear" and auto.extras["control_method"] == "mc"
     with pytest.raises(InvalidParameterError, match="valid"):
         control_variate_pf(nl, n_samples=4096, control="cubic")
+
+
+def test_nested_screen_draws_u_with_its_law_and_its_linear_error(near_type2):
+    from pinclear.reliability.control_variate import NESTED, _nested_screen
+
+    linear = near_type2.linear
+    k = 64_000
+    e_lin, complete = _nested_screen(linear, np.random.default_rng(5), k)
+    u = complete(np.arange(k))
+    # the completed u has the linear error the screen used (the linear model's own e_T) ...
+    np.testing.assert_allclose(linear.e_t(u), e_lin, rtol=1e-10)
+    # ... and is standard normal: means, variances and correlations within their errors
+    groups = u.reshape(-1, NESTED, u.shape[1])
+    assert np.all(np.abs(u.mean(axis=0)) < 5.0 / math.sqrt(k / NESTED))  # angles shared by 16
+    np.testing.assert_allclose(u.var(axis=0), 1.0, atol=5.0 * math.sqrt(2.0 * NESTED / k))
+    corr = np.corrcoef(u.T)
+    assert np.max(np.abs(corr - np.eye(u.shape[1]))) < 5.0 * math.sqrt(NESTED / k)
+    # the angles are shared within a group, nothing else is
+    ai = linear.angle_indices
+    assert np.all(groups[:, :, ai] == groups[:, :1, ai])
+    gi = linear.gaussian_indices
+    assert np.all(groups[:, 1:, gi] != groups[:, :1, gi])
+
+
+def test_conditional_affine_is_the_linear_error_given_the_angles(near_type2):
+    linear = near_type2.linear
+    u = np.random.default_rng(6).standard_normal((500, linear.dim))
+    mean, jac = linear.conditional_affine(u[:, linear.angle_indices])
+    np.testing.assert_array_equal(jac[:, :, linear.angle_indices], 0.0)
+    e = mean + np.einsum("nkd,nd->nk", jac, u)
+    np.testing.assert_allclose(e, linear.errors(u), rtol=1e-12, atol=1e-15)
+    m2, cov = linear.conditional_gaussian(u[:, linear.angle_indices])
+    np.testing.assert_allclose(mean, m2, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(jac @ jac.transpose(0, 2, 1), cov, rtol=1e-10, atol=1e-22)
+
+
+def test_grouped_standard_error_is_that_of_the_group_means():
+    from pinclear.reliability.control_variate import _Tally
+
+    x = np.random.default_rng(7).standard_normal(4000)
+    tally = _Tally().add(np.repeat(x, 16), 16 * x.size, 0, 0, group=16)
+    # sixteen copies of each value: as many independent values as groups
+    assert tally.mean == pytest.approx(x.mean())
+    assert tally.std_error == pytest.approx(x.std() / math.sqrt(x.size), rel=1e-9)
+    single = _Tally().add(x, x.size, 0, 0)
+    assert single.std_error == pytest.approx(x.std() / math.sqrt(x.size), rel=1e-9)

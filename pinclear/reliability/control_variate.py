@@ -494,7 +494,7 @@ def control_variate_pf(
     if lin is None:
         lin = _linear_pf(ctrl.state, _control_target(tally, target, share, n_samples), lin_seed, max_samples)
     seconds = time.perf_counter() - start
-    return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl.name)
+    return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl)
 
 
 def _reached(tally: _Tally, lin, target: float, share: float) -> bool:
@@ -518,7 +518,7 @@ def _control_target(tally: _Tally, target: float, share: float, fixed) -> float:
     return min(0.5, 0.95 * math.sqrt(room) / tally.p_control)
 
 
-def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, control) -> ReliabilityResult:
+def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, ctrl) -> ReliabilityResult:
     p = min(1.0, max(0.0, lin.p_f + tally.mean))
     se = math.sqrt((lin.std_error or 0.0) ** 2 + tally.std_error**2)
     warnings = []
@@ -536,7 +536,8 @@ def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, cont
         "p_control": lin.p_f,
         "p_control_std_error": lin.std_error,
         "control_method": lin.method,
-        "control": control,
+        "control": ctrl.name,
+        "nested_screen": ctrl.nested,
         "difference": tally.mean,
         "difference_std_error": tally.std_error,
         "paired_samples": tally.n,
