@@ -21,10 +21,15 @@ still applies), screened by the full second-order model. The indicators can only
 differ where the screen's ``e_T`` is close to ``e_max``: samples within the band are
 evaluated exactly, the others with a small probability and weight ``1 / pi``
 (Horvitz-Thompson), so the estimator is unbiased for any band; the band (three times
-the 99th percentile of the pilot's relative error differences, then twice the widest
-margin of a flip seen in earlier chunks, with a 10x-weighted middle zone) only changes
-the variance. With the quadratic control the second-order errors themselves are
-computed only near ``e_max`` in the linear ``e_T`` (weighted the same way beyond).
+the 99th percentile of the pilot's relative error differences, fully evaluated out to
+three times their 90th percentile, then to twice the widest margin of a flip seen in
+earlier chunks, with a 10x-weighted middle zone) only changes the variance. With the
+quadratic control the second-order errors themselves are computed only near ``e_max``
+in the linear ``e_T`` (weighted the same way beyond), and where few samples are near it
+the pairs come from a *nested screen* (:func:`_nested_screen`: 16 samples share their
+clearance angles, their linear error costs three normals, the rest of ``u`` is drawn
+given it only where needed; the standard error is then over the groups' sums). Exact
+evaluations are batched over chunks (:func:`_settle`).
 The difference's standard error is floored at ``sqrt(3) / n`` (what ``n`` pairs
 without a flip cannot rule out), so at very small ``p_f`` the target may be out of
 reach within ``max_samples``: the result then says so.
@@ -69,7 +74,21 @@ AUTO_BAND = 0.02
 #: exact evaluations for the second-order model: 6320 at 80).
 AUTO_MAX_SCREWS = 80
 #: Probability of the second-order errors outside the linear band (quadratic control).
-COARSE_OUT = 0.05
+COARSE_OUT = 0.02
+#: Samples per angle draw in the quadratic control's nested screen (:func:`_nested_screen`).
+NESTED = 16
+#: The nested screen is used when fewer pilot samples than this are in the linear band
+#: (where most are, drawing the rest of ``u`` given the error costs more than it saves).
+NESTED_NEAR = 0.25
+#: The fully evaluated inner band starts at ``INNER_FACTOR`` times the pilot's
+#: ``INNER_Q`` quantile of the screen's relative error (within the band ``h``; the rest
+#: of ``h`` is the 10x-weighted middle zone) until ten flips have been seen.
+INNER_FACTOR = 3.0
+INNER_Q = 0.9
+#: Share of the target variance left to the quadratic control's p_ctrl at least.
+QUADRATIC_SHARE = 0.3
+#: Exact evaluations pending over chunks before they are made in one batch (:func:`_settle`).
+SETTLE_ROWS = 1024
 
 
 def _linear_of(ls):
@@ -103,7 +122,9 @@ def _linear_pf(linear, target_cov: float, seed: int, max_samples: int) -> Reliab
 
 @dataclass(frozen=True)
 class _Tally:
-    """Running sums of the per-sample difference contributions ``z``."""
+    """Running sums of the per-sample difference contributions ``z``: in groups of
+    samples that share their clearance angles (the nested screen), the squares are of
+    the group sums ``S_g`` (with sizes ``K_g``), so the standard error stays honest."""
 
     n: int = 0
     total: float = 0.0
@@ -113,19 +134,25 @@ class _Tally:
     unclosed: int = 0
     exact_flips: int = 0
     widest: float = 0.0
-    hits: int = 0
+    hits: float = 0.0  # the control's failures (weighted like z)
+    cross: float = 0.0  # sum K_g S_g
+    sizes2: int = 0  # sum K_g^2
 
-    def add(self, z: np.ndarray, n_chunk: int, evaluated: int, unclosed: int, flips=0, widest=0.0, hits=0):
+    def add(self, z, n_chunk: int, evaluated: int, unclosed: int, flips=0, widest=0.0, hits=0, group=1):
+        sums = z if group == 1 else np.add.reduceat(z, np.arange(0, z.size, group))
+        sizes = np.minimum(group, z.size - np.arange(0, z.size, group)) if group > 1 else 1
         return _Tally(
             self.n + n_chunk,
             self.total + float(z.sum()),
-            self.squares + float((z * z).sum()),
+            self.squares + float((sums * sums).sum()),
             self.evaluated + evaluated,
             self.flips + int(np.count_nonzero(z)),
             self.unclosed + unclosed,
             self.exact_flips + flips,
             max(self.widest, widest),
             self.hits + hits,
+            self.cross + float((sizes * sums).sum()),
+            self.sizes2 + int(np.sum(np.broadcast_to(sizes, sums.shape) ** 2)),
         )
 
     @property
@@ -143,8 +170,13 @@ class _Tally:
         samples cannot rule out: no premature stop on a run of zero flips)."""
         if self.n < 2:
             return math.inf
-        var = max(self.squares / self.n - self.mean**2, 0.0)
-        return max(math.sqrt(var / self.n), math.sqrt(3.0) / self.n)
+        if self.sizes2 == self.n:  # single samples
+            var = max(self.squares / self.n - self.mean**2, 0.0) / self.n
+        else:  # sum_g (S_g - K_g mean)^2 / n^2
+            var = (
+                max(self.squares - 2.0 * self.mean * self.cross + self.mean**2 * self.sizes2, 0.0) / self.n**2
+            )
+        return max(math.sqrt(var), math.sqrt(3.0) / self.n)
 
 
 @dataclass(frozen=True)
@@ -161,6 +193,7 @@ class _Control:
     floor: float = 0.01
     coarse: object = None
     coarse_band: float = 1.0
+    nested: bool = False
 
 
 def _control(ls, linear, control: str) -> _Control:
@@ -201,16 +234,17 @@ def _control(ls, linear, control: str) -> _Control:
 
 def _band(ctrl: _Control, u: np.ndarray, e_nl: np.ndarray, e_max: float) -> tuple[float, int, float]:
     """Half-width ``h`` of the band, relative to ``e_max``, from the pilot's exact errors;
-    the pilot's flips and their largest margin."""
+    the pilot's flips, their largest margin and the first inner band."""
     e_scr = ctrl.cheap(u)[1]
     ok = np.isfinite(e_nl) & (e_scr > 0.0)
     if not ok.any():
-        return 1.0, 0, 0.0
+        return 1.0, 0, 0.0, 1.0
     rel = np.abs(e_nl[ok] - e_scr[ok]) / e_scr[ok]
     h = float(min(1.0, max(ctrl.floor, 3.0 * np.quantile(rel, 0.99))))
+    inner = float(min(h, max(ctrl.floor, INNER_FACTOR * np.quantile(rel, INNER_Q))))
     flipped = (e_nl > e_max) != (e_scr > e_max)
     widest = float(np.abs(e_scr[flipped] / e_max - 1.0).max()) if flipped.any() else 0.0
-    return h, int(np.count_nonzero(flipped)), widest
+    return h, int(np.count_nonzero(flipped)), widest, inner
 
 
 @dataclass(frozen=True)
@@ -229,41 +263,129 @@ class _Bands:
         return np.where(m < self.inner, 1.0, np.where(m < self.h, self.mid, self.out))
 
 
+def _nested_screen(linear, gen, k: int):
+    """``k`` paired samples drawn as angle draws shared by ``NESTED`` samples each.
+
+    Given the angles ``a`` the linear error is ``mean + J u`` (:meth:`conditional_affine`),
+    ``N(mean, R R^T)`` (:meth:`conditional_gaussian`, ``R`` its Cholesky factor): its
+    value for each sample is ``mean + R w`` with ``w ~ N(0, I_3)``
+    (3 normals, not ``dim``), and the rest of ``u`` is drawn only for the samples that need
+    it, given ``w``: ``u = v + Q^T (w - Q v)`` with ``Q = R^-1 J`` (orthonormal rows) and
+    ``v`` standard normal off the angles, which is standard normal again with ``Q u = w``.
+    Returns the linear ``e_T`` ``(k,)`` and ``complete(rows) -> u[rows]``; None where a
+    conditional covariance is singular (then the chunk is drawn plainly)."""
+    ai = np.asarray(linear.angle_indices)
+    a = gen.standard_normal((-(-k // NESTED), ai.size))
+    mean, cov = linear.conditional_gaussian(a)
+    try:
+        r = np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        return None
+    group = np.arange(k) // NESTED
+    w = gen.standard_normal((a.shape[0] * NESTED, 3))  # the last group's surplus unused
+    w0, w1, w2 = (w[:, i].reshape(a.shape[0], NESTED) for i in range(3))
+    e0 = mean[:, :1] + r[:, 0, :1] * w0  # mean + R w, R lower triangular
+    e1 = mean[:, 1:2] + r[:, 1, :1] * w0 + r[:, 1, 1:2] * w1
+    e2 = mean[:, 2:] + r[:, 2, :1] * w0 + r[:, 2, 1:2] * w1 + r[:, 2, 2:] * w2
+    e_lin = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2).ravel()[:k]
+
+    def complete(rows: np.ndarray) -> np.ndarray:
+        needed, g = np.unique(group[rows], return_inverse=True)
+        rr, j = r[needed][g], linear.conditional_affine(a[needed])[1][g]
+        q0 = j[:, 0] / rr[:, 0, 0, None]  # Q = R^-1 J by forward substitution
+        q1 = (j[:, 1] - rr[:, 1, 0, None] * q0) / rr[:, 1, 1, None]
+        q2 = (j[:, 2] - rr[:, 2, 0, None] * q0 - rr[:, 2, 1, None] * q1) / rr[:, 2, 2, None]
+        v = gen.standard_normal((rows.size, linear.dim))
+        v[:, ai] = 0.0
+        dw = w[rows] - np.stack([np.einsum("nd,nd->n", qi, v) for qi in (q0, q1, q2)], axis=1)
+        u = v + dw[:, :1] * q0 + dw[:, 1:2] * q1 + dw[:, 2:] * q2
+        u[:, ai] = a[needed][g]
+        return u
+
+    return e_lin, complete
+
+
+def _coarse_stage(ls, ctrl: _Control, gen, k: int):
+    """The quadratic control's first stage: the linear ``e_T`` of ``k`` samples (nested
+    where it applies), the second-order errors of those near ``e_max`` in it (and of the
+    others with probability ``COARSE_OUT``). Returns ``e_ctrl, e_scr, w, rows(idx)``, the
+    group size and the control's failures (the linear ones plus the weighted changes)."""
+    nested = _nested_screen(ls.linear, gen, k) if ctrl.nested else None
+    if nested is None:
+        u = gen.standard_normal((k, ls.dim))
+        e_lin, complete, group = ctrl.coarse(u), (lambda rows: u[rows]), 1
+    else:
+        (e_lin, complete), group = nested, NESTED
+    p1 = np.where(np.abs(e_lin / ls.e_max - 1.0) < ctrl.coarse_band, 1.0, COARSE_OUT)
+    sel = gen.random(k) < p1
+    w = np.where(sel, 1.0 / p1, 0.0)
+    e_ctrl, e_scr = e_lin.copy(), e_lin.copy()
+    chosen = np.flatnonzero(sel)
+    u_sel = complete(chosen)
+    if chosen.size:
+        e_ctrl[chosen], e_scr[chosen] = ctrl.cheap(u_sel)
+    change = (e_ctrl[chosen] > ls.e_max).astype(float) - (e_lin[chosen] > ls.e_max)
+    hits = float(np.count_nonzero(e_lin > ls.e_max) + np.dot(w[chosen], change))
+    return e_ctrl, e_scr, w, (lambda idx: u_sel[np.searchsorted(chosen, idx)]), group, hits
+
+
 def _chunk(ls, ctrl: _Control, gen, k: int, bands: _Bands):
     """Per-sample contributions ``z`` of one chunk, exact evaluations, unclosed loops,
-    exact flips, their largest margin and the control's failures::
+    exact flips, their largest margin, the control's failures and the group size::
 
         z = (R1 / pi1) [(1_screen - 1_ctrl) + (R / pi) (1_nl - 1_screen)]
 
     with ``R ~ Bernoulli(pi)``, ``pi`` set by :class:`_Bands` before the chunk is drawn,
     and ``R1 ~ Bernoulli(pi1)`` the same for the second-order errors (``pi1 = 1``
     without a coarse stage): ``E[z] = p_nl - p_ctrl`` for any bands."""
-    u = gen.standard_normal((k, ls.dim))
+    group = 1
     if ctrl.coarse is None:
+        u = gen.standard_normal((k, ls.dim))
         e_ctrl, e_scr = ctrl.cheap(u)
         w = np.ones(k)
+        rows = lambda idx: u[idx]  # noqa: E731
+        hits = float(np.count_nonzero(e_ctrl > ls.e_max))
     else:  # the second-order errors only near e_max in the linear e_T (and weighted beyond)
-        e_lin = ctrl.coarse(u)
-        p1 = np.where(np.abs(e_lin / ls.e_max - 1.0) < ctrl.coarse_band, 1.0, COARSE_OUT)
-        sel = gen.random(k) < p1
-        w = np.where(sel, 1.0 / p1, 0.0)
-        e_ctrl, e_scr = e_lin.copy(), e_lin.copy()
-        if sel.any():
-            e_ctrl[sel], e_scr[sel] = ctrl.cheap(u[sel])
+        e_ctrl, e_scr, w, rows, group, hits = _coarse_stage(ls, ctrl, gen, k)
     margin = np.abs(e_scr / ls.e_max - 1.0)
     pi = bands.inclusion(margin)
     idx = np.flatnonzero((w > 0.0) & (gen.random(k) < pi))
     z = w * ((e_scr > ls.e_max).astype(float) - (e_ctrl > ls.e_max))
-    hits = int(np.count_nonzero(e_ctrl > ls.e_max))
-    if not idx.size:
-        return z, 0, 0, 0, 0.0, hits
-    e_nl = _e_t(ls, u[idx])
-    d = (e_nl > ls.e_max).astype(float) - (e_scr[idx] > ls.e_max)
-    z[idx] += w[idx] * d / pi[idx]
-    flipped = d != 0.0
-    widest = float(margin[idx][flipped].max()) if flipped.any() else 0.0
-    unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
-    return z, int(idx.size), unclosed, int(np.count_nonzero(flipped)), widest, hits
+    u_idx = rows(idx) if idx.size else np.empty((0, ls.dim))
+    return _Part(z, k, hits, group, idx, u_idx, w[idx] / pi[idx], e_scr[idx] > ls.e_max, margin[idx])
+
+
+@dataclass(frozen=True)
+class _Part:
+    """A chunk whose exact evaluations are still to come (:func:`_settle`): its ``z``
+    without them, and the rows ``idx`` to evaluate with their weights ``w / pi``."""
+
+    z: np.ndarray
+    k: int
+    hits: float
+    group: int
+    idx: np.ndarray
+    u: np.ndarray
+    coef: np.ndarray
+    screen_fails: np.ndarray
+    margin: np.ndarray
+
+
+def _settle(ls, tally: _Tally, parts: list) -> _Tally:
+    """The exact evaluations of the pending chunks, in one call (a batch of re-closures
+    has a fixed cost of ~2 ms), added to the tally chunk by chunk."""
+    sizes = [p.idx.size for p in parts]
+    e_all = _e_t(ls, np.concatenate([p.u for p in parts])) if sum(sizes) else np.empty(0)
+    for p, e_nl in zip(parts, np.split(e_all, np.cumsum(sizes)[:-1]), strict=True):
+        d = (e_nl > ls.e_max).astype(float) - p.screen_fails
+        z = p.z.copy()
+        z[p.idx] += p.coef * d
+        flipped = d != 0.0
+        widest = float(p.margin[flipped].max()) if flipped.any() else 0.0
+        unclosed = int(np.count_nonzero(~np.isfinite(e_nl)))
+        flips = int(np.count_nonzero(flipped))
+        tally = tally.add(z, p.k, p.idx.size, unclosed, flips, widest, p.hits, p.group)
+    return tally
 
 
 def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, tuple]:
@@ -278,7 +400,9 @@ def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, 
         if quad.name == "quadratic":
             ctrl, band = quad, _band(quad, u, e_nl, ls.e_max)
     if ctrl.coarse is not None:
-        ctrl = replace(ctrl, coarse_band=_coarse_band(ctrl, u))
+        coarse = _coarse_band(ctrl, u)
+        near = float(np.mean(np.abs(ctrl.coarse(u) / ls.e_max - 1.0) < coarse))
+        ctrl = replace(ctrl, coarse_band=coarse, nested=NESTED > 1 and near < NESTED_NEAR)
     return ctrl, band
 
 
@@ -303,7 +427,7 @@ def control_variate_pf(
     seed: int | None = 0,
     rng: np.random.Generator | None = None,
     chunk_size: int = 1 << 14,
-    pilot: int = 512,
+    pilot: int = 256,
     out_fraction: float | None = None,
     control: str = "auto",
 ) -> ReliabilityResult:
@@ -319,7 +443,8 @@ def control_variate_pf(
         max_samples: Cap on the paired samples (and on ``p_ctrl``'s samples).
         seed, rng: Randomness (``p_ctrl`` and the pairs use independent streams).
         chunk_size: Paired samples per chunk at most (the first chunks are smaller).
-        pilot: Paired samples of the pilot that sets the band.
+        pilot: Paired samples of the pilot that sets the band (256: at the 5R point
+            (0.03, 0.12) m 512 cost 20% more time and gave no narrower bands).
         out_fraction: Probability ``pi`` of evaluating a sample outside the band
             (default 2%; 0.5% with the quadratic control).
         control: ``"linear"`` (the first-order model), ``"quadratic"`` (the conditional
@@ -334,34 +459,42 @@ def control_variate_pf(
     lin_seed, pair_gen = int(gen.integers(2**31)), np.random.default_rng(gen.integers(2**63))
     start = time.perf_counter()
     pilot = integer("pilot", pilot)
-    ctrl, (h, pilot_flips, pilot_widest) = _pick_control(
+    ctrl, (h, pilot_flips, pilot_widest, inner) = _pick_control(
         limit_state, linear, choice("control", control, CONTROLS), pair_gen, pilot
     )
     quadratic = ctrl.name == "quadratic"
     out = fraction(
         "out_fraction", out_fraction if out_fraction is not None else (0.005 if quadratic else 0.02)
     )
-    share = 0.3 if quadratic else 0.5  # of the variance, left to p_ctrl at least
+    share = QUADRATIC_SHARE if quadratic else 0.5  # of the variance, left to p_ctrl at least
     tally = _Tally(evaluated=ctrl.setup_evaluations + pilot, exact_flips=pilot_flips, widest=pilot_widest)
-    bands = _Bands(h, h, min(1.0, 10.0 * out), out)
+    bands = _Bands(h, inner, min(1.0, 10.0 * out), out)
     limit = integer("n_samples", n_samples) if n_samples is not None else max_samples
     # the linear p_ctrl is cheap and overshoots its target: first, the pairs fill the rest;
     # the quadratic one is dearer and the pairs overshoot (their minimum): it goes last
     lin = None if quadratic else _linear_pf(ctrl.state, target * math.sqrt(share), lin_seed, max_samples)
     first = min(chunk_size, 2048)
+    parts: list[_Part] = []
+    done = tally  # the tally with the pending chunks as if their exact evaluations changed nothing
     while tally.n < limit:
         if tally.exact_flips >= 10:  # the flips seen so far (earlier chunks only: unbiased)
             bands = replace(bands, inner=min(h, max(ctrl.floor, 2.0 * tally.widest)))
-        k = min(chunk_size, max(first, tally.n), limit - tally.n)
-        z, *stats = _chunk(limit_state, ctrl, pair_gen, k, bands)
-        tally = tally.add(z, k, *stats)
-        enough = tally.n >= 8192 and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
-        if n_samples is None and enough and _reached(tally, lin, target, share):
-            break
+        k = min(chunk_size, max(first, done.n), limit - done.n)
+        parts.append(_chunk(limit_state, ctrl, pair_gen, k, bands))
+        done = done.add(parts[-1].z, k, 0, 0, hits=parts[-1].hits, group=parts[-1].group)
+        enough = done.n >= 8192 and (done.flips >= 30 or done.n >= 2 * chunk_size)
+        stop = n_samples is None and enough and _reached(done, lin, target, share)
+        pending = sum(p.idx.size for p in parts)
+        if stop or done.n >= limit or pending >= SETTLE_ROWS or tally.exact_flips < 10:
+            tally, parts = _settle(limit_state, tally, parts), []
+            done = tally
+            enough = tally.n >= 8192 and (tally.flips >= 30 or tally.n >= 2 * chunk_size)
+            if n_samples is None and enough and _reached(tally, lin, target, share):
+                break
     if lin is None:
         lin = _linear_pf(ctrl.state, _control_target(tally, target, share, n_samples), lin_seed, max_samples)
     seconds = time.perf_counter() - start
-    return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl.name)
+    return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl)
 
 
 def _reached(tally: _Tally, lin, target: float, share: float) -> bool:
@@ -376,15 +509,16 @@ def _reached(tally: _Tally, lin, target: float, share: float) -> bool:
 
 def _control_target(tally: _Tally, target: float, share: float, fixed) -> float:
     """Coefficient of variation asked of ``p_ctrl``: what the difference left of the
-    target variance (at least the ``share`` of it)."""
+    target variance (at least the ``share`` of it), less 5% (``p_ctrl`` is only known
+    roughly from the pairs: without it the total came out up to 2% above the target)."""
     p = tally.p_control + tally.mean
     if fixed is not None or p <= 0.0 or tally.p_control <= 0.0:
         return target * math.sqrt(share)
     room = max((target * p) ** 2 - tally.std_error**2, share * (target * p) ** 2)
-    return min(0.5, math.sqrt(room) / tally.p_control)
+    return min(0.5, 0.95 * math.sqrt(room) / tally.p_control)
 
 
-def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, control) -> ReliabilityResult:
+def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, ctrl) -> ReliabilityResult:
     p = min(1.0, max(0.0, lin.p_f + tally.mean))
     se = math.sqrt((lin.std_error or 0.0) ** 2 + tally.std_error**2)
     warnings = []
@@ -402,7 +536,8 @@ def _cv_result(ls, lin, tally: _Tally, bands, seconds, seed, target, fixed, cont
         "p_control": lin.p_f,
         "p_control_std_error": lin.std_error,
         "control_method": lin.method,
-        "control": control,
+        "control": ctrl.name,
+        "nested_screen": ctrl.nested,
         "difference": tally.mean,
         "difference_std_error": tally.std_error,
         "paired_samples": tally.n,
