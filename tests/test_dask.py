@@ -30,22 +30,6 @@ from pinclear.workspace.indices import workspace_gri  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def client():
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
-    )
-    try:
-        c = distributed.Client(cluster)
-        try:
-            c.wait_for_workers(2, timeout=120)
-            yield c
-        finally:
-            c.close()
-    finally:
-        cluster.close()
-
-
 def _same(a, b):
     assert a.gri == b.gri and a.std_error == b.std_error and a.gci == b.gci
     np.testing.assert_array_equal(a.p_f, b.p_f)

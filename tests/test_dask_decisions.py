@@ -49,22 +49,6 @@ pytest.importorskip("cloudpickle").register_pickle_by_value(sys.modules[__name__
 POSES = [[0.3, -1.0, -1.2], [0.0, -0.6, -1.8], [-0.5, -1.3, -0.9]]
 
 
-@pytest.fixture(scope="module")
-def client():
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
-    )
-    try:
-        c = distributed.Client(cluster)
-        try:
-            c.wait_for_workers(2, timeout=120)
-            yield c
-        finally:
-            c.close()
-    finally:
-        cluster.close()
-
-
 def _no_seconds(d: dict) -> dict:
     return {k: v for k, v in d.items() if k != "seconds"}
 

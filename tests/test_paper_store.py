@@ -14,8 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from pinclear.cli import duration, main
-from pinclear.execution import runner
+from pinclear.cli import main
 
 CPM = ["paper", "cpm", "--quick", "--quiet", "--samples", "1000"]
 THREE_R = ["paper", "3r", "--quick", "--quiet", "--samples", "500"]
@@ -37,25 +36,6 @@ def files(out: Path, *, store: bool = True) -> dict[str, bytes]:
         for p in sorted(out.rglob("*"))
         if p.is_file()
     }
-
-
-@pytest.fixture
-def count_chunks(monkeypatch) -> dict:
-    """Counts of chunks computed (at ``run_chunks``) and of pilot timings."""
-    counts = {"chunks": 0, "pilots": 0}
-    real_run, real_time = runner.run_chunks, duration.time_pilot
-
-    def run_chunks(fn, payloads, on_result, **kw):
-        counts["chunks"] += len(payloads)
-        return real_run(fn, payloads, on_result, **kw)
-
-    def time_pilot(pilot, p, s):
-        counts["pilots"] += 1
-        return real_time(pilot, p, s)
-
-    monkeypatch.setattr(runner, "run_chunks", run_chunks)
-    monkeypatch.setattr(duration, "time_pilot", time_pilot)
-    return counts
 
 
 @pytest.fixture(scope="module")

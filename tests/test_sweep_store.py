@@ -21,8 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinclear.cli import duration, main
-from pinclear.execution import runner
+from pinclear.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = (
@@ -73,25 +72,6 @@ def listing(where: Path) -> list[str]:
 
 
 @pytest.fixture
-def count(monkeypatch) -> dict:
-    """Counts of chunks computed (at ``run_chunks``) and of pilot timings."""
-    counts = {"chunks": 0, "pilots": 0}
-    real_run, real_time = runner.run_chunks, duration.time_pilot
-
-    def run_chunks(fn, payloads, on_result, **kw):
-        counts["chunks"] += len(payloads)
-        return real_run(fn, payloads, on_result, **kw)
-
-    def time_pilot(pilot, p, s):
-        counts["pilots"] += 1
-        return real_time(pilot, p, s)
-
-    monkeypatch.setattr(runner, "run_chunks", run_chunks)
-    monkeypatch.setattr(duration, "time_pilot", time_pilot)
-    return counts
-
-
-@pytest.fixture
 def study(tmp_path) -> Path:
     path = tmp_path / "s.toml"
     path.write_text(STUDY)
@@ -116,24 +96,26 @@ def reference_csv(tmp_path: Path) -> bytes:
     return path.read_bytes()
 
 
-def test_sweep_is_rebuilt_from_its_store_without_computing(study, tmp_path, count, capsys):
+def test_sweep_is_rebuilt_from_its_store_without_computing(study, tmp_path, count_chunks, capsys):
     out = tmp_path / "res"
     assert main(sweep_argv(study, out)) == 0
-    assert count["chunks"] == DESIGNS
+    assert count_chunks["chunks"] == DESIGNS
     assert listing(out) == ["g.csv", "pinclear-run.json", "store"]
     assert listing(out / "store" / "sweep" / "chunks") == [f"{i:06d}.npz" for i in range(DESIGNS)]
     assert (out / "g.csv").read_bytes() == reference_csv(tmp_path)
     before = files(out)
-    count.update(chunks=0, pilots=0)
+    count_chunks.update(chunks=0, pilots=0)
     capsys.readouterr()
     assert main(sweep_argv(study, out)[:-1]) == 0  # not --quiet: the message
-    assert count == {"chunks": 0, "pilots": 0}
+    assert count_chunks == {"chunks": 0, "pilots": 0}
     assert "rebuilt from its results store: 0 chunks computed, 4 read" in capsys.readouterr().err
     assert files(out) == before
     assert listing(tmp_path) == ["ref.csv", "res", "s.toml"]  # no staging or partial left
 
 
-def test_interrupted_sweep_resumes_computing_only_the_rest(study, tmp_path, count, monkeypatch, capsys):
+def test_interrupted_sweep_resumes_computing_only_the_rest(
+    study, tmp_path, count_chunks, monkeypatch, capsys
+):
     real, calls = sweep_module._design_chunk, []
 
     def interrupted(payload):
@@ -149,36 +131,36 @@ def test_interrupted_sweep_resumes_computing_only_the_rest(study, tmp_path, coun
     assert "2 finished chunks kept" in err and "res.partial" in err and "interrupted" in err, err
     assert listing(tmp_path) == ["res.partial", "s.toml"]
     monkeypatch.setattr(sweep_module, "_design_chunk", real)
-    count["chunks"] = 0
+    count_chunks["chunks"] = 0
     assert main(sweep_argv(study, out)) == 0
-    assert count["chunks"] == DESIGNS - 2
+    assert count_chunks["chunks"] == DESIGNS - 2
     assert (out / "g.csv").read_bytes() == reference_csv(tmp_path)
     assert listing(tmp_path) == ["ref.csv", "res", "s.toml"]
 
 
 def test_changed_sweep_spec_is_refused_with_nothing_written_and_force_recomputes(
-    study, tmp_path, count, capsys
+    study, tmp_path, count_chunks, capsys
 ):
     out = tmp_path / "res"
     assert main(sweep_argv(study, out)) == 0
-    before, count["chunks"] = files(out), 0
+    before, count_chunks["chunks"] = files(out), 0
     capsys.readouterr()
     assert main(sweep_argv(study, out, "--seed", "3")) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert "different spec" in err and "seed is 2 there but 3 here" in err and "--force" in err, err
-    assert count == {"chunks": 0, "pilots": 0}
+    assert count_chunks == {"chunks": 0, "pilots": 0}
     assert files(out) == before and listing(tmp_path) == ["res", "s.toml"]
     study.write_text(STUDY.replace("0.3]", "0.31]"))  # the study file's contents are the spec
     assert main(sweep_argv(study, out)) == 2
     assert "study.sweep.values" in capsys.readouterr().err
     assert main(sweep_argv(study, out, "--force")) == 0
-    assert count["chunks"] == DESIGNS
+    assert count_chunks["chunks"] == DESIGNS
     assert files(out)["g.csv"] != before["g.csv"]
     assert listing(tmp_path) == ["res", "s.toml"]
 
 
-def test_gri_out_rebuilds_resumes_refuses_and_forces(tmp_path, count, monkeypatch, capsys):
+def test_gri_out_rebuilds_resumes_refuses_and_forces(tmp_path, count_chunks, monkeypatch, capsys):
     import json
 
     from pinclear.mechanisms import load_mechanism
@@ -200,18 +182,18 @@ def test_gri_out_rebuilds_resumes_refuses_and_forces(tmp_path, count, monkeypatc
     assert "1 finished chunks kept" in capsys.readouterr().err
     assert listing(tmp_path) == ["res.partial"]
     monkeypatch.setattr(indices_module, "_chunk_estimates", real)
-    count["chunks"] = 0
+    count_chunks["chunks"] = 0
     assert main(gri_argv(out)) == 0  # resumed: the rest only
-    assert count["chunks"] == GRI_CHUNKS - 1
+    assert count_chunks["chunks"] == GRI_CHUNKS - 1
     doc = json.loads((out / "gri.json").read_text())
     assert doc["gri"] == ref.gri and doc["std_error"] == ref.std_error
     np.testing.assert_array_equal(doc["p_f"], ref.p_f)
     assert listing(out) == ["gri.json", "pinclear-run.json", "store"]
     assert listing(tmp_path) == ["res"]
-    before, count["chunks"] = files(out), 0
+    before, count_chunks["chunks"] = files(out), 0
     capsys.readouterr()
     assert main(gri_argv(out)) == 0  # complete: rebuilt
-    assert count == {"chunks": 0, "pilots": 0}
+    assert count_chunks == {"chunks": 0, "pilots": 0}
     assert "rebuilt" not in capsys.readouterr().err  # --quiet
     # the same numbers; the run's timings and chunk counts are the rebuild's own
     assert without_timings(files(out)) == without_timings(before)
@@ -219,9 +201,9 @@ def test_gri_out_rebuilds_resumes_refuses_and_forces(tmp_path, count, monkeypatc
     assert main(gri_argv(out, "--samples", "3001")) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "samples is 3000 there but 3001 here" in err and "--force" in err, err
-    assert files(out) == before and count["chunks"] == 0 and listing(tmp_path) == ["res"]
+    assert files(out) == before and count_chunks["chunks"] == 0 and listing(tmp_path) == ["res"]
     assert main(gri_argv(out, "--samples", "3001", "--force")) == 0
-    assert count["chunks"] == GRI_CHUNKS
+    assert count_chunks["chunks"] == GRI_CHUNKS
     assert json.loads((out / "gri.json").read_text())["n_samples"] == 3001
 
 

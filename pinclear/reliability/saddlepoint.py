@@ -61,6 +61,23 @@ _PRE_STEPS = 2
 _S_RTOL = 1e-10
 
 
+def _eigenvalues_3d(a):
+    """Eigenvalues ``l1 >= l2 >= l3`` of symmetric ``(B, 3, 3)`` rows by the trigonometric
+    formula, and the deviatoric scale ``p`` (``sqrt(tr((A - q I)^2) / 6)``)."""
+    a00, a11, a22 = a[:, 0, 0], a[:, 1, 1], a[:, 2, 2]
+    a01, a02, a12 = a[:, 0, 1], a[:, 0, 2], a[:, 1, 2]
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det_b = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
+        phi = np.arccos(np.clip(det_b / (2.0 * p**3), -1.0, 1.0)) / 3.0
+    l1 = q + 2.0 * p * np.cos(phi)
+    l3 = q + 2.0 * p * np.cos(phi + 2.0 * math.pi / 3.0)
+    l2 = 3.0 * q - l1 - l3
+    return l1, l2, l3, p
+
+
 def _reduce_3d(mean, cov, r):
     """:func:`pinclear.reliability.gchisq.eigen_reduce` for ``k = 3`` in closed form.
 
@@ -73,17 +90,7 @@ def _reduce_3d(mean, cov, r):
     reduction instead.
     """
     a = 0.5 * (cov + np.swapaxes(cov, -1, -2))
-    a00, a11, a22 = a[:, 0, 0], a[:, 1, 1], a[:, 2, 2]
-    a01, a02, a12 = a[:, 0, 1], a[:, 0, 2], a[:, 1, 2]
-    q = (a00 + a11 + a22) / 3.0
-    b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        det_b = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
-        phi = np.arccos(np.clip(det_b / (2.0 * p**3), -1.0, 1.0)) / 3.0
-    l1 = q + 2.0 * p * np.cos(phi)
-    l3 = q + 2.0 * p * np.cos(phi + 2.0 * math.pi / 3.0)
-    l2 = 3.0 * q - l1 - l3
+    l1, l2, l3, _ = _eigenvalues_3d(a)
     u1 = np.einsum("bij,bj->bi", a, mean)  # A m
     u2 = np.einsum("bij,bj->bi", a, u1)  # A^2 m
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -394,17 +401,7 @@ def _eigh_3d(sym):
     of :func:`_reduce_3d`, the extreme eigenvectors as null vectors of ``A - lam I``
     (cross products), the middle one their cross product. Rows with eigenvalues closer
     than ``1e-3`` of the largest (where the null vectors lose digits) go to LAPACK."""
-    a00, a11, a22 = sym[:, 0, 0], sym[:, 1, 1], sym[:, 2, 2]
-    a01, a02, a12 = sym[:, 0, 1], sym[:, 0, 2], sym[:, 1, 2]
-    q = (a00 + a11 + a22) / 3.0
-    b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        det_b = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
-        phi = np.arccos(np.clip(det_b / (2.0 * p**3), -1.0, 1.0)) / 3.0
-    l1 = q + 2.0 * p * np.cos(phi)
-    l3 = q + 2.0 * p * np.cos(phi + 2.0 * math.pi / 3.0)
-    l2 = 3.0 * q - l1 - l3
+    l1, l2, l3, _ = _eigenvalues_3d(sym)
     v1, n1 = _unit_null_vector(sym, l1)
     v3, n3 = _unit_null_vector(sym, l3)
     scale = np.maximum(np.abs(l1), np.abs(l3))
