@@ -429,6 +429,11 @@ class ConditionalQuadraticLimitState:
 
     model: QuadraticErrorModel
 
+    #: The exact method adds a centred wide component to its angle mixture
+    #: (``pinclear.reliability.exact.proposal.WIDE_COMPONENT``): near the 5R's type II
+    #: singularity this tail has a broad ridge in the angles that no mode covers.
+    proposal_wide = (0.1, 1.6)
+
     @property
     def linear(self) -> ClearanceLimitState:
         """The first-order limit state."""

@@ -378,3 +378,40 @@ def test_grouped_standard_error_is_that_of_the_group_means():
     assert tally.std_error == pytest.approx(x.std() / math.sqrt(x.size), rel=1e-9)
     single = _Tally().add(x, x.size, 0, 0)
     assert single.std_error == pytest.approx(x.std() / math.sqrt(x.size), rel=1e-9)
+
+
+def test_quadratic_control_proposal_covers_its_ridge_and_stays_unbiased():
+    """The conditional second-order tail at the 5R pose near type II has a broad ridge in
+    the angles that no Laplace mode covers: the exact method adds a centred wide
+    component there (``proposal_wide``). Truths: plain Monte Carlo on the control's own
+    errors, and the importance terms' largest value over a large sample of the mixture."""
+    from pinclear.reliability.exact.proposal import WIDE_COMPONENT, choose_proposal
+    from pinclear.reliability.exact.tails import TailCounter
+
+    mech = load_mechanism("paper_5r", e_max=1.5e-3)
+    nl = nonlinear_limit_state(mech, mech.pose(SINGULAR_5R).q)
+    state = ConditionalQuadraticLimitState(quadratic_model(nl))
+    assert state.proposal_wide == WIDE_COMPONENT
+    assert getattr(nl.linear, "proposal_wide", None) is None  # the linear method is unchanged
+    tails = TailCounter(state, 1e-4)
+    worst = {}
+    for wide in (None, state.proposal_wide):
+        prop = choose_proposal(tails.spa, 5, 512, "on", np.random.default_rng(0), state.angle_periods, wide)
+        a = prop.mixture.sample(np.random.default_rng(5), 100_000)
+        t = np.exp(prop.mixture.log_weight(a) + tails.spa(a))
+        worst[wide is not None] = t.max() / t.mean()
+    assert worst[True] < 0.5 * worst[False]  # the heavy tail of the weights is cut
+    ests = [estimate(state, "exact", target_cov=0.02, seed=s) for s in range(4)]
+    assert all(r.diagnostics.details["component_weights"][-1] == pytest.approx(0.1) for r in ests)
+    gen = np.random.default_rng(11)
+    hits = sum(
+        int(np.count_nonzero(state.value(gen.standard_normal((100_000, state.dim))) < 0)) for _ in range(4)
+    )
+    p_mc, n_mc = hits / 400_000, 400_000
+    se_mc = math.sqrt(p_mc * (1.0 - p_mc) / n_mc)
+    mean = np.mean([r.p_f for r in ests])
+    se_mean = math.sqrt(sum(r.std_error**2 for r in ests)) / len(ests)
+    assert abs(mean - p_mc) < 4.0 * math.hypot(se_mean, se_mc)
+    # the reported errors are honest: the seeds' spread is of their size
+    spread = np.std([r.p_f for r in ests], ddof=1)
+    assert spread < 3.0 * max(r.std_error for r in ests)

@@ -34,6 +34,12 @@ MISSED_RATIO = 8.0
 #: retried with every component ``WIDEN`` times wider (kept if more even).
 WIDEN_CV = 1.0
 WIDEN = 1.6
+#: ``(weight, scale)`` of the centred wide component ``N(0, scale^2 I)`` that limit
+#: states with a ``proposal_wide`` attribute ask for (the quadratic control variate):
+#: at the 5R pose near type II its conditional tail has a broad ridge of mass in the
+#: angles near ``u_j = +-P_j / 2`` that no Laplace component covers; with this
+#: component the largest term of ``phi p / q`` fell from 122 to 33 times the mean.
+WIDE_COMPONENT = (0.1, 1.6)
 #: Share of the proportional allocation in the blend with Neyman's (see mixture_pilot).
 ALLOC_MIX = 0.25
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -66,12 +72,14 @@ class Proposal:
 
 
 def choose_proposal(
-    log_p, n: int, n_pilot: int, importance: str, gen: np.random.Generator, periods
+    log_p, n: int, n_pilot: int, importance: str, gen: np.random.Generator, periods, wide=None
 ) -> Proposal:
     """Nominal pilot, and where it is uneven (or ``importance="on"``) the mixture.
 
     The mode search starts from the nominal pilot and a wider one (``WIDE`` x the
     standard deviation), which reaches the small, distant modes the nominal misses.
+    ``wide``: ``(weight, scale)`` of a centred ``N(0, scale^2 I)`` component added to
+    the mixture (None: none, the default; see :data:`WIDE_COMPONENT`).
     """
     pilot_a = gen.standard_normal((n_pilot, n))
     pilot_log_p = log_p(pilot_a)
@@ -88,20 +96,21 @@ def choose_proposal(
             np.concatenate([pilot_a, wide_a]),
             np.concatenate([pilot_log_p + log_phi(pilot_a), wide_h]),
             periods=periods,
+            wide=wide,
         )
     except np.linalg.LinAlgError as exc:  # pragma: no cover - defensive
         return replace(
             nominal, warnings=(f"importance mixture could not be built ({exc}); sampled nominally",)
         )
     mixture, alloc, cv_mixture, info = _checked_mixture(
-        log_p, mixture, info, found, max(16, n_pilot // 2), gen, periods
+        log_p, mixture, info, found, max(16, n_pilot // 2), gen, periods, wide
     )
     if importance == "auto" and AUTO_GAIN * cv_mixture >= nominal.cv_nominal:
         return replace(nominal, cv_mixture=cv_mixture, info=info)
     return replace(nominal, mixture=mixture, allocation=alloc, cv_mixture=cv_mixture, info=info)
 
 
-def _checked_mixture(log_p, mixture, info, found, n_mix, gen, periods):
+def _checked_mixture(log_p, mixture, info, found, n_mix, gen, periods, wide=None):
     """The mixture pilot, stratified like the final estimate, and the two guards.
 
     Pilot points far above the estimate sit where the mixture misses mass (a mode the
@@ -116,7 +125,7 @@ def _checked_mixture(log_p, mixture, info, found, n_mix, gen, periods):
     if np.any(missed):
         try:
             mixture, info, found = build_mixture(
-                log_p, mix_a[missed], log_ratio[missed], n_starts=6, found=found, periods=periods
+                log_p, mix_a[missed], log_ratio[missed], n_starts=6, found=found, periods=periods, wide=wide
             )
             alloc, cv_mixture, _, _ = mixture_pilot(mixture, log_p, n_mix, gen)
             info["second_search"] = True
@@ -321,12 +330,13 @@ def _search_starts(pilot_a, pilot_h, n_starts):
     return np.array(starts)
 
 
-def build_mixture(log_p, pilot_a, pilot_h, n_starts=24, found=None, periods=None):
+def build_mixture(log_p, pilot_a, pilot_h, n_starts=24, found=None, periods=None, wide=None):
     """Modes of ``h`` from the best distinct pilot points, and the defensive mixture.
 
     ``found``: modes of an earlier round ``(modes, h, neg_hessians)``, merged in.
     ``periods``: period of ``p`` in each angle coordinate (``inf`` or ``None``: none),
-    for the modes' symmetry images (:func:`symmetry_images`).
+    for the modes' symmetry images (:func:`symmetry_images`). ``wide``: see
+    :func:`choose_proposal`.
     Returns ``(mixture, info, found)`` with the distinct modes found so far.
     """
     modes, hvals, neg_h = fd_newton(log_p, _search_starts(pilot_a, pilot_h, n_starts))
@@ -337,14 +347,15 @@ def build_mixture(log_p, pilot_a, pilot_h, n_starts=24, found=None, periods=None
     kept = distinct(modes, hvals)
     modes, hvals, neg_h = modes[kept], hvals[kept], neg_h[kept]
     modes, hvals, neg_h = symmetry_images(log_p, modes, hvals, neg_h, periods)
-    mixture, kept = _laplace_mixture(modes, hvals, neg_h)
+    mixture, kept = _laplace_mixture(modes, hvals, neg_h, wide)
     info = {"modes": modes[kept], "log_h_at_modes": hvals[kept], "component_weights": mixture.weights}
     return mixture, info, (modes, hvals, neg_h)
 
 
-def _laplace_mixture(modes, hvals, neg_h):
+def _laplace_mixture(modes, hvals, neg_h, wide=None):
     """The defensive mixture of the Laplace approximations at the distinct modes holding
-    at least 1e-3 of the largest mass; returns it and the indices of the modes used."""
+    at least 1e-3 of the largest mass (and the ``wide`` component, last, if any);
+    returns it and the indices of the modes used."""
     n = modes.shape[1]
     kept = distinct(modes, hvals)
     w, v = np.linalg.eigh(0.5 * (neg_h[kept] + np.swapaxes(neg_h[kept], -1, -2)))
@@ -355,7 +366,13 @@ def _laplace_mixture(modes, hvals, neg_h):
     kept, covs, logmass = kept[sel], covs[sel], logmass[sel]
     mass = np.exp(logmass - logmass.max())
     comp_w = (1.0 - DEFENSIVE) * mass / mass.sum()
-    mixture = DefensiveMixture.from_covariances(np.concatenate([[DEFENSIVE], comp_w]), modes[kept], covs)
+    means = modes[kept]
+    if wide is not None:  # a centred N(0, scale^2 I) holding weight of the modes' share
+        weight, scale = wide
+        comp_w = np.append((1.0 - weight / (1.0 - DEFENSIVE)) * comp_w, weight)
+        means = np.concatenate([means, np.zeros((1, n))])
+        covs = np.concatenate([covs, scale**2 * np.eye(n)[None]])
+    mixture = DefensiveMixture.from_covariances(np.concatenate([[DEFENSIVE], comp_w]), means, covs)
     return mixture, kept
 
 
