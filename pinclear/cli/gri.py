@@ -46,7 +46,15 @@ from .common import (
     print_json,
     progress_enabled,
 )
-from .duration import add_yes_arg, check_duration, gri_pilot
+from .duration import (
+    PILOT_POSES,
+    PILOT_SAMPLES,
+    SHARED_PILOT_POSES,
+    add_yes_arg,
+    check_duration,
+    gri_pilot,
+    workers_of,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -513,7 +521,12 @@ def check_gri_duration(
 ) -> float | None:
     """The timed pilot of ``workspace_gri`` on a few of the region's poses, extrapolated to
     ``designs`` x poses x samples (see :mod:`pinclear.cli.duration`); ``share``: the part
-    of the poses still to compute (a resumed run)."""
+    of the poses still to compute (a resumed run).
+
+    Monte Carlo on the linear model runs the poses of a call on shared samples: one call
+    per design, or per chunk of poses (``--chunk-size``, default 64) when chunked, on
+    ``--workers`` processes at once."""
+    from ..execution import DEFAULT_CHUNK_POSES
     from ..reliability import METHODS
     from ..workspace.indices import workspace_gri
 
@@ -521,18 +534,32 @@ def check_gri_duration(
     if info is None or not info.sampling:
         return None
     options = {**_gri_options(args, s), "on_unreachable": "skip"}
+    chunked = execution_requested(args) and command == "gri"
+    # exact without --samples: its own sample count (unchunked: all poses on shared angle
+    # points), so the pilot runs it as is at one nominal count: the fit is in poses only
+    own_count = s["method"] == "exact" and not s["samples"]
+    fixed = {"n_samples": None, **({"batched": False} if chunked else {})} if own_count else {}
 
     def run(mechanism, quad, n: int):
-        return workspace_gri(mechanism, quad, **{**options, "n_samples": n}, with_gci=False)
+        return workspace_gri(mechanism, quad, **{**options, "n_samples": n, **fixed}, with_gci=False)
 
     poses, pilot = gri_pilot(mech, region, run)
+    total = max(1, round(designs * poses * share))
+    calls = max(1, round(designs * share))
+    if chunked:
+        calls = math.ceil(total / (getattr(args, "chunk_size", None) or DEFAULT_CHUNK_POSES))
+    linear_mc = s["method"] == "mc" and getattr(args, "model", "linear") == "linear"
     return check_duration(
         pilot,
-        poses=max(1, round(designs * poses * share)),
-        samples=s["samples"] or 100_000,
+        poses=total,
+        samples=PILOT_SAMPLES if own_count else s["samples"] or 100_000,
         yes=getattr(args, "yes", False),
         command=command,
         hint=hint,
+        shared=linear_mc or (own_count and not chunked),
+        calls=calls,
+        workers=workers_of(args),
+        pilot_poses=(PILOT_POSES, 4 * PILOT_POSES) if own_count else SHARED_PILOT_POSES,
     )
 
 

@@ -167,7 +167,7 @@ def plot_sensitivity(path, r) -> Path:
 def _check_duration(args, mech, region, common: dict) -> float | None:
     """The timed pilot of the sensitivities on one pose (``--q``) or a few of the region's."""
     from ..decisions import region_sensitivity, sensitivity
-    from .duration import check_duration, gri_pilot
+    from .duration import check_duration, gri_pilot, workers_of
 
     samples = args.samples or (100_000 if args.method == "mc" else 4096)
     if region is None:
@@ -180,7 +180,16 @@ def _check_duration(args, mech, region, common: dict) -> float | None:
 
         poses, pilot = gri_pilot(mech, region, run)
     hint = "ask for fewer samples" + ("" if region is None else " or a coarser region (--n)")
-    return check_duration(pilot, poses=poses, samples=samples, yes=args.yes, command="sensitivity", hint=hint)
+    return check_duration(
+        pilot,
+        poses=poses,
+        samples=samples,
+        yes=args.yes,
+        command="sensitivity",
+        hint=hint,
+        shared=region is not None and args.method == "mc",  # common random numbers over the region
+        workers=workers_of(args),
+    )
 
 
 def run(args: argparse.Namespace) -> int:

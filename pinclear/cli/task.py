@@ -25,7 +25,7 @@ from .common import (
     option,
     print_json,
 )
-from .duration import add_yes_arg, check_duration
+from .duration import add_yes_arg, check_duration, workers_of
 
 __all__ = ["add_parser", "run"]
 
@@ -129,7 +129,16 @@ def _check_duration(args, mech, qs) -> float | None:
         )
 
     hint = "ask for fewer samples or a shorter trajectory"
-    return check_duration(pilot, poses=len(qs), samples=args.samples, yes=args.yes, command="task", hint=hint)
+    return check_duration(
+        pilot,
+        poses=len(qs),
+        samples=args.samples,
+        yes=args.yes,
+        command="task",
+        hint=hint,
+        shared=True,  # the poses share their samples
+        workers=workers_of(args),  # chunks of samples on --workers
+    )
 
 
 def run(args: argparse.Namespace) -> int:

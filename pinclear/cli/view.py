@@ -212,11 +212,13 @@ def _check_cloud_duration(args, mech, qs) -> None:
     from ..viz.clouds import _pf
     from .duration import check_duration
 
-    def pilot(p: int, s: int):  # the p_f of the cloud's poses: the part that grows with P x S
+    def pilot(p: int, s: int):  # the p_f of the cloud's poses on shared samples (batched kernel)
         return _pf(mech, qs[:p], s, args.seed, None)
 
     hint = "ask for fewer samples or fewer points (--points, --q-grid)"
-    check_duration(pilot, poses=len(qs), samples=args.samples, yes=args.yes, command="view", hint=hint)
+    check_duration(
+        pilot, poses=len(qs), samples=args.samples, yes=args.yes, command="view", hint=hint, shared=True
+    )
 
 
 def _err(msg: str):

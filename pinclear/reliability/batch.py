@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,7 +34,14 @@ from ..errors import InvalidParameterError, ReliabilityError
 from .protocols import LinearLimitState, require
 from .result import Diagnostics, ReliabilityResult, wilson_interval
 
-__all__ = ["BatchCounts", "batch_failure_counts", "check_common_model", "feature_rows"]
+__all__ = [
+    "BatchCounts",
+    "batch_failure_counts",
+    "cached_feature_bytes",
+    "check_common_model",
+    "feature_rows",
+    "shaped_as",
+]
 
 #: Default samples per block (the batch-means standard error uses the blocks).
 MAX_BLOCK_SAMPLES = 8192
@@ -210,6 +218,32 @@ def _feature_block(dt: np.dtype, z: np.ndarray, offsets: np.ndarray) -> np.ndarr
     return feats
 
 
+#: ``(poses, samples)`` a timed pilot stands for (:func:`shaped_as`), else None.
+_SHAPE: tuple[int, int] | None = None
+
+
+@contextmanager
+def shaped_as(n_poses: int, n_samples: int):
+    """Within it, every call takes the kernel (linear or quadratic) and the samples per block
+    that a call over ``n_poses`` poses and ``n_samples`` samples would take, and starts
+    with an empty feature cache: a small timed pilot then costs, per pose and per sample,
+    what the real call will (:func:`pinclear.cli.duration.batched_estimate`). The counts
+    are those of a call with that block size."""
+    global _SHAPE
+    before = _SHAPE
+    _SHAPE = (int(n_poses), int(n_samples))
+    _FEATURE_CACHE.clear()
+    try:
+        yield
+    finally:
+        _SHAPE = before
+
+
+def cached_feature_bytes() -> int:
+    """Bytes of drawn features kept for the next call with the same seed and clearances."""
+    return sum(int(x.nbytes) for blocks in _FEATURE_CACHE.values() for x in blocks)
+
+
 def _block_samples(n_samples: int, block_samples: int | None) -> int:
     if block_samples is not None:
         return integer("block_samples", block_samples)
@@ -254,7 +288,7 @@ class _Kernel:
 
 
 def _build_kernel(
-    limit_states: Sequence[LinearLimitState], kernel: str, dt: np.dtype, block_poses: int
+    limit_states: Sequence[LinearLimitState], kernel: str, dt: np.dtype, block_poses: int, shape_poses: int
 ) -> _Kernel:
     rows, live = feature_rows(limit_states)
     rows = rows[:, :, live]  # (P, 3, D)
@@ -262,7 +296,7 @@ def _build_kernel(
     if kernel == "auto":
         kernel = (
             "quadratic"
-            if d <= MAX_QUADRATIC_FEATURES and QUADRATIC_MIN_RATIO * npose >= d * (d + 1) // 2
+            if d <= MAX_QUADRATIC_FEATURES and QUADRATIC_MIN_RATIO * shape_poses >= d * (d + 1) // 2
             else "linear"
         )
     offsets = None
@@ -410,8 +444,9 @@ def batch_failure_counts(
     gen, seed_used = resolve_seed(seed, rng)
     start = time.perf_counter()
     first = limit_states[0]
-    kern = _build_kernel(limit_states, kernel, dt, block_poses)
-    block = _block_samples(n_samples, block_samples)
+    shape_poses, shape_samples = _SHAPE or (len(limit_states), n_samples)
+    kern = _build_kernel(limit_states, kernel, dt, block_poses, shape_poses)
+    block = _block_samples(shape_samples, block_samples)
     key = _cache_key(kern, first, seed_used, rng is None, n_samples, block)
     cached = _FEATURE_CACHE.get(key) if key is not None else None
     batch, sizes, fresh = _run_blocks(kern, first, gen, n_samples, block, cached, key is not None, progress)
