@@ -143,9 +143,9 @@ def _at(k: list[float], p: float, s: float) -> float:
 
 def _larger(seconds: float, p: int, s: int, batch: int, samples: int) -> tuple[int, int]:
     """Poses and samples of the refining timing: ``p`` and ``s`` doubled in turn (each at
-    most 4 times, within the real call) while the timing stays under :data:`REFINE_TIMING`."""
-    top_p, top_s = min(4 * p, batch), min(4 * s, samples)
-    for step in range(4):
+    most 8 times, within the real call) while the timing stays under :data:`REFINE_TIMING`."""
+    top_p, top_s = min(8 * p, batch), min(8 * s, samples)
+    for step in range(6):
         if 2 * seconds > REFINE_TIMING:
             break
         if p < top_p and (step % 2 == 0 or s >= top_s):
@@ -188,8 +188,8 @@ def batched_estimate(
     numbers: the samples are drawn once per call), so its cost is not proportional to the
     poses: the pilot fits ``t(p, s) = a + b p + c s + d p s`` through its four timings
     and evaluates it at the real call. Unless the proportional extrapolation of its largest
-    timing (an upper bound) is under :data:`REFINE_SECONDS`, two more timings at up to 4
-    times the samples, at the smaller and up to 4 times the larger pose count (the
+    timing (an upper bound) is under :data:`REFINE_SECONDS`, two more timings at up to 8
+    times the samples, at the smaller and up to 8 times the larger pose count (the
     fastest of 3 each, about :data:`REFINE_TIMING` seconds), give the terms in samples
     (``c``, ``d``) again: those that extrapolate most, from the timings they dominate.
     The batched kernel is timed in the form and block size the real call takes
