@@ -511,3 +511,24 @@ def test_growth_step_follows_the_predicted_size():
     just = _Estimate(1.0, 0.01001, {})
     assert _grown(64, just, 0.01) == 72
     assert _grown(64, _Estimate(0.0, 0.0, {}), 0.01) == next_size(64)
+
+
+def test_error_bar_honest_near_the_5r_type_ii_singularity():
+    """Near the 5R's type II the failure mass in the angles has a broad ridge (near
+    ``u_j = +-P_j / 2``) that no mode's Laplace component covers: without the centred
+    wide component (``wide="auto"``) the reported standard errors were ~3x too small
+    (sum of z^2 over these 24 seeds 241). Reference: the mean of 16 runs to 0.1% (0.5-1M
+    angle samples each), 0.0030505 +- 1e-6; the sum of 24 z^2 must fall within the
+    chi-square(24) 0.1%-99.9% range."""
+    from scipy.stats import chi2
+
+    from pinclear.mechanisms import load_mechanism
+    from pinclear.mechanisms.nonlinear import nonlinear_limit_state
+
+    mech = load_mechanism("paper_5r", e_max=1.5e-3)
+    ls = nonlinear_limit_state(mech, mech.pose([1.4065, 1.7351]).q).linear
+    z = []
+    for seed in range(24):
+        r = estimate(ls, "exact", target_cov=0.01, seed=seed)
+        z.append((r.p_f - 0.0030505) / r.std_error)
+    assert chi2.ppf(0.001, 24) < np.sum(np.square(z)) < chi2.ppf(0.999, 24)

@@ -541,7 +541,7 @@ def conditional_exact(
         return floored
     start_time = time.perf_counter()
     tails = TailCounter(limit_state, rtol)
-    wide = getattr(limit_state, "proposal_wide", None)
+    wide = getattr(limit_state, "proposal_wide", "auto")
     proposal = choose_proposal(tails.spa, n, n_pilot, importance, gen, limit_state.angle_periods, wide)
     sampler_ = _StratifiedSampler(
         tails,

@@ -34,12 +34,17 @@ MISSED_RATIO = 8.0
 #: retried with every component ``WIDEN`` times wider (kept if more even).
 WIDEN_CV = 1.0
 WIDEN = 1.6
-#: ``(weight, scale)`` of the centred wide component ``N(0, scale^2 I)`` that limit
-#: states with a ``proposal_wide`` attribute ask for (the quadratic control variate):
+#: ``(weight, scale)`` of the centred wide component ``N(0, scale^2 I)`` (``wide="auto"``
+#: below; limit states with a ``proposal_wide`` attribute choose their own):
 #: at the 5R pose near type II its conditional tail has a broad ridge of mass in the
 #: angles near ``u_j = +-P_j / 2`` that no Laplace component covers; with this
 #: component the largest term of ``phi p / q`` fell from 122 to 33 times the mean.
 WIDE_COMPONENT = (0.1, 1.6)
+#: ``wide="auto"`` (the exact method's default) adds ``WIDE_COMPONENT`` where the
+#: nominal pilot's p_f estimate is at least ``WIDE_ABOVE``: there the failure mass in
+#: the angles can be broad (the 5R near type II: the reported error 3x too small
+#: without it); at rarer levels it sits near the modes and the component only costs.
+WIDE_ABOVE = 1e-4
 #: Share of the proportional allocation in the blend with Neyman's (see mixture_pilot).
 ALLOC_MIX = 0.25
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -79,13 +84,16 @@ def choose_proposal(
     The mode search starts from the nominal pilot and a wider one (``WIDE`` x the
     standard deviation), which reaches the small, distant modes the nominal misses.
     ``wide``: ``(weight, scale)`` of a centred ``N(0, scale^2 I)`` component added to
-    the mixture (None: none, the default; see :data:`WIDE_COMPONENT`).
+    the mixture (None: none, the default; see :data:`WIDE_COMPONENT`); ``"auto"``:
+    :data:`WIDE_COMPONENT` if the nominal pilot's p_f is at least :data:`WIDE_ABOVE`.
     """
     pilot_a = gen.standard_normal((n_pilot, n))
     pilot_log_p = log_p(pilot_a)
     shift = pilot_log_p.max()
     pp = np.exp(pilot_log_p - shift)
     nominal = Proposal(None, np.array([1.0]), float(np.std(pp) / np.mean(pp)))
+    if isinstance(wide, str):  # "auto"
+        wide = WIDE_COMPONENT if shift + math.log(np.mean(pp)) >= math.log(WIDE_ABOVE) else None
     if not (importance == "on" or (importance == "auto" and nominal.cv_nominal > AUTO_CV)):
         return nominal
     wide_a = WIDE * gen.standard_normal((max(16, n_pilot // 2), n))
