@@ -27,6 +27,12 @@ def _bits(rows) -> list:
     return [[float(v).hex() if not math.isnan(float(v)) else "nan" for v in r] for r in rows]
 
 
+def _worker_blas_threads():
+    """The worker's own ``OPENBLAS_NUM_THREADS`` (a module function: ``os.environ.get`` as a
+    bound method would pickle the client's environment and read that instead)."""
+    return os.environ.get("OPENBLAS_NUM_THREADS")
+
+
 def test_paper_5r_and_cpm_tables_on_two_workers_equal_in_process():
     args = argparse.Namespace(quick=True, samples=2000, seed=3)
     s = settings_from_args(args, quick_samples=2000, samples=2000)
@@ -42,7 +48,7 @@ def test_paper_5r_and_cpm_tables_on_two_workers_equal_in_process():
             s, designs, client=client, progress=lambda d, n: seen.append(d)
         )
         remote_cpm = gri_table(s, l1s, 3, 2000, client=client)
-        blas = client.run(os.environ.get, "OPENBLAS_NUM_THREADS")
+        blas = client.run(_worker_blas_threads)
     # each worker got cores // 2 BLAS threads (1 on a 2-core machine), set before it started
     assert sorted(blas.values()) == [str(blas_threads_per_worker(2))] * 2
     assert _bits(remote_5r) == _bits(local_5r) and remote_skip == local_skip

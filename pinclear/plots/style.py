@@ -189,6 +189,22 @@ def draw_zero_and_floor(ax, values, extent, scale: PfScale) -> None:
         ax.imshow(zeros.T, origin="lower", extent=extent, cmap=ListedColormap([ZERO_COLOUR]), aspect="equal")
 
 
+def pf_map_image(ax, values, extent, scale: PfScale):
+    """A p_f map ``values`` ``(nx, ny)`` (NaN outside) on ``scale``: positive values as the
+    image, exact zeros overlaid (:func:`draw_zero_and_floor`). Returns the image."""
+    v = np.asarray(values, float)
+    im = ax.imshow(
+        np.where(v > 0, v, np.nan).T,
+        origin="lower",
+        extent=extent,
+        aspect="equal",
+        norm=scale.norm(),
+        cmap=scale.cmap(),
+    )
+    draw_zero_and_floor(ax, v, extent, scale)
+    return im
+
+
 def zero_floor_legend(ax, scale: PfScale, values, *, loc: str = "upper left") -> None:
     """A legend outside ``ax`` (below it) naming the zero and below-floor colours present."""
     from matplotlib.patches import Patch

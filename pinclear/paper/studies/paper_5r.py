@@ -25,8 +25,8 @@ from ...mechanisms.closed.grids import GridSolution, max_inscribed_circle, solve
 from ...plots.style import (
     FigureMeta,
     caption,
-    draw_zero_and_floor,
     legend_outside,
+    pf_map_image,
     pf_scale,
     pyplot,
     zero_floor_legend,
@@ -180,15 +180,7 @@ def _fig11(m: dict, meta: FigureMeta, path: Path) -> None:
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.8), layout="constrained")
     for a, mask, title in ((ax[0], g.usable, "usable workspace"), (ax[1], m["inside"], "MIW")):
         vals = np.where(mask, m["pf_map"], np.nan)
-        im = a.imshow(
-            np.where(vals > 0, vals, np.nan).T,
-            origin="lower",
-            extent=ext,
-            aspect="equal",
-            norm=scale.norm(),
-            cmap=scale.cmap(),
-        )
-        draw_zero_and_floor(a, vals, ext, scale)
+        im = pf_map_image(a, vals, ext, scale)
         a.contour(xs, ys, t2.T, levels=[0.02], colors="r", linewidths=0.8)
         a.set_title(f"p_f over the {title} (red: type II locus)", fontsize=10)
         a.set_xlabel("x [m]")

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..._io import write_text_atomic
 from ...mechanisms.closed.grids import GridSolution, solve_task_grid
-from ...plots.style import caption, draw_zero_and_floor, legend_outside, pf_scale, pyplot, zero_floor_legend
+from ...plots.style import caption, legend_outside, pf_map_image, pf_scale, pyplot, zero_floor_legend
 from ..mechanisms import cpm_home, paper_cpm
 from .common import (
     gri_of,
@@ -123,15 +123,7 @@ def _fig14a(s, p: dict, path: Path) -> None:
         pf, grid = p["maps"][key]
         meta = s.meta("paper_cpm", samples=n, method=None if key == "paper" else s.method)
         scale = pf_scale(pf, meta)
-        im = a.imshow(
-            np.where(grid > 0, grid, np.nan).T,
-            origin="lower",
-            extent=ext,
-            aspect="equal",
-            norm=scale.norm(),
-            cmap=scale.cmap(),
-        )
-        draw_zero_and_floor(a, grid, ext, scale)
+        im = pf_map_image(a, grid, ext, scale)
         fig.colorbar(im, ax=a, label="p_f", extend="min", shrink=0.85)
         zero_floor_legend(a, scale, pf)
         a.set_title(lab, fontsize=10)
