@@ -135,13 +135,21 @@ def _ot_event(ls):
     return f, ot.ThresholdEvent(ot.CompositeRandomVector(f, vect), ot.Less(), 0.0)
 
 
+def _ot_form_algo(ot, event, dim: int):
+    """OpenTURNS' FORM with Abdo-Rackwitz started at the origin (1.28 takes the start
+    point on the optimizer only)."""
+    solver = ot.AbdoRackwitz()
+    solver.setStartingPoint(ot.Point(dim, 0.0))
+    return ot.FORM(solver, event)
+
+
 def ot_form(ls) -> dict:
     """OpenTURNS' FORM: Abdo-Rackwitz from the origin."""
     import openturns as ot
 
     f, event = _ot_event(ls)
     t = time.perf_counter()
-    algo = ot.FORM(ot.AbdoRackwitz(), event, ot.Point(ls.dim, 0.0))
+    algo = _ot_form_algo(ot, event, ls.dim)
     try:
         algo.run()
         res = algo.getResult()
@@ -164,7 +172,7 @@ def ot_is(ls, kind: str, seed: int) -> dict:
     f, event = _ot_event(ls)
     t = time.perf_counter()
     if kind == "form-is":
-        form = ot.FORM(ot.AbdoRackwitz(), event, ot.Point(ls.dim, 0.0))
+        form = _ot_form_algo(ot, event, ls.dim)
         form.run()
         algo = ot.PostAnalyticalImportanceSampling(form.getResult())
     else:

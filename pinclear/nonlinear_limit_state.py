@@ -50,6 +50,9 @@ ERROR_MODELS = ("linear", "nonlinear")
 #: Estimators that apply to a nonlinear limit state: plain Monte Carlo on it, and the
 #: control variate ``p_nl = p_lin + E[1_nl - 1_lin]``.
 NONLINEAR_METHODS = ("mc", "mc-cv")
+#: How :func:`quadratic_model` gets the second derivatives: the exact ones
+#: (:mod:`pinclear.mechanisms.second_order`), or differences of exact evaluations.
+DIFFERENCES = ("exact", "central", "forward")
 
 
 def check_error_model(model: str) -> str:
@@ -86,8 +89,12 @@ class NonlinearLimitState:
         screw_backend: ``screw_backend(y) -> (N, 6)``: the same exact errors from the
             screw vector ``y`` (:func:`screw_vector`) instead of ``u``; it gives the
             second-order model (:func:`quadratic_model`). None: not available.
-        hessian_differences: How :func:`quadratic_model` differences the exact errors:
-            ``"central"`` or ``"forward"`` (half the evaluations; where they are dear).
+        hessian_differences: How :func:`quadratic_model` differences the exact errors
+            when it has no ``exact_hessians``: ``"central"`` or ``"forward"`` (half the
+            evaluations; where they are dear).
+        exact_hessians: ``() -> (6, d, d)``: the exact second derivatives of the screw
+            backend's errors at ``y = 0`` (:mod:`pinclear.mechanisms.second_order`), or
+            None (then :func:`quadratic_model` differences exact evaluations).
     """
 
     linear: ClearanceLimitState
@@ -97,6 +104,7 @@ class NonlinearLimitState:
     chunk_size: int = 4096
     screw_backend: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
     hessian_differences: str = "central"
+    exact_hessians: Callable[[], np.ndarray | None] | None = field(default=None, repr=False)
 
     model = "nonlinear"
 
@@ -384,11 +392,13 @@ def quadratic_model(
     draws of a fixed generator, so the model does not depend on the caller's seed;
     a quarter: near a singularity the fourth-order terms would bias longer
     differences, and the control at (0.03, 0.12) m flips 20% more often); a column that never
-    varies is left out. ``differences``: ``"central"`` (``m (m + 1)`` exact evaluations
-    for ``m`` varying columns) or ``"forward"`` (``m (m + 1) / 2``, the exact first
-    derivative, the linear map ``M``, taken out: an error of first order in the step,
-    which only costs the control variate variance); None: the limit state's
-    ``hessian_differences``. Eigen-directions below ``rank_tol`` are dropped
+    varies is left out. ``differences``: ``"exact"`` (the limit state's
+    ``exact_hessians``, products of exponentials and the implicit function theorem: no
+    evaluation at all), ``"central"`` (``m (m + 1)`` exact evaluations for ``m``
+    varying columns) or ``"forward"`` (``m (m + 1) / 2``, the exact first derivative,
+    the linear map ``M``, taken out: an error of first order in the step, which only
+    costs the control variate variance); None: ``"exact"`` where the limit state has
+    them, else its ``hessian_differences``. Eigen-directions below ``rank_tol`` are dropped
     (:func:`_truncated`). None when there is no screw backend or a difference point
     cannot be evaluated.
     """
@@ -406,11 +416,17 @@ def quadratic_model(
             out[start:stop] = nonlinear.screw_backend(points[start:stop])
         return out[:, rows]
 
-    differences = differences or nonlinear.hessian_differences
-    if differences not in ("central", "forward"):
-        raise InvalidParameterError(
-            f"differences={differences!r} is not valid; valid: ['central', 'forward']"
-        )
+    exact = nonlinear.exact_hessians() if nonlinear.exact_hessians is not None else None
+    differences = differences or ("exact" if exact is not None else nonlinear.hessian_differences)
+    if differences not in DIFFERENCES:
+        raise InvalidParameterError(f"differences={differences!r} is not valid; valid: {list(DIFFERENCES)}")
+    if differences == "exact":
+        if exact is None:
+            raise InvalidParameterError(
+                "differences='exact': this limit state has no exact second derivatives; "
+                "valid here: ['central', 'forward']"
+            )
+        return QuadraticErrorModel(nonlinear.linear, _truncated(exact[rows], scale, rank_tol), 0)
     forward = differences == "forward"
     matrix = np.concatenate([nonlinear.linear.rows, nonlinear.linear.actuator_rows], axis=1)
     hess = _fd_hessians(measured, step * scale, matrix if forward else None)

@@ -64,7 +64,8 @@ def _ot_sorm(ls, start):
     algo.setMaximumRelativeError(1e-10)
     algo.setMaximumResidualError(1e-12)
     algo.setMaximumConstraintError(1e-12)
-    s = ot.SORM(algo, event, ot.Point(list(start)))
+    algo.setStartingPoint(ot.Point(list(start)))  # OpenTURNS 1.28 dropped the 3-argument SORM
+    s = ot.SORM(algo, event)
     s.run()
     return s.getResult()
 

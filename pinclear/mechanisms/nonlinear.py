@@ -37,6 +37,7 @@ from .closed.assembly import closed_kinematics, closure_jacobian, closure_weight
 from .closed.chain import ClosedChain
 from .closed.mechanism import ClosedChainMechanism
 from .closed.propagation import closed_clearance_joints, closure_correction
+from .second_order import SecondOrder, closed_second_order, serial_second_order
 from .serial.mechanism import SerialMechanism
 from .serial.propagation import exact_errors, exp6_batch
 
@@ -49,6 +50,15 @@ __all__ = [
     "nonlinear_limit_state",
     "with_model",
 ]
+
+#: Gauss-Newton iterations after which a sample whose step is still above ``STALL_STEP``
+#: [rad or m] stops (not closed): of 82k samples at the 5R point (0.03, 0.12) m none
+#: converged after 9 iterations, the 1 in 6000 that did not close cycled at ~1e-2 to 30.
+STALL_AFTER = 12
+STALL_STEP = 1e-6
+#: A sample whose step shrank by this factor at least, and whose next step is then
+#: predicted below ``tol``, has converged (0: wait for a step below ``tol``).
+CONTRACTION = 0.5
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -85,9 +95,10 @@ def _gauss_newton_step(a: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 def _exp_batch(de: np.ndarray, align: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``align exp([dr; dt]) align^T`` for twists ``(N, 6)`` (paper order): ``(R, t)``."""
-    rot, trans = exp6_batch(de)
-    return align @ rot @ align.T, trans @ align.T
+    """``align exp([dr; dt]) align^T`` for twists ``(N, 6)`` (paper order): ``(R, t)``,
+    as the exponential of the rotated twist ``[align dr; align dt]`` (the same, without
+    two stacked matrix products)."""
+    return exp6_batch(np.concatenate([de[:, :3] @ align.T, de[:, 3:] @ align.T], axis=1))
 
 
 @dataclass(frozen=True)
@@ -111,6 +122,14 @@ class SerialExactErrors:
         screws = np.asarray(y, dtype=float)[:, : 6 * n].reshape(-1, n, 6)
         return exact_errors(
             mech.model, mech.data, self.q, mech.chain.frame_id, screws, joints=mech.chain.joints
+        )
+
+    def second_order(self) -> SecondOrder:
+        """Exact first and second derivatives of the error in the screws at ``y = 0``
+        (:func:`~pinclear.mechanisms.second_order.serial_second_order`; ``d = 6n``)."""
+        mech = self.mechanism
+        return serial_second_order(
+            mech.model, mech.model.createData(), self.q, mech.chain.frame_id, mech.chain.joints
         )
 
 
@@ -196,12 +215,21 @@ class ClosedLoopErrors:
         }
 
     # -- batched kinematics ----------------------------------------------------------
-    def _placements(self, theta: np.ndarray, inserts: dict) -> _Placements:
+    def _placements(self, theta: np.ndarray, inserts: dict, fixed=None) -> _Placements:
+        """World placements for ``theta``; ``fixed = (placements, rows)`` takes the joints
+        no passive joint moves (:meth:`_fixed_joints`) from earlier ``placements``."""
         model = self.mechanism.model
         n = theta.shape[0]
         rots, trans = [np.broadcast_to(np.eye(3), (n, 3, 3))], [np.zeros((n, 3))]
         axes, origins = [None], [None]
         for jid in range(1, model.njoints):
+            if fixed is not None and jid in self._fixed_joints():
+                old, rows = fixed
+                rots.append(old.rot[jid][rows])
+                trans.append(old.trans[jid][rows])
+                axes.append(old.axis[jid][rows])
+                origins.append(old.origin[jid][rows])
+                continue
             kind, axis = self._cache["table"][jid]
             par = model.parents[jid]
             pl = model.jointPlacements[jid]
@@ -224,6 +252,18 @@ class ClosedLoopErrors:
             axes.append(a)
             origins.append(t0)
         return _Placements(rots, trans, axes, origins)
+
+    def _fixed_joints(self) -> frozenset:
+        """Joints whose placement the passive joints do not change (none on their path)."""
+        if "fixed" not in self._cache:
+            model = self.mechanism.model
+            passive = {
+                j for j in range(1, model.njoints) if model.joints[j].idx_v in set(self.mechanism.passive_v)
+            }
+            self._cache["fixed"] = frozenset(
+                j for j in range(1, model.njoints) if not passive & set(model.supports[j])
+            )
+        return self._cache["fixed"]
 
     def _frame(self, pl: _Placements, fid: int) -> tuple[np.ndarray, np.ndarray]:
         fr = self._cache["frames"][fid]
@@ -267,22 +307,40 @@ class ClosedLoopErrors:
         return out
 
     def _iterate(self, theta: np.ndarray, inserts: dict, max_iter: int) -> tuple[np.ndarray, np.ndarray]:
-        """Gauss-Newton on the passive joints of ``theta`` (updated in place); converged flags."""
+        """Gauss-Newton on the passive joints of ``theta`` (updated in place); converged flags.
+
+        A sample has converged when its step is below ``tol``, or when its steps contract
+        (by ``CONTRACTION`` at least) so that the next one, ``s_k^2 / s_(k-1)`` at most even for
+        linear convergence, would be: one iteration fewer than waiting for it. A sample
+        whose step is still above ``STALL_STEP`` after ``STALL_AFTER`` iterations is not
+        closing (no assembly near the nominal one: its step cycles) and stops there.
+        """
         model = self.mechanism.model
         pv = self.mechanism.passive_v
         cols = [next(j for j in range(1, model.njoints) if model.joints[j].idx_v == v) for v in pv]
         wts, basis = self._cache["weights"], self._cache["basis"]
         converged = np.zeros(theta.shape[0], dtype=bool)
         act = np.arange(theta.shape[0])
-        for _ in range(max_iter):
+        prev = np.full(theta.shape[0], np.inf)
+        first = None  # the first iteration's placements: the fixed joints' from then on
+        for it in range(max_iter):
             sub = {jid: (r[act], t[act]) for jid, (r, t) in inserts.items()}
-            r, jac = self._residual(self._placements(theta[act], sub), True, cols)
+            pl = self._placements(theta[act], sub, None if first is None else (first, act))
+            first = pl if first is None else first
+            r, jac = self._residual(pl, True, cols)
             a = np.einsum("ij,njk->nik", basis, jac * wts[None, :, None])
             step = _gauss_newton_step(a, (r * wts) @ basis.T)
             theta[act[:, None], pv] += step
-            done = np.max(np.abs(step), axis=1) < self.tol
+            size, before = np.max(np.abs(step), axis=1), prev[act]
+            with np.errstate(invalid="ignore"):
+                predicted = (
+                    np.isfinite(before) & (size < CONTRACTION * before) & (size * size < self.tol * before)
+                )
+            done = (size < self.tol) | predicted
             converged[act[done]] = True
-            act = act[~done]
+            prev[act] = size
+            keep = ~done & ~((it + 1 >= STALL_AFTER) & (size > STALL_STEP))
+            act = act[keep]
             if not act.size:
                 break
         return theta, converged
@@ -303,6 +361,29 @@ class ClosedLoopErrors:
             self._cache["response"] = ((moved[:d] - moved[d:]) / (2.0 * h)).T
         return self._cache["response"]
 
+    def second_order(self) -> SecondOrder | None:
+        """Exact first and second derivatives of the re-closed error and of the passive
+        joints at ``y = 0`` (:func:`~pinclear.mechanisms.second_order.closed_second_order`);
+        None when the nominal loop is not closed."""
+        if "second_order" not in self._cache:
+            c = self._cache
+            weighted = c["basis"] * c["weights"][None, :]
+            self._cache["second_order"] = closed_second_order(
+                self.mechanism, self.q, c["joints"], weighted, c["correction"]
+            )
+        return self._cache["second_order"]
+
+    def _warm_start(self, y: np.ndarray) -> np.ndarray:
+        """The passive joints' second-order response to ``y`` (first order where the
+        second-order term is not small against the first, or without exact derivatives)."""
+        so = self.second_order()
+        if so is None:
+            return y @ self._response().T
+        first = y @ so.passive.T
+        second = 0.5 * np.stack([np.einsum("nd,nd->n", y @ h, y) for h in so.passive_hessians], axis=1)
+        small = np.max(np.abs(second), axis=1) <= 0.5 * np.max(np.abs(first), axis=1)
+        return first + np.where(small[:, None], second, 0.0)
+
     def solve(self, u: np.ndarray, clearances) -> tuple[np.ndarray, np.ndarray]:
         """Exact errors ``(N, 6)`` (paper order) and the ``(N,)`` flags of samples that closed."""
         u = np.atleast_2d(np.asarray(u, dtype=float))
@@ -312,9 +393,10 @@ class ClosedLoopErrors:
     def solve_screws(self, screws: np.ndarray, dq: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve` from the error screws ``(N, n, 6)`` and actuator errors ``(N, n_a)``.
 
-        Gauss-Newton starts from the passive joints' first-order response to the screws
-        (:meth:`_response`: one iteration fewer) and iterates only the samples that have
-        not converged yet (one slow sample does not keep the whole batch iterating).
+        Gauss-Newton starts from the passive joints' second-order response to the screws
+        (:meth:`_warm_start`: two iterations fewer than from the nominal joints) and
+        iterates only the samples that have not converged yet (one slow sample does not
+        keep the whole batch iterating).
         """
         mech = self.mechanism
         n = screws.shape[0]
@@ -325,7 +407,7 @@ class ClosedLoopErrors:
             theta[:, mech.active_v] += dq
         pv = mech.passive_v
         y = np.concatenate([screws.reshape(n, -1), dq if has_dq else np.zeros((n, len(mech.active)))], axis=1)
-        theta[:, pv] += y @ self._response().T
+        theta[:, pv] += self._warm_start(y)
         theta, converged = self._iterate(theta, inserts, self.max_iter)
         pl = self._placements(theta, inserts)
         r, _ = self._residual(pl, False)
@@ -356,6 +438,24 @@ class _ClosedBackend:
         y = np.asarray(y, dtype=float)
         return self.loop.solve_screws(y[:, : 6 * n].reshape(-1, n, 6), y[:, 6 * n :])[0]
 
+    def hessians(self) -> np.ndarray | None:
+        """``(6, d, d)`` exact second derivatives of :meth:`from_screws` at ``y = 0``."""
+        so = self.loop.second_order()
+        return None if so is None else so.hessians
+
+
+def _padded_hessians(backend: SerialExactErrors, d: int):
+    """``() -> (6, d, d)``: the serial arm's exact Hessians, zero in the actuator columns
+    (:meth:`SerialExactErrors.from_screws` does not use them)."""
+
+    def hessians() -> np.ndarray:
+        h = backend.second_order().hessians
+        out = np.zeros((6, d, d))
+        out[:, : h.shape[1], : h.shape[2]] = h
+        return out
+
+    return hessians
+
 
 def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
     """The exact-kinematics limit state of ``mechanism`` at configuration ``q``.
@@ -377,6 +477,9 @@ def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
             linear=linear,
             backend=backend,
             screw_backend=backend.from_screws,
+            exact_hessians=_padded_hessians(
+                backend, 6 * linear.clearances.n_joints + len(linear.clearances.actuated_names)
+            ),
             note=f"exact composition of the clearance displacements, serial chain {mechanism.name!r}",
         )
     if isinstance(mechanism, ClosedChainMechanism):
@@ -392,6 +495,7 @@ def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
             linear=linear,
             backend=backend,
             screw_backend=backend.from_screws,
+            exact_hessians=backend.hessians,
             note=f"loop re-closed per sample (Gauss-Newton on the passive joints), {mechanism.name!r}",
             near_singular=mechanism.near_singular(q),
             chunk_size=2048,

@@ -70,8 +70,9 @@ __all__ = [
 CONTROLS = ("auto", "linear", "quadratic")
 #: ``control="auto"`` takes the quadratic control when the linear pilot's band is wider.
 AUTO_BAND = 0.02
-#: ``control="auto"`` stays linear beyond this many screw coordinates (``m (m + 1)``
-#: exact evaluations for the second-order model: 6320 at 80).
+#: ``control="auto"`` stays linear beyond this many screw coordinates when the
+#: second-order model needs differences (``m (m + 1)`` exact evaluations: 6320 at 80;
+#: every mechanism pinclear builds has the exact Hessians instead).
 AUTO_MAX_SCREWS = 80
 #: Probability of the second-order errors outside the linear band (quadratic control).
 COARSE_OUT = 0.02
@@ -208,7 +209,8 @@ def _control(ls, linear, control: str) -> _Control:
         and getattr(ls, "screw_backend", None) is not None
     )
     res = linear.clearances
-    if control == "auto" and 6 * res.n_joints + len(res.actuated_names) > AUTO_MAX_SCREWS:
+    differenced = getattr(ls, "exact_hessians", None) is None
+    if control == "auto" and differenced and 6 * res.n_joints + len(res.actuated_names) > AUTO_MAX_SCREWS:
         usable = False  # m (m + 1) exact evaluations for the Hessians: too many for auto
     if control == "linear" or (control == "auto" and not usable):
         e_lin = lambda u: (_e_t(linear, u),) * 2  # noqa: E731
