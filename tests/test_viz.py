@@ -494,7 +494,9 @@ def test_cli_open_serves_live_and_stops_on_sigterm(tmp_path):
             proc.kill()
             proc.wait()
         proc.stderr.close()
-    time.sleep(0.2)
+    deadline = time.monotonic() + 10  # the server's exit is asynchronous (slow under load)
+    while servers[0] in viz.running_meshcat_servers() and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert servers[0] not in viz.running_meshcat_servers()
 
 

@@ -17,7 +17,8 @@ rank: the in-plane rows of a planar loop), exactly as the closure rule's clamped
 pseudo-inverse does to first order, and the residual mismatch ``r``
 left between the chains is shared as in the closure rule (CONVENTIONS 6: the platform
 error is ``d_ee + sum_k s_k r_k / (1 + n)``). A sample whose loop does not converge
-within ``max_iter`` iterations, or whose passive joints would move by more than
+within ``max_iter`` iterations (or still steps by more than ``STALL_STEP`` after
+``STALL_AFTER``: it cycles, no assembly is near), or whose passive joints would move by more than
 ``max_passive_motion`` [rad or m] (a jump to another assembly mode, i.e. the
 clearances carry the mechanism through a singularity), has no defined error: its row
 is ``inf`` and it counts as a failure (conservative); :meth:`ClosedLoopErrors.solve`
@@ -444,17 +445,19 @@ class _ClosedBackend:
         return None if so is None else so.hessians
 
 
-def _padded_hessians(backend: SerialExactErrors, d: int):
-    """``() -> (6, d, d)``: the serial arm's exact Hessians, zero in the actuator columns
-    (:meth:`SerialExactErrors.from_screws` does not use them)."""
+@dataclass(frozen=True)
+class _PaddedHessians:
+    """``() -> (6, d, d)``: a serial arm's exact Hessians, zero in the actuator columns
+    (:meth:`SerialExactErrors.from_screws` does not use them); picklable."""
 
-    def hessians() -> np.ndarray:
-        h = backend.second_order().hessians
-        out = np.zeros((6, d, d))
+    backend: SerialExactErrors = field(repr=False)
+    d: int
+
+    def __call__(self) -> np.ndarray:
+        h = self.backend.second_order().hessians
+        out = np.zeros((6, self.d, self.d))
         out[:, : h.shape[1], : h.shape[2]] = h
         return out
-
-    return hessians
 
 
 def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
@@ -477,7 +480,7 @@ def nonlinear_limit_state(mechanism, q) -> NonlinearLimitState:
             linear=linear,
             backend=backend,
             screw_backend=backend.from_screws,
-            exact_hessians=_padded_hessians(
+            exact_hessians=_PaddedHessians(
                 backend, 6 * linear.clearances.n_joints + len(linear.clearances.actuated_names)
             ),
             note=f"exact composition of the clearance displacements, serial chain {mechanism.name!r}",
