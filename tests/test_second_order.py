@@ -27,13 +27,16 @@ CASES = {
     "cpm": ("paper_cpm", None, None),
     "3r_big": ("paper_3r", [0.3, -1.0, -1.2], 20.0),
     "ur5": ("ur5", [0.4, -1.1, 1.3, -0.7, 1.2, 0.3], None),
+    "5r_actuated": ("paper_5r", {"point": [0.03, 0.12]}, "sigma_q"),  # actuator errors too
 }
 
 
 def _limit_state(case: str):
     name, pose, scale = CASES[case]
     clearance = None
-    if scale is not None:  # the paper's clearances times `scale`: the second order matters
+    if scale == "sigma_q":  # the paper's clearances and 2 mrad actuator errors
+        clearance = ClearanceSpec(sigma_q=2e-3)
+    elif scale is not None:  # the paper's clearances times `scale`: the second order matters
         jc = JointClearance(beta_xy=math.radians(2.0), beta_z=math.radians(1.0), b_xy=1e-3, b_z=1e-3)
         clearance = ClearanceSpec(default=jc)
     mech = load_mechanism(name, clearance=clearance) if clearance else load_mechanism(name)
@@ -72,7 +75,7 @@ def test_exact_hessians_are_the_limit_of_central_differences(case):
     scale = _scale(nl)
     weight = np.outer(scale, scale)  # compare at the screws' own size
     gaps = []
-    for h in (0.5, 0.25):
+    for h in (0.25, 0.125):
         fd = _central_hessians(nl, h * scale)
         gaps.append(np.linalg.norm((fd - exact) * weight) / np.linalg.norm(fd * weight))
     # second differences err by O(h^2): the gap to the exact Hessians falls 4x per halving
@@ -160,3 +163,27 @@ def test_reclosure_shortcuts_change_no_sample(monkeypatch):
     assert 0 < np.count_nonzero(~closed) < 20  # a few samples cannot close here
     np.testing.assert_array_equal(np.isfinite(fast[:, 0]), closed)
     np.testing.assert_allclose(fast[closed], slow[closed], rtol=0, atol=1e-10 * np.abs(slow[closed]).max())
+
+
+def test_point_closure_whose_frames_differ_in_rotation(tmp_path):
+    """A point closure ignores the frames' rotations: the 5R closed at a point only (its pin
+    joint then free) still gets exact Hessians, the limit of central differences."""
+    from pathlib import Path
+
+    urdf = Path(__file__).resolve().parents[1] / "urdf"
+    (tmp_path / "paper_5r.urdf").write_text((urdf / "paper_5r.urdf").read_text())
+    sidecar = (urdf / "paper_5r.mechanism.toml").read_text()
+    assert 'kind = "frame"' in sidecar
+    (tmp_path / "paper_5r.mechanism.toml").write_text(sidecar.replace('kind = "frame"', 'kind = "point"'))
+    mech = load_mechanism(str(tmp_path / "paper_5r.urdf"))
+    nl = nonlinear_limit_state(mech, mech.pose({"point": [0.03, 0.12]}).q)
+    exact = nl.exact_hessians()
+    assert exact is not None
+    rows = COMPONENTS[nl.component]
+    scale = _scale(nl)
+    weight = np.outer(scale, scale)
+    gaps = []
+    for h in (0.5, 0.25):
+        fd = _central_hessians(nl, h * scale)[rows]
+        gaps.append(np.linalg.norm((fd - exact[rows]) * weight) / np.linalg.norm(fd * weight))
+    assert gaps[1] < 0.01 and gaps[1] < 0.35 * gaps[0]

@@ -158,11 +158,10 @@ def _residual_derivatives(model, data, closures, hats, order, owner) -> tuple[np
     for cl in closures:
         f1, f2 = model.getFrameId(cl.frame1), model.getFrameId(cl.frame2)
         m1, m2 = data.oMf[f1], data.oMf[f2]
-        if (
-            np.linalg.norm(m1.translation - m2.translation)
-            + np.linalg.norm(pin.log3(m1.rotation @ m2.rotation.T))
-            > 1e-9
-        ):
+        gap = np.linalg.norm(m1.translation - m2.translation)
+        if np.any(np.asarray(cl.rows) >= 3):  # the rotation rows: the frames must coincide
+            gap += np.linalg.norm(pin.log3(m1.rotation @ m2.rotation.T))
+        if gap > 1e-9:
             return None
         a, b = _frame(model, data, f1, hats, order, owner), _frame(model, data, f2, hats, order, owner)
         cross = np.einsum("cij,dkj->cdik", a.rot1, b.rot1)  # W1_c W2_d^T
