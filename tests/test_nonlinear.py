@@ -415,3 +415,18 @@ def test_quadratic_control_proposal_covers_its_ridge_and_stays_unbiased():
     # the reported errors are honest: the seeds' spread is of their size
     spread = np.std([r.p_f for r in ests], ddof=1)
     assert spread < 3.0 * max(r.std_error for r in ests)
+
+
+def test_control_variate_evaluates_everything_where_loops_do_not_close():
+    """At the 5R point (0, 0.12) m ~45% of the loops cannot re-close (failures no control
+    sees): every sample is evaluated exactly, as plain Monte Carlo, and the result says so."""
+    mech = load_mechanism("paper_5r", e_max=1.2e-3)
+    nl = nonlinear_limit_state(mech, mech.pose({"point": [0.0, 0.12]}).q)
+    res = control_variate_pf(nl, n_samples=20_000, seed=4)
+    assert res.extras["control"] == "none" and res.extras["pilot_unclosed"] > 0.3
+    assert not res.diagnostics.trusted and "re-close" in res.diagnostics.warnings[-1]
+    plain = estimate(nl, "mc", n_samples=20_000, seed=5)
+    assert abs(res.p_f - plain.p_f) < 4.0 * math.hypot(res.std_error, plain.std_error)
+    assert res.std_error == pytest.approx(plain.std_error, rel=0.1)  # no worse than plain MC
+    ok = nonlinear_limit_state(mech, mech.pose({"point": [0.03, 0.12]}).q)
+    assert control_variate_pf(ok, n_samples=8192, seed=4).extras["control"] == "quadratic"

@@ -380,7 +380,11 @@ def add_estimate_args(p: argparse.ArgumentParser, *, shared_by: str = "poses") -
     from ..reliability import METHODS
 
     p.add_argument(
-        "--method", default=None, choices=list(METHODS), help="reliability method per pose (default mc)"
+        "--method",
+        default=None,
+        choices=[*METHODS, "mc-cv"],
+        help="reliability method per pose (default mc; mc-cv, with --model nonlinear: the linear "
+        "model as a control variate, --samples paired samples per pose)",
     )
     p.add_argument(
         "--samples",

@@ -431,16 +431,18 @@ def mechanism_from(settings_: dict, args, study: dict | None):
 
 
 def _with_model(mech, method: str, model: str):
-    """``mech`` under ``--model`` (nonlinear: the exact kinematics, method mc per pose)."""
+    """``mech`` under ``--model`` (nonlinear: the exact kinematics, method mc or mc-cv
+    per pose)."""
     from ..mechanisms.nonlinear import with_model
     from ..nonlinear_limit_state import refuse_method
 
     if model == "nonlinear":
         refuse_method(method)
-        if method == "mc-cv":
-            raise InvalidParameterError(
-                "gri with --model nonlinear takes --method mc (mc-cv is pf's estimator)"
-            )
+    elif method == "mc-cv":
+        raise InvalidParameterError(
+            "--method mc-cv is the nonlinear model's estimator (the linear model as its control "
+            "variate): add --model nonlinear, or take a linear method: mc, is, exact, form, sorm"
+        )
     return with_model(mech, model)
 
 
@@ -531,7 +533,7 @@ def check_gri_duration(
     from ..workspace.indices import workspace_gri
 
     info = METHODS.get(s["method"])
-    if info is None or not info.sampling:
+    if s["method"] != "mc-cv" and (info is None or not info.sampling):
         return None
     options = {**_gri_options(args, s), "on_unreachable": "skip"}
     chunked = execution_requested(args) and command == "gri"

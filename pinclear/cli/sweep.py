@@ -221,12 +221,12 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(
             f"samples={samples} (--samples or the study's) must be a positive integer"
         )
+    from .gri import _with_model
+
+    _with_model(None, method, args.model)  # nonlinear: mc or mc-cv; mc-cv: nonlinear only
     if args.model == "nonlinear":
         from functools import partial
 
-        from .gri import _with_model
-
-        _with_model(None, method, "nonlinear")  # refuses methods other than mc
         family = partial(_nonlinear_design, family)
     on_unreachable = study.get("on_unreachable", "error")
     chosen = {"method": method, "samples": samples, "seed": seed, "on_unreachable": on_unreachable}

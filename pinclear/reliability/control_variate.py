@@ -88,6 +88,10 @@ INNER_FACTOR = 3.0
 INNER_Q = 0.9
 #: Share of the target variance left to the quadratic control's p_ctrl at least.
 QUADRATIC_SHARE = 0.3
+#: Pilot share of loops that do not close from which every sample is evaluated exactly
+#: (plain Monte Carlo): at the 5R point (0, 0.12) m 46% do not close, and the control
+#: variate's work (time x variance) was 16-20x plain Monte Carlo's.
+PLAIN_UNCLOSED = 0.05
 #: Exact evaluations pending over chunks before they are made in one batch (:func:`_settle`).
 SETTLE_ROWS = 1024
 
@@ -390,11 +394,15 @@ def _settle(ls, tally: _Tally, parts: list) -> _Tally:
     return tally
 
 
-def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, tuple]:
+def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[tuple | None, float]:
     """The control and its band from one pilot (``"auto"``: quadratic when the linear
-    band is wider than ``AUTO_BAND``)."""
+    band is wider than ``AUTO_BAND``), and the pilot's share of loops that did not close
+    (None instead of the control when it is ``PLAIN_UNCLOSED`` or more)."""
     u = gen.standard_normal((pilot, ls.dim))
     e_nl = _e_t(ls, u)
+    unclosed = float(np.mean(~np.isfinite(e_nl)))
+    if unclosed >= PLAIN_UNCLOSED:  # failures no control sees: no control at all
+        return None, unclosed
     ctrl = _control(ls, linear, "linear" if control == "auto" else control)
     band = _band(ctrl, u, e_nl, ls.e_max)
     if control == "auto" and band[0] > AUTO_BAND:  # the first-order model is visibly off
@@ -405,7 +413,7 @@ def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[_Control, 
         coarse = _coarse_band(ctrl, u)
         near = float(np.mean(np.abs(ctrl.coarse(u) / ls.e_max - 1.0) < coarse))
         ctrl = replace(ctrl, coarse_band=coarse, nested=NESTED > 1 and near < NESTED_NEAR)
-    return ctrl, band
+    return (ctrl, band), unclosed
 
 
 def _coarse_band(ctrl: _Control, u: np.ndarray) -> float:
@@ -461,9 +469,12 @@ def control_variate_pf(
     lin_seed, pair_gen = int(gen.integers(2**31)), np.random.default_rng(gen.integers(2**63))
     start = time.perf_counter()
     pilot = integer("pilot", pilot)
-    ctrl, (h, pilot_flips, pilot_widest, inner) = _pick_control(
+    picked, unclosed = _pick_control(
         limit_state, linear, choice("control", control, CONTROLS), pair_gen, pilot
     )
+    if picked is None:
+        return _plain(limit_state, unclosed, n_samples, target, max_samples, lin_seed, seed_used, start)
+    ctrl, (h, pilot_flips, pilot_widest, inner) = picked
     quadratic = ctrl.name == "quadratic"
     out = fraction(
         "out_fraction", out_fraction if out_fraction is not None else (0.005 if quadratic else 0.02)
@@ -497,6 +508,29 @@ def control_variate_pf(
         lin = _linear_pf(ctrl.state, _control_target(tally, target, share, n_samples), lin_seed, max_samples)
     seconds = time.perf_counter() - start
     return _cv_result(limit_state, lin, tally, bands, seconds, seed_used, target, n_samples, ctrl)
+
+
+def _plain(ls, unclosed: float, n_samples, target: float, max_samples: int, seed: int, seed_used, start):
+    """Plain Monte Carlo on the exact kinematics, where the pilot's loops often did not
+    close: those failures are invisible to any control (it would flip on each of them)."""
+    from . import estimate
+
+    size = {"n_samples": n_samples} if n_samples is not None else {"target_cov": target}
+    res = estimate(ls, "mc", max_samples=max_samples, seed=seed, **size)
+    note = (
+        f"{unclosed:.0%} of the pilot's samples could not re-close the loop (counted as failures, which "
+        "no control variate sees): every sample was evaluated exactly (plain Monte Carlo)"
+    )
+    diag = replace(res.diagnostics, trusted=False, warnings=(*res.diagnostics.warnings, note))
+    details = {"control": "none", "pilot_unclosed": unclosed}
+    return replace(
+        res,
+        method="mc-cv",
+        seed=seed_used,
+        seconds=time.perf_counter() - start,
+        diagnostics=replace(diag, details={**diag.details, **details}),
+        extras={**res.extras, "model": "nonlinear", "note": getattr(ls, "note", ""), **details},
+    )
 
 
 def _reached(tally: _Tally, lin, target: float, share: float) -> bool:

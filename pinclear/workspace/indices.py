@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validate import integer
-from ..errors import BadRegionError, InvalidParameterError
+from ..errors import BadRegionError, InvalidParameterError, ReliabilityError
 from ..limit_state import ClearanceLimitState
 from ..reliability import estimate, get_method, method_options
 
@@ -315,16 +315,42 @@ def _batched_exact_estimates(states, w, *, seed, options) -> _PoseEstimates:
     )
 
 
+#: The nonlinear model's control-variate estimator (not a registry method: it needs a
+#: paired limit state, :func:`pinclear.reliability.control_variate.control_variate_pf`).
+CONTROL_VARIATE = "mc-cv"
+#: Paired samples per pose of ``"mc-cv"`` without ``n_samples``, as many as mc's samples
+#: (``p_ctrl`` by the exact method to its ``target_cov``, 1% by default; a fixed count
+#: rather than a per-pose target: poses with a tiny ``p_f`` would run to ``max_samples``).
+CONTROL_VARIATE_PAIRS = 100_000
+
+
+def _check_method(method: str) -> None:
+    """A registered reliability method, or ``"mc-cv"``; the error names both kinds."""
+    if method == CONTROL_VARIATE:
+        return
+    try:
+        get_method(method)
+    except ReliabilityError as exc:
+        raise ReliabilityError(f"{exc}, or {CONTROL_VARIATE!r} for nonlinear limit states") from None
+
+
 def _pose_results(states, *, method, n_samples, seed, progress, options) -> list:
-    """One reliability estimate per pose, all with the same seed."""
+    """One reliability estimate per pose, all with the same seed (``"mc-cv"``: the
+    control variate on each pose's nonlinear limit state, ``n_samples`` its pairs)."""
     opts = dict(options)
-    if n_samples is not None:
-        opts["n_samples"] = n_samples
-    if seed is not None and "rng" not in opts and "seed" in method_options(method):
+    cv = method == CONTROL_VARIATE
+    if n_samples is not None or cv:  # mc-cv: a fixed count of pairs, as mc's samples
+        opts["n_samples"] = n_samples if n_samples is not None else CONTROL_VARIATE_PAIRS
+    if seed is not None and "rng" not in opts and (cv or "seed" in method_options(method)):
         opts["seed"] = seed
     results = []
     for k, ls in enumerate(states):
-        results.append(estimate(ls, method, **opts))
+        if cv:
+            from ..reliability.control_variate import control_variate_pf
+
+            results.append(control_variate_pf(ls, **opts))
+        else:
+            results.append(estimate(ls, method, **opts))
         if progress is not None:
             progress(k + 1)
     return results
@@ -536,7 +562,9 @@ def gri(
             objects sharing a clearance model).
         weights: ``(P,)`` task-volume weights.
         weights_low: Weights of an embedded lower-order rule (quadrature error).
-        method: Any registered reliability method (``"mc"``, ``"exact"``, ``"form"``, ...).
+        method: Any registered reliability method (``"mc"``, ``"exact"``, ``"form"``, ...),
+            or ``"mc-cv"`` for nonlinear limit states (the linear model as a control
+            variate, ``n_samples`` paired samples per pose, default 100 000).
         n_samples: Samples per pose for sampling methods (default 100 000 for
             ``"mc"``; the method's own default otherwise).
         seed: Seed, shared by all poses (common random numbers).
@@ -577,7 +605,7 @@ def gri(
     if not states:
         raise BadRegionError("the region has no points: GRI needs at least one pose")
     w = _normalised_weights(weights, len(states))
-    get_method(method)  # validates the name early
+    _check_method(method)  # validates the name early
     est = _estimates(
         states,
         w,
