@@ -1,4 +1,4 @@
-"""GRI and sweeps on the nonlinear model with the control variate (``--method mc-cv``).
+"""GRI, sweeps and paper studies on the nonlinear model with the control variate (``mc-cv``).
 
 Truths: each pose's own control-variate estimate on the same seed (the GRI is their
 weighted mean, chunked or not), plain Monte Carlo on the exact kinematics within the
@@ -77,3 +77,30 @@ def test_cli_gri_and_sweep_take_mc_cv_with_the_nonlinear_model(tmp_path, capsys)
     assert "--model nonlinear" in err and "mc, is, exact, form, sorm" in err
     assert main(["sweep", "examples/studies/paper_3r_sweep.toml", "--method", "mc-cv"]) == 2
     assert "--model nonlinear" in capsys.readouterr().err
+
+
+def test_paper_studies_take_mc_cv_with_the_nonlinear_model(tmp_path, capsys):
+    from pinclear.paper.studies.common import pf_over
+
+    mech = load_mechanism("paper_5r", e_max=1.2e-3)
+    qs = [mech.pose({"point": list(p[:2])}).q for p in POINTS[:2]]
+    p, se = pf_over(
+        mech.mechanism,
+        qs,
+        rule="closure",
+        samples=4096,
+        seed=2,
+        method="mc-cv",
+        e_max=1.2e-3,
+        model="nonlinear",
+    )
+    nl = with_model(mech, "nonlinear")
+    own = [control_variate_pf(nl.limit_state_at(q), n_samples=4096, seed=2) for q in qs]
+    np.testing.assert_array_equal(p, [r.p_f for r in own])
+    np.testing.assert_array_equal(se, [r.std_error for r in own])
+    out = ["--out", str(tmp_path / "study")]
+    assert main(["paper", "5r", "--quick", *out, "--method", "mc-cv"]) == 2  # the linear model: refused
+    assert "add --model nonlinear" in capsys.readouterr().err
+    assert main(["paper", "5r", "--quick", *out, "--model", "nonlinear", "--method", "is"]) == 2
+    assert "takes --method mc or mc-cv" in capsys.readouterr().err
+    assert not (tmp_path / "study").exists()  # nothing written for a refused run

@@ -100,12 +100,19 @@ _NOT_SPEC = {"run", "out", "force", "quiet", "command", "memory_budget", "schedu
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.method is not None and args.method not in METHODS:
+    nonlinear = getattr(args, "model", None) == "nonlinear"
+    if args.method is not None and args.method not in METHODS and args.method != "mc-cv":
         raise InvalidParameterError(
-            f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}'
+            f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}, '
+            "or mc-cv with --model nonlinear"
         )
-    if getattr(args, "model", None) == "nonlinear" and args.method not in (None, "mc"):
-        raise InvalidParameterError(f'--model nonlinear takes --method mc; got "{args.method}"')
+    if nonlinear and args.method not in (None, "mc", "mc-cv"):
+        raise InvalidParameterError(f'--model nonlinear takes --method mc or mc-cv; got "{args.method}"')
+    if not nonlinear and args.method == "mc-cv":
+        raise InvalidParameterError(
+            "--method mc-cv is the nonlinear model's estimator (the linear model as its control "
+            "variate): add --model nonlinear"
+        )
     name = STUDIES[args.study]
     try:
         mod = importlib.import_module(f"pinclear.paper.studies.{name}")

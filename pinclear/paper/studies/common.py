@@ -147,7 +147,11 @@ def pf_over(mech, qs, *, rule, samples, seed, method=None, clearance=None, e_max
     lss = _limit_states(mech, qs, rule, clearance, e_max, model)
     if not lss:
         return np.zeros(0), np.zeros(0)
-    if model == "nonlinear":
+    if model == "nonlinear" and method == "mc-cv":  # the linear model as a control variate
+        from ...reliability.control_variate import control_variate_pf
+
+        res = [control_variate_pf(ls, n_samples=samples, seed=seed) for ls in lss]
+    elif model == "nonlinear":
         res = [monte_carlo(ls, n_samples=samples, seed=seed) for ls in lss]
     elif rule == "closure" and method in (None, "mc"):
         res = monte_carlo_batch(lss, n_samples=samples, seed=seed)

@@ -42,6 +42,8 @@ from .staged import Part, StudyPlan, run_without_store
 
 __all__ = ["NOMINAL", "build", "plan", "run"]
 
+#: Methods that take a sample count per pose (mc-cv: its paired samples).
+COUNTED = ("mc", "is", "mc-cv")
 #: The paper's nominal lengths [m].
 NOMINAL = {"a2": 0.15, "d3": 0.01, "d4": 0.10}
 
@@ -50,8 +52,8 @@ def _settings(args) -> dict:
     st = settings_from_args(args, quick_samples=20_000, samples=100_000)
     quick = st.quick
     method = st.method or "mc"
-    if st.model == "nonlinear":
-        method = "mc"
+    if st.model == "nonlinear":  # plain MC or the control variate on the exact kinematics
+        method = "mc-cv" if st.method == "mc-cv" else "mc"
     return {
         "study": st,
         "quick": quick,
@@ -71,7 +73,7 @@ def _pf(mech, qs, s) -> np.ndarray:
         [mech.limit_state_at(q) for q in qs],
         np.ones(len(qs)),
         method=s["method"],
-        n_samples=s["samples"] if s["method"] in ("mc", "is") else None,
+        n_samples=s["samples"] if s["method"] in COUNTED else None,
         seed=s["seed"],
     )
     return res.p_f
@@ -227,7 +229,7 @@ def _ts(s) -> np.ndarray:
 
 def _gri_options(s) -> dict:
     return dict(
-        method=s["method"], n_samples=s["samples"] if s["method"] in ("mc", "is") else None, seed=s["seed"]
+        method=s["method"], n_samples=s["samples"] if s["method"] in COUNTED else None, seed=s["seed"]
     )
 
 
@@ -316,7 +318,7 @@ def plan(args) -> StudyPlan:
     nominal torus (one chunk)."""
     s = _settings(args)
     _, mech = _mechanism(s["study"])
-    samples = s["samples"] if s["method"] in ("mc", "is") else None
+    samples = s["samples"] if s["method"] in COUNTED else None
     fam_mech, fam_region, _ = _family(s)(float(_ts(s)[0]))
     sweep_poses, sweep_pilot = _gri_pilot(s, fam_mech, fam_region)
     nominal_poses, nominal_pilot = _gri_pilot(s, mech, _nominal_region(s))

@@ -242,7 +242,9 @@ def _simplex_rows(outputs) -> tuple[list, list]:
 
 
 def _simplex_method(s) -> str:
-    return "mc" if s.model == "nonlinear" else (s.method or SIMPLEX_METHOD)
+    if s.model == "nonlinear":  # plain MC or the control variate on the exact kinematics
+        return "mc-cv" if s.method == "mc-cv" else "mc"
+    return s.method or SIMPLEX_METHOD
 
 
 def _simplex_payloads(s, designs) -> list:
@@ -366,7 +368,7 @@ def _summary(s, m: dict, sims: list, skipped: list, seconds: float) -> dict:
         "pf_usable_max_paper": float(np.nanmax(m["pf_p"])) if len(m["pf_p"]) else None,
         "corr_log_type2_pf": _corr(m["g"].type2[m["g"].usable], m["pf_c"]),
         "simplex_designs": len(sims),
-        "simplex_method": SIMPLEX_METHOD if s.model == "linear" and s.method is None else (s.method or "mc"),
+        "simplex_method": _simplex_method(s),
         "simplex_best_design": None if best is None else {"L": best[:3].tolist(), "gri": best[3]},
         "simplex_gri_zero": int(np.sum(arr[:, 3] == 0)),
         "simplex_skipped": skipped,
@@ -385,7 +387,7 @@ def build(out_dir: Path, plan_: StudyPlan, results: dict, args) -> int:
     _fig10(m, meta, out_dir / "fig10_workspace.png")
     _fig11(m, meta, out_dir / "fig11_pf.png")
     sims, skipped = _simplex_rows(results["simplex"])
-    method = SIMPLEX_METHOD if s.model == "linear" and s.method is None else (s.method or "mc")
+    method = _simplex_method(s)
     smeta = s.meta("paper_5r (simplex)", method=method, samples=max(1000, s.samples // 5))
     write_csv(
         out_dir / "fig12_simplex.csv", ["L1", "L2", "L3", "GRI", "GRI_se", "GCI", "n_points"], sims, smeta
