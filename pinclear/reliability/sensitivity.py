@@ -477,8 +477,9 @@ def _exact_terms(limit_state, a, spa, gen):
     pts = np.stack([mean, mean + d, mean - d])
     f0, fp, fm = log_ball_exceedance(pts, np.broadcast_to(cov, (3,) + cov.shape), e_max, rtol=EXACT_RTOL)
     seen = np.isfinite(f0) & np.isfinite(fp) & np.isfinite(fm)  # else p_e = 0 near the row
-    fa = np.where(seen, 0.5 * (fp - fm), 0.0)
-    fb = np.where(seen, fp - 2.0 * f0 + fm + fa * fa, 0.0)
+    with np.errstate(invalid="ignore"):  # -inf - -inf off the seen rows, discarded
+        fa = np.where(seen, 0.5 * (fp - fm), 0.0)
+        fb = np.where(seen, fp - 2.0 * f0 + fm + fa * fa, 0.0)
     ref = np.fmax(f0, lp_s)
     ref = np.where(np.isfinite(ref), ref, 0.0)
     p_e, p_s = np.exp(f0 - ref), np.exp(lp_s - ref)

@@ -358,7 +358,10 @@ def _grown(n_c: int, est: _Estimate, target_cov: float) -> int:
 
 def _ess(log_values: np.ndarray) -> float:
     """Effective sample size of the (log) values."""
-    e = np.exp(log_values - log_values.max())
+    top = log_values.max()
+    if not np.isfinite(top):  # every value is zero
+        return 0.0
+    e = np.exp(log_values - top)
     return float(e.sum() ** 2 / np.sum(e * e))
 
 
@@ -368,6 +371,7 @@ def _cv_details(s: _StratifiedSampler, est: _Estimate) -> dict:
     x = (store.log_w[s.pick_pos] + s.pick_ex).ravel()
     y = (store.log_w + store.log_tail)[s.pick_pos].ravel()
     sh = max(x.max(), y.max())
+    sh = sh if np.isfinite(sh) else 0.0  # every term zero
     px, py = np.exp(x - sh), np.exp(y - sh)
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = float(np.corrcoef(px, py)[0, 1]) if px.size > 2 else float("nan")

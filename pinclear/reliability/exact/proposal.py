@@ -90,6 +90,8 @@ def choose_proposal(
     pilot_a = gen.standard_normal((n_pilot, n))
     pilot_log_p = log_p(pilot_a)
     shift = pilot_log_p.max()
+    if not np.isfinite(shift):  # no pilot angle has a failure probability (a degenerate law)
+        return Proposal(None, np.array([1.0]), 0.0)
     pp = np.exp(pilot_log_p - shift)
     nominal = Proposal(None, np.array([1.0]), float(np.std(pp) / np.mean(pp)))
     if isinstance(wide, str):  # "auto"
