@@ -39,7 +39,9 @@ __all__ = [
     "ConditionalQuadraticLimitState",
     "NonlinearLimitState",
     "QuadraticErrorModel",
+    "CONTROL_VARIATE",
     "check_error_model",
+    "check_method",
     "quadratic_model",
     "refuse_method",
     "screw_vector",
@@ -50,6 +52,8 @@ ERROR_MODELS = ("linear", "nonlinear")
 #: Estimators that apply to a nonlinear limit state: plain Monte Carlo on it, and the
 #: control variate ``p_nl = p_lin + E[1_nl - 1_lin]``.
 NONLINEAR_METHODS = ("mc", "mc-cv")
+#: The control-variate estimator's name: no registry method, it needs a paired limit state.
+CONTROL_VARIATE = "mc-cv"
 #: How :func:`quadratic_model` gets the second derivatives: the exact ones
 #: (:mod:`pinclear.mechanisms.second_order`), or differences of exact evaluations.
 DIFFERENCES = ("exact", "central", "forward")
@@ -70,6 +74,21 @@ def refuse_method(method: str) -> None:
             "conditional Gaussian structure); with model 'nonlinear' use method 'mc' (plain Monte "
             "Carlo on the exact kinematics) or 'mc-cv' (the linear model as a control variate on "
             "common samples), or model 'linear'"
+        )
+
+
+def check_method(method: str, model: str) -> None:
+    """Raise unless ``method`` applies to error ``model``: the nonlinear model takes
+    ``mc`` and ``mc-cv`` (:func:`refuse_method`), the linear one every registered method
+    but not ``mc-cv``; the messages name what would be valid."""
+    if check_error_model(model) == "nonlinear":
+        refuse_method(method)
+    elif method == CONTROL_VARIATE:
+        from .reliability import METHODS
+
+        raise InvalidParameterError(
+            f"--method {CONTROL_VARIATE} is the nonlinear model's estimator (the linear model as its "
+            f"control variate): add --model nonlinear, or take a linear method: {', '.join(METHODS)}"
         )
 
 
@@ -416,7 +435,8 @@ def quadratic_model(
             out[start:stop] = nonlinear.screw_backend(points[start:stop])
         return out[:, rows]
 
-    exact = nonlinear.exact_hessians() if nonlinear.exact_hessians is not None else None
+    wanted = differences in (None, "exact") and nonlinear.exact_hessians is not None
+    exact = nonlinear.exact_hessians() if wanted else None  # not computed for differences
     differences = differences or ("exact" if exact is not None else nonlinear.hessian_differences)
     if differences not in DIFFERENCES:
         raise InvalidParameterError(f"differences={differences!r} is not valid; valid: {list(DIFFERENCES)}")

@@ -74,7 +74,7 @@ def test_cli_gri_and_sweep_take_mc_cv_with_the_nonlinear_model(tmp_path, capsys)
     assert out["method"] == "mc-cv" and len(out["p_f"]) == 2 and 0.0 < out["gri"] < 1.0
     assert main([*argv, "--method", "mc-cv"]) == 2  # the linear model: refused, says how
     err = capsys.readouterr().err
-    assert "--model nonlinear" in err and "mc, is, exact, form, sorm" in err
+    assert "--model nonlinear" in err and "take a linear method: mc, form, sorm, is, exact" in err
     assert main(["sweep", "examples/studies/paper_3r_sweep.toml", "--method", "mc-cv"]) == 2
     assert "--model nonlinear" in capsys.readouterr().err
 
@@ -102,5 +102,5 @@ def test_paper_studies_take_mc_cv_with_the_nonlinear_model(tmp_path, capsys):
     assert main(["paper", "5r", "--quick", *out, "--method", "mc-cv"]) == 2  # the linear model: refused
     assert "add --model nonlinear" in capsys.readouterr().err
     assert main(["paper", "5r", "--quick", *out, "--model", "nonlinear", "--method", "is"]) == 2
-    assert "takes --method mc or mc-cv" in capsys.readouterr().err
+    assert "with model 'nonlinear' use method 'mc'" in capsys.readouterr().err
     assert not (tmp_path / "study").exists()  # nothing written for a refused run

@@ -434,15 +434,9 @@ def _with_model(mech, method: str, model: str):
     """``mech`` under ``--model`` (nonlinear: the exact kinematics, method mc or mc-cv
     per pose)."""
     from ..mechanisms.nonlinear import with_model
-    from ..nonlinear_limit_state import refuse_method
+    from ..nonlinear_limit_state import check_method
 
-    if model == "nonlinear":
-        refuse_method(method)
-    elif method == "mc-cv":
-        raise InvalidParameterError(
-            "--method mc-cv is the nonlinear model's estimator (the linear model as its control "
-            "variate): add --model nonlinear, or take a linear method: mc, is, exact, form, sorm"
-        )
+    check_method(method, model)
     return with_model(mech, model)
 
 

@@ -100,19 +100,15 @@ _NOT_SPEC = {"run", "out", "force", "quiet", "command", "memory_budget", "schedu
 
 
 def run(args: argparse.Namespace) -> int:
-    nonlinear = getattr(args, "model", None) == "nonlinear"
-    if args.method is not None and args.method not in METHODS and args.method != "mc-cv":
+    from ..nonlinear_limit_state import CONTROL_VARIATE, check_method
+
+    if args.method is not None and args.method not in METHODS and args.method != CONTROL_VARIATE:
         raise InvalidParameterError(
             f'--method "{args.method}" is not a reliability method; valid: {sorted(METHODS)}, '
-            "or mc-cv with --model nonlinear"
+            f"or {CONTROL_VARIATE} with --model nonlinear"
         )
-    if nonlinear and args.method not in (None, "mc", "mc-cv"):
-        raise InvalidParameterError(f'--model nonlinear takes --method mc or mc-cv; got "{args.method}"')
-    if not nonlinear and args.method == "mc-cv":
-        raise InvalidParameterError(
-            "--method mc-cv is the nonlinear model's estimator (the linear model as its control "
-            "variate): add --model nonlinear"
-        )
+    if args.method is not None:
+        check_method(args.method, getattr(args, "model", None) or "linear")
     name = STUDIES[args.study]
     try:
         mod = importlib.import_module(f"pinclear.paper.studies.{name}")

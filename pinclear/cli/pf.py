@@ -273,14 +273,9 @@ def _check_duration(ls, method: str, options: dict, *, yes: bool, flag: str) -> 
 def run(args: argparse.Namespace) -> int:
     if args.method is None:
         args.method = "mc-cv" if args.model == "nonlinear" else "mc"
-    if args.model == "nonlinear":
-        from ..nonlinear_limit_state import refuse_method
+    from ..nonlinear_limit_state import check_method
 
-        refuse_method(args.method)
-    elif args.method == "mc-cv":
-        raise InvalidParameterError(
-            "--method mc-cv is the nonlinear model's estimator: add --model nonlinear"
-        )
+    check_method(args.method, args.model)
     spec = clearance_from_args(args)
     options = _method_options(args)
     mech, pose, q = _limit_state(args, spec)

@@ -31,6 +31,7 @@ import pinocchio as pin
 from .._validate import integer
 from ..errors import BadRegionError, InvalidParameterError, ReliabilityError
 from ..limit_state import ClearanceLimitState
+from ..nonlinear_limit_state import CONTROL_VARIATE
 from ..reliability import estimate, get_method, method_options
 
 __all__ = [
@@ -315,9 +316,6 @@ def _batched_exact_estimates(states, w, *, seed, options) -> _PoseEstimates:
     )
 
 
-#: The nonlinear model's control-variate estimator (not a registry method: it needs a
-#: paired limit state, :func:`pinclear.reliability.control_variate.control_variate_pf`).
-CONTROL_VARIATE = "mc-cv"
 #: Paired samples per pose of ``"mc-cv"`` without ``n_samples``, as many as mc's samples
 #: (``p_ctrl`` by the exact method to its ``target_cov``, 1% by default; a fixed count
 #: rather than a per-pose target: poses with a tiny ``p_f`` would run to ``max_samples``).
