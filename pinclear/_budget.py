@@ -94,7 +94,7 @@ def available_memory() -> int:
 def memory_budget(override: int | str | None = None) -> int:
     """The memory budget in bytes (see the module docstring for the precedence)."""
     if override is not None:
-        return parse_bytes(override, "--memory-budget") if isinstance(override, str) else int(override)
+        return parse_bytes(override, "memory_budget") if isinstance(override, str) else int(override)
     scoped = _OVERRIDE.get()
     if scoped is not None:
         return int(scoped)
@@ -120,7 +120,7 @@ def check_budget(nbytes: float, what: str, hint: str, *, budget: int | None = No
     if nbytes > limit:
         raise MemoryBudgetError(
             f"{what} would need about {format_bytes(nbytes)}, above the memory budget of "
-            f"{format_bytes(limit)}; {hint} (or raise the budget with {ENV_VAR} or --memory-budget)"
+            f"{format_bytes(limit)}; {hint} (or raise the budget with {ENV_VAR})"
         )
 
 

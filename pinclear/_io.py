@@ -179,7 +179,7 @@ def check_output_file(path: str | os.PathLike | None, what: str, *, force: bool 
     if not os.access(parent, os.W_OK):
         raise OutputError(f'{what} "{path}": directory "{parent}" is not writable')
     if path.exists() and not force:
-        raise OutputError(f'{what} "{path}" exists; pass --force to overwrite it, or give another name')
+        raise OutputError(f'{what} "{path}" exists; pass force=True to overwrite it, or give another name')
     return path
 
 
@@ -190,11 +190,11 @@ def inside(out: Path, name: str, what: str) -> Path:
         OutputError: the path would be outside ``out``.
     """
     if not isinstance(name, str) or not name.strip():
-        raise OutputError(f"{what}={name!r} must be a file name inside --out")
+        raise OutputError(f'{what}={name!r} must be a file name inside out="{out}"')
     rel = Path(name)
     if rel.is_absolute() or ".." in rel.parts:
         raise OutputError(
-            f'{what}="{name}" would be written outside --out "{out}"; give a file name inside it '
+            f'{what}="{name}" would be written outside out="{out}"; give a file name inside it '
             "(no absolute path, no '..')"
         )
     return out / rel
@@ -219,25 +219,25 @@ def check_output_dir(out: str | os.PathLike | None, spec: dict, *, force: bool =
         OutputError: empty path, a file, an unwritable parent, or an existing result.
     """
     if out is None or not str(out).strip():
-        raise OutputError('--out "" is empty; give a directory name')
+        raise OutputError('out="" is empty; give a directory name')
     out = Path(out).expanduser()
     if out.exists() and not out.is_dir():
-        raise OutputError(f'--out "{out}" is a file; give a directory (it is created)')
+        raise OutputError(f'out="{out}" is a file; give a directory (it is created)')
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
-        raise OutputError(f'--out "{out}": directory "{parent}" does not exist')
+        raise OutputError(f'out="{out}": directory "{parent}" does not exist')
     if not os.access(parent, os.W_OK):
-        raise OutputError(f'--out "{out}": directory "{parent}" is not writable')
+        raise OutputError(f'out="{out}": directory "{parent}" is not writable')
     if out.is_dir() and any(out.iterdir()) and not force:
         old = _manifest(out)
         if old is not None and old.get("spec") == _jsonable(spec):
             raise OutputError(
-                f'--out "{out}" already holds the complete result of this same run; pass --force '
+                f'out="{out}" already holds the complete result of this same run; pass force=True '
                 "to recompute it, or give another directory"
             )
         kind = "a result made with a different spec" if old is not None else "files not made by this run"
         raise OutputError(
-            f'--out "{out}" already holds {kind}; pass --force to replace it, or give another directory'
+            f'out="{out}" already holds {kind}; pass force=True to replace it, or give another directory'
         )
     return out
 

@@ -3,19 +3,22 @@
 Each subcommand lives in its own module with ``add_parser(subparsers)`` and
 ``run(args) -> int``; ``main(argv=None)`` can be called from tests. Every
 :class:`~pinclear.errors.PinclearError` becomes a one-line message on stderr and exit
-status 2, never a traceback.
+status 2, never a traceback. Library messages speak of the Python API's parameters
+(``force=True``, ``out="d"``); :func:`cli_message` turns them into the command line's
+flags through one table, :data:`LIBRARY_TO_CLI`.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 
 from ..errors import PinclearError
 
-__all__ = ["SUBCOMMANDS", "build_parser", "main"]
+__all__ = ["LIBRARY_TO_CLI", "SUBCOMMANDS", "build_parser", "cli_message", "main"]
 
 #: Subcommand name -> module (in this package), in the order ``--help`` lists them.
 SUBCOMMANDS: dict[str, str] = {
@@ -31,6 +34,44 @@ SUBCOMMANDS: dict[str, str] = {
     "robots": "robots",
     "iso9283": "iso9283",
 }
+
+
+#: Phrase of a library message (the Python API's parameters) -> what the command line
+#: calls it. A phrase is replaced where it starts a word; the first phrase listed wins
+#: where two start at the same place (the longer ones come first).
+LIBRARY_TO_CLI: tuple[tuple[str, str], ...] = (
+    ("force=True", "--force"),
+    ("yes=True", "--yes"),
+    ("allow_outside_limits=True", "--allow-outside-limits"),
+    ("pass on_unreachable='skip'", "pass --skip-unreachable"),
+    ("quick=True", "--quick"),
+    ('out="', '--out "'),
+    ("use another results store", "use another --out"),
+    ("with n_samples=", "with --samples "),
+    ("with samples=", "with --samples "),
+    ("(samples=)", "(--samples)"),
+    ("the study's cov=", "--cov "),
+    ("the study's sigma_q=", "--sigma-q "),
+    ("the study's e_max=", "--e-max "),
+    ("scheduler=/workers= and client=", "--scheduler/--workers"),
+    ("give scheduler= or workers=", "give --scheduler or --workers"),
+    ("scheduler=", "--scheduler "),
+    ("memory_budget=", "--memory-budget "),
+    (
+        "raise the budget with PINCLEAR_MEMORY_BUDGET)",
+        "raise the budget with PINCLEAR_MEMORY_BUDGET or --memory-budget)",
+    ),
+    ("q for closed chain", "--q for closed chain"),
+    ("n=(kx, ky, 1)", "--n kx,ky,1"),
+)
+_LIBRARY_PHRASE = re.compile("|".join(rf"(?<![\w.=-]){re.escape(lib)}" for lib, _ in LIBRARY_TO_CLI))
+_CLI_PHRASE = dict(LIBRARY_TO_CLI)
+
+
+def cli_message(exc: BaseException | str) -> str:
+    """The message of ``exc`` with its library phrases in the command line's terms
+    (:data:`LIBRARY_TO_CLI`)."""
+    return _LIBRARY_PHRASE.sub(lambda m: _CLI_PHRASE[m.group(0)], str(exc))
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -82,8 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with use_budget(getattr(args, "memory_budget", None)):
             return int(args.run(args) or 0)
     except PinclearError as exc:
-        message = str(exc).replace("pass allow_outside_limits=True", "pass --allow-outside-limits")
-        print(f"pinclear {args.command}: error: {message}", file=sys.stderr)
+        print(f"pinclear {args.command}: error: {cli_message(exc)}", file=sys.stderr)
         return 2
     except UnicodeDecodeError as exc:  # a binary file where text was expected
         print(

@@ -285,11 +285,12 @@ def _html_path(args, robot_name: str) -> Path | None:
 def run(args) -> int:
     """Run ``pinclear view`` with parsed ``args``; returns the exit code."""
     from ..errors import PinclearError
+    from . import cli_message
 
     try:
         return _run(args)
     except PinclearError as exc:
-        print(f"pinclear view: error: {exc}", file=sys.stderr)
+        print(f"pinclear view: error: {cli_message(exc)}", file=sys.stderr)
         return 2
 
 

@@ -237,7 +237,7 @@ def confirm_duration(seconds: float, *, yes: bool, command: str, request: str, p
     if seconds > CONFIRM_SECONDS and not yes:
         raise InvalidParameterError(
             f"{command} {request} would take about {format_duration(seconds)} (from a timed pilot); "
-            f"pass --yes to run it anyway, or {hint}"
+            f"pass yes=True to run it anyway, or {hint}"
         )
     if seconds > ANNOUNCE_SECONDS:
         print(
@@ -258,7 +258,7 @@ def check_duration(
     samples: int | None,
     yes: bool,
     command: str,
-    flag: str = "--samples",
+    flag: str = "n_samples",
     hint: str = "ask for fewer samples",
     shared: bool = False,
     calls: int = 1,
@@ -274,7 +274,8 @@ def check_duration(
         samples: Samples per pose of the request (None: the method takes none, no pilot).
         yes: The user's ``--yes``.
         command: The command's name, for messages.
-        flag: The option that sets the sample count.
+        flag: The parameter that sets the sample count (``"n_samples"``; a command line
+            passes its option, ``"--samples"``).
         hint: What to change besides ``--yes``.
         shared: The poses of a call share their samples (the batched Monte Carlo kernel):
             :func:`batched_estimate` over ``calls`` calls on ``workers`` processes, not a
@@ -310,7 +311,7 @@ def check_duration(
         seconds,
         yes=yes,
         command=command,
-        request=f"with {flag} {samples} over {plural(poses, 'pose')}",
+        request=f"with {flag}{' ' if flag.startswith('-') else '='}{samples} over {plural(poses, 'pose')}",
         pilot=f"{plural(p, 'pose')} x {s2} samples",
         hint=hint,
     )

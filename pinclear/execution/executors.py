@@ -67,7 +67,7 @@ def _import_distributed():
         import distributed
     except ImportError:
         raise ExecutionError(
-            f"--scheduler/--workers and client= need Dask's distributed scheduler; install it with "
+            f"scheduler=/workers= and client= need Dask's distributed scheduler; install it with "
             f"{DASK_INSTALL}"
         ) from None
     return distributed
@@ -291,15 +291,15 @@ def dask_client(
         yield None
         return
     if scheduler is not None and workers is not None:
-        raise ExecutionError("give --scheduler or --workers, not both")
+        raise ExecutionError("give scheduler= or workers=, not both")
     distributed = _import_distributed()
     if workers is not None:
-        integer("--workers", workers)
+        integer("workers", workers)
         with _local_cluster(distributed, workers, blas_threads) as client:
             yield client
         return
     if not str(scheduler).startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
-        raise ExecutionError(f"--scheduler {scheduler!r} must be an address like tcp://HOST:8786")
+        raise ExecutionError(f"scheduler={scheduler!r} must be an address like tcp://HOST:8786")
     try:
         client = distributed.Client(scheduler, timeout="20s")
     except (OSError, TimeoutError) as exc:

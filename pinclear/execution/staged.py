@@ -126,19 +126,19 @@ def _decide(out: Path, spec: dict, *, force: bool) -> Target:
             old = json.loads((out / MANIFEST).read_text(encoding="utf-8"))["spec"]
         except (OSError, ValueError, KeyError, TypeError):
             raise OutputError(
-                f'--out "{out}" already holds files not made by pinclear; pass --force to write the '
+                f'out="{out}" already holds files not made by pinclear; pass force=True to write the '
                 "result among them (they are kept), or give another directory"
             ) from None
         diff = spec_difference(old, spec)
         if diff is not None:
             raise OutputError(
-                f'--out "{out}" holds a result made with a different spec ({diff}); pass --force to '
+                f'out="{out}" holds a result made with a different spec ({diff}); pass force=True to '
                 "replace it, or give another directory"
             )
         if not (out / STORE_DIR).is_dir():
             raise OutputError(
-                f'--out "{out}" already holds the complete result of this same run, without a results '
-                "store to rebuild it from; pass --force to recompute it, or give another directory"
+                f'out="{out}" already holds the complete result of this same run, without a results '
+                "store to rebuild it from; pass force=True to recompute it, or give another directory"
             )
         return Target(out, out / STORE_DIR, "rebuild")
     if partial.is_dir() and any(partial.iterdir()):
@@ -146,8 +146,8 @@ def _decide(out: Path, spec: dict, *, force: bool) -> Target:
         diff = "it holds no pinclear store" if old is None else spec_difference(old, spec)
         if diff is not None:
             raise OutputError(
-                f'"{partial}" holds an unfinished run of another spec ({diff}); pass --force to '
-                f"discard it, or give another --out than {out}"
+                f'"{partial}" holds an unfinished run of another spec ({diff}); pass force=True to '
+                f'discard it, or give another directory than out="{out}"'
             )
         return Target(out, partial, "resume")
     return Target(out, partial, "fresh")
@@ -233,7 +233,7 @@ def run_staged(
 def _run_locked(target: Target, spec, parts, compute, build, command: str, quiet: bool):
     work = target.work
     if target.discard:
-        _say(quiet, f"pinclear {command}: --force: discarding the unfinished run in {work}")
+        _say(quiet, f"pinclear {command}: forced: discarding the unfinished run in {work}")
         shutil.rmtree(work)
     elif target.mode == "rebuild" and not _complete(work, parts):
         # a chunk file of the complete result is gone: recompute it beside OUT, not inside it

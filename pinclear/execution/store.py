@@ -106,11 +106,11 @@ def _damaged_error(store: Path, path: Path, why: str) -> StoreDamagedError:
     if path.name == SPEC_FILE:
         return StoreDamagedError(
             f'the spec of the results store "{store}" is damaged ({why}): "{path}" cannot be trusted; '
-            "rerun with --force to recompute the result, or give another output directory"
+            "rerun with force=True to recompute the result, or give another output directory"
         )
     return StoreDamagedError(
         f'chunk {int(path.stem)} of the results store "{store}" is damaged ({why}): remove "{path}" '
-        "to recompute that chunk, or rerun with --force to recompute everything"
+        "to recompute that chunk, or rerun with force=True to recompute everything"
     )
 
 
@@ -218,12 +218,12 @@ class ResultStore:
                 stored = json.loads(spec_file.read_text(encoding="utf-8"))
             except (OSError, ValueError) as exc:
                 raise StoreMismatchError(
-                    f'"{spec_file}" is not a readable pinclear store spec ({exc}); use another --out'
+                    f'"{spec_file}" is not a readable pinclear store spec ({exc}); use another results store'
                 ) from None
             diff = spec_difference(stored, full)
             if diff is not None:
                 raise StoreMismatchError(
-                    f'the results store "{path}" holds a different run: {diff}; use another --out '
+                    f'the results store "{path}" holds a different run: {diff}; use another results store '
                     "or delete it to start over"
                 )
         store = cls(path, full, int(n_chunks))
@@ -249,7 +249,7 @@ class ResultStore:
         if need_bytes > free:
             raise OutputError(
                 f'the results store "{self.path}" needs about {need_bytes / 1e6:.3g} MB but its disk has '
-                f"{free / 1e6:.3g} MB free; free some space or use another --out"
+                f"{free / 1e6:.3g} MB free; free some space or use another results store"
             )
 
     def chunk_path(self, index: int) -> Path:

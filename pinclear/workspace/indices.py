@@ -409,7 +409,7 @@ def _solved_quadrature(mechanism, region, on_unreachable: str, q_seed):
     if on_unreachable == "error":
         raise BadRegionError(
             ik.failure_message() + "; shrink the region, or pass on_unreachable='skip' "
-            "(CLI: --skip-unreachable) to average over the reachable points"
+            "to average over the reachable points"
         )
     if not np.any(ik.success):
         raise BadRegionError(ik.failure_message() + "; no point of the region is reachable")

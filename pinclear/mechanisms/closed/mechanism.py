@@ -117,7 +117,7 @@ class ClosedChainMechanism:
         if vals.size == mech.model.nq:
             return assemble(mech, vals[mech.active_q], data=self.data, q0=vals)
         raise BadConfigurationError(
-            f'--q for closed chain "{mech.name}" takes the {len(mech.active)} active joint '
+            f'q for closed chain "{mech.name}" takes the {len(mech.active)} active joint '
             f"values {list(mech.active)} [rad or m] (or a full configuration of "
             f"{mech.model.nq}); got {vals.size} values"
         )
@@ -264,7 +264,7 @@ class ClosedChainMechanism:
             raise BadRegionError(
                 f'mechanism "{self.name}" has a {len(task)}-D task '
                 f"({''.join('xyz'[k] for k in task)}); region points must share one {names} "
-                f"value (e.g. a box with a single {names} layer: --n kx,ky,1), got a spread of "
+                f"value (e.g. a box with a single {names} layer: n=(kx, ky, 1)), got a spread of "
                 f"{np.ptp(pts[:, other], axis=0).max():.3g} m"
             )
         mech = self.mechanism

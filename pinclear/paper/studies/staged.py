@@ -86,7 +86,7 @@ class StudyPlan(Generic[S]):
     settings: S = field(repr=False)
     parts: tuple[Part, ...]
     samples: int
-    hint: str = "ask for fewer samples (--samples) or coarse grids (--quick)"
+    hint: str = "ask for fewer samples (samples=) or coarse grids (quick=True)"
 
 
 def _done(work: Path | None, part: Part) -> set[int]:
@@ -176,7 +176,7 @@ def estimate(
             seconds,
             yes=yes,
             command=command,
-            request=f"with --samples {plan.samples} over {what}",
+            request=f"with samples={plan.samples} over {what}",
             pilot="; ".join(pilots),
             hint=plan.hint,
         )
