@@ -96,7 +96,7 @@ def settings_from_args(args, *, quick_samples: int, samples: int, rule: str = "c
     """The :class:`StudySettings` of a ``pinclear paper`` invocation (absent options: defaults).
 
     Raises:
-        InvalidParameterError: a bad ``--cov``, ``--e-max`` or ``--sigma-q``.
+        InvalidParameterError: a bad ``cov``, ``e_max`` or ``sigma_q``.
     """
     from ...clearance import load_clearance_toml
 
@@ -106,19 +106,17 @@ def settings_from_args(args, *, quick_samples: int, samples: int, rule: str = "c
     cov = getattr(args, "cov", None)
     if cov is not None:
         if not (math.isfinite(cov) and cov >= 0):
-            raise InvalidParameterError(f"the study's cov={cov!r} must be a finite number >= 0")
+            raise InvalidParameterError(f"cov={cov!r} must be a finite number >= 0")
         spec = spec.with_cov(cov)
     sigma_q = getattr(args, "sigma_q", None)
     if sigma_q is not None:
         if not (math.isfinite(sigma_q) and sigma_q >= 0):
-            raise InvalidParameterError(
-                f"the study's sigma_q={sigma_q!r} must be a finite number >= 0 [m or rad]"
-            )
+            raise InvalidParameterError(f"sigma_q={sigma_q!r} must be a finite number >= 0 [m or rad]")
         spec = replace(spec, sigma_q=float(sigma_q))
     e_max = getattr(args, "e_max", None)
     e_max = 1e-3 if e_max is None else e_max
     if not (math.isfinite(e_max) and e_max > 0):
-        raise InvalidParameterError(f"the study's e_max={e_max!r} must be a positive number [m]")
+        raise InvalidParameterError(f"e_max={e_max!r} must be a positive number [m]")
     return StudySettings(
         quick=quick,
         samples=int(getattr(args, "samples", None) or (quick_samples if quick else samples)),
