@@ -100,7 +100,7 @@ def test_small_requests_run_no_pilot_and_failing_pilots_defer(monkeypatch):
 def test_over_an_hour_needs_yes_and_over_a_minute_is_announced(monkeypatch, capsys):
     fake_timing(monkeypatch, 1e-6)  # 1 us per pose-sample
     pilot = lambda p, s: None  # noqa: E731
-    with pytest.raises(InvalidParameterError, match="--yes") as info:
+    with pytest.raises(InvalidParameterError, match="yes=True") as info:
         duration.check_duration(pilot, poses=100, samples=10**8, yes=False, command="gri")  # 10^4 s
     assert "2.8 h" in str(info.value) and "100 poses" in str(info.value)
     assert duration.check_duration(pilot, poses=100, samples=10**8, yes=True, command="gri") > 3600
