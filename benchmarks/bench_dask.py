@@ -71,8 +71,11 @@ def _one_thread_env() -> dict:
 
 
 def _sweep(ts, fam, samples, **kw):
+    """The sweep in-process, or with ``kw`` (``client=``) as its :class:`Execution`."""
+    from pinclear.execution import Execution
+
     t0 = time.perf_counter()
-    res = sweep("t", ts, fam, n_samples=samples, seed=0, **kw)
+    res = sweep("t", ts, fam, n_samples=samples, seed=0, execution=Execution(**kw) if kw else None)
     wall = time.perf_counter() - t0
     return res, wall, float(sum(r.seconds for r in res.results))
 

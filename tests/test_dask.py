@@ -22,6 +22,7 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from pinclear.design import sweep  # noqa: E402
+from pinclear.execution import Execution  # noqa: E402
 from pinclear.mechanisms import load_mechanism  # noqa: E402
 from pinclear.paper.family import paper_3r_family  # noqa: E402
 from pinclear.paper.torus import paper_3r_torus  # noqa: E402
@@ -39,7 +40,9 @@ def _same(a, b):
 def test_gri_on_cluster_equals_in_process(client):
     mech, region, _ = paper_3r_family(region_n=(2, 4, 6))(0.1)
     whole = workspace_gri(mech, region, n_samples=20_000, seed=5)
-    parts = workspace_gri(mech, region, n_samples=20_000, seed=5, chunk_size=7, client=client)
+    parts = workspace_gri(
+        mech, region, n_samples=20_000, seed=5, execution=Execution(chunk_size=7, client=client)
+    )
     assert parts.details["n_chunks"] == 7
     _same(parts, whole)
 
@@ -48,7 +51,7 @@ def test_sweep_on_cluster_equals_in_process(client, tmp_path):
     fam = paper_3r_family(region_n=(2, 3, 4))
     ts = [0.06, 0.15, 0.28]
     local = sweep("t", ts, fam, n_samples=10_000, seed=1)
-    remote = sweep("t", ts, fam, n_samples=10_000, seed=1, client=client, store=tmp_path)
+    remote = sweep("t", ts, fam, n_samples=10_000, seed=1, execution=Execution(client=client, store=tmp_path))
     for a, b in zip(local.results, remote.results, strict=True):
         _same(a, b)
         assert a.warnings == b.warnings
@@ -69,7 +72,8 @@ def test_worker_killed_mid_run_same_result(client):
 
     def work():
         try:
-            box["result"] = workspace_gri(mech, region, chunk_size=1, client=client, progress=progress, **kw)
+            chunks = Execution(chunk_size=1, client=client)
+            box["result"] = workspace_gri(mech, region, progress=progress, execution=chunks, **kw)
         except BaseException as exc:  # handed to the test thread
             box["error"] = exc
 
@@ -161,10 +165,11 @@ def test_changed_spec_refused_on_cluster(client, tmp_path):
     from pinclear.execution import StoreMismatchError
 
     mech, region, _ = paper_3r_family(region_n=(2, 2, 2))(0.1)
-    workspace_gri(mech, region, n_samples=2000, client=client, store=tmp_path, chunk_size=4)
+    chunks = Execution(client=client, store=tmp_path, chunk_size=4)
+    workspace_gri(mech, region, n_samples=2000, execution=chunks)
     other, region2, _ = paper_3r_family(region_n=(2, 2, 2), e_max=2e-3)(0.1)
     with pytest.raises(StoreMismatchError, match="e_max is 0.001 there but 0.002 here"):
-        workspace_gri(other, region2, n_samples=2000, client=client, store=tmp_path, chunk_size=4)
+        workspace_gri(other, region2, n_samples=2000, execution=chunks)
 
 
 def test_sweep_cli_on_cluster_writes_the_store_an_in_process_rerun_rebuilds_from(client, tmp_path, capsys):

@@ -14,6 +14,7 @@ import pytest
 from pinclear.errors import OutputError, PinclearError
 from pinclear.execution import (
     ChunkPlan,
+    Execution,
     ExecutionError,
     ResultStore,
     StoreMismatchError,
@@ -129,7 +130,9 @@ def test_gri_chunks_on_a_process_pool_equal_one_piece():
     mech, region, _ = paper_3r_family(region_n=(2, 3, 4))(0.12)
     whole = workspace_gri(mech, region, n_samples=4000, seed=3)
     with concurrent.futures.ProcessPoolExecutor(2) as ex:
-        parts = workspace_gri(mech, region, n_samples=4000, seed=3, chunk_size=5, executor=ex)
+        parts = workspace_gri(
+            mech, region, n_samples=4000, seed=3, execution=Execution(executor=ex, chunk_size=5)
+        )
     assert parts.details["n_chunks"] == 5
     assert parts.gri == whole.gri and parts.std_error == whole.std_error
     np.testing.assert_array_equal(parts.p_f, whole.p_f)
@@ -142,16 +145,16 @@ def test_sweep_resumes_from_its_store(tmp_path):
     fam = paper_3r_family(region_n=(2, 2, 3))
     ts = [0.08, 0.2]
     ref = sweep("t", ts, fam, n_samples=3000)
-    first = sweep("t", ts, fam, n_samples=3000, store=tmp_path)
+    first = sweep("t", ts, fam, n_samples=3000, execution=Execution(store=tmp_path))
     (tmp_path / "chunks" / "000001.npz").unlink()  # as if interrupted before design 1 finished
-    resumed = sweep("t", ts, fam, n_samples=3000, store=tmp_path)
+    resumed = sweep("t", ts, fam, n_samples=3000, execution=Execution(store=str(tmp_path)))
     assert first.details["chunks_computed"] == 2
     assert resumed.details == {"n_chunks": 2, "chunks_computed": 1, "chunks_resumed": 1}
     np.testing.assert_array_equal(resumed.gri, ref.gri)
     np.testing.assert_array_equal(resumed.gri_std_error, ref.gri_std_error)
     np.testing.assert_array_equal(resumed.gci, ref.gci)
     with pytest.raises(StoreMismatchError, match="n_samples is 3000 there but 3001 here"):
-        sweep("t", ts, fam, n_samples=3001, store=tmp_path)
+        sweep("t", ts, fam, n_samples=3001, execution=Execution(store=tmp_path))
     spec = json.loads((tmp_path / "store.json").read_text())
     assert spec["designs"][0]["clearance"] and spec["pinclear_version"]
 

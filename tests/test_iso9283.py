@@ -256,6 +256,7 @@ def test_contact_and_approaches_are_checked(ur5):
 def test_a_fleet_on_an_executor_gives_the_in_process_numbers(ur5):
     from concurrent.futures import ThreadPoolExecutor
 
+    from pinclear.execution import Execution
     from pinclear.iso9283 import simulate_fleet_on
 
     poses = _poses(ur5)
@@ -263,7 +264,14 @@ def test_a_fleet_on_an_executor_gives_the_in_process_numbers(ur5):
     whole = simulate_fleet(ur5, poses, contact="loaded", fleet=fleet, cycles=4, seed=2)
     with ThreadPoolExecutor(2) as pool:
         spread = simulate_fleet_on(
-            ur5, poses, executor=pool, contact="loaded", fleet=fleet, cycles=4, seed=2, n_chunks=2
+            ur5,
+            poses,
+            execution=Execution(executor=pool),
+            contact="loaded",
+            fleet=fleet,
+            cycles=4,
+            seed=2,
+            n_chunks=2,
         )
     assert spread.rp == pytest.approx(whole.rp, rel=1e-14)
     assert spread.joint_ap == pytest.approx(whole.joint_ap, rel=1e-14)

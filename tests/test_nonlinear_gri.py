@@ -15,6 +15,7 @@ import pytest
 
 from pinclear.cli import main
 from pinclear.errors import ReliabilityError
+from pinclear.execution import Execution
 from pinclear.mechanisms import load_mechanism
 from pinclear.mechanisms.nonlinear import with_model
 from pinclear.reliability import estimate
@@ -42,7 +43,13 @@ def test_gri_mc_cv_is_the_weighted_mean_of_the_poses_estimates(nonlinear_5r):
     assert res.gri == pytest.approx(float(w @ res.p_f), rel=1e-12)
     assert res.method == "mc-cv"
     chunked = workspace_gri(
-        nonlinear_5r, PointSet(POINTS), method="mc-cv", n_samples=8192, seed=3, with_gci=False, chunk_size=2
+        nonlinear_5r,
+        PointSet(POINTS),
+        method="mc-cv",
+        n_samples=8192,
+        seed=3,
+        with_gci=False,
+        execution=Execution(chunk_size=2),
     )
     np.testing.assert_array_equal(chunked.p_f, res.p_f)
 

@@ -118,6 +118,7 @@ def _spec_and_load(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     from .._io import check_output_file
+    from ..execution import Execution
     from ..iso9283 import commanded_poses, iso9283, joint_scales, match_scale
     from ..mechanisms import load_mechanism
 
@@ -137,8 +138,9 @@ def run(args: argparse.Namespace) -> int:
         poses = commanded_poses(mech, cube_centre=centre, cube_size=args.cube_size)
     options = {"cycles": args.cycles, "fleet": args.fleet, "model": args.model, "seed": args.seed}
     with execution_from_args(args, desc="iso9283 blocks") as (client, _progress):
+        execution = Execution(client=client)
         report = iso9283(
-            mech, poses, contacts=contacts, load=load, robot=args.target, client=client, **options
+            mech, poses, contacts=contacts, load=load, robot=args.target, execution=execution, **options
         )
     matches = {}
     if args.match_rp is not None:

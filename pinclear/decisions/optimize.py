@@ -322,7 +322,7 @@ def _sweep(study, build, objective: _Objective, variables, n_values: int, seed: 
     from ..design.sweep import sweep
 
     lo, hi = variables[0].bounds
-    executor, client = objective.execution.executor, objective.execution.client
+    where = Execution(executor=objective.execution.executor, client=objective.execution.client)
     res = sweep(
         "t",
         np.linspace(lo, hi, n_values),
@@ -330,8 +330,7 @@ def _sweep(study, build, objective: _Objective, variables, n_values: int, seed: 
         method="mc",
         n_samples=int(study.get("sweep_samples", 20_000)),
         seed=seed,
-        executor=executor,
-        client=client,
+        execution=where,
     )
     rows = [
         {"t": float(t), "gri": float(g), "gci": float(c), "objective": objective.value(float(g), float(c))}
@@ -406,12 +405,10 @@ def optimize(
         failure = (
             f"objective {objective.value(g, c):.4g} is not below the starting design's {start_value:.4g}"
         )
-    executor, client = execution.executor, execution.client
+    where = Execution(executor=execution.executor, client=execution.client)
     mech, region = build(x)
     n_verify = int(study.get("verify_samples", 1024))
-    ver = workspace_gri(
-        mech, region, method="exact", n_samples=n_verify, seed=seed + 1, executor=executor, client=client
-    )
+    ver = workspace_gri(mech, region, method="exact", n_samples=n_verify, seed=seed + 1, execution=where)
     verification = {
         "gri": ver.gri,
         "gri_std_error": ver.std_error,

@@ -13,15 +13,15 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from .._io import atomic_path
 from ..clearance import ClearanceSpec
 from ..errors import InvalidParameterError
-from ..execution import Execution
-from ..workspace.indices import GriResult, execution_of, workspace_gri
+from ..execution import IN_PROCESS, Execution
+from ..execution.execution import refuse_execution_keywords
+from ..workspace.indices import GriResult, workspace_gri
 
 __all__ = ["SweepResult", "sweep"]
 
@@ -103,10 +103,6 @@ def sweep(
     on_unreachable: str = "error",
     progress: Callable[[int], None] | None = None,
     execution: Execution | None = None,
-    executor=None,
-    client=None,
-    store=None,
-    store_spec: dict | None = None,
     **options,
 ) -> SweepResult:
     """GRI and GCI for each design of a family.
@@ -121,25 +117,26 @@ def sweep(
         seed: As in :func:`~pinclear.workspace.indices.workspace_gri`; shared by all designs.
         on_unreachable: As in :func:`~pinclear.workspace.indices.workspace_gri`.
         **options: As in :func:`~pinclear.workspace.indices.workspace_gri`.
-        progress: Called with the number of designs done (with ``executor``,
-            ``client`` or ``store``: with ``(designs done, designs)``).
-        executor: A ``concurrent.futures.Executor`` running one design per task (the
-            family is sent along, by cloudpickle where installed).
-        client: A ``distributed.Client`` running one design per task (Dask).
-        store: Directory of a results store: each finished design is kept there and
-            a rerun resumes from it (:class:`~pinclear.execution.ResultStore`).
-        store_spec: Extra entries of the store's spec (the family's description).
-        execution: Those four (and a ``progress(designs done, designs)``) as one
-            :class:`~pinclear.execution.Execution` (its ``chunk_size`` unused: one
-            design per chunk); not with them.
+        progress: Called with the number of designs done (with an executor, a client
+            or a store: with ``(designs done, designs)``).
+        execution: Where the designs run (:class:`~pinclear.execution.Execution`; its
+            ``chunk_size`` unused: one design per chunk): its ``executor`` or
+            ``client`` (Dask) runs one design per task (the family is sent along, by
+            cloudpickle where installed), ``store`` is the directory of a results store
+            keeping each finished design so a rerun resumes from it, ``store_spec``
+            extra entries of its spec (the family's description), ``progress`` takes
+            ``(designs done, designs)``. None: in-process.
 
     Every design is one chunk computed by the same :func:`workspace_gri` call as
     in-process, so the results are the same bit for bit wherever they run.
 
     Raises:
-        StoreMismatchError: ``store`` holds a sweep with another spec.
-        OutputError: ``store`` cannot be written.
+        StoreMismatchError: ``execution.store`` holds a sweep with another spec.
+        OutputError: ``execution.store`` cannot be written.
+        TypeError: an :class:`~pinclear.execution.Execution` field passed on its own
+            instead of inside ``execution``.
     """
+    refuse_execution_keywords("sweep", options)
     vals = np.asarray(values, dtype=float).ravel()
     if vals.size == 0:
         raise InvalidParameterError(f"a sweep over {parameter!r} needs at least one value")
@@ -148,7 +145,7 @@ def sweep(
     start = time.perf_counter()
     built = [family(float(v)) for v in vals]  # validate every design before any work
     task = _DesignTask(family, method, n_samples, seed, on_unreachable, dict(options))
-    execution = execution_of(execution, executor, client, None, store, store_spec)
+    execution = IN_PROCESS if execution is None else execution
     if execution.distributed or execution.store is not None:
         if execution.progress is None:
             execution = execution.with_(progress=progress)
@@ -282,10 +279,9 @@ def _distributed_results(task, vals, built, execution: Execution):
 
     plan = ChunkPlan(len(vals), 1, seed=task.seed)
     opened = None
-    where: Any = execution.store  # a store directory (opened here)
-    if where is not None:
+    if execution.store is not None:
         spec = {**task.spec(vals, built, execution.store_spec), "plan": plan.to_dict()}
-        opened = ResultStore.open(where, spec, plan.n_chunks, bytes_per_chunk=1 << 18)
+        opened = ResultStore.open(execution.store, spec, plan.n_chunks, bytes_per_chunk=1 << 18)
     out = run_plan(
         _design_chunk,
         lambda c: (task, float(vals[c.index])),

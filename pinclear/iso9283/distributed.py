@@ -13,6 +13,8 @@ from typing import cast
 import numpy as np
 
 from .._validate import integer
+from ..execution import IN_PROCESS, Execution
+from ..execution.execution import refuse_execution_keywords
 from .simulate import ROBOTS_PER_BLOCK, Iso9283Result, merge_blocks, simulate_fleet
 
 __all__ = ["simulate_fleet_on"]
@@ -24,13 +26,20 @@ def _fleet_chunk(payload: tuple) -> Iso9283Result:
 
 
 def simulate_fleet_on(
-    mechanism, poses, *, executor=None, client=None, n_chunks: int | None = None, **options
+    mechanism, poses, *, execution: Execution | None = None, n_chunks: int | None = None, **options
 ) -> Iso9283Result:
-    """:func:`~pinclear.iso9283.simulate.simulate_fleet` with its blocks run on ``executor`` or
-    ``client`` (in-process when both are None), ``n_chunks`` groups of blocks (default: one
-    per block, at most 32)."""
+    """:func:`~pinclear.iso9283.simulate.simulate_fleet` with its blocks run on the
+    ``execution``'s executor or client (in-process without one), ``n_chunks`` groups of
+    blocks (default: one per block, at most 32).
+
+    Raises:
+        TypeError: an :class:`~pinclear.execution.Execution` field (``executor=``, ...)
+            passed on its own instead of inside ``execution``.
+    """
     from ..execution import run_chunks
 
+    refuse_execution_keywords("simulate_fleet_on", options)
+    execution = IN_PROCESS if execution is None else execution
     fleet = integer("fleet", options.get("fleet", 1000), minimum=1)
     n_blocks = -(-fleet // ROBOTS_PER_BLOCK)
     n_chunks = min(n_blocks, 32) if n_chunks is None else integer("n_chunks", n_chunks, minimum=1)
@@ -41,5 +50,7 @@ def simulate_fleet_on(
     def keep(index: int, result: object) -> None:
         parts[index] = cast(Iso9283Result, result)  # what _fleet_chunk returns
 
-    run_chunks(_fleet_chunk, payloads, keep, executor=executor, client=client, name="iso9283")
+    run_chunks(
+        _fleet_chunk, payloads, keep, executor=execution.executor, client=execution.client, name="iso9283"
+    )
     return merge_blocks([parts[i] for i in sorted(parts)])

@@ -18,6 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import choice
+from ..errors import InvalidParameterError
+from ..execution import Execution
+from ..execution.execution import refuse_execution_keywords
 from .metrics import fleet_statistics
 from .poses import CommandedPoses
 from .simulate import CONTACTS, Iso9283Result, simulate_fleet
@@ -140,26 +143,38 @@ def iso9283(
     contacts: Sequence[str] = CONTACTS,
     load=None,
     robot: str = "",
-    executor=None,
-    client=None,
+    execution: Execution | None = None,
     **options,
 ) -> Iso9283Report:
     """ISO 9283 AP, RP and vAP of a fleet under each contact model (common random numbers).
 
     ``options`` go to :func:`~pinclear.iso9283.simulate.simulate_fleet` (``cycles``,
     ``fleet``, ``approaches``, ``model``, ``seed``, ``scale``, ``per_joint``); with an
-    ``executor`` (``concurrent.futures``) or a Dask ``client`` the blocks of robots run there
-    (:func:`~pinclear.iso9283.distributed.simulate_fleet_on`, the same numbers).
+    ``execution`` holding an ``executor`` (``concurrent.futures``) or a Dask ``client``
+    the blocks of robots run there (:func:`~pinclear.iso9283.distributed.simulate_fleet_on`,
+    the same numbers; its ``chunk_size`` and ``progress`` unused).
+
+    Raises:
+        InvalidParameterError: an unknown contact, or an ``execution`` with a results
+            store (a fleet simulation keeps none).
+        TypeError: an :class:`~pinclear.execution.Execution` field (``client=``, ...)
+            passed on its own instead of inside ``execution``.
     """
+    refuse_execution_keywords("iso9283", options)
+    if execution is not None and execution.store is not None:
+        raise InvalidParameterError(
+            f"iso9283 keeps no results store: execution.store={str(execution.store)!r} is not valid; "
+            "valid: an Execution without a store (its executor or client runs the blocks)"
+        )
     results = {}
     for c in contacts:
         choice("contact", c, CONTACTS)
-        if executor is None and client is None:
+        if execution is None or not execution.distributed:
             results[c] = simulate_fleet(mechanism, poses, contact=c, load=load, **options)
         else:
             from .distributed import simulate_fleet_on
 
             results[c] = simulate_fleet_on(
-                mechanism, poses, executor=executor, client=client, contact=c, load=load, **options
+                mechanism, poses, execution=execution, contact=c, load=load, **options
             )
     return Iso9283Report(results, poses, robot or getattr(mechanism, "name", ""))

@@ -29,7 +29,8 @@ import numpy as np
 
 from .._validate import integer
 from ..errors import BadRegionError, InvalidParameterError
-from ..execution import Execution
+from ..execution import IN_PROCESS, Execution
+from ..execution.execution import refuse_execution_keywords
 from ..loads import LoadedMechanism
 from ..reliability import get_method
 from .dexterity import (
@@ -66,18 +67,6 @@ __all__ = [
 ]
 
 
-def execution_of(execution: Execution | None, executor, client, chunk_size, store, store_spec) -> Execution:
-    """``execution``, or one :class:`~pinclear.execution.Execution` of the separate
-    arguments (both: an :class:`InvalidParameterError`)."""
-    separate = {"executor": executor, "client": client, "chunk_size": chunk_size, "store": store}
-    given = [k for k, v in {**separate, "store_spec": store_spec}.items() if v is not None]
-    if execution is None:
-        return Execution(executor, client, chunk_size, store, store_spec)
-    if given:
-        raise InvalidParameterError(f"pass execution or {', '.join(given)}, not both")
-    return execution
-
-
 def gri(
     limit_states: Sequence,
     weights,
@@ -92,11 +81,6 @@ def gri(
     volume: float | None = None,
     label: str = "",
     execution: Execution | None = None,
-    executor=None,
-    client=None,
-    chunk_size: int | None = None,
-    store=None,
-    store_spec: dict | None = None,
     **options,
 ) -> GriResult:
     """GRI of a set of poses given by their limit states and quadrature weights.
@@ -124,17 +108,17 @@ def gri(
         progress: Called with a count of work done (batched: samples; else poses).
         volume: Region volume, recorded in the result.
         label: Region description, recorded in the result.
-        executor: A ``concurrent.futures.Executor`` to run the chunks of poses on.
-        client: A ``distributed.Client`` to run the chunks of poses on (Dask).
-        chunk_size: Poses per chunk (default 64 when chunked).
-        store: Directory of a results store (:class:`~pinclear.execution.ResultStore`):
-            each finished chunk is kept there and a rerun resumes from it.
-        store_spec: Extra entries of the store's spec (robot and its file hash, ...).
-        execution: The five above as one :class:`~pinclear.execution.Execution`
-            (its ``progress`` takes ``(chunks done, chunks)``); not with them.
+        execution: Where and how the chunks of poses run
+            (:class:`~pinclear.execution.Execution`): its ``executor`` or ``client``
+            (Dask) runs them, ``chunk_size`` is the poses per chunk (default 64 when
+            chunked), ``store`` the directory of a results store
+            (:class:`~pinclear.execution.ResultStore`) keeping each finished chunk so a
+            rerun resumes from it, ``store_spec`` extra entries of the store's spec
+            (robot and its file hash, ...), ``progress`` takes ``(chunks done, chunks)``.
+            None: in-process, in one piece.
         **options: Passed to the reliability method.
 
-    With any of ``executor``, ``client``, ``chunk_size`` or ``store`` the poses are
+    With an executor, a client, a chunk size or a store the poses are
     split into chunks (:class:`~pinclear.execution.ChunkPlan`), each chunk on the same
     seed (common random numbers as in one piece), and ``progress`` is called with
     ``(chunks done, chunks)``. The result is the same whatever runs the chunks and in
@@ -144,9 +128,12 @@ def gri(
     Raises:
         BadRegionError: no poses, or bad weights.
         ReliabilityError: unknown method, or mixed clearance models in a batch.
-        StoreMismatchError: ``store`` holds a run with another spec.
-        OutputError: ``store`` cannot be written.
+        StoreMismatchError: ``execution.store`` holds a run with another spec.
+        OutputError: ``execution.store`` cannot be written.
+        TypeError: an :class:`~pinclear.execution.Execution` field (``executor=``,
+            ``store=``, ...) passed on its own instead of inside ``execution``.
     """
+    refuse_execution_keywords("gri", options)
     start = time.perf_counter()
     n_samples = None if n_samples is None else integer("n_samples", n_samples)
     states = list(limit_states)
@@ -154,7 +141,7 @@ def gri(
         raise BadRegionError("the region has no points: GRI needs at least one pose")
     w = _normalised_weights(weights, len(states))
     get_method(method)  # validates the name early
-    execution = execution_of(execution, executor, client, chunk_size, store, store_spec)
+    execution = IN_PROCESS if execution is None else execution
     est = _estimates(
         states,
         w,
@@ -266,11 +253,6 @@ def workspace_gri(
     dtype=np.float32,
     progress: Callable[[int], None] | None = None,
     execution: Execution | None = None,
-    executor=None,
-    client=None,
-    chunk_size: int | None = None,
-    store=None,
-    store_spec: dict | None = None,
     **options,
 ) -> GriResult:
     """GRI (and GCI) of a mechanism over a workspace region.
@@ -290,25 +272,23 @@ def workspace_gri(
         with_gci: Also compute the dexterity at every point and the GCI.
         dtype: Precision of the batched Monte Carlo.
         progress: Progress callback (see :func:`gri`).
-        executor: A ``concurrent.futures.Executor`` to run the pose chunks on (see
-            :func:`gri`; the inverse kinematics and the limit states are computed here).
-        client: A ``distributed.Client`` to run the pose chunks on.
-        chunk_size: Poses per chunk.
-        store: A results store that keeps finished chunks.
-        store_spec: The spec the store is kept under.
-        execution: The five above as one :class:`~pinclear.execution.Execution`.
+        execution: Where and how the pose chunks run (see :func:`gri`; the inverse
+            kinematics and the limit states are computed here).
         **options: Passed to the reliability method.
 
     Raises:
         BadRegionError: empty region, unreachable points (with ``"error"``), or
             weights that sum to zero.
+        TypeError: an :class:`~pinclear.execution.Execution` field passed on its own
+            instead of inside ``execution``.
     """
+    refuse_execution_keywords("workspace_gri", options)
     if on_unreachable not in ("error", "skip"):
         raise InvalidParameterError(
             f"on_unreachable={on_unreachable!r} is not valid; valid: ['error', 'skip']"
         )
     n_samples = None if n_samples is None else integer("n_samples", n_samples)
-    execution = execution_of(execution, executor, client, chunk_size, store, store_spec)
+    execution = IN_PROCESS if execution is None else execution
     start = time.perf_counter()
     t0 = time.perf_counter()
     quad, unreachable = _solved_quadrature(mechanism, region, on_unreachable, q_seed)

@@ -286,7 +286,7 @@ class _ChunkedRun:
         size = DEFAULT_CHUNK_POSES if self.chunk_size is None else self.chunk_size
         plan = ChunkPlan(len(states), size, seed=self.seed)
         opened = None
-        store: Any = execution.store  # a store directory (opened here)
+        store = execution.store  # a directory, opened here under this run's spec
         if store is not None:
             n = self.n_samples or 100_000
             per_chunk = 8 * plan.chunk_size * (2 + min(n, 64)) + 4096
