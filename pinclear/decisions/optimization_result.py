@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._serialize import to_jsonable
+
 __all__ = ["OptimizationResult"]
 
 
@@ -51,8 +53,9 @@ class OptimizationResult:
         """True when the optimum is a result: converged and better than the start."""
         return self.failure is None
 
-    def to_dict(self) -> dict:
-        """JSON-friendly dictionary."""
+    def _json_fields(self) -> dict:
+        """The JSON shape: the history as one record per evaluation, ``converged`` derived,
+        ``names`` left out (they key the history's records)."""
         return {
             "variables": self.variables,
             "objective": self.objective,
@@ -73,6 +76,10 @@ class OptimizationResult:
             "message": self.message,
             "seconds": self.seconds,
         }
+
+    def to_dict(self) -> dict:
+        """JSON-friendly dictionary."""
+        return to_jsonable(self)
 
     def plot(self, path) -> None:
         """Convergence plot: objective per evaluation and the best so far."""

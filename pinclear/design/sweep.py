@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_path
+from .._serialize import to_jsonable
 from ..clearance import ClearanceSpec
 from ..errors import InvalidParameterError
 from ..execution import IN_PROCESS, Execution
@@ -87,9 +88,14 @@ class SweepResult:
                 writer.writerow({k: ("" if row.get(k) is None else repr(float(row[k]))) for k in columns})
         return path
 
+    def _json_fields(self) -> dict:
+        """The JSON shape: the parameter, one row per design (:meth:`rows`), the wall time
+        and how it ran."""
+        return {"parameter": self.parameter, "rows": self.rows(), "seconds": self.seconds, **self.details}
+
     def to_dict(self) -> dict:
         """JSON-friendly dictionary."""
-        return {"parameter": self.parameter, "rows": self.rows(), "seconds": self.seconds, **self.details}
+        return to_jsonable(self)
 
 
 def sweep(

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from .._serialize import to_jsonable
 
 
 @dataclass(frozen=True)
@@ -76,8 +77,9 @@ class GriResult:
         """Sum of the weights (the quadrature's volume)."""
         return float(np.sum(self.weights))
 
-    def to_dict(self, *, arrays: bool = False) -> dict:
-        """JSON-friendly dictionary; ``arrays=True`` adds the per-point data."""
+    def _json_fields(self, *, arrays: bool = False) -> dict[str, Any]:
+        """The JSON shape: the summary (``weight_sum``, ``p_f_min``/``p_f_max``, ``region``),
+        and with ``arrays`` the per-point data (unknown standard errors as None)."""
         out: dict[str, Any] = {
             "gri": self.gri,
             "std_error": self.std_error,
@@ -98,17 +100,21 @@ class GriResult:
             "p_f_max": float(np.max(self.p_f)),
             "seconds": self.seconds,
             "region": self.label,
-            "warnings": list(self.warnings),
-            "details": {k: (v.item() if isinstance(v, np.generic) else v) for k, v in self.details.items()},
+            "warnings": self.warnings,
+            "details": self.details,
         }
         if arrays:
-            out["p_f"] = self.p_f.tolist()
-            out["p_f_std_error"] = [None if not math.isfinite(v) else v for v in self.p_f_std_error.tolist()]
-            out["weights"] = self.weights.tolist()
+            out["p_f"] = self.p_f
+            out["p_f_std_error"] = to_jsonable(self.p_f_std_error, nan_as_none=True)
+            out["weights"] = self.weights
             if self.points is not None:
-                out["points"] = self.points.tolist()
+                out["points"] = self.points
             if self.dexterity is not None:
-                out["dexterity"] = self.dexterity.tolist()
+                out["dexterity"] = self.dexterity
             if self.unreachable_points is not None and len(self.unreachable_points):
-                out["unreachable_points"] = self.unreachable_points.tolist()
+                out["unreachable_points"] = self.unreachable_points
         return out
+
+    def to_dict(self, *, arrays: bool = False) -> dict:
+        """JSON-friendly dictionary; ``arrays=True`` adds the per-point data."""
+        return to_jsonable(self._json_fields(arrays=arrays))
