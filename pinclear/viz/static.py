@@ -174,6 +174,18 @@ body.pl-with-legend { --plw: WIDEpx; }
 )
 
 
+def _head(title: str) -> str:
+    """The pages' shared start: doctype, ``<head>`` with the escaped title and the style."""
+    return f"""<!DOCTYPE html>
+<html>
+<head>
+<meta charset="utf-8">
+<title>{html.escape(title)}</title>
+<style>{_STYLE}</style>
+</head>
+"""
+
+
 def static_page(commands: list[bytes], *, title: str, overlay: str = "") -> str:
     """A complete standalone HTML page replaying ``commands`` in a meshcat viewer.
 
@@ -183,14 +195,7 @@ def static_page(commands: list[bytes], *, title: str, overlay: str = "") -> str:
         overlay: Raw HTML placed over the viewer (e.g. :func:`legend_html`).
     """
     blobs = ",\n".join('"' + base64.b64encode(c).decode("ascii") + '"' for c in commands)
-    return f"""<!DOCTYPE html>
-<html>
-<head>
-<meta charset="utf-8">
-<title>{html.escape(title)}</title>
-<style>{_STYLE}</style>
-</head>
-<body>
+    return f"""{_head(title)}<body>
 <div id="meshcat-pane"></div>
 {overlay}
 <script>
@@ -221,14 +226,7 @@ def live_page(web_url: str, *, title: str, overlay: str = "") -> str:
     """A page showing the live meshcat viewer at ``web_url`` (in a frame) beside the
     same legend as the standalone page: meshcat's own page has no place for one."""
     body_class = "pl-with-legend" if overlay else ""
-    return f"""<!DOCTYPE html>
-<html>
-<head>
-<meta charset="utf-8">
-<title>{html.escape(title)}</title>
-<style>{_STYLE}</style>
-</head>
-<body class="{body_class}">
+    return f"""{_head(title)}<body class="{body_class}">
 <iframe id="pinclear-live" src="{html.escape(web_url, quote=True)}"></iframe>
 {overlay}
 </body>

@@ -38,6 +38,7 @@ from ..gchisq import log_ball_exceedance
 from ..saddlepoint import log_spa_rows
 from .batch_loaded import LoadedMoments, is_loaded
 from .estimator import conditional_exact
+from .moments import StackedMoments
 from .rqmc import Uniforms, next_size
 
 __all__ = ["BatchExactResult", "batch_conditional_exact"]
@@ -105,7 +106,7 @@ def _stacked_pieces(states) -> tuple[np.ndarray, ...]:
     return mean0, mcs.reshape(mcs.shape[0], -1), cov0, ccs.reshape(ccs.shape[0], -1)
 
 
-class _Moments:
+class _Moments(StackedMoments):
     """Conditional means and covariances of a block of poses at shared angle points."""
 
     def __init__(self, states, clearances):
@@ -117,15 +118,6 @@ class _Moments:
         g = self.clearances.angles(a)
         c, s = np.cos(g), np.sin(g)
         return np.concatenate([c, s], axis=1), np.concatenate([c * c, s * s, c * s], axis=1)
-
-    def at(self, feats, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(M * len(poses), 3)`` means and ``(..., 3, 3)`` covariances, point-major."""
-        f1, f2 = feats
-        cols3 = (poses[:, None] * 3 + np.arange(3)).ravel()
-        cols9 = (poses[:, None] * 9 + np.arange(9)).ravel()
-        mean = (f1 @ self.mcs[:, cols3]).reshape(-1, poses.size, 3) + self.mean0[poses]
-        cov = (f2 @ self.ccs[:, cols9]).reshape(-1, poses.size, 9) + self.cov0[poses]
-        return mean.reshape(-1, 3), cov.reshape(-1, 3, 3)
 
 
 class _SharedRun:

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .moments import StackedMoments
+
 __all__ = ["LoadedMoments", "is_loaded"]
 
 
@@ -32,7 +34,7 @@ def is_loaded(states) -> bool:
     return any(getattr(ls.clearances, "contact", None) is not None for ls in states)
 
 
-class LoadedMoments:
+class LoadedMoments(StackedMoments):
     """Conditional means and covariances of loaded poses at shared conditioning points
     (the interface of :class:`.batch._Moments`)."""
 
@@ -81,12 +83,3 @@ class LoadedMoments:
         c, s = np.cos(g), np.sin(g)
         sgn = np.where(a[:, nu:] >= 0.0, 1.0, -1.0)
         return np.concatenate([c, s, sgn], axis=1), np.concatenate([c * c, s * s, c * s], axis=1)
-
-    def at(self, feats, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(M * len(poses), 3)`` means and ``(..., 3, 3)`` covariances, point-major."""
-        f1, f2 = feats
-        cols3 = (poses[:, None] * 3 + np.arange(3)).ravel()
-        cols9 = (poses[:, None] * 9 + np.arange(9)).ravel()
-        mean = (f1 @ self.mcs[:, cols3]).reshape(-1, poses.size, 3) + self.mean0[poses]
-        cov = (f2 @ self.ccs[:, cols9]).reshape(-1, poses.size, 9) + self.cov0[poses]
-        return mean.reshape(-1, 3), cov.reshape(-1, 3, 3)
