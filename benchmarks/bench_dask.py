@@ -225,7 +225,7 @@ def _searches() -> None:
             arm, qs, target_pf=0.01, n_samples=2048, seed=0, verify_cov=0.2, execution=Execution(**kw)
         ).to_dict(),
         "sensitivity mc, 384 poses x 1e6 samples": lambda **kw: region_sensitivity(
-            mech, region, n_samples=10**6, seed=0, chunk_size=125_000, **kw
+            mech, region, n_samples=10**6, seed=0, execution=Execution(chunk_size=125_000, **kw)
         ).to_dict(),
     }
     for label, job in jobs.items():

@@ -62,9 +62,11 @@ def _region():
 @pytest.mark.parametrize("method, n, size", [("mc", 12_000, 5_000), ("exact", 64, 5)])
 def test_region_sensitivity_on_cluster_equals_in_process(client, method, n, size):
     mech, region = _region()
-    local = region_sensitivity(mech, region, method=method, n_samples=n, seed=4, chunk_size=size)
+    local = region_sensitivity(
+        mech, region, method=method, n_samples=n, seed=4, execution=Execution(chunk_size=size)
+    )
     remote = region_sensitivity(
-        mech, region, method=method, n_samples=n, seed=4, chunk_size=size, client=client
+        mech, region, method=method, n_samples=n, seed=4, execution=Execution(chunk_size=size, client=client)
     )
     assert _no_seconds(remote.to_dict()) == _no_seconds(local.to_dict())
     if method == "exact":  # pose i keeps its seed: chunking changes nothing
@@ -87,7 +89,7 @@ def test_pooled_moments_closed_form():
 def test_chunked_mc_sensitivity_agrees_with_one_stream():
     mech, region = _region()
     whole = region_sensitivity(mech, region, n_samples=40_000, seed=3)
-    parts = region_sensitivity(mech, region, n_samples=40_000, seed=3, chunk_size=10_000)
+    parts = region_sensitivity(mech, region, n_samples=40_000, seed=3, execution=Execution(chunk_size=10_000))
     assert parts.details["chunks"] == 4 and parts.n_samples == 40_000
     # independent streams: the difference is within 4 combined standard errors
     assert abs(parts.p_f - whole.p_f) < 4 * math.hypot(parts.std_error, whole.std_error)
@@ -154,10 +156,20 @@ def test_one_pose_sensitivity_refuses_workers(capsys):
     assert "one pose (--q) runs in-process" in capsys.readouterr().err
 
 
+def test_region_sensitivity_takes_where_it_runs_only_as_an_execution(tmp_path):
+    mech, region = _region()
+    with pytest.raises(TypeError, match="chunk_size"):
+        region_sensitivity(mech, region, n_samples=1000, chunk_size=500)  # type: ignore[call-arg]
+    with pytest.raises(InvalidParameterError, match="keeps no results store"):
+        region_sensitivity(mech, region, n_samples=1000, execution=Execution(store=tmp_path))
+    with pytest.raises(InvalidParameterError, match="pinclear.execution.Execution"):
+        region_sensitivity(mech, region, n_samples=1000, execution={"chunk_size": 500})  # type: ignore[arg-type]
+
+
 def test_chunked_sensitivity_needs_a_seed():
     mech, region = _region()
     with pytest.raises(InvalidParameterError, match="seed"):
-        region_sensitivity(mech, region, n_samples=1000, seed=None, chunk_size=500)
+        region_sensitivity(mech, region, n_samples=1000, seed=None, execution=Execution(chunk_size=500))
 
 
 def _faults_of_large_temporaries(n: int = 20) -> tuple[bool, int]:

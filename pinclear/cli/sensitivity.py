@@ -235,7 +235,10 @@ def run(args: argparse.Namespace) -> int:
             execution_from_args(args, desc="sensitivity chunks") as (client, _progress),
             working(args, f"sensitivity over {region_label(region)}"),
         ):
-            r = region_sensitivity(mech, region, on_unreachable=skip, client=client, **common)
+            from ..execution.execution import Execution
+
+            run_on = Execution(client=client) if client is not None else None
+            r = region_sensitivity(mech, region, on_unreachable=skip, execution=run_on, **common)
     report_duration(estimated, time.perf_counter() - started, "sensitivity")
     if args.plot is not None:
         plot_sensitivity(args.plot, r)

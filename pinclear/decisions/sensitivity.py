@@ -28,6 +28,7 @@ import numpy as np
 
 from .._validate import choice
 from ..errors import InvalidParameterError
+from ..execution.execution import Execution
 from ..reliability.degenerate import refuse_exact
 from ..reliability.sensitivity import (
     DEFAULT_MC_SAMPLES,
@@ -209,9 +210,7 @@ def region_sensitivity(
     seed: int | None = 0,
     on_unreachable: str = "error",
     q_seed=None,
-    chunk_size: int | None = None,
-    executor=None,
-    client=None,
+    execution: Execution | None = None,
 ) -> SensitivityResult:
     """Sensitivities of the GRI (the weighted average of ``p_f`` over a region).
 
@@ -229,16 +228,16 @@ def region_sensitivity(
         seed: As for :func:`sensitivity`.
         on_unreachable: As for :func:`~pinclear.workspace.indices.workspace_gri`.
         q_seed: As for :func:`~pinclear.workspace.indices.workspace_gri`.
-        chunk_size: Split the work into chunks (default: none in-process; with
-            ``executor`` or ``client``, ``DEFAULT_CHUNK_SAMPLES`` / ``DEFAULT_CHUNK_POSES``).
-            ``"mc"``: samples per chunk, chunk ``i`` seeded with
-            :func:`pinclear.execution.chunk_seed` ``(seed, i)`` and the chunks' moments
-            pooled (the estimate over all their samples: a different stream from the
-            unchunked run, the same for the same ``chunk_size`` wherever it runs).
-            ``"exact"``: poses per chunk (pose ``i`` keeps its seed ``seed + i``, so the
-            result equals the unchunked one bit for bit).
-        executor: A ``concurrent.futures.Executor`` for the chunks.
-        client: A ``distributed.Client`` for the chunks (Dask).
+        execution: Where the chunks run (:class:`~pinclear.execution.Execution`; its
+            ``executor`` or ``client``, and ``chunk_size``). None: one piece, in-process.
+            Its ``chunk_size`` splits the work (default with an executor or client:
+            ``DEFAULT_CHUNK_SAMPLES`` / ``DEFAULT_CHUNK_POSES``). ``"mc"``: samples per
+            chunk, chunk ``i`` seeded with :func:`pinclear.execution.chunk_seed`
+            ``(seed, i)`` and the chunks' moments pooled (the estimate over all their
+            samples: a different stream from the unchunked run, the same for the same
+            ``chunk_size`` wherever it runs). ``"exact"``: poses per chunk (pose ``i``
+            keeps its seed ``seed + i``, so the result equals the unchunked one bit for
+            bit). A results store is not kept here: an ``execution`` with one is refused.
     """
     from ..workspace.indices import _solved_quadrature
 
@@ -250,7 +249,7 @@ def region_sensitivity(
     w = np.asarray(quad.weights, dtype=float)
     w = w / w.sum()
     options: dict[str, Any] = {"seed": seed} if n_samples is None else {"seed": seed, "n_samples": n_samples}
-    run = _Chunks.of(method, chunk_size, executor, client)
+    run = _Chunks.of(method, execution)
     if method == "mc":
         est = mc_sensitivities(states, weights=w, **options) if run is None else run.mc(states, w, options)
     else:
@@ -356,14 +355,26 @@ class _Chunks:
     client: Any = None  # a distributed.Client (untyped)
 
     @classmethod
-    def of(cls, method: str, chunk_size, executor, client):
-        """The chunking asked for, or None (one piece, in-process)."""
+    def of(cls, method: str, execution: Execution | None):
+        """The chunking ``execution`` asks for, or None (one piece, in-process)."""
         from .._validate import integer
 
-        if chunk_size is None and executor is None and client is None:
+        if execution is None:
+            return None
+        if not isinstance(execution, Execution):
+            raise InvalidParameterError(
+                f"execution={execution!r} is not valid; valid: a pinclear.execution.Execution, or None"
+            )
+        if execution.store is not None:
+            raise InvalidParameterError(
+                f"region_sensitivity keeps no results store; got execution.store={str(execution.store)!r} "
+                "(valid: store=None)"
+            )
+        size, executor, client = execution.chunk_size, execution.executor, execution.client
+        if size is None and executor is None and client is None:
             return None
         default = DEFAULT_CHUNK_SAMPLES if method == "mc" else DEFAULT_CHUNK_POSES
-        return cls(integer("chunk_size", default if chunk_size is None else chunk_size), executor, client)
+        return cls(integer("chunk_size", default if size is None else size), executor, client)
 
     def _run(self, fn, payloads: dict) -> list:
         from ..execution import run_chunks
