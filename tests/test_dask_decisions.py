@@ -160,7 +160,7 @@ def test_region_sensitivity_takes_where_it_runs_only_as_an_execution(tmp_path):
     mech, region = _region()
     with pytest.raises(TypeError, match="chunk_size"):
         region_sensitivity(mech, region, n_samples=1000, chunk_size=500)  # type: ignore[call-arg]
-    with pytest.raises(InvalidParameterError, match="keeps no results store"):
+    with pytest.raises(InvalidParameterError, match="does not use execution.store"):
         region_sensitivity(mech, region, n_samples=1000, execution=Execution(store=tmp_path))
     with pytest.raises(InvalidParameterError, match="pinclear.execution.Execution"):
         region_sensitivity(mech, region, n_samples=1000, execution={"chunk_size": 500})  # type: ignore[arg-type]

@@ -79,3 +79,21 @@ def test_a_store_that_is_not_a_directory_path_is_refused_naming_it(store):
 def test_iso9283_refuses_an_execution_with_a_store(tmp_path):
     with pytest.raises(InvalidParameterError, match="iso9283 keeps no results store"):
         iso9283(None, None, execution=Execution(store=tmp_path))
+
+
+def test_a_field_a_run_would_ignore_is_refused(tmp_path):
+    """Nothing silently unused: sweep has one design per chunk, iso9283 no chunk size or bar."""
+    from pinclear.mechanisms import load_mechanism
+
+    with pytest.raises(InvalidParameterError, match=r"sweep does not use execution.chunk_size=4 "):
+        sweep("l1", [0.1], lambda v: None, execution=Execution(chunk_size=4))
+    arm = load_mechanism("paper_3r")
+    with pytest.raises(InvalidParameterError, match=r"iso9283 does not use execution.progress="):
+        iso9283(arm, None, execution=Execution(progress=print))
+
+
+def test_an_unused_field_check_passes_an_execution_without_it():
+    """Negative control: the same check lets an Execution that sets none of them through."""
+    Execution(chunk_size=None).refuse_unused("sweep", ("chunk_size",), "one design per chunk")
+    with pytest.raises(InvalidParameterError, match="valid: an Execution without chunk_size"):
+        Execution(chunk_size=3).refuse_unused("sweep", ("chunk_size",), "one design per chunk")

@@ -237,7 +237,8 @@ def region_sensitivity(
             samples: a different stream from the unchunked run, the same for the same
             ``chunk_size`` wherever it runs). ``"exact"``: poses per chunk (pose ``i``
             keeps its seed ``seed + i``, so the result equals the unchunked one bit for
-            bit). A results store is not kept here: an ``execution`` with one is refused.
+            bit). An ``execution`` with a store or a progress callback is refused (none is
+            kept or called here).
     """
     from ..workspace.indices import _solved_quadrature
 
@@ -365,11 +366,11 @@ class _Chunks:
             raise InvalidParameterError(
                 f"execution={execution!r} is not valid; valid: a pinclear.execution.Execution, or None"
             )
-        if execution.store is not None:
-            raise InvalidParameterError(
-                f"region_sensitivity keeps no results store; got execution.store={str(execution.store)!r} "
-                "(valid: store=None)"
-            )
+        execution.refuse_unused(
+            "region_sensitivity",
+            ("store", "store_spec", "progress"),
+            "it keeps no results store and draws no bar",
+        )
         size, executor, client = execution.chunk_size, execution.executor, execution.client
         if size is None and executor is None and client is None:
             return None

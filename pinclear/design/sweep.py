@@ -125,8 +125,8 @@ def sweep(
         **options: As in :func:`~pinclear.workspace.indices.workspace_gri`.
         progress: Called with the number of designs done (with an executor, a client
             or a store: with ``(designs done, designs)``).
-        execution: Where the designs run (:class:`~pinclear.execution.Execution`; its
-            ``chunk_size`` unused: one design per chunk): its ``executor`` or
+        execution: Where the designs run (:class:`~pinclear.execution.Execution`; a
+            ``chunk_size`` is refused: one design per chunk): its ``executor`` or
             ``client`` (Dask) runs one design per task (the family is sent along, by
             cloudpickle where installed), ``store`` is the directory of a results store
             keeping each finished design so a rerun resumes from it, ``store_spec``
@@ -143,6 +143,8 @@ def sweep(
             instead of inside ``execution``.
     """
     refuse_execution_keywords("sweep", options)
+    execution = IN_PROCESS if execution is None else execution
+    execution.refuse_unused("sweep", ("chunk_size",), "each design is one chunk")
     vals = np.asarray(values, dtype=float).ravel()
     if vals.size == 0:
         raise InvalidParameterError(f"a sweep over {parameter!r} needs at least one value")
@@ -151,7 +153,6 @@ def sweep(
     start = time.perf_counter()
     built = [family(float(v)) for v in vals]  # validate every design before any work
     task = _DesignTask(family, method, n_samples, seed, on_unreachable, dict(options))
-    execution = IN_PROCESS if execution is None else execution
     if execution.distributed or execution.store is not None:
         if execution.progress is None:
             execution = execution.with_(progress=progress)

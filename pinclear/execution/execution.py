@@ -75,6 +75,22 @@ class Execution:
         """A copy with some fields replaced."""
         return replace(self, **changes)
 
+    def refuse_unused(self, function: str, fields: tuple[str, ...], why: str) -> None:
+        """Refuse a set field that ``function`` would ignore (nothing silently unused).
+
+        Raises:
+            InvalidParameterError: one of ``fields`` is not None; the message names it,
+                its value, ``why`` and what is valid.
+        """
+        given = [name for name in fields if getattr(self, name) is not None]
+        if given:
+            value = getattr(self, given[0])
+            shown = str(value) if isinstance(value, Path) else repr(value)
+            raise InvalidParameterError(
+                f"{function} does not use execution.{given[0]}={shown} ({why}); "
+                f"valid: an Execution without {', '.join(given)}"
+            )
+
 
 IN_PROCESS = Execution()
 

@@ -152,11 +152,12 @@ def iso9283(
     ``fleet``, ``approaches``, ``model``, ``seed``, ``scale``, ``per_joint``); with an
     ``execution`` holding an ``executor`` (``concurrent.futures``) or a Dask ``client``
     the blocks of robots run there (:func:`~pinclear.iso9283.distributed.simulate_fleet_on`,
-    the same numbers; its ``chunk_size`` and ``progress`` unused).
+    the same numbers; a ``chunk_size`` or ``progress`` is refused: the fleet is split
+    into blocks of robots by ``n_chunks`` there).
 
     Raises:
         InvalidParameterError: an unknown contact, or an ``execution`` with a results
-            store (a fleet simulation keeps none).
+            store (a fleet simulation keeps none), a ``chunk_size`` or a ``progress``.
         TypeError: an :class:`~pinclear.execution.Execution` field (``client=``, ...)
             passed on its own instead of inside ``execution``.
     """
@@ -166,6 +167,8 @@ def iso9283(
             f"iso9283 keeps no results store: execution.store={str(execution.store)!r} is not valid; "
             "valid: an Execution without a store (its executor or client runs the blocks)"
         )
+    if execution is not None:
+        execution.refuse_unused("iso9283", ("chunk_size", "progress"), "the fleet runs in blocks of robots")
     results = {}
     for c in contacts:
         choice("contact", c, CONTACTS)
