@@ -6,7 +6,6 @@ and says what would have been valid.
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Iterable
 
 __all__ = [
@@ -35,6 +34,8 @@ def close_matches(name: str, names: Iterable[str], n: int = 3) -> list[str]:
     lower: dict[str, str] = {}
     for k in names:
         lower.setdefault(k.lower(), k)
+    import difflib
+
     hits = difflib.get_close_matches(name.lower(), list(lower), n=n, cutoff=0.6)
     return [lower[h] for h in hits]
 

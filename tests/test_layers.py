@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pinclear"
 #: of a module is its first component under ``pinclear`` (``pinclear.cli.pf`` -> ``cli``;
 #: ``pinclear`` itself -> ``__init__``).
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "_validate", "_io", "_version", "_serialize", "_budget", "_toml", "_lock"),
+    ("errors", "_validate", "_io", "_version", "_serialize", "_budget", "_toml", "_lock", "_lazy"),
     ("clearance",),
     ("limit_state",),
     ("mechanisms",),

@@ -7,7 +7,6 @@ from collections.abc import Mapping
 from dataclasses import fields
 from pathlib import Path
 
-from .._toml import tomllib
 from ..errors import ClearanceSpecError
 from .spec import _ANGLE_KEYS, XI_READINGS, ClearanceSpec, JointClearance
 
@@ -97,9 +96,11 @@ def parse_clearance_toml(text: str, *, source: str = "<string>") -> ClearanceSpe
     Raises:
         ClearanceSpecError: malformed TOML, unknown keys, bad values.
     """
+    from .._toml import TOMLDecodeError, loads_toml
+
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        doc = loads_toml(text)
+    except TOMLDecodeError as exc:
         raise ClearanceSpecError(f"clearance file {source} is not valid TOML: {exc}") from None
     top_allowed = {
         "default",

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import math
 import sys
 from pathlib import Path
@@ -192,6 +191,8 @@ def print_json(obj) -> None:
         if isinstance(v, (list, tuple)):
             return [clean(x) for x in v]
         return v
+
+    import json
 
     print(json.dumps(clean(obj), indent=2, sort_keys=False, allow_nan=False))
 

@@ -133,7 +133,7 @@ def _nonlinear_or_none(mech, q):
 
 def _estimate(args, mech, pose, options, load=None) -> ReliabilityResult:
     """The estimate under ``--model``; a linear result carries the linearisation check."""
-    from ..reliability.control_variate import with_linearisation_check
+    from ..reliability.linearisation import with_linearisation_check
 
     if load is not None:
         from ..loads import LoadedMechanism

@@ -23,8 +23,9 @@ workspace and design layers call it. See ``docs/distributed.md``.
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from .._lazy import lazy_getattr
 
 #: Public name -> the submodule that defines it, imported on first access (PEP 562): a
 #: command that only needs :mod:`~pinclear.execution.estimates` loads nothing else.
@@ -70,12 +71,7 @@ if TYPE_CHECKING:
     from .store import ResultStore, StoreMismatchError, spec_difference
 
 
-def __getattr__(name: str):
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
 
 
 __all__ = [

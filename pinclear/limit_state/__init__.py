@@ -10,6 +10,9 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_getattr
 from .linear import (
     COMPONENTS,
     ClearanceLimitState,
@@ -21,7 +24,23 @@ from .linear import (
     squared_threshold,
 )
 from .nonlinear import ERROR_MODELS, ErrorModel, NonlinearLimitState, check_error_model, screw_vector
-from .quadratic import DIFFERENCES, ConditionalQuadraticLimitState, QuadraticErrorModel, quadratic_model
+
+if TYPE_CHECKING:
+    from .quadratic import DIFFERENCES, ConditionalQuadraticLimitState, QuadraticErrorModel, quadratic_model
+
+#: The second-order names, imported on first use (the linear path never needs them).
+__getattr__ = lazy_getattr(
+    __name__,
+    {
+        name: ".quadratic"
+        for name in (
+            "DIFFERENCES",
+            "ConditionalQuadraticLimitState",
+            "QuadraticErrorModel",
+            "quadratic_model",
+        )
+    },
+)
 
 __all__ = [
     "COMPONENTS",

@@ -250,8 +250,12 @@ class ClearanceLimitState:
         w1 += 1.0
         w3 = x[:, :, 3] * cov
         w3 += 1.0
-        feats = np.concatenate([w1 * c, w1 * s, w3 * c, w3 * s], axis=1)
-        out = feats @ kmat
+        feats = np.empty((u.shape[0], 4, n))  # [w1 c, w1 s, w3 c, w3 s] side by side, filled in place
+        np.multiply(w1, c, out=feats[:, 0])
+        np.multiply(w1, s, out=feats[:, 1])
+        np.multiply(w3, c, out=feats[:, 2])
+        np.multiply(w3, s, out=feats[:, 3])
+        out = feats.reshape(u.shape[0], 4 * n) @ kmat
         out += u @ gmat
         out += const
         return out

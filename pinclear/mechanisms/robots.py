@@ -178,24 +178,49 @@ def packaged_urdfs() -> dict[str, Path]:
 
 def _check_xml(path: Path) -> None:
     """Parse the file as XML first, so a malformed URDF gives one clear error (and not
-    urdfdom's multi-line report on stderr)."""
-    import xml.etree.ElementTree as ET
+    urdfdom's multi-line report on stderr). One pass of the expat parser: the root
+    element and every revolute or prismatic ``<joint>`` with no ``<limit>`` child."""
+    from xml.parsers import expat
 
+    root: list[str] = []  # the first element's tag
+    tags: list[str] = []  # the open elements, outermost first
+    joints: list[dict] = []  # the open <joint> elements' attributes and whether a <limit> was seen
+    missing: list[dict] = []
+
+    def start(tag: str, attrs: dict) -> None:
+        if not root:
+            root.append(tag)
+        if tag == "limit" and joints and tags[-1] == "joint":
+            joints[-1]["limit"] = True
+        if tag == "joint":
+            joints.append({**attrs, "limit": False})
+        tags.append(tag)
+
+    def end(tag: str) -> None:
+        tags.pop()
+        if tag == "joint":
+            joint = joints.pop()
+            if joint.get("type") in ("revolute", "prismatic") and not joint["limit"]:
+                missing.append(joint)
+
+    parser = expat.ParserCreate()
+    parser.StartElementHandler, parser.EndElementHandler = start, end
     try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
+        with open(path, "rb") as f:
+            parser.ParseFile(f)
+    except expat.ExpatError as exc:
         raise UrdfError(f'URDF file "{path}" is not well-formed XML: {exc}') from None
     except OSError as exc:
         raise UrdfError(f'URDF file "{path}" cannot be read: {exc.strerror}') from None
-    if root.tag != "robot":
-        raise UrdfError(f'URDF file "{path}" has root element <{root.tag}>; a URDF needs <robot>')
-    for joint in root.iter("joint"):
-        if joint.get("type") in ("revolute", "prismatic") and joint.find("limit") is None:
-            raise UrdfError(
-                f'URDF file "{path}": {joint.get("type")} joint "{joint.get("name")}" has no <limit>; '
-                'URDF requires <limit lower=".." upper=".." effort=".." velocity=".."/> for it '
-                '(or make it type="continuous")'
-            )
+    if root[0] != "robot":
+        raise UrdfError(f'URDF file "{path}" has root element <{root[0]}>; a URDF needs <robot>')
+    if missing:
+        joint = missing[0]
+        raise UrdfError(
+            f'URDF file "{path}": {joint.get("type")} joint "{joint.get("name")}" has no <limit>; '
+            'URDF requires <limit lower=".." upper=".." effort=".." velocity=".."/> for it '
+            '(or make it type="continuous")'
+        )
 
 
 def known_robot_names() -> list[str]:
@@ -248,9 +273,13 @@ def deepest_frame(model: pin.Model) -> str | None:
 
 
 def _is_packaged(name: str, path: Path) -> bool:
-    """Whether ``path`` is example-robot-data's own file for robot ``name``."""
-    packaged = _erd_urdfs().get(ALIASES.get(name, name))
+    """Whether ``path`` is example-robot-data's own file for robot ``name`` (a file
+    outside its ``share`` directory is not, without listing the package's URDFs)."""
+    share = example_robot_data_share()
     try:
+        if share is None or not path.resolve().is_relative_to(share):
+            return False
+        packaged = _erd_urdfs().get(ALIASES.get(name, name))
         return packaged is not None and packaged.resolve() == path.resolve()
     except OSError:
         return False

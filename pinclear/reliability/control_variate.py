@@ -122,7 +122,7 @@ def control_variate_pf(
     done = tally  # the tally with the pending chunks as if their exact evaluations changed nothing
     while tally.n < limit:
         if tally.exact_flips >= 10:  # the flips seen so far (earlier chunks only: unbiased)
-            bands = replace(bands, inner=min(h, max(ctrl.floor, 2.0 * tally.widest)))
+            bands = bands._replace(inner=min(h, max(ctrl.floor, 2.0 * tally.widest)))
         k = min(chunk_size, max(first, done.n), limit - done.n)
         parts.append(_chunk(limit_state, ctrl, pair_gen, k, bands))
         done = done.add(parts[-1].z, k, 0, 0, hits=parts[-1].hits, group=parts[-1].group)

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from statistics import NormalDist
 from typing import Literal
 
 import numpy as np
@@ -27,7 +26,7 @@ import numpy as np
 from .._serialize import to_jsonable
 from .._validate import integer
 from .paired_sampling import _band, _Bands, _chunk, _control, _e_t, _linear_of, _settle, _Tally
-from .result import ReliabilityResult
+from .result import ReliabilityResult, std_normal_cdf
 
 __all__ = [
     "POWER_FACTOR",
@@ -112,7 +111,7 @@ def _power(threshold: float, se: float) -> float:
     """Probability that ``N(threshold, se)`` exceeds the failing bound."""
     if not math.isfinite(se) or se <= 0.0 or threshold <= 0.0:
         return 0.0 if not math.isfinite(se) or threshold <= 0.0 else 1.0
-    return 1.0 - NormalDist().cdf((max(Z_TEST * se, threshold / 2.0) - threshold) / se)
+    return 1.0 - std_normal_cdf((max(Z_TEST * se, threshold / 2.0) - threshold) / se)
 
 
 def _fails(d: float, se: float, threshold: float) -> bool:
@@ -130,7 +129,7 @@ def _pairs(paired, ctrl, gen, bands: _Bands, tally: _Tally, pilot_rate, threshol
     k = max(1, min(chunk_size, MIN_PAIRS, max_pairs, first_room))
     while True:
         if tally.exact_flips >= 10:
-            bands = replace(bands, inner=min(bands.h, max(ctrl.floor, 2.0 * tally.widest)))
+            bands = bands._replace(inner=min(bands.h, max(ctrl.floor, 2.0 * tally.widest)))
         tally = _settle(paired, tally, [_chunk(paired, ctrl, gen, k, bands)])
         d, se = tally.mean, tally.std_error
         plain = tally.flips >= EARLY_FLIPS and abs(d) - 3.0 * se > threshold / 2.0

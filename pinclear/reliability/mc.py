@@ -18,7 +18,6 @@ import numpy as np
 from .._validate import fraction, integer, resolve_seed
 from ..errors import InvalidParameterError
 from ..limit_state.linear import squared_threshold
-from .batch import check_common_model
 from .protocols import ErrorLimitState, LinearLimitState, require
 from .result import Diagnostics, ReliabilityResult
 
@@ -150,6 +149,8 @@ def monte_carlo_batch(
     Args:
         progress: Optional callable ``progress(n_done)`` called after each chunk.
     """
+    from .batch import check_common_model
+
     check_common_model(limit_states, "monte_carlo_batch")
     first = limit_states[0]
     res = first.clearances

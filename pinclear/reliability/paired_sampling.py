@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -46,6 +45,23 @@ QUADRATIC_SHARE = 0.3
 PLAIN_UNCLOSED = 0.05
 #: Exact evaluations pending over chunks before they are made in one batch (:func:`_settle`).
 SETTLE_ROWS = 1024
+
+
+def _quantile(values: np.ndarray, q: float) -> float:
+    """``np.quantile(values, q)`` (its default ``"linear"`` method, the same floating-point
+    steps) of a 1-d array with a scalar ``q``, by one partition: ``np.quantile`` imports
+    ``numpy.ma`` on first use, which costs a one-pose command more than the whole check."""
+    x = np.asarray(values, dtype=float).ravel()
+    if np.isnan(x).any():
+        return math.nan
+    virtual = (x.size - 1) * q
+    if virtual >= x.size - 1:
+        return float(x.max())
+    lo = math.floor(virtual)
+    part = np.partition(x, [lo, lo + 1])
+    a, b = float(part[lo]), float(part[lo + 1])
+    t = virtual - lo
+    return b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t
 
 
 def _linear_of(ls: PairedLimitState) -> ErrorLimitState:
@@ -93,8 +109,7 @@ _FIRST_BATCH = 4096
 _REPLICATE_STEP = 128
 
 
-@dataclass(frozen=True)
-class _Tally:
+class _Tally(NamedTuple):
     """Running sums of the per-sample difference contributions ``z``: in groups of
     samples that share their clearance angles (the nested screen), the squares are of
     the group sums ``S_g`` (with sizes ``K_g``), so the standard error stays honest."""
@@ -152,8 +167,7 @@ class _Tally:
         return max(math.sqrt(var), math.sqrt(3.0) / self.n)
 
 
-@dataclass(frozen=True)
-class _Control:
+class _Control(NamedTuple):
     """The control variate: its limit state (``p_ctrl`` by the exact method) and the cheap
     errors ``u -> (e_ctrl, e_screen)`` on the pairs (``e_screen`` picks the band). With
     ``coarse`` (the linear ``e_T``), ``cheap`` is evaluated only within ``coarse_band``
@@ -172,8 +186,6 @@ class _Control:
 def _control(ls, linear, control: str) -> _Control:
     """``"linear"``, or ``"quadratic"`` (the conditional second-order model as the control,
     the full second-order model as the screen); ``"auto"``: quadratic where it applies."""
-    from ..limit_state import ConditionalQuadraticLimitState, quadratic_model
-
     control = choice("control", control, CONTROLS)
     screws = isinstance(ls, ScrewPairedLimitState) and ls.screw_backend is not None
     res = linear.clearances
@@ -189,6 +201,8 @@ def _control(ls, linear, control: str) -> _Control:
             "control 'quadratic' needs a nonlinear limit state with a screw backend whose linear "
             "model is conditionally Gaussian (clearance xi='independent'); use control 'linear'"
         )
+    from ..limit_state import ConditionalQuadraticLimitState, quadratic_model
+
     model = quadratic_model(ls)
     if model is None:
         if control == "quadratic":
@@ -211,15 +225,14 @@ def _band(ctrl: _Control, u: np.ndarray, e_nl: np.ndarray, e_max: float) -> tupl
     if not ok.any():
         return 1.0, 0, 0.0, 1.0
     rel = np.abs(e_nl[ok] - e_scr[ok]) / e_scr[ok]
-    h = float(min(1.0, max(ctrl.floor, 3.0 * np.quantile(rel, 0.99))))
-    inner = float(min(h, max(ctrl.floor, INNER_FACTOR * np.quantile(rel, INNER_Q))))
+    h = float(min(1.0, max(ctrl.floor, 3.0 * _quantile(rel, 0.99))))
+    inner = float(min(h, max(ctrl.floor, INNER_FACTOR * _quantile(rel, INNER_Q))))
     flipped = (e_nl > e_max) != (e_scr > e_max)
     widest = float(np.abs(e_scr[flipped] / e_max - 1.0).max()) if flipped.any() else 0.0
     return h, int(np.count_nonzero(flipped)), widest, inner
 
 
-@dataclass(frozen=True)
-class _Bands:
+class _Bands(NamedTuple):
     """Inclusion probability of an exact evaluation, by the relative margin
     ``m = |e_screen / e_max - 1|``: 1 for ``m < inner``, ``mid`` for ``inner <= m < h``,
     ``out`` beyond (``inner`` shrinks to twice the largest margin of a flip seen in
@@ -327,8 +340,7 @@ def _chunk(ls, ctrl: _Control, gen, k: int, bands: _Bands):
     return _Part(z, k, hits, group, idx, u_idx, w[idx] / pi[idx], e_scr[idx] > ls.e_max, margin[idx])
 
 
-@dataclass(frozen=True)
-class _Part:
+class _Part(NamedTuple):
     """A chunk whose exact evaluations are still to come (:func:`_settle`): its ``z``
     without them, and the rows ``idx`` to evaluate with their weights ``w / pi``."""
 
@@ -378,7 +390,7 @@ def _pick_control(ls, linear, control: str, gen, pilot: int) -> tuple[tuple | No
     if ctrl.coarse is not None:
         coarse = _coarse_band(ctrl, u)
         near = float(np.mean(np.abs(ctrl.coarse(u) / ls.e_max - 1.0) < coarse))
-        ctrl = replace(ctrl, coarse_band=coarse, nested=NESTED > 1 and near < NESTED_NEAR)
+        ctrl = ctrl._replace(coarse_band=coarse, nested=NESTED > 1 and near < NESTED_NEAR)
     return (ctrl, band), unclosed
 
 
@@ -392,4 +404,4 @@ def _coarse_band(ctrl: _Control, u: np.ndarray) -> float:
     if not ok.any():
         return 1.0
     rel = np.maximum(np.abs(e_ctrl[ok] - e_lin[ok]), np.abs(e_scr[ok] - e_lin[ok])) / e_lin[ok]
-    return float(min(1.0, max(0.01, 3.0 * np.quantile(rel, 0.99))))
+    return float(min(1.0, max(0.01, 3.0 * _quantile(rel, 0.99))))

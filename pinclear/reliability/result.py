@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from statistics import NormalDist
 from types import MappingProxyType
 from typing import Any, Literal
 
@@ -29,7 +28,20 @@ __all__ = [
 #: pinclear is built from this one constant.
 Z95 = 1.959963984540054
 
-_STD_NORMAL = NormalDist()
+try:  # the C quantile behind statistics.NormalDist.inv_cdf, without importing statistics
+    from _statistics import _normal_dist_inv_cdf  # type: ignore[import-not-found]
+except ImportError:  # pragma: no cover - an interpreter without CPython's accelerator
+
+    def _normal_dist_inv_cdf(p: float, mu: float, sigma: float) -> float:
+        from statistics import NormalDist
+
+        return NormalDist(mu, sigma).inv_cdf(p)
+
+
+def std_normal_cdf(x: float) -> float:
+    """``Phi(x)``, the standard normal distribution function (as ``statistics.NormalDist().cdf``)."""
+    return 0.5 * (1.0 + math.erf(x / math.sqrt(2.0)))
+
 
 #: How a result's 95% interval is derived: ``"normal"`` ``p_f +/- Z95 std_error`` (no
 #: interval without a standard error), ``"wilson"`` the Wilson score interval of
@@ -109,7 +121,7 @@ def normal_interval(p_f: float, std_error: float, z: float = Z95) -> tuple[float
 
 def generalised_beta(p_f: float) -> float | None:
     """``-Phi^-1(p_f)`` for ``0 < p_f < 1``, else None (stdlib: no scipy import)."""
-    return float(-_STD_NORMAL.inv_cdf(p_f)) if 0.0 < p_f < 1.0 else None
+    return float(-_normal_dist_inv_cdf(p_f, 0.0, 1.0)) if 0.0 < p_f < 1.0 else None
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -10,13 +10,15 @@ nonlinear limit state they give (:meth:`SerialMechanism.limit_state_at` with
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ...limit_state import NonlinearLimitState
-from ..second_order import SecondOrder, serial_second_order
 from .propagation import exact_errors
+
+if TYPE_CHECKING:
+    from ..second_order import SecondOrder
 
 __all__ = ["SerialExactErrors", "serial_nonlinear_limit_state"]
 
@@ -47,6 +49,8 @@ class SerialExactErrors:
     def second_order(self) -> SecondOrder:
         """Exact first and second derivatives of the error in the screws at ``y = 0``
         (:func:`~pinclear.mechanisms.second_order.serial_second_order`; ``d = 6n``)."""
+        from ..second_order import serial_second_order
+
         mech = self.mechanism
         return serial_second_order(
             mech.model, mech.model.createData(), self.q, mech.chain.frame_id, mech.chain.joints
