@@ -35,8 +35,27 @@ PF_3R = (
     "    assert main(['pf', 'urdf/paper_3r.urdf', '--frame', 'ee', '--q', '0.3,-1.0,-1.2']) == 0"
 )
 #: What ``pf`` on a serial arm has no use for: the other commands, the workspace layer,
-#: the paper's wing, and a metadata lookup for the version.
-NOT_FOR_PF = ("pinclear.workspace", "pinclear.paper", "pinclear.cli.gri", "importlib.metadata")
+#: the paper's wing, a metadata lookup for the version, the second-order model (the
+#: linearisation check uses the linear control), the many-pose kernels, and what the
+#: standard library and numpy would load for a TOML document, a masked array
+#: (``np.quantile``), ``statistics`` (the normal quantile is its C function), an XML tree
+#: or argparse's terminal size (``shutil``).
+NOT_FOR_PF = (
+    "pinclear.workspace",
+    "pinclear.paper",
+    "pinclear.cli.gri",
+    "importlib.metadata",
+    "pinclear.limit_state.quadratic",
+    "pinclear.mechanisms.second_order",
+    "pinclear.reliability.batch",
+    "pinclear.reliability.control_variate",
+    "numpy.ma",
+    "statistics",
+    "shutil",
+    "xml.etree",
+    "tomllib",
+    "difflib",
+)
 
 
 def test_import_pinclear_loads_nothing_heavy():
@@ -101,3 +120,16 @@ def test_static_imports_and_all_are_the_exports_list():
                 assert isinstance(imp, ast.ImportFrom)
                 static.update({a.name: "." * imp.level + (imp.module or "") for a in imp.names})
     assert static == pinclear._EXPORTS
+
+
+def test_pf_with_json_output_and_a_clearance_file_loads_what_those_need():
+    """The deferred imports still arrive when a run needs them (and the run succeeds)."""
+    # (the probe script itself imports json, so only the clearance reader is looked for)
+    loaded = _modules_after(
+        f"import os\nos.chdir({str(ROOT)!r})\n"
+        "import contextlib, io\nfrom pinclear.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['pf', 'urdf/paper_3r.urdf', '--frame', 'ee', '--q', '0.3,-1.0,-1.2', "
+        "'--samples', '2000', '--json', '--clearances', 'examples/clearances.toml']) == 0"
+    )
+    assert "pinclear.clearance.toml" in loaded

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
+import sys
 from collections.abc import Sequence
 
 from .._validate import NUMBER as _NUMBER
@@ -65,6 +67,22 @@ def float_type(*, positive: bool = False, nonnegative: bool = False, below_one: 
     return parse
 
 
+def terminal_columns() -> int:
+    """The terminal's width as ``shutil.get_terminal_size`` gives it (``$COLUMNS``, then
+    standard output's terminal, else 80), without importing ``shutil`` (and its
+    compression modules) on every run as argparse's formatter does."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns  # type: ignore[union-attr]
+        except (AttributeError, ValueError, OSError):
+            columns = 0
+    return columns or 80
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are one line plus ``see pinclear CMD --help``
     (exit status 2), not the usage block; an unknown option is reported by the subcommand
@@ -80,6 +98,9 @@ class OneLineParser(argparse.ArgumentParser):
             hint = did_you_mean(choice.group(1), valid).strip()
             message += f" ({hint})" if hint else ""
         self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+    def _get_formatter(self):  # argparse API: the width argparse would measure, given
+        return self.formatter_class(prog=self.prog, width=terminal_columns() - 2)
 
     def parse_args(self, args=None, namespace=None):
         ns, extras = self.parse_known_args(args, namespace)

@@ -370,6 +370,8 @@ def load_robot(
 def mimic_relations(urdf_xml: str) -> tuple[tuple[str, str, float, float], ...]:
     """The URDF's ``<mimic>`` relations, ``(joint, mimicked, multiplier, offset)`` each
     (Pinocchio's URDF parser builds mimic joints as independent ones)."""
+    if "<mimic" not in urdf_xml:
+        return ()
     import xml.etree.ElementTree as ET
 
     try:
