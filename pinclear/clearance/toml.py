@@ -150,11 +150,7 @@ def parse_clearance_toml(text: str, *, source: str = "<string>") -> ClearanceSpe
 
 def load_clearance_toml(path: str | Path) -> ClearanceSpec:
     """Read a clearance TOML file (see :func:`parse_clearance_toml`)."""
+    from .._toml import read_toml_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ClearanceSpecError(f'clearance file "{path}" cannot be read: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise ClearanceSpecError(f'clearance file "{path}" is not UTF-8 text (a TOML file)') from None
-    return parse_clearance_toml(text, source=str(path))
+    return parse_clearance_toml(read_toml_text(path, "clearance", ClearanceSpecError), source=str(path))

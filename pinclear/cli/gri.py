@@ -26,17 +26,13 @@ import sys
 import time
 from pathlib import Path
 
-from .._toml import tomllib
+from .._toml import read_toml_text, tomllib
 from ..errors import BadRegionError, InvalidParameterError
 from ..mechanisms import load_mechanism
+from . import shared
 from .common import (
-    add_budget_arg,
-    add_clearance_args,
-    add_contact_args,
     add_estimate_args,
     add_execution_args,
-    add_model_arg,
-    add_output_args,
     clearance_from_study,
     contact_from_args,
     execution_requested,
@@ -46,7 +42,7 @@ from .common import (
     progress_enabled,
     with_loads,
 )
-from .duration import add_yes_arg, report_duration
+from .duration import report_duration
 from .gri_store import _gri_options, _run_chunked, _run_staged, check_gri_duration
 
 __all__ = ["add_parser", "load_study", "region_from_table", "run"]
@@ -79,12 +75,9 @@ STUDY_KEYS = {
 def load_study(path: str | Path) -> dict:
     """Read and check the top level of a TOML study file."""
     path = Path(path)
+    text = read_toml_text(path, "study", InvalidParameterError)
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InvalidParameterError(f'study file "{path}" cannot be read: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise InvalidParameterError(f'study file "{path}" is not UTF-8 text (a TOML file)') from None
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidParameterError(f'study file "{path}" is not valid TOML: {exc}') from None
     unknown = sorted(set(doc) - STUDY_KEYS)
@@ -114,11 +107,8 @@ def load_study(path: str | Path) -> dict:
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "gri",
-        help="global reliability index (and GCI) over a workspace region",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = shared.command_parser(
+        sub, "gri", "global reliability index (and GCI) over a workspace region", __doc__
     )
     p.add_argument(
         "robot",
@@ -179,12 +169,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--float64", action="store_true", help="batched Monte Carlo in float64 (default float32)")
     p.add_argument("--arrays", action="store_true", help="with --json: per-point p_f, weights")
-    add_clearance_args(p)
-    add_contact_args(p)
-    add_model_arg(p)
-    add_budget_arg(p)
-    add_yes_arg(p)
-    add_output_args(p)
+    shared.add_study_model_args(p)
     add_execution_args(p, chunk_size=True)
     p.add_argument(
         "--out",

@@ -16,24 +16,17 @@ from pathlib import Path
 
 from ..errors import BadRegionError, InvalidParameterError
 from . import gri as gri_cli
+from . import shared
 from .common import (
-    add_clearance_args,
-    add_contact_args,
-    add_execution_args,
-    add_limits_arg,
-    add_output_args,
     add_robot_args,
-    clearance_from_args,
-    contact_from_args,
     execution_from_args,
     execution_requested,
     int_type,
-    option,
     parse_floats,
     print_json,
     working,
 )
-from .duration import add_yes_arg, report_duration
+from .duration import report_duration
 
 __all__ = ["add_parser", "run"]
 
@@ -60,11 +53,11 @@ def _region_actions():
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
+    p = shared.command_parser(
+        sub,
         "sensitivity",
-        help="derivatives of p_f (or the GRI) with respect to every clearance parameter",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "derivatives of p_f (or the GRI) with respect to every clearance parameter",
+        __doc__,
     )
     add_robot_args(p)
     p.add_argument(
@@ -72,9 +65,7 @@ def add_parser(sub) -> None:
         help="one pose: joint values, comma-separated [rad for revolute, m for prismatic]; "
         "closed chains: the active joints",
     )
-    add_limits_arg(p)
-    add_clearance_args(p)
-    add_contact_args(p)
+    shared.add_arm_model_args(p)
     p.add_argument(
         "--method",
         choices=["mc", "exact"],
@@ -90,21 +81,14 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--seed", type=int_type(0), metavar="S", default=0, help="random seed, >= 0 (default 0)")
     p.add_argument("--form", action="store_true", help="also the FORM importance factors (one pose)")
-    p.add_argument(
-        "--plot",
-        type=Path,
-        metavar="FILE.png",
-        help="write the figure: elasticities and variance shares per joint (PNG); an existing file "
-        "needs --force",
+    shared.add_plot_args(
+        p,
+        "write the figure: elasticities and variance shares per joint (PNG); an existing file needs --force",
     )
-    p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     g = p.add_argument_group("region (instead of --q; the options of pinclear gri)")
     for action in _region_actions():
         g._add_action(action)
-    add_yes_arg(p)
-    add_execution_args(p)
-    add_output_args(p)
-    p.set_defaults(run=run)
+    shared.add_run_args(p, run)
 
 
 def _region(args):
@@ -193,7 +177,6 @@ def _check_duration(args, mech, region, common: dict) -> float | None:
 def run(args: argparse.Namespace) -> int:
     from .._io import check_output_file
     from ..decisions import region_sensitivity, sensitivity
-    from ..mechanisms import load_mechanism
 
     check_output_file(args.plot, "--plot", force=args.force)  # before any work
 
@@ -204,14 +187,7 @@ def run(args: argparse.Namespace) -> int:
     region = _region(args)
     if (region is None) == (args.q is None):
         raise InvalidParameterError("give either --q (one pose) or a region (--box, --sphere, ..., --study)")
-    spec, load = contact_from_args(args, clearance_from_args(args))
-    mech = load_mechanism(
-        args.robot,
-        frame=args.frame,
-        clearance=spec,
-        e_max=option(args, "e_max"),
-        component=option(args, "component"),
-    )
+    spec, load, mech = shared.arm_mechanism(args)
     if load is not None:
         return _mass_sensitivity(args, mech, load, region)
     common = {"method": args.method, "n_samples": args.samples, "seed": args.seed}
@@ -243,13 +219,9 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         plot_sensitivity(args.plot, r)
     if args.json:
-        from .output import result_document
-
-        body = {"quantity": "p_f" if region is None else "gri", **r.to_dict()}
-        doc = result_document(
-            "sensitivity", body, robot=mech.name, frame=getattr(mech, "frame", ""), clearance=spec.to_dict()
+        shared.print_result(
+            "sensitivity", {"quantity": "p_f" if region is None else "gri", **r.to_dict()}, mech, spec
         )
-        print_json(doc)
     else:
         print(_summary(r, "p_f" if region is None else "GRI"))
     return 0

@@ -39,14 +39,10 @@ import numpy as np
 
 from .._io import inside
 from ..errors import InvalidParameterError
+from . import shared
 from .common import (
-    add_budget_arg,
-    add_clearance_args,
-    add_contact_args,
     add_estimate_args,
     add_execution_args,
-    add_model_arg,
-    add_output_args,
     clearance_from_study,
     execution_from_args,
     option,
@@ -54,7 +50,7 @@ from .common import (
     progress_enabled,
     refuse_loaded,
 )
-from .duration import add_yes_arg, report_duration
+from .duration import report_duration
 from .gri import load_study
 
 __all__ = ["add_parser", "run"]
@@ -63,12 +59,7 @@ SWEEP_KEYS = {"family", "parameter", "linspace", "values", "total", "d3", "regio
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "sweep",
-        help="GRI and GCI along a family of designs (TOML study)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = shared.command_parser(sub, "sweep", "GRI and GCI along a family of designs (TOML study)", __doc__)
     p.add_argument("study", type=Path, metavar="STUDY.toml", help="TOML study file with a [sweep] table")
     p.add_argument(
         "--out",
@@ -84,12 +75,7 @@ def add_parser(sub) -> None:
         help="recompute everything, replacing a result (or an unfinished run) of another spec",
     )
     add_estimate_args(p, shared_by="designs")
-    add_clearance_args(p)
-    add_contact_args(p)
-    add_model_arg(p)
-    add_budget_arg(p)
-    add_yes_arg(p)
-    add_output_args(p)
+    shared.add_study_model_args(p)
     add_execution_args(p)
     p.set_defaults(run=run)
 

@@ -18,33 +18,22 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameterError
+from . import shared
 from .common import (
-    add_clearance_args,
-    add_contact_args,
-    add_execution_args,
-    add_limits_arg,
-    add_output_args,
     add_robot_args,
-    clearance_from_args,
-    contact_from_args,
     int_type,
     open_execution,
-    option,
-    print_json,
     with_loads,
     working,
 )
-from .duration import add_yes_arg, check_duration, report_duration, workers_of
+from .duration import check_duration, report_duration, workers_of
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "task",
-        help="probability that the error exceeds e_max at any pose of a trajectory",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = shared.command_parser(
+        sub, "task", "probability that the error exceeds e_max at any pose of a trajectory", __doc__
     )
     add_robot_args(p)
     p.add_argument(
@@ -54,9 +43,7 @@ def add_parser(sub) -> None:
         metavar="FILE.csv",
         help="the path, one pose per row (joint values [rad, m], or x,y,z [m] under that header)",
     )
-    add_limits_arg(p)
-    add_clearance_args(p)
-    add_contact_args(p)
+    shared.add_arm_model_args(p)
     p.add_argument(
         "--assumption",
         choices=["fixed", "independent"],
@@ -86,17 +73,8 @@ def add_parser(sub) -> None:
         help="importance samples of the union (default 20000)",
     )
     p.add_argument("--seed", type=int_type(0), metavar="S", default=0, help="random seed, >= 0 (default 0)")
-    p.add_argument(
-        "--plot",
-        type=Path,
-        metavar="FILE.png",
-        help="write the per-pose p_f along the path (PNG); an existing file needs --force",
-    )
-    p.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
-    add_yes_arg(p)
-    add_execution_args(p)
-    add_output_args(p)
-    p.set_defaults(run=run)
+    shared.add_plot_args(p, "write the per-pose p_f along the path (PNG); an existing file needs --force")
+    shared.add_run_args(p, run)
 
 
 def plot_task(path, r, *, robot: str, kind: str) -> Path:
@@ -198,7 +176,6 @@ def run(args: argparse.Namespace) -> int:
     from .._io import check_output_file
     from ..decisions import read_trajectory, task_reliability
     from ..decisions.task import read_times
-    from ..mechanisms import load_mechanism
 
     check_output_file(args.plot, "--plot", force=args.force)  # before any work
 
@@ -208,14 +185,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"--is-samples {args.is_samples} must be an integer >= 2")
     if args.seed < 0:
         raise InvalidParameterError(f"--seed {args.seed} must be a non-negative integer")
-    spec, load = contact_from_args(args, clearance_from_args(args))
-    mech = load_mechanism(
-        args.robot,
-        frame=args.frame,
-        clearance=spec,
-        e_max=option(args, "e_max"),
-        component=option(args, "component"),
-    )
+    spec, load, mech = shared.arm_mechanism(args)
     mech = with_loads(mech, load)
     qs, kind = read_trajectory(args.trajectory, mech, allow_outside_limits=args.allow_outside_limits)
     times = read_times(args.trajectory)
@@ -239,13 +209,8 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         plot_task(args.plot, r, robot=mech.name, kind=kind)
     if args.json:
-        from .output import result_document
-
-        body = {**r.to_dict(), "trajectory_kind": kind, "trajectory": str(args.trajectory)}
-        print_json(
-            result_document(
-                "task", body, robot=mech.name, frame=getattr(mech, "frame", ""), clearance=spec.to_dict()
-            )
+        shared.print_result(
+            "task", {**r.to_dict(), "trajectory_kind": kind, "trajectory": str(args.trajectory)}, mech, spec
         )
         return 0
     print(

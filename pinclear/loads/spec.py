@@ -18,7 +18,7 @@ from typing import Literal
 
 import numpy as np
 
-from .._toml import tomllib
+from .._toml import read_toml_text, tomllib
 from .errors import LoadSpecError
 
 __all__ = [
@@ -300,10 +300,4 @@ def parse_load_toml(text: str, *, source: str = "<string>") -> LoadSpec:
 def load_load_toml(path: str | Path) -> LoadSpec:
     """Read the ``[load]`` table of a TOML file (see :func:`parse_load_toml`)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise LoadSpecError(f'load file "{path}" cannot be read: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise LoadSpecError(f'load file "{path}" is not UTF-8 text (a TOML file)') from None
-    return parse_load_toml(text, source=str(path))
+    return parse_load_toml(read_toml_text(path, "load", LoadSpecError), source=str(path))

@@ -34,7 +34,6 @@ The paper's SORM used finite-difference Hessians (step ``iota``) and a tolerance
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,9 +54,8 @@ from .form import (
     union_of_points,
 )
 from .form.method import searched
-from .form.paper_fd import fd_values
 from .form.trust import with_exact_check
-from .result import DesignPoint, Diagnostics, ReliabilityResult, approximation_result
+from .result import DesignPoint, Diagnostics, ReliabilityResult
 
 __all__ = ["FORMULAS", "breitung", "combine_all", "hohenbichler", "sorm", "tvedt", "with_curvatures"]
 
@@ -350,38 +348,25 @@ def sorm(
     """
     formula = choice("formula", formula, (*FORMULAS, "all"))
     variant = choice("variant", variant, VARIANTS)
-    start = time.perf_counter()
     run = searched(
         limit_state, variant, n_starts, seed, rng, tol, max_iter, check, design_points, hessian=True
     )
-    ls, inner, derivatives, points, probe, seed_used = run
-    points = with_curvatures(ls, points)
+    points = with_curvatures(run.ls, run.points)
     so = _second_order(points, variant, formula)
     p_multi_form, _ = union_of_points(points)
-    diag = _diagnostics(points, so, variant, probe)
+    diag = _diagnostics(points, so, variant, run.probe)
     p = so.p
     defined = [v for v in so.p_by.values() if v is not None]
     spread = ratio_off(max(defined), min(defined)) if len(defined) >= 2 else 1.0
     diag = with_exact_check(
-        diag, limit_state, p, f"SORM ({so.chosen}, {variant})", check=check, seed=seed_used, spread=spread
+        diag, limit_state, p, f"SORM ({so.chosen}, {variant})", check=check, seed=run.seed, spread=spread
     )
-    return approximation_result(
-        "sorm",
-        p,
-        ls,
-        n_evaluations=ls.total + fd_values(inner),
-        seconds=time.perf_counter() - start,
-        seed=seed_used,
-        design_points=points,
-        diagnostics=diag,
-        extras={
-            "formula": so.chosen,
-            "variant": variant,
-            "p_by_formula": so.p_by,
-            "per_point": so.per_point,
-            "p_form_single": float(norm.sf(points[0].beta)),
-            "p_form_multi": p_multi_form,
-            "evaluations": ls.counts(),
-            "derivatives": derivatives,
-        },
-    )
+    extras = {
+        "formula": so.chosen,
+        "variant": variant,
+        "p_by_formula": so.p_by,
+        "per_point": so.per_point,
+        "p_form_single": float(norm.sf(points[0].beta)),
+        "p_form_multi": p_multi_form,
+    }
+    return run.result("sorm", p, points, diag, extras)

@@ -23,12 +23,13 @@ Both values (nearest point and union) are always in ``extras``.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import norm
 
 from ..._validate import choice, resolve_seed
-from ..diagnostics import wrap
+from ..diagnostics import CountingLimitState, wrap
 from ..result import DesignPoint, Diagnostics, ReliabilityResult, approximation_result
 from .paper_fd import fd_values, prepare
 from .search import search_with_probe
@@ -41,16 +42,49 @@ __all__ = ["VARIANTS", "form"]
 VARIANTS = ("multi", "nearest", "single", "paper-fd")
 
 
+@dataclass(frozen=True)
+class Searched:
+    """The design-point search FORM and SORM share, and the result they build on it."""
+
+    #: The counting limit state the search ran on.
+    ls: CountingLimitState
+    #: The limit state inside it (finite differences for ``"paper-fd"``).
+    inner: object
+    #: How the derivatives were taken (``extras["derivatives"]``).
+    derivatives: str
+    #: The design points found (or given), nearest first.
+    points: tuple[DesignPoint, ...]
+    #: The probe of the search.
+    probe: object
+    #: The seed used.
+    seed: int | None
+    #: ``time.perf_counter()`` when the method started.
+    start: float
+
+    def result(
+        self, method: str, p_f: float, points, diagnostics: Diagnostics, extras: dict
+    ) -> ReliabilityResult:
+        """The approximation's result: the search's evaluations, time and seed, and
+        ``extras`` followed by the evaluation counts and the derivatives note."""
+        return approximation_result(
+            method,
+            p_f,
+            self.ls,
+            n_evaluations=self.ls.total + fd_values(self.inner),
+            seconds=time.perf_counter() - self.start,
+            seed=self.seed,
+            design_points=points,
+            diagnostics=diagnostics,
+            extras={**extras, "evaluations": self.ls.counts(), "derivatives": self.derivatives},
+        )
+
+
 def searched(
     limit_state, variant, n_starts, seed, rng, tol, max_iter, check, design_points, *, hessian: bool = False
-):
+) -> Searched:
     """The design-point search FORM and SORM share: the (finite-difference, for
-    ``"paper-fd"``) counting limit state, its design points and the probe.
-
-    Returns:
-        ``(counting limit state, inner limit state, derivatives note, design points,
-        probe, seed used)``.
-    """
+    ``"paper-fd"``) counting limit state, its design points and the probe."""
+    start = time.perf_counter()
     inner, tol, derivatives = prepare(limit_state, variant, tol, design_points)
     ls = wrap(inner, hessian=hessian)
     gen, seed_used = resolve_seed(seed, rng)
@@ -64,7 +98,7 @@ def searched(
         max_iter=max_iter,
         check=check,
     )
-    return ls, inner, derivatives, points, probe, seed_used
+    return Searched(ls, inner, derivatives, points, probe, seed_used, start)
 
 
 def form(
@@ -116,11 +150,9 @@ def form(
         InvalidParameterError: a bad option, or ``design_points`` with ``"paper-fd"``.
     """
     variant = choice("variant", variant, VARIANTS)
-    start = time.perf_counter()
     run = searched(limit_state, variant, n_starts, seed, rng, tol, max_iter, check, design_points)
-    ls, inner, derivatives, points, probe, seed_used = run
-    n_search = ls.total
-    p, answers, diag = _answer(points, variant, probe)
+    points, n_search = run.points, run.ls.total
+    p, answers, diag = _answer(points, variant, run.probe)
     factors = [ratio_off(c, 1.0) for c in diag.details.get("breitung_factors", [])]
     diag = with_exact_check(
         diag,
@@ -128,30 +160,19 @@ def form(
         p,
         f"FORM ({variant})",
         check=check,
-        seed=seed_used,
+        seed=run.seed,
         spread=max(factors, default=1.0),
     )
-    return approximation_result(
-        "form",
-        p,
-        ls,
-        n_evaluations=ls.total + fd_values(inner),
-        seconds=time.perf_counter() - start,
-        seed=seed_used,
-        design_points=points,
-        diagnostics=diag,
-        extras={
-            "variant": variant,
-            "p_single": answers["p_single"],
-            "p_multi": answers["p_multi"],
-            "beta_min": points[0].beta,
-            "union": answers["union"],
-            "union_bounds": answers["union_bounds"],
-            "n_evaluations_search": n_search,
-            "evaluations": ls.counts(),
-            "derivatives": derivatives,
-        },
-    )
+    extras = {
+        "variant": variant,
+        "p_single": answers["p_single"],
+        "p_multi": answers["p_multi"],
+        "beta_min": points[0].beta,
+        "union": answers["union"],
+        "union_bounds": answers["union_bounds"],
+        "n_evaluations_search": n_search,
+    }
+    return run.result("form", p, points, diag, extras)
 
 
 def _answer(points, variant: str, probe) -> tuple[float, dict, Diagnostics]:
