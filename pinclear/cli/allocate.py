@@ -24,6 +24,7 @@ import numpy as np
 from ..errors import BadRegionError, InvalidParameterError, OutputError
 from ..execution import Execution
 from ..mechanisms import load_mechanism
+from . import shared
 from .common import (
     add_clearance_args,
     add_contact_args,
@@ -67,12 +68,12 @@ class _AppendValue(argparse._StoreAction):
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
+    p = shared.command_parser(
+        sub,
         "allocate",
-        help="tolerance allocation: clearance scale factors meeting a p_f or GRI target",
-        description=__doc__,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "tolerance allocation: clearance scale factors meeting a p_f or GRI target",
+        __doc__,
+        EPILOG,
     )
     p.add_argument("robot", nargs="?", default=None, help="robot short name or URDF path (or in --study)")
     p.add_argument("--frame", default=None, help="end-effector frame (default: the robot's)")

@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from . import shared
 from .allocate import EXIT_NOT_CONVERGED, check_outputs, evaluation_progress, replace_outputs
 from .common import add_execution_args, execution_from_args, print_json, progress_enabled
 
@@ -47,12 +48,8 @@ FAILED_FILES = ("optimum.failed.json", "convergence.failed.png")
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "optimize",
-        help="optimal design: minimise GRI (or maximise GCI under a GRI cap)",
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = shared.command_parser(
+        sub, "optimize", "optimal design: minimise GRI (or maximise GCI under a GRI cap)", DESCRIPTION, EPILOG
     )
     p.add_argument(
         "study", type=Path, metavar="STUDY.toml", help="TOML study file with [design] (and [region])"

@@ -32,11 +32,13 @@ __all__ = [
 ]
 
 
-def command_parser(sub, name: str, help: str, doc: str | None) -> argparse.ArgumentParser:
+def command_parser(
+    sub, name: str, help: str, doc: str | None, epilog: str | None = None
+) -> argparse.ArgumentParser:
     """The sub-command ``name``: ``help`` in the command list, ``doc`` (the command
-    module's docstring) as its description, kept as written."""
+    module's docstring) as its description and ``epilog`` after the options, kept as written."""
     return sub.add_parser(
-        name, help=help, description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
+        name, help=help, description=doc, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter
     )
 
 

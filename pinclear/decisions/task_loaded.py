@@ -99,19 +99,10 @@ def loaded_task_states(loaded, configurations, times=None):
 def check_loaded_model(states, method_name: str = "task") -> None:
     """Raise unless the loaded poses share one clearance model, ``e_max`` and component
     (their directions and random signs may differ: they are each pose's own)."""
-    first = states[0]
-    res = first.clearances
+    from ..reliability.batch_loaded import loaded_model_differs
+
     for k, ls in enumerate(states[1:], start=1):
-        c = getattr(ls, "clearances", None)
-        if (
-            c is None
-            or c.contact is None
-            or ls.e_max != first.e_max
-            or ls.component != first.component
-            or not np.array_equal(c.means, res.means)
-            or not np.array_equal(c.cov, res.cov)
-            or not np.array_equal(c.sigma_q, res.sigma_q)
-        ):
+        if loaded_model_differs(ls, states[0]):
             raise ReliabilityError(
                 f"limit state {k} differs from limit state 0 in its contact model, clearance model, "
                 f"e_max or component; {method_name} needs one of each"

@@ -23,7 +23,7 @@ import numpy as np
 from .._validate import integer, resolve_seed
 from ..errors import ReliabilityError
 
-__all__ = ["loaded_failure_counts"]
+__all__ = ["loaded_failure_counts", "loaded_model_differs"]
 
 #: Elements of the per-block error array (memory bound, ~32 MB of float64).
 _ELEMENTS = 4_000_000
@@ -78,6 +78,22 @@ def _features(res, u: np.ndarray, keys, base: int) -> np.ndarray:
     return np.hstack(parts)
 
 
+def loaded_model_differs(ls, first, *, sigma_q: bool = True) -> bool:
+    """Whether the limit state ``ls`` is not under loaded contact, or differs from ``first``
+    in its clearance model (means, covariance and, with ``sigma_q``, the joint-angle
+    noise), ``e_max`` or component (their directions and random signs may differ)."""
+    c, res = getattr(ls, "clearances", None), first.clearances
+    return (
+        c is None
+        or c.contact is None
+        or ls.e_max != first.e_max
+        or ls.component != first.component
+        or not np.array_equal(c.means, res.means)
+        or not np.array_equal(c.cov, res.cov)
+        or (sigma_q and not np.array_equal(c.sigma_q, res.sigma_q))
+    )
+
+
 def loaded_failure_counts(
     states, *, n_samples: int = 100_000, seed: int | None = 0, dtype=np.float32, progress=None
 ):
@@ -94,14 +110,7 @@ def loaded_failure_counts(
     first = states[0]
     res = first.clearances
     for k, ls in enumerate(states):
-        c = getattr(ls, "clearances", None)
-        if (
-            c is None
-            or c.contact is None
-            or ls.e_max != first.e_max
-            or ls.component != first.component
-            or not (np.array_equal(c.means, res.means) and np.array_equal(c.cov, res.cov))
-        ):
+        if loaded_model_differs(ls, first, sigma_q=False):
             raise ReliabilityError(
                 f"limit state {k}: the loaded batch needs loaded-contact poses of one clearance model, "
                 "e_max and component"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import sys
 import warnings
@@ -12,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..._io import atomic_path, save_figure
+from ..._io import atomic_path, save_figure, write_text_atomic
 from ...clearance import ClearanceSpec
 from ...errors import InvalidParameterError
 from ...mechanisms.closed.propagation import closed_limit_state
@@ -212,6 +213,11 @@ def read_csv(path: Path) -> list[dict]:
     """Rows of a study CSV (its ``#`` comment lines skipped)."""
     with Path(path).open() as fh:
         return list(csv.DictReader(line for line in fh if not line.startswith("#")))
+
+
+def write_summary(out_dir: Path, summary: dict) -> None:
+    """``summary.json`` in ``out_dir``, indented, numpy scalars as floats, written whole."""
+    write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
 
 
 def say(args, text: str) -> None:

@@ -20,7 +20,6 @@ Outputs in ``out_dir``:
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -31,7 +30,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..._io import write_text_atomic
 from ...design.sweep import sweep
 from ...execution import Execution
 from ...mechanisms.nonlinear import with_model
@@ -42,7 +40,7 @@ from ...workspace.indices import local_dexterity, workspace_gri
 from ..family import paper_3r_family, paper_3r_lengths
 from ..models import paper_3r_urdf
 from ..torus import paper_3r_torus
-from .common import settings_from_args
+from .common import settings_from_args, write_summary
 from .paper_3r_fig8 import (
     BRANCH_LABELS,
     DEFAULT_BRANCH,
@@ -439,7 +437,7 @@ def build(out_dir: Path, plan_: StudyPlan[dict], results: dict, args) -> int:
         + nominal.seconds,
     }
     _view(out_dir, model, nominal)
-    write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
+    write_summary(out_dir, summary)
     sw = summary["sweep"]
     say(
         f"GRI max {sw['max_gri']:.4g} at t = {sw['t_at_max_gri']:.4g} m, min {sw['min_gri']:.3g} at "

@@ -12,7 +12,6 @@ by the exact method so that no value is a sampling zero, on a log colour scale),
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -20,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..._io import write_text_atomic
 from ...errors import PinclearError
 from ...mechanisms.closed.grids import GridSolution, max_inscribed_circle, solve_task_grid
 from ...plots.style import (
@@ -46,8 +44,9 @@ from .common import (
     settings_from_args,
     view_html,
     write_csv,
+    write_summary,
 )
-from .staged import Part, StudyPlan, run_without_store
+from .staged import Part, StudyPlan, design_pilot, run_without_store
 
 #: The nominal lengths (L1, L2, L3) [m] of the maps.
 NOMINAL = (0.12, 0.10, 0.08)
@@ -300,15 +299,9 @@ def _maps_pilot(s):
     return (poses if qs else 0), pilot
 
 
-def _design_pilot(payloads):
-    """The pilot of a sampling simplex: ``p`` designs spread over it at ``s`` samples."""
-
-    def pilot(p: int, n_samples: int) -> None:
-        for k in range(p):
-            lengths, nd, s, method, _ = payloads[round(k * (len(payloads) - 1) / max(p - 1, 1))]
-            _simplex_design((lengths, nd, s, method, n_samples))
-
-    return pilot
+def _design_at(payload, n_samples: int) -> None:
+    """One simplex design of ``payload`` at ``n_samples`` samples (the pilot's unit)."""
+    _simplex_design((*payload[:4], n_samples))
 
 
 def plan(args) -> StudyPlan:
@@ -321,7 +314,7 @@ def plan(args) -> StudyPlan:
         "simplex",
         _simplex_chunk,
         payloads,
-        pilot=_design_pilot(payloads) if sampling else None,
+        pilot=design_pilot(payloads, _design_at) if sampling else None,
         poses=len(payloads),
         samples=max(1000, s.samples // 5) if sampling else None,
         unit="design",
@@ -454,7 +447,7 @@ def build(out_dir: Path, plan_: StudyPlan[StudySettings], results: dict, args) -
     _fig12(np.array(sims, dtype=float), smeta, out_dir / "fig12_simplex.png")
     seconds = sum(rec["seconds"] for part in results.values() for _, rec in part)
     summary = _summary(s, m, sims, skipped, seconds)
-    write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
+    write_summary(out_dir, summary)
     pts3 = np.c_[m["g"].points[m["g"].usable], np.zeros(int(m["g"].usable.sum()))]
     view_html(
         out_dir / "view.html", m["mech"], pts3, np.maximum(m["pf_c"], 1.0 / s.samples), "5R, closure rule"

@@ -14,7 +14,6 @@ origin is unreachable for most ``l1 != l2``, so the cube's corner is the home po
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -22,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..._io import write_text_atomic
 from ...mechanisms.closed.grids import GridSolution, solve_task_grid
 from ...plots import annotate, map_note
 from ...plots.style import (
@@ -45,8 +43,9 @@ from .common import (
     settings_from_args,
     view_html,
     write_csv,
+    write_summary,
 )
-from .staged import Part, StudyPlan, run_without_store
+from .staged import Part, StudyPlan, design_pilot, run_without_store
 
 #: Extra, lower threshold [m] (not the paper's): with the paper's clearances the CPM's
 #: errors stay well below e_max = 1e-3, so p_f is 0 there; this one shows the trends.
@@ -217,15 +216,10 @@ def _plane_pilot(s):
     return (poses if qs else 0), pilot
 
 
-def _designs_pilot(payloads):
-    """``p`` designs of the sweep at ``n`` samples per pose (both thresholds)."""
-
-    def pilot(p: int, n: int) -> None:
-        for k in range(p):
-            s, l1, nc, _ = payloads[round(k * (len(payloads) - 1) / max(p - 1, 1))]
-            _design_row(s, l1, nc, n)
-
-    return pilot
+def _design_at(payload, n: int) -> None:
+    """One design of the sweep at ``n`` samples per pose (both thresholds; the pilot's unit)."""
+    s, l1, nc, _ = payload
+    _design_row(s, l1, nc, n)
 
 
 def plan(args) -> StudyPlan:
@@ -239,7 +233,7 @@ def plan(args) -> StudyPlan:
         "designs",
         _design_chunk,
         payloads,
-        pilot=_designs_pilot(payloads),
+        pilot=design_pilot(payloads, _design_at),
         poses=len(payloads),
         samples=_sweep_samples(s),
         unit="design",
@@ -344,7 +338,7 @@ def build(out_dir: Path, plan_: StudyPlan[StudySettings], results: dict, args) -
         "gci_by_l1": {f"{r[0]:.4f}": r[6] for r in sweep},
         "seconds": sum(rec["seconds"] for part in results.values() for _, rec in part),
     }
-    write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
+    write_summary(out_dir, summary)
     floor = 1.0 / s.samples
     view_html(out_dir / "view.html", p["mech"], g.points[g.usable], np.maximum(pf_c, floor), "CPM z = 0.08")
     return 0

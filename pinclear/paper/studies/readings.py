@@ -51,6 +51,7 @@ from ..readings import (
     reading_spec,
     torus_height,
 )
+from .common import write_summary
 from .staged import Part, StudyPlan, run_without_store
 
 __all__ = ["build", "plan", "run"]
@@ -454,7 +455,7 @@ def build(out_dir: Path, plan_: StudyPlan[dict], results: dict, args) -> int:
         "e_max": 1e-3,
         "seconds": {**seconds, "total": sum(seconds.values())},
     }
-    write_text_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
+    write_summary(out_dir, summary)
     _write_tables(out_dir, rows)
     return 0
 

@@ -26,7 +26,7 @@ from ...execution.chunks import Chunk
 from ...execution.estimates import report_duration
 from ...execution.staged import output_target, run_staged
 
-__all__ = ["Part", "StudyPlan", "compute_parts", "run_study", "run_without_store"]
+__all__ = ["Part", "StudyPlan", "compute_parts", "design_pilot", "run_study", "run_without_store"]
 
 #: Estimated size of one chunk file, for the store's free-space check [bytes].
 CHUNK_BYTES = 1 << 20
@@ -66,6 +66,17 @@ class Part:
     def n_chunks(self) -> int:
         """Chunks of the part."""
         return len(self.payloads)
+
+
+def design_pilot(payloads: Sequence, run_one: Callable[[object, int], object]) -> Callable[[int, int], None]:
+    """The pilot of a part of one chunk per design: ``pilot(p, n)`` runs ``run_one(payload,
+    n)`` on ``p`` designs spread evenly over ``payloads`` (first, last and between)."""
+
+    def pilot(p: int, n: int) -> None:
+        for k in range(p):
+            run_one(payloads[round(k * (len(payloads) - 1) / max(p - 1, 1))], n)
+
+    return pilot
 
 
 #: A study's settings (a dict, or a :class:`~pinclear.paper.studies.common.StudySettings`).
