@@ -173,14 +173,20 @@ def check_output_file(path: str | os.PathLike | None, what: str, *, force: bool 
     path = Path(path).expanduser()
     if path.is_dir():
         raise OutputError(f'{what} "{path}" is a directory; give a file name')
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f'{what} "{path}": directory "{parent}" does not exist')
-    if not os.access(parent, os.W_OK):
-        raise OutputError(f'{what} "{path}": directory "{parent}" is not writable')
+    _writable_parent(path, f'{what} "{path}"')
     if path.exists() and not force:
         raise OutputError(f'{what} "{path}" exists; pass force=True to overwrite it, or give another name')
     return path
+
+
+def _writable_parent(path: Path, label: str) -> None:
+    """Refuse ``path`` (named ``label`` in the message) when the directory it would be
+    written in does not exist or is not writable."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f'{label}: directory "{parent}" does not exist')
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f'{label}: directory "{parent}" is not writable')
 
 
 def inside(out: Path, name: str, what: str) -> Path:
@@ -223,11 +229,7 @@ def check_output_dir(out: str | os.PathLike | None, spec: dict, *, force: bool =
     out = Path(out).expanduser()
     if out.exists() and not out.is_dir():
         raise OutputError(f'out="{out}" is a file; give a directory (it is created)')
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f'out="{out}": directory "{parent}" does not exist')
-    if not os.access(parent, os.W_OK):
-        raise OutputError(f'out="{out}": directory "{parent}" is not writable')
+    _writable_parent(out, f'out="{out}"')
     if out.is_dir() and any(out.iterdir()) and not force:
         old = _manifest(out)
         if old is not None and old.get("spec") == _jsonable(spec):

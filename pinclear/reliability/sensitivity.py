@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .._validate import integer, resolve_seed
-from ..errors import InvalidParameterError, ReliabilityError
+from ..errors import InvalidParameterError
 from ..limit_state.linear import squared_threshold
 from .protocols import LinearLimitState, require
 from .sensitivity_common import (
@@ -29,6 +29,7 @@ from .sensitivity_common import (
     _independent_normals,
     _mean_score,
     _moments,
+    _random_contact,
     perturbed,
 )
 from .sensitivity_exact import exact_sensitivities
@@ -188,12 +189,7 @@ def mean_square_shares(limit_state) -> dict:
         (shares of tr Cov(e), non-negative), "actuator_share": float}``.
     """
     require(limit_state, LinearLimitState, "variance shares")
-    if getattr(getattr(limit_state, "clearances", None), "contact", None) is not None:
-        raise ReliabilityError(
-            "variance shares take the random contact model's layout (one angle per joint); this limit "
-            "state has loaded contact (pinclear.loads): its payload-mass sensitivity is "
-            "pinclear.loads.dpf_dmass"
-        )
+    _random_contact(limit_state, "variance shares")
     res = limit_state.clearances
     n = res.n_joints
     b = limit_state.rows.reshape(3, n, 6)

@@ -108,6 +108,19 @@ def _independent_normals(limit_state, what: str) -> None:
             )
 
 
+def _random_contact(limit_state, what: str) -> None:
+    """The sensitivities ``what`` take the random contact model's layout (one angle per
+    joint); a limit state under loaded contact is refused, pointing to ``dpf_dmass``."""
+    from ..errors import ReliabilityError
+
+    if getattr(getattr(limit_state, "clearances", None), "contact", None) is not None:
+        raise ReliabilityError(
+            f"{what} take the random contact model's layout (one angle per joint); this limit "
+            "state has loaded contact (pinclear.loads): its payload-mass sensitivity is "
+            "pinclear.loads.dpf_dmass"
+        )
+
+
 def _estimate(method, mean, se, n, n_samples, seed, start, details) -> SensitivityEstimate:
     """Unpack ``[p_f, e_max, cov, scales (n), means (5n)]`` into the result."""
     return SensitivityEstimate(

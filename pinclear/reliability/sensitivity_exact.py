@@ -12,7 +12,6 @@ import time
 import numpy as np
 
 from .._validate import choice, fraction, integer, real, resolve_seed
-from ..errors import ReliabilityError
 from .exact.estimator import CV_FIRST, _Estimate, _grown, _StratifiedSampler
 from .exact.proposal import choose_proposal
 from .exact.tails import conditional_log_pf_spa
@@ -30,6 +29,7 @@ from .sensitivity_common import (
     STEP_FLOOR,
     SensitivityEstimate,
     _estimate,
+    _random_contact,
 )
 
 __all__ = ["exact_sensitivities"]
@@ -340,12 +340,7 @@ def exact_sensitivities(
         n_pilot: Pilot size of the proposal search (as in the exact method).
     """
     require(limit_state, ConditionallyGaussian, "sensitivity (exact)")
-    if getattr(getattr(limit_state, "clearances", None), "contact", None) is not None:
-        raise ReliabilityError(
-            "exact sensitivities take the random contact model's layout (one angle per joint); this limit "
-            "state has loaded contact (pinclear.loads): its payload-mass sensitivity is "
-            "pinclear.loads.dpf_dmass"
-        )
+    _random_contact(limit_state, "exact sensitivities")
     n_samples = integer("n_samples", n_samples, minimum=2)
     if target_cov is not None:
         fraction("target_cov", target_cov)
