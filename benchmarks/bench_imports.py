@@ -10,7 +10,7 @@ temporary directory as an installed package has it):
 It prints both medians, their ratio (target <= 1.6) and the pinclear modules ``pf``
 loads (``--modules``).
 
-    PYTHONPATH=. python benchmarks/bench_imports.py [--repeats 7] [--modules]
+    PYTHONPATH=. python benchmarks/bench_imports.py [--repeats 15] [--modules]
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def pf_modules() -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     global ROOT
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--modules", action="store_true", help="also list the modules pf loads")
     parser.add_argument("--root", type=Path, default=ROOT, help="the checkout to measure (default: this one)")
     args = parser.parse_args(argv)
