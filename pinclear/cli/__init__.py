@@ -105,6 +105,22 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def console() -> int:
+    """The ``pinclear`` command (and ``python -m pinclear``): :func:`main` on ``sys.argv``.
+
+    The process ends right after, so the interpreter's final collection of cyclic
+    garbage (a full pass over every object numpy, Pinocchio and the command made: 10-15 ms
+    here) has nothing left to free that matters; ``gc.freeze`` moves the objects out of
+    its reach. Outputs are closed by the commands themselves, ``atexit`` handlers still
+    run, and module teardown still frees every object outside a cycle.
+    """
+    import gc
+
+    status = main()
+    gc.freeze()
+    return status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 failure found by a check, 2 error)."""
     from .._budget import use_budget
