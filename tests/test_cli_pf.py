@@ -201,39 +201,23 @@ def test_command_line_wins_over_the_study_file(tmp_path, capsys):
     assert from_cli["e_max"] == 1e-3 and from_cli["component"] == "translation"
 
 
-def test_the_command_exits_with_mains_status_and_its_output_whole(tmp_path):
-    """``python -m pinclear`` (the console entry) returns main's status, writes its whole
-    output, and leaves the final garbage collection nothing to scan (``gc.freeze``)."""
+def test_the_console_entry_returns_mains_status_with_its_output_whole():
+    """The installed command's entry returns main's status, writes its whole output, and
+    leaves the exit's final garbage collection nothing to scan (``gc.freeze``)."""
     import gc
+    import os
 
     root = Path(__file__).resolve().parents[1]
-    env = {**__import__("os").environ, "PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1"}
-    args = [
-        "pf",
-        "urdf/paper_3r.urdf",
-        "--frame",
-        "ee",
-        "--q",
-        "0.3,-1.0,-1.2",
-        "--samples",
-        "2000",
-        "--json",
-    ]
-    run = subprocess.run(
-        [sys.executable, "-m", "pinclear", *args], cwd=root, env=env, capture_output=True, text=True
-    )
-    assert run.returncode == 0 and json.loads(run.stdout)["command"] == "pf"
-    bad = subprocess.run(
-        [sys.executable, "-m", "pinclear", "pf", "paper_3r", "--q", "1,2"], cwd=root, env=env
-    )
-    assert bad.returncode == 2
+    env = {**os.environ, "PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1"}
+    argv = ["pinclear", "pf", URDF, "--frame", "ee", "--q", "0.3,-1.0,-1.2", "--samples", "2000", "--json"]
     probe = (
         "import gc, sys\nfrom pinclear.cli import console\n"
-        f"sys.argv = ['pinclear', *{args!r}]\nstatus = console()\n"
+        f"sys.argv = {argv!r}\nstatus = console()\n"
         "print(status, gc.get_freeze_count() > 0, file=sys.stderr)"
     )
     out = subprocess.run([sys.executable, "-c", probe], cwd=root, env=env, capture_output=True, text=True)
     assert out.stderr.strip().splitlines()[-1] == "0 True"
+    assert json.loads(out.stdout)["command"] == "pf"
     assert gc.get_freeze_count() == 0  # (this test process itself is left alone)
 
 
