@@ -8,51 +8,12 @@ any batch shape. This is the conditional failure probability of the exact method
 (:mod:`pinclear.reliability.exact`): given the clearance angles the end-effector error
 is Gaussian.
 
-Method
-------
-Rotate onto the eigenvectors of ``cov = V diag(lam) V^T`` and write ``m = V^T mean``.
-Then ``Q = ||X||^2 = sum_i lam_i (z_i + m_i / sqrt(lam_i))^2`` with independent
-standard normals ``z_i`` (a generalised non-central chi-square; directions with
-``lam_i = 0`` add the constant ``m_i^2``). Its cumulant generating function is::
-
-    K(s) = sum_i [ -1/2 log(1 - 2 lam_i s) + m_i^2 s / (1 - 2 lam_i s) ],
-    Re s < s_max = 1 / (2 max lam).
-
-With ``x = r^2``, Laplace inversion gives both tails as one Bromwich integral::
-
-    P(Q > x)  = 1/(2 pi i) int_{c - i inf}^{c + i inf} exp(K(s) - s x) ds / s,  0 < c < s_max
-    P(Q <= x) = 1/(2 pi i) int_{c - i inf}^{c + i inf} exp(K(s) - s x) ds / (-s),  c < 0
-
-Each tail is computed directly (never as ``1 - other``) when it is the smaller one:
-the upper tail when ``x > E[Q]``, the lower one otherwise, the other by complement
-(which then is at least about 0.3, so no digits are lost). ``c`` is the saddle point
-of the integrand's modulus on the real axis, the minimum of the convex function
-``phi(s) = K(s) - s x - log|s|`` on ``(0, s_max)`` or ``(-inf, 0)``; all magnitudes
-are taken relative to ``exp(phi(c))`` so nothing over- or underflows.
-
-The integral is taken along the steepest-descent path through ``c``, on which
-``L(s(v)) = phi(c) - v^2 / 2`` is real; the path is traced by Newton continuation
-in ``v`` in the upper half plane (every logarithm stays on its principal branch) and
-the conjugate half follows by symmetry::
-
-    P = exp(phi(c)) / pi * int_0^inf exp(-v^2 / 2) Im s'(v) dv,
-    s'(v) = -v / L'(s(v)).
-
-The integrand is analytic, non-oscillating and Gaussian-weighted, so the trapezoidal
-rule converges exponentially and nothing cancels; the step is halved until the rules
-with steps ``h`` and ``2h`` agree (``rtol`` sets the start and the threshold). The
-first pass traces the nodes one after the other; a halving only adds the midpoints,
-all at once, each started from the path's cubic Hermite interpolant.
-``L(s) - phi(c)`` is written in differences ``s - c`` so that nothing cancels near
-the branch points either. Cost: 30 to 80 nodes with about three Newton steps each.
-
-Why not the alternatives: along the vertical line the integrand decays only like
-``|t|^{-1-k/2}`` (millions of nodes for 1e-16 at ``k = 3``); Imhof's
-``1/2 + 1/pi int ...`` and Davies' algorithm have absolute, not relative, accuracy
-in the tails; a fixed parabolic or hyperbolic contour (Weideman-Trefethen) passes
-too close to the branch points ``1 / (2 lam_i)`` of small-variance, large-mean
-directions, exactly the end-effector case, where the non-central factor explodes
-and costs every digit (tried: errors up to 1e13 on random cases).
+The smaller tail is a Laplace (Bromwich) inversion of the cumulant generating function
+of ``Q = ||X||^2`` taken along the steepest-descent path through the saddle point,
+traced by Newton continuation and summed by the trapezoidal rule with step halving;
+the other is its complement. docs/exact_method.md (section 2) derives it, gives its
+accuracy and says why not the alternatives (the vertical line, Imhof, Davies, fixed
+contours).
 """
 
 from __future__ import annotations

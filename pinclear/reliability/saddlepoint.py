@@ -7,40 +7,13 @@ correction, at about 1/10 of the cost of the exact tail of
 vectorised Newton steps). It is used by the exact method
 (:mod:`pinclear.reliability.exact`) wherever exactness is not needed (pilots, the
 importance decision, the mode search) and as a control variate; it never enters an
-answer without its exact correction.
+answer without its exact correction. :func:`log_spa_gradient_rows` returns the first
+derivatives of the same formula in ``mean``, ``cov`` and ``r`` in the same pass (the
+exact method's sensitivities, :mod:`pinclear.reliability.sensitivity`).
 
-Method
-------
-With ``cov = V diag(lam) V^T`` and ``m = V^T mean``, ``Q = ||X||^2`` has the cumulant
-generating function (zero-variance directions add the constant ``m_i^2`` to ``Q``)::
-
-    K(s) = sum_i [ -1/2 log(1 - 2 lam_i s) + m_i^2 s / (1 - 2 lam_i s) ],  s < 1/(2 max lam).
-
-``K'`` is convex and increasing, so the saddle point ``K'(s_hat) = x = r^2`` is found
-by Newton's method started above the root (it then converges monotonically), from
-an upper bound built from the largest eigenvalue. With
-``w = sign(s_hat) sqrt(2 (s_hat x - K(s_hat)))``, ``u = s_hat sqrt(K''(s_hat))`` and
-the standardised cumulants ``l3 = K''' / K''^(3/2)``, ``l4 = K'''' / K''^2``::
-
-    P(Q > x) ~ 1 - Phi(w) + phi(w) [1/u - 1/w + (l4/8 - 5 l3^2/24)/u - l3/(2 u^2)
-                                    - 1/u^3 + 1/w^3]
-
-(the bracket's last four terms are Daniels' second-order correction, used where
-``|w| >= 1``; below that the first-order formula, and within ``|w| < 1e-3`` its limit
-``1/2 - l3(0) / (6 sqrt(2 pi))``). Far tails are evaluated as
-``log phi(w) + log(Mills(w) + bracket)`` so nothing underflows. Relative error on the
-end-effector cases: about 1e-3 to 1e-2 in the tails (see the tests).
-
-Derivatives
------------
-:func:`log_spa_gradient_rows` returns the first derivatives of exactly that formula in
-``mean``, ``cov`` and ``r`` in the same pass (for the exact method's sensitivities,
-:mod:`pinclear.reliability.sensitivity`). At the saddle ``K'(s_hat) = x`` the envelope
-theorem gives ``w dw = s_hat dx - dK|_s`` (``s_hat`` moving does not matter), and
-``ds_hat = (dx - dK'|_s) / K''`` carries ``u``, ``l3``, ``l4`` through ``K'' ... K^(5)``;
-every fixed-``s`` partial ``dK^(j)|_s`` is a spectral function of ``cov`` and a
-quadratic form in the mean, differentiated in the eigen-basis (Daleckii-Krein divided
-differences, written without cancellation). Cost: about three saddle-point tails.
+The formula, its far-tail evaluation and its derivatives (the envelope theorem at the
+saddle point, Daleckii-Krein divided differences in the eigen-basis) are written out in
+docs/exact_method.md ("Saddle-point tail").
 """
 
 from __future__ import annotations
