@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import copy
 import json
+from pathlib import Path
 
 import jsonschema
 import pytest
 
+from pinclear.clearance import ClearanceSpec
 from pinclear.cli import main
 from pinclear.cli.output import RESULT_COMMANDS, result_document, schema
 
@@ -101,8 +103,40 @@ def test_optimize_json_validates(capsys, tmp_path):
         '[design]\nfamily = "paper_3r"\nobjective = "gri"\nregion_n = [1, 2, 3]\n'
         "[design.variables]\nt = { bounds = [0.03, 0.33] }\n"
     )
-    assert main(["optimize", str(study), "--json"]) in (0, 3)
-    _validate("optimize", json.loads(capsys.readouterr().out))
+    assert main(["optimize", str(study), "--out", str(tmp_path / "o"), "--json", "--quiet"]) in (0, 3)
+    doc = json.loads(capsys.readouterr().out)
+    _validate("optimize", doc)
+    # the family's name, its end effector and the paper's clearances (the study sets none)
+    header = {
+        "command": "optimize",
+        "robot": "paper_3r",
+        "frame": "ee",
+        "clearance": ClearanceSpec().to_dict(),
+    }
+    assert {k: doc[k] for k in header} == header
+    assert list(doc)[:4] == list(header)
+    # the file under --out is the same document (without the list of files)
+    (written,) = (p for p in map(Path, doc["files"]) if p.suffix == ".json")
+    assert json.loads(written.read_text()) == {k: v for k, v in doc.items() if k != "files"}
+
+
+def test_optimize_json_of_a_urdf_study_speaks_as_pf_does(capsys, tmp_path):
+    """A URDF design study: ``robot`` is the study's robot, and the header is the one
+    ``pf`` writes for that robot (same frame, same clearance spec)."""
+    study = tmp_path / "u.toml"
+    study.write_text(
+        'robot = "ur5"\ne_max = 1e-3\nseed = 0\nsamples = 32\nverify_samples = 16\n'
+        '[region]\ntype = "points"\npoints = [[0.4, 0.1, 0.3]]\n'
+        '[design.variables]\nupper = { joint = "elbow_joint", origin = "xyz[2]", bounds = [0.3, 0.5] }\n'
+    )
+    argv = ["optimize", str(study), "--max-iterations", "2", "--json", "--quiet"]
+    assert main(argv) in (0, 3)
+    doc = json.loads(capsys.readouterr().out)
+    _validate("optimize", doc)
+    pf = _run_json(capsys, ["pf", "ur5", "--q=0,-1,1,0,1,0", "--samples", "100", "--json"])
+    assert {k: doc[k] for k in ("robot", "frame", "clearance")} == {
+        k: pf[k] for k in ("robot", "frame", "clearance")
+    }
 
 
 def test_robots_json_validates(capsys):
@@ -156,6 +190,28 @@ def test_a_document_missing_a_required_key_fails(pf_doc, key):
     del bad[key]
     with pytest.raises(jsonschema.ValidationError, match=key):
         _validate("pf", bad)
+
+
+@pytest.fixture(scope="module")
+def optimize_doc():
+    body = {"variables": {"t": 0.18}, "objective": 1e-4, "converged": True, "failure": None, "files": []}
+    return result_document(
+        "optimize", body, robot="paper_3r", frame="ee", clearance=ClearanceSpec().to_dict()
+    )
+
+
+def test_a_complete_optimize_document_validates_and_another_command_fails(optimize_doc):
+    _validate("optimize", optimize_doc)
+    with pytest.raises(jsonschema.ValidationError):
+        _validate("optimize", {**optimize_doc, "command": "allocate"})
+
+
+@pytest.mark.parametrize("key", ["robot", "frame", "clearance", "command"])
+def test_an_optimize_document_missing_a_header_key_fails(optimize_doc, key):
+    bad = copy.deepcopy(optimize_doc)
+    del bad[key]
+    with pytest.raises(jsonschema.ValidationError, match=key):
+        _validate("optimize", bad)
 
 
 @pytest.mark.parametrize("old, value", [("cov", 0.1), ("mechanism", "paper_5r"), ("ee_frame", "chain2_P")])

@@ -1,4 +1,4 @@
-"""``pinclear optimize STUDY.toml``: the design that minimises the GRI (see docs/decisions_design.md).
+"""``pinclear optimize STUDY.toml``: the design that minimises the GRI (see docs/decisions.md).
 
 ``--scheduler``/``--workers``: each design's poses are estimated in chunks on Dask (and the
 verification and the comparison sweep too); see docs/distributed.md.
@@ -23,10 +23,12 @@ region, or maximise the GCI under a GRI cap, on common random numbers; the optim
 re-estimated with the exact method at a fresh seed and, for the paper's 3R family,
 compared with a brute-force sweep. STUDY.toml holds e_max, seed, samples, [design]
 (family or robot, objective, variables with bounds [m]) and optionally [region]; see
-docs/decisions_design.md and examples/studies/paper_3r_optimize.toml.
+docs/decisions.md and examples/studies/paper_3r_optimize.toml.
 
 With --out DIR: DIR/optimum.json and DIR/convergence.png; a run that did not converge
-writes DIR/optimum.failed.json and DIR/convergence.failed.png instead.
+writes DIR/optimum.failed.json and DIR/convergence.failed.png instead. --json prints the
+same document (header: command, robot, frame, clearance; see docs/api/cli.md) and the
+files written.
 """
 
 EPILOG = """\
@@ -104,6 +106,18 @@ def _summary(study_path, res) -> str:
     return "\n".join(rows)
 
 
+def _document(study, res) -> dict:
+    """The result document: the shared header (:func:`~pinclear.cli.output.result_document`)
+    and ``res.to_dict()``. ``robot`` is the study's ``[design] family`` or else its
+    ``robot`` (URDF path or name); ``frame`` and ``clearance`` are the optimum's mechanism's."""
+    from .output import result_document
+
+    family = study.get("design", {}).get("family")
+    robot = str(family if family is not None else study.get("robot", ""))
+    frame = res.frame or str(study.get("frame") or "")
+    return result_document("optimize", res.to_dict(), robot=robot, frame=frame, clearance=res.clearance)
+
+
 def run(args: argparse.Namespace) -> int:
     from .._toml import TOMLDecodeError, loads_toml
     from ..errors import InvalidParameterError
@@ -136,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
                 )
         finally:
             progress.close()
-        doc = res.to_dict()
+        doc = _document(study, res)
         written = []
         if out is not None:
             names = OUTPUT_FILES if res.converged else FAILED_FILES

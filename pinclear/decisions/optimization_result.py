@@ -30,6 +30,11 @@ class OptimizationResult:
         start_objective: Objective at the starting design (common random numbers).
         failure: Why the optimum is not a result (did not converge, not better than
             the starting design), or None.
+        frame: The end-effector frame the optimum's mechanism measures ("" if unknown).
+        clearance: The clearance spec of the optimum's mechanism
+            (:meth:`~pinclear.clearance.ClearanceSpec.to_dict`; the paper's defaults when it
+            has none), or None. ``frame`` and ``clearance`` are not in :meth:`to_dict`: a
+            result document's header carries them.
     """
 
     variables: dict
@@ -47,6 +52,8 @@ class OptimizationResult:
     seconds: float = 0.0
     start_objective: float | None = None
     failure: str | None = None
+    frame: str = ""
+    clearance: dict | None = None
 
     @property
     def converged(self) -> bool:

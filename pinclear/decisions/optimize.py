@@ -1,6 +1,6 @@
 """Optimal design: the link lengths that minimise the GRI (or maximise the GCI under a GRI cap).
 
-Design variables (a study file's ``[design.variables]``, see ``docs/decisions_design.md``):
+Design variables (a study file's ``[design.variables]``, see ``docs/decisions.md``):
 
 - the paper's 3R family (``family = "paper_3r"``): ``t`` with ``a2 + d4`` fixed
   (:mod:`pinclear.paper.family`); its region is the design's own torus part (Eq. 18,
@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import minimize, minimize_scalar
 
+from ..clearance import ClearanceSpec
 from ..errors import BadRegionError, InvalidParameterError
 from ..execution import IN_PROCESS, Execution
 from ..workspace.indices import gci, local_dexterities, workspace_gri
@@ -435,4 +436,6 @@ def optimize(
         seconds=time.perf_counter() - start,
         start_objective=start_value,
         failure=failure,
+        frame=mech.frame_name,
+        clearance=(mech.clearance or ClearanceSpec()).to_dict(),
     )
