@@ -13,11 +13,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 from pathlib import Path
 
 from . import view_contact
 from .common import add_budget_arg, float_type, int_type
-from .duration import add_yes_arg
+from .duration import add_yes_arg, report_duration
 
 __all__ = ["add_parser", "run"]
 
@@ -212,8 +213,9 @@ def _random_configurations(model, n: int, seed: int):
     return viz.sample_configurations(model, n, seed=seed)
 
 
-def _check_cloud_duration(args, mech, qs) -> None:
-    """The timed pilot of the p_f cloud on a few of its poses (serial arms)."""
+def _check_cloud_duration(args, mech, qs) -> float | None:
+    """The timed pilot of the p_f cloud on a few of its poses (serial arms): the estimated
+    seconds of one cloud, or None (no pilot ran)."""
     from ..viz.clouds import _pf
     from .duration import check_duration
 
@@ -221,7 +223,7 @@ def _check_cloud_duration(args, mech, qs) -> None:
         return _pf(mech, qs[:p], s, args.seed, None)
 
     hint = "ask for fewer samples or fewer points (--points, --q-grid)"
-    check_duration(
+    return check_duration(
         pilot, poses=len(qs), samples=args.samples, yes=args.yes, command="view", hint=hint, shared=True
     )
 
@@ -331,15 +333,17 @@ def _clouds(args, mech, model, say, other_mech=None):
     """The p_f cloud(s): the mechanism's, and the --compare spec's on the same poses and samples."""
     from ..viz.clouds import mechanism_cloud
 
-    qs = None
+    qs, estimated = None, None
     if not _is_closed(mech):
         qs = _grid(model, args.q_grid) if args.q_grid is not None else None
         if qs is None:
             qs = _random_configurations(model, args.points, args.seed)
-        _check_cloud_duration(args, mech, qs)
+        estimated = _check_cloud_duration(args, mech, qs)
     opts = dict(n_samples=args.samples, seed=args.seed, n=args.grid)
     say(f"computing p_f ({args.samples} samples per pose)...")
+    started = time.perf_counter()
     first = mechanism_cloud(mech, qs, **opts)
+    report_duration(estimated, time.perf_counter() - started, "view")  # the estimate is of this cloud
     if other_mech is None:
         return first, None
     if _is_closed(mech):
