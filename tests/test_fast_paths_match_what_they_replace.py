@@ -77,6 +77,7 @@ URDFS = {
     ),
     "transmission joint": '<robot name="r"><transmission><joint name="j1"/></transmission></robot>',
     "continuous": '<robot name="r"><joint name="j1" type="continuous"/></robot>',
+    "limit as an attribute": '<robot name="r"><joint name="j1" type="revolute" limit="1"/></robot>',
     "limited": '<robot name="r"><joint name="j1" type="revolute"><limit lower="0"/></joint></robot>',
 }
 

@@ -184,24 +184,24 @@ def _check_xml(path: Path) -> None:
 
     root: list[str] = []  # the first element's tag
     tags: list[str] = []  # the open elements, outermost first
-    joints: list[dict] = []  # the open <joint> elements' attributes and whether a <limit> was seen
+    joints: list[tuple[dict, list[bool]]] = []  # the open <joint>s: attributes, a <limit> child seen
     missing: list[dict] = []
 
     def start(tag: str, attrs: dict) -> None:
         if not root:
             root.append(tag)
         if tag == "limit" and joints and tags[-1] == "joint":
-            joints[-1]["limit"] = True
+            joints[-1][1][0] = True
         if tag == "joint":
-            joints.append({**attrs, "limit": False})
+            joints.append((attrs, [False]))
         tags.append(tag)
 
     def end(tag: str) -> None:
         tags.pop()
         if tag == "joint":
-            joint = joints.pop()
-            if joint.get("type") in ("revolute", "prismatic") and not joint["limit"]:
-                missing.append(joint)
+            attrs, limit = joints.pop()
+            if attrs.get("type") in ("revolute", "prismatic") and not limit[0]:
+                missing.append(attrs)
 
     parser = expat.ParserCreate()
     parser.StartElementHandler, parser.EndElementHandler = start, end
@@ -277,10 +277,11 @@ def _is_packaged(name: str, path: Path) -> bool:
     outside its ``share`` directory is not, without listing the package's URDFs)."""
     share = example_robot_data_share()
     try:
-        if share is None or not path.resolve().is_relative_to(share):
+        resolved = path.resolve()
+        if share is None or not resolved.is_relative_to(share):
             return False
         packaged = _erd_urdfs().get(ALIASES.get(name, name))
-        return packaged is not None and packaged.resolve() == path.resolve()
+        return packaged is not None and packaged.resolve() == resolved
     except OSError:
         return False
 
